@@ -1,0 +1,1 @@
+"""Code generation: the model factory's functions as C, written to ``generated/``."""

@@ -1,0 +1,288 @@
+"""The model factory: every CasADi function of the platform, built from one parameter vector.
+
+Codegen turns ``Model().kernels()`` into ``generated/``; the tests evaluate the same
+functions interpreted. Dynamics use Kane's form: for each body term T = ½ wᵀ W w with
+w = A(x) ẋ and W constant,
+
+    M = Σ Aᵀ W A,    bias = Σ Aᵀ (W (∂w/∂x) ẋ + [ω × W ω for body-fixed rates]),
+
+which equals Lagrange's M and V (checked against ``lagrange.py``) at a fraction of the
+operation count. Matrix outputs are transposed, so that CasADi's column-major storage
+reads row-major in C and NumPy.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import casadi as ca
+
+from model.geometry import CASADI, Parameters, Pose, bodies, cross, friction, potential_energy
+from model.layout import N_PARAMS
+
+FK_ITERATIONS = 12  # cold start: Newton converges quadratically well within this
+FK_WARM_ITERATIONS = 2  # warm start from the previous control period
+STATE_SIZE = 9  # plant state [x, ẋ, i]
+# controller state: [x̂, command at k−1, filtered rate, filtered acceleration, i* at k−1]
+CONTROLLER_STATE_SIZE = 15
+INFO_SIZE = 10  # controller diagnostics: [x̂, x̂̇, i*, FK residual]
+
+
+def _sym(name: str, n: int) -> ca.SX:
+    return ca.SX.sym(name, n)
+
+
+def kernel(name: str, inputs: dict[str, ca.SX], outputs: dict[str, ca.SX]) -> ca.Function:
+    """A function with named inputs and outputs, common subexpressions shared."""
+    expressions = ca.cse([ca.densify(e) for e in outputs.values()])
+    return ca.Function(name, list(inputs.values()), expressions, list(inputs), list(outputs))
+
+
+def kane(body_list, x: ca.SX, xd: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """Mass matrix and velocity-product bias of a set of body terms."""
+    M = ca.SX.zeros(3, 3)
+    bias = ca.SX.zeros(3, 1)
+    for body in body_list:
+        A = ca.jacobian(body.velocity, xd)
+        force = body.metric @ ca.jtimes(body.velocity, x, xd)
+        if body.rotating:
+            force += cross(body.velocity, body.metric @ body.velocity, CASADI)
+        M += A.T @ body.metric @ A
+        bias += A.T @ force
+    return M, bias
+
+
+def solve_spd(M: ca.SX, b: ca.SX) -> ca.SX:
+    """Solve M y = b for a symmetric positive definite 3x3 M by Cholesky, M = L Lᵀ."""
+    l00 = ca.sqrt(M[0, 0])
+    l10, l20 = M[1, 0] / l00, M[2, 0] / l00
+    l11 = ca.sqrt(M[1, 1] - l10**2)
+    l21 = (M[2, 1] - l20 * l10) / l11
+    l22 = ca.sqrt(M[2, 2] - l20**2 - l21**2)
+    y0 = b[0] / l00
+    y1 = (b[1] - l10 * y0) / l11
+    y2 = (b[2] - l20 * y0 - l21 * y1) / l22
+    z2 = y2 / l22
+    z1 = (y1 - l21 * z2) / l11
+    z0 = (y0 - l10 * z1 - l20 * z2) / l00
+    return ca.vertcat(z0, z1, z2)
+
+
+@dataclass(frozen=True)
+class Dynamics:
+    """M(x) ẍ + V(x, ẋ) + G(x) + F_fr(ẋ) = τ (eq. 1) for one level of modelling."""
+
+    mass_matrix: ca.Function  # (x, p) -> M
+    velocity_terms: ca.Function  # (x, xd, p) -> V
+    gravity: ca.Function  # (x, p) -> G
+    friction: ca.Function  # (x, xd, p) -> F_fr
+    bias: ca.Function  # (x, xd, p) -> V + G + F_fr
+    energy: ca.Function  # (x, xd, p) -> T + U
+
+
+def dynamics(*, rotors: bool, legs: bool) -> Dynamics:
+    """Controller model (eq. 1), with motors (eq. 8), or the complete plant (§3)."""
+    x, xd, p = _sym("x", 3), _sym("xd", 3), _sym("p", N_PARAMS)
+    P = Parameters.casadi(p)
+    M, V = kane(bodies(x, xd, P, CASADI, rotors=rotors, legs=legs), x, xd)
+    U = potential_energy(x, P, CASADI, legs=legs)
+    G = ca.gradient(U, x)
+    F = friction(x, xd, P, CASADI, rotors=rotors)
+    return Dynamics(
+        mass_matrix=ca.Function("M", [x, p], [M]),
+        velocity_terms=ca.Function("V", [x, xd, p], [V]),
+        gravity=ca.Function("G", [x, p], [G]),
+        friction=ca.Function("F_fr", [x, xd, p], [F]),
+        bias=ca.Function("bias", [x, xd, p], [V + G + F]),
+        energy=ca.Function("E", [x, xd, p], [ca.dot(xd, M @ xd) / 2 + U]),
+    )
+
+
+class Model:
+    """All functions of the platform; ``kernels()`` lists the ones code-generated."""
+
+    def __init__(self) -> None:
+        x, xd, xdd, p = _sym("x", 3), _sym("xd", 3), _sym("xdd", 3), _sym("p", N_PARAMS)
+        self.P = P = Parameters.casadi(p)
+        pose = Pose(x, P, CASADI)
+        self.l = ca.Function("l", [x, p], [pose.leg_lengths()])
+        self.J = ca.Function("J", [x, p], [pose.jacobian()])
+        self.Jdot_xd = ca.Function("Jdot_xd", [x, xd, p], [ca.jtimes(pose.jacobian() @ xd, x, xd)])
+        self.controller_model = dynamics(rotors=False, legs=False)
+        self.motor_model = dynamics(rotors=True, legs=False)
+        self.plant_model = dynamics(rotors=True, legs=True)
+
+        J = self.J(x, p)
+        ctrl = self.controller_model
+        self.leg_lengths = kernel("mb_leg_lengths", {"x": x, "p": p}, {"l": self.l(x, p)})
+        self.jacobian = kernel("mb_jacobian", {"x": x, "p": p}, {"J": J.T})
+        self.jacobian_rate = kernel("mb_jacobian_rate", {"x": x, "xd": xd, "p": p}, {"jdot_xd": self.Jdot_xd(x, xd, p)})
+        self.mass_matrix = kernel("mb_mass_matrix", {"x": x, "p": p}, {"M": ctrl.mass_matrix(x, p)})
+        self.bias = kernel("mb_bias", {"x": x, "xd": xd, "p": p}, {"bias": ctrl.bias(x, xd, p)})
+        tau = ctrl.mass_matrix(x, p) @ xdd + ctrl.bias(x, xd, p)  # eq. 1
+        self.leg_forces = kernel(
+            "mb_leg_forces", {"x": x, "xd": xd, "xdd": xdd, "p": p}, {"F_a": ca.solve(J.T, tau)}
+        )  # eq. 4: τ = Jᵀ F_a
+        F_a = _sym("F_a", 3)
+        self.forward_dynamics = ca.Function(
+            "forward_dynamics", [x, xd, F_a, p], [solve_spd(ctrl.mass_matrix(x, p), J.T @ F_a - ctrl.bias(x, xd, p))]
+        )
+        current = self._current_command(x, xd, xdd, p)
+        self.motor_inverse_dynamics = kernel(
+            "mb_motor_inverse_dynamics",
+            {"x": x, "xd": xd, "xdd": xdd, "p": p},
+            {"i": current, "v": P["motor.resistance"] * current + self._back_emf(x, xd, p)},
+        )  # eq. 7-8 at steady current: L_a di/dt needs the jerk, see the controller step
+        self._build_forward_kinematics(p)
+        self._build_plant(p)
+        self._build_controllers(p)
+
+    # -- building blocks ---------------------------------------------------------------------
+
+    def _back_emf(self, x: ca.SX, xd: ca.SX, p: ca.SX) -> ca.SX:
+        return self.P["motor.back_emf"] * self.P["motor.screw_ratio"] * (self.J(x, p) @ xd)  # K_b r l̇
+
+    def _current_command(self, x: ca.SX, xd: ca.SX, xdd: ca.SX, p: ca.SX) -> ca.SX:
+        """i = J⁻ᵀ τ / (r K_a) with τ from the controller model with motors (eq. 8, 11-13)."""
+        mot = self.motor_model
+        tau = mot.mass_matrix(x, p) @ xdd + mot.bias(x, xd, p)
+        return ca.solve(self.J(x, p).T, tau) / (self.P["motor.screw_ratio"] * self.P["motor.torque_constant"])
+
+    def _newton(self, l: ca.SX, guess: ca.SX, p: ca.SX, iterations: int) -> tuple[ca.SX, ca.SX]:
+        """Fixed-iteration Newton on l(x) = l; returns x and the residual max |l(x) − l|."""
+        x = guess
+        for _ in range(iterations):
+            x = x - ca.solve(self.J(x, p), self.l(x, p) - l)
+        return x, ca.mmax(ca.fabs(self.l(x, p) - l))
+
+    def _build_forward_kinematics(self, p: ca.SX) -> None:
+        l, guess = _sym("l", 3), _sym("guess", 3)
+        x, residual = self._newton(l, guess, p, FK_ITERATIONS)
+        self.forward_kinematics = kernel(
+            "mb_forward_kinematics", {"l": l, "guess": guess, "p": p}, {"x": x, "residual": residual}
+        )
+
+    def _build_plant(self, p: ca.SX) -> None:
+        """The complete plant of §3: state [x, ẋ, i], input the three voltages."""
+        P = self.P
+        state, v, h = _sym("state", STATE_SIZE), _sym("v", 3), _sym("h", 1)
+        x, xd, i = state[0:3], state[3:6], state[6:9]
+        J = self.J(x, p)
+        r, K_a = P["motor.screw_ratio"], P["motor.torque_constant"]
+        plant = self.plant_model
+        # the screws push with r K_a i (eq. 7); friction, rotor inertia and viscosity are in M and the bias
+        xdd = solve_spd(plant.mass_matrix(x, p), J.T @ (r * K_a * i) - plant.bias(x, xd, p))
+        v_max, i_max = P["limits.voltage"], P["limits.current"]
+        v_applied = ca.fmin(ca.fmax(v, -v_max), v_max)
+        di = (v_applied - P["motor.resistance"] * i - self._back_emf(x, xd, p)) / P["motor.inductance"]  # eq. 7
+        di = ca.if_else(ca.fabs(i) >= i_max, ca.if_else(i * di > 0, 0, di), di)  # drive's current limit
+        rhs = ca.vertcat(xd, xdd, di)
+        self.plant_rhs = kernel("mb_plant_rhs", {"state": state, "v": v, "p": p}, {"state_dot": rhs})
+        self.plant_energy = ca.Function("plant_energy", [state, p], [plant.energy(x, xd, p)])
+
+        f = ca.Function("f", [state, v, p], [rhs])
+        k1 = f(state, v, p)
+        k2 = f(state + h / 2 * k1, v, p)
+        k3 = f(state + h / 2 * k2, v, p)
+        k4 = f(state + h * k3, v, p)
+        self.plant_step = kernel(
+            "mb_plant_step",
+            {"state": state, "v": v, "h": h, "p": p},
+            {"state_next": state + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)},
+        )  # classical Runge-Kutta 4 with the voltage held over the step (zero-order hold)
+
+        rates = J @ xd
+        lddot = J @ xdd + self.Jdot_xd(x, xd, p)
+        F_a = r * K_a * i - P["motor.rotor_inertia"] * r**2 * lddot - P["motor.viscous"] * r**2 * rates  # eq. 7
+        self.plant_outputs = kernel(
+            "mb_plant_outputs", {"state": state, "v": v, "p": p}, {"l": self.l(x, p), "ld": rates, "F_a": F_a}
+        )
+        self.leg_sensors = kernel("mb_leg_sensors", {"state": state, "p": p}, {"l": self.l(x, p), "ld": rates})
+
+    def _build_controllers(self, p: ca.SX) -> None:
+        """One control period of Fig. 2a (operational space), Fig. 2b (joint space), and PD."""
+        P = self.P
+        l, ld = _sym("l", 3), _sym("ld", 3)
+        command, use_filter = _sym("command", 9), _sym("use_filter", 1)
+        cstate = _sym("controller_state", CONTROLLER_STATE_SIZE)
+        x_prev, cmd_prev, rate_prev, acc_prev, i_prev = (cstate[k : k + 3] for k in range(0, 15, 3))
+        period = 1 / P["control.rate_hz"]
+        Kp = P["control.natural_frequency"] ** 2  # eq. 10 (erratum 5)
+        Kd = 2 * P["control.damping_ratio"] * P["control.natural_frequency"]
+
+        # sensors: leg lengths and rates only; warm-started forward kinematics, ẋ = J⁻¹ l̇ (eq. 2)
+        x, residual = self._newton(l, x_prev, p, FK_WARM_ITERATIONS)
+        J = self.J(x, p)
+        xd = ca.solve(J, ld)
+
+        def derivative_filter(u: ca.SX, u_prev: ca.SX, y_prev: ca.SX) -> ca.SX:
+            """H(s) = ω_f s/(s + ω_f) by Tustin, s ← (2/T)(z − 1)/(z + 1): exact gain at low frequency."""
+            w_f, alpha = 2 * math.pi * P["control.filter_hz"], 2 / period
+            return ((alpha - w_f) * y_prev + w_f * alpha * (u - u_prev)) / (alpha + w_f)
+
+        def track(reference, exact_rate, exact_acc, measured, measured_rate):
+            """Filtered (or exact) command derivatives and a = ẍ_d + K_d ė + K_p e (eq. 9, 13)."""
+            rate_f = derivative_filter(reference, cmd_prev, rate_prev)
+            acc_f = derivative_filter(rate_f, rate_prev, acc_prev)
+            rate = ca.if_else(use_filter > 0.5, rate_f, exact_rate)
+            acc = ca.if_else(use_filter > 0.5, acc_f, exact_acc)
+            e, e_rate = reference - measured, rate - measured_rate
+            return acc + Kd * e_rate + Kp * e, ca.vertcat(reference, rate_f, acc_f), e, e_rate
+
+        x_c, xd_c, xdd_c = command[0:3], command[3:6], command[6:9]
+        l_c = self.l(x_c, p)
+        ld_c = self.J(x_c, p) @ xd_c
+        ldd_c = self.J(x_c, p) @ xdd_c + self.Jdot_xd(x_c, xd_c, p)
+        inputs = {"l": l, "ld": ld, "command": command, "use_filter": use_filter, "controller_state": cstate, "p": p}
+
+        def step(name: str, current: ca.SX, filter_state: ca.SX) -> ca.Function:
+            # v = R_a i* + K_b r l̇ + L_a di*/dt (eq. 7), di*/dt by the backward difference over one period
+            v = P["motor.resistance"] * current + P["motor.back_emf"] * P["motor.screw_ratio"] * ld
+            v += P["motor.inductance"] * (current - i_prev) / period
+            return kernel(
+                name,
+                inputs,
+                {
+                    "v": v,
+                    "controller_state_next": ca.vertcat(x, filter_state, current),
+                    "info": ca.vertcat(x, xd, current, residual),
+                },
+            )
+
+        a, filt, _, _ = track(x_c, xd_c, xdd_c, x, xd)  # operational space, Fig. 2a
+        self.controller_step = step("mb_controller_step", self._current_command(x, xd, a, p), filt)
+
+        a_l, filt_l, e_l, e_l_rate = track(l_c, ld_c, ldd_c, l, ld)  # joint space, Fig. 2b
+        xdd_ref = ca.solve(J, a_l - self.Jdot_xd(x, xd, p))  # eq. 3, 5 (erratum 3)
+        self.controller_step_joint = step("mb_controller_step_joint", self._current_command(x, xd, xdd_ref, p), filt_l)
+
+        # PD baseline: linear, designed at neutral with the joint-space inertia M* = J⁻ᵀ M J⁻¹ there
+        zero = ca.SX.zeros(3, 1)
+        J0 = self.J(zero, p)
+        M0 = self.motor_model.mass_matrix(zero, p)
+        M_star = ca.solve(J0.T, ca.solve(J0.T, M0).T)  # J0⁻ᵀ M0 J0⁻¹ (M0 symmetric)
+        F_static = ca.solve(J0.T, self.motor_model.gravity(zero, p))  # G* at neutral (eq. 5)
+        F_pd = F_static + M_star @ (Kp * e_l + Kd * e_l_rate)
+        current_pd = F_pd / (P["motor.screw_ratio"] * P["motor.torque_constant"])
+        self.controller_step_pd = step("mb_controller_step_pd", current_pd, filt_l)
+
+    def kernels(self) -> list[ca.Function]:
+        """The functions compiled into ``motionbase._kernels``, in a fixed order."""
+        return [
+            self.leg_lengths,
+            self.jacobian,
+            self.jacobian_rate,
+            self.forward_kinematics,
+            self.mass_matrix,
+            self.bias,
+            self.leg_forces,
+            self.motor_inverse_dynamics,
+            self.plant_rhs,
+            self.plant_step,
+            self.plant_outputs,
+            self.leg_sensors,
+            self.controller_step,
+            self.controller_step_joint,
+            self.controller_step_pd,
+        ]

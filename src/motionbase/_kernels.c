@@ -1,0 +1,443 @@
+/* motionbase._kernels: the CPython binding of the generated C kernels (generated/).
+ *
+ * Hand-written and deliberately thin. A `Model` holds one parameter vector and the work
+ * buffers of every kernel; each method checks its arrays once (type, shape, finiteness),
+ * then calls the CasADi-generated function per row, writing into preallocated outputs.
+ * Inputs are vectors of fixed length, given alone (n,) or as a batch (N, n).
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#define NPY_NO_DEPRECATED_API NPY_1_7_API_VERSION
+#include <numpy/arrayobject.h>
+
+#include <math.h>
+#include <string.h>
+
+#include "mb_kernels.h"
+#include "mb_layout.h"
+
+#define MAX_IO 16 /* bound on any kernel's argument and result slots, checked at import */
+
+typedef int (*kernel_fn)(const casadi_real **, casadi_real **, casadi_int *, casadi_real *, int);
+typedef int (*work_fn)(casadi_int *, casadi_int *, casadi_int *, casadi_int *);
+typedef const casadi_int *(*sparsity_fn)(casadi_int);
+typedef casadi_int (*count_fn)(void);
+typedef const char *(*name_fn)(casadi_int);
+
+typedef struct {
+    const char *name;
+    kernel_fn fn;
+    work_fn work;
+    sparsity_fn sparsity_in, sparsity_out;
+    count_fn n_in, n_out;
+    name_fn name_in, name_out;
+    int check_outputs; /* 0 where an output reports failure itself (forward kinematics) */
+} kernel_def;
+
+#define KERNEL(n, check)                                                                        \
+    {#n, mb_##n, mb_##n##_work, mb_##n##_sparsity_in, mb_##n##_sparsity_out, mb_##n##_n_in,     \
+     mb_##n##_n_out, mb_##n##_name_in, mb_##n##_name_out, check}
+
+enum {
+    K_LEG_LENGTHS, K_JACOBIAN, K_JACOBIAN_RATE, K_FORWARD_KINEMATICS, K_MASS_MATRIX, K_BIAS,
+    K_LEG_FORCES, K_MOTOR_INVERSE_DYNAMICS, K_PLANT_RHS, K_PLANT_STEP, K_PLANT_OUTPUTS,
+    K_LEG_SENSORS, K_CONTROLLER_STEP, K_CONTROLLER_STEP_JOINT, K_CONTROLLER_STEP_PD, N_KERNELS
+};
+
+static const kernel_def KERNELS[N_KERNELS] = {
+    KERNEL(leg_lengths, 1),          KERNEL(jacobian, 1),          KERNEL(jacobian_rate, 1),
+    KERNEL(forward_kinematics, 0),   KERNEL(mass_matrix, 1),       KERNEL(bias, 1),
+    KERNEL(leg_forces, 1),           KERNEL(motor_inverse_dynamics, 1),
+    KERNEL(plant_rhs, 1),            KERNEL(plant_step, 1),        KERNEL(plant_outputs, 1),
+    KERNEL(leg_sensors, 1),          KERNEL(controller_step, 1),   KERNEL(controller_step_joint, 1),
+    KERNEL(controller_step_pd, 1),
+};
+
+/* Shape of a kernel argument: rows x cols of the CasADi sparsity (always dense here). */
+static void io_shape(sparsity_fn sp, casadi_int i, npy_intp *rows, npy_intp *cols) {
+    const casadi_int *s = sp(i);
+    *rows = (npy_intp)s[0];
+    *cols = (npy_intp)s[1];
+}
+
+typedef struct {
+    PyObject_HEAD
+    double p[MB_N_PARAMS];
+    casadi_real *w;
+    casadi_int *iw;
+} ModelObject;
+
+static casadi_int max_work(casadi_int *sz_iw) {
+    casadi_int w = 0, iw = 0;
+    for (int k = 0; k < N_KERNELS; ++k) {
+        casadi_int a, r, i, d;
+        KERNELS[k].work(&a, &r, &i, &d);
+        if (d > w) w = d;
+        if (i > iw) iw = i;
+    }
+    *sz_iw = iw;
+    return w;
+}
+
+static int all_finite(const double *v, npy_intp n) {
+    for (npy_intp k = 0; k < n; ++k)
+        if (!isfinite(v[k])) return 0;
+    return 1;
+}
+
+/* A C-contiguous float64 view of `obj`, converting lists and other real dtypes; NULL with a
+ * TypeError naming the argument when it cannot be read as real numbers. */
+static PyArrayObject *as_float64(PyObject *obj, const char *kernel, const char *arg) {
+    if (obj == Py_None) {
+        PyErr_Format(PyExc_TypeError, "%s: %s must be an array of real numbers, got None", kernel, arg);
+        return NULL;
+    }
+    if (PyArray_Check(obj)) {
+        PyArrayObject *a = (PyArrayObject *)obj;
+        if (PyArray_TYPE(a) == NPY_DOUBLE && PyArray_IS_C_CONTIGUOUS(a) && PyArray_ISALIGNED(a)) {
+            Py_INCREF(obj);
+            return a;
+        }
+        if (!PyArray_ISNUMBER(a) || PyArray_ISCOMPLEX(a)) {
+            PyErr_Format(PyExc_TypeError, "%s: %s must be real numbers, got an array of dtype %R", kernel,
+                         arg, (PyObject *)PyArray_DESCR(a));
+            return NULL;
+        }
+    }
+    PyObject *a = PyArray_FromAny(obj, PyArray_DescrFromType(NPY_DOUBLE), 0, 0,
+                                  NPY_ARRAY_C_CONTIGUOUS | NPY_ARRAY_ALIGNED, NULL);
+    if (a == NULL) {
+        PyErr_Clear();
+        PyErr_Format(PyExc_TypeError, "%s: %s must be an array of real numbers, got %.100s", kernel, arg,
+                     Py_TYPE(obj)->tp_name);
+    }
+    return (PyArrayObject *)a;
+}
+
+/* Check that `a` holds one (n,) or a batch (N, n) of length-n vectors; returns N (-1 alone). */
+static int batch_of(PyArrayObject *a, npy_intp n, const char *kernel, const char *arg, npy_intp *batch) {
+    int nd = PyArray_NDIM(a);
+    npy_intp *dims = PyArray_DIMS(a);
+    if ((nd == 1 && dims[0] == n) || (nd == 0 && n == 1)) {
+        *batch = -1;
+        return 0;
+    }
+    if (nd == 2 && dims[1] == n) {
+        *batch = dims[0];
+        return 0;
+    }
+    PyObject *shape = PyObject_GetAttrString((PyObject *)a, "shape");
+    PyErr_Format(PyExc_ValueError, "%s: %s must have shape (%zd,) or (N, %zd), got %R", kernel, arg,
+                 (Py_ssize_t)n, (Py_ssize_t)n, shape);
+    Py_XDECREF(shape);
+    return -1;
+}
+
+static int check_finite(PyArrayObject *a, const char *kernel, const char *arg) {
+    if (all_finite((const double *)PyArray_DATA(a), PyArray_SIZE(a))) return 0;
+    PyErr_Format(PyExc_ValueError, "%s: %s contains NaN or inf", kernel, arg);
+    return -1;
+}
+
+/* The output array k of a kernel: given in `out` (checked) or newly allocated. */
+static PyArrayObject *output_array(PyObject *given, const kernel_def *kd, casadi_int k, npy_intp batch) {
+    npy_intp rows, cols, dims[3];
+    int nd = 0;
+    io_shape(kd->sparsity_out, k, &rows, &cols);
+    if (batch >= 0) dims[nd++] = batch;
+    if (cols == 1) {
+        dims[nd++] = rows;
+    } else { /* matrices are emitted transposed: row-major in memory */
+        dims[nd++] = cols;
+        dims[nd++] = rows;
+    }
+    if (given == NULL || given == Py_None) return (PyArrayObject *)PyArray_SimpleNew(nd, dims, NPY_DOUBLE);
+    const char *name = kd->name_out(k);
+    if (!PyArray_Check(given) || PyArray_TYPE((PyArrayObject *)given) != NPY_DOUBLE ||
+        !PyArray_IS_C_CONTIGUOUS((PyArrayObject *)given) || !PyArray_ISWRITEABLE((PyArrayObject *)given)) {
+        PyErr_Format(PyExc_TypeError, "%s: out (%s) must be a writeable C-contiguous float64 array", kd->name,
+                     name);
+        return NULL;
+    }
+    PyArrayObject *a = (PyArrayObject *)given;
+    int ok = PyArray_NDIM(a) == nd;
+    for (int d = 0; ok && d < nd; ++d) ok = PyArray_DIMS(a)[d] == dims[d];
+    if (!ok) {
+        PyObject *shape = PyObject_GetAttrString(given, "shape");
+        PyErr_Format(PyExc_ValueError, "%s: out (%s) has shape %R, expected %zd dimension(s) ending in %zd",
+                     kd->name, name, shape, (Py_ssize_t)nd, (Py_ssize_t)dims[nd - 1]);
+        Py_XDECREF(shape);
+        return NULL;
+    }
+    Py_INCREF(given);
+    return a;
+}
+
+/* Evaluate kernel `k` on the positional arrays (the parameter vector is the model's). */
+static PyObject *call_kernel(ModelObject *self, int k, PyObject *const *args, Py_ssize_t nargs,
+                             PyObject *kwnames) {
+    const kernel_def *kd = &KERNELS[k];
+    const casadi_int n_in = kd->n_in() - 1, n_out = kd->n_out();
+    PyObject *out = NULL;
+    if (kwnames != NULL) {
+        for (Py_ssize_t j = 0; j < PyTuple_GET_SIZE(kwnames); ++j) {
+            PyObject *key = PyTuple_GET_ITEM(kwnames, j);
+            if (PyUnicode_CompareWithASCIIString(key, "out") != 0) {
+                PyErr_Format(PyExc_TypeError, "%s: unexpected keyword argument %R", kd->name, key);
+                return NULL;
+            }
+            out = args[nargs + j];
+        }
+    }
+    if (nargs != n_in) {
+        PyErr_Format(PyExc_TypeError, "%s takes %d array argument(s), got %zd", kd->name, (int)n_in, nargs);
+        return NULL;
+    }
+    if (out != NULL && out != Py_None && n_out > 1 && (!PyTuple_Check(out) || PyTuple_GET_SIZE(out) != n_out)) {
+        PyErr_Format(PyExc_TypeError, "%s: out must be a tuple of %d arrays", kd->name, (int)n_out);
+        return NULL;
+    }
+
+    PyArrayObject *in[MAX_IO] = {NULL}, *res[MAX_IO] = {NULL};
+    npy_intp in_size[MAX_IO], out_size[MAX_IO], in_batch[MAX_IO], batch = -1;
+    PyObject *result = NULL;
+    for (casadi_int i = 0; i < n_in; ++i) {
+        npy_intp rows, cols;
+        const char *arg = kd->name_in(i);
+        io_shape(kd->sparsity_in, i, &rows, &cols);
+        in_size[i] = rows * cols;
+        if ((in[i] = as_float64(args[i], kd->name, arg)) == NULL) goto done;
+        if (batch_of(in[i], in_size[i], kd->name, arg, &in_batch[i]) < 0) goto done;
+        if (in_batch[i] >= 0) {
+            if (batch >= 0 && in_batch[i] != batch) {
+                PyErr_Format(PyExc_ValueError, "%s: batch sizes differ (%zd rows in %s, %zd before)", kd->name,
+                             (Py_ssize_t)in_batch[i], arg, (Py_ssize_t)batch);
+                goto done;
+            }
+            batch = in_batch[i];
+        }
+        if (check_finite(in[i], kd->name, arg) < 0) goto done;
+    }
+    for (casadi_int j = 0; j < n_out; ++j) {
+        npy_intp rows, cols;
+        io_shape(kd->sparsity_out, j, &rows, &cols);
+        out_size[j] = rows * cols;
+        PyObject *given = (out == NULL || out == Py_None) ? NULL : (n_out > 1 ? PyTuple_GET_ITEM(out, j) : out);
+        if ((res[j] = output_array(given, kd, j, batch)) == NULL) goto done;
+    }
+
+    const npy_intp rows = batch < 0 ? 1 : batch;
+    const casadi_real *arg_ptr[MAX_IO];
+    casadi_real *res_ptr[MAX_IO];
+    arg_ptr[n_in] = self->p;
+    for (npy_intp r = 0; r < rows; ++r) {
+        for (casadi_int i = 0; i < n_in; ++i)
+            arg_ptr[i] = (const double *)PyArray_DATA(in[i]) + (in_batch[i] < 0 ? 0 : r * in_size[i]);
+        for (casadi_int j = 0; j < n_out; ++j) res_ptr[j] = (double *)PyArray_DATA(res[j]) + r * out_size[j];
+        if (kd->fn(arg_ptr, res_ptr, self->iw, self->w, 0) != 0) {
+            PyErr_Format(PyExc_RuntimeError, "%s failed", kd->name);
+            goto done;
+        }
+        if (kd->check_outputs) {
+            for (casadi_int j = 0; j < n_out; ++j) {
+                if (!all_finite(res_ptr[j], out_size[j])) {
+                    PyErr_Format(PyExc_ValueError,
+                                 "%s: non-finite %s%s (a singular pose, or an input far out of range)", kd->name,
+                                 kd->name_out(j), batch < 0 ? "" : " in a batch row");
+                    goto done;
+                }
+            }
+        }
+    }
+    if (n_out == 1) {
+        result = (PyObject *)res[0];
+        res[0] = NULL;
+    } else {
+        result = PyTuple_New(n_out);
+        if (result != NULL)
+            for (casadi_int j = 0; j < n_out; ++j) {
+                PyTuple_SET_ITEM(result, j, (PyObject *)res[j]);
+                res[j] = NULL;
+            }
+    }
+done:
+    for (int i = 0; i < MAX_IO; ++i) {
+        Py_XDECREF(in[i]);
+        Py_XDECREF(res[i]);
+    }
+    return result;
+}
+
+#define METHOD(name, index)                                                                         \
+    static PyObject *model_##name(PyObject *self, PyObject *const *args, Py_ssize_t nargs,          \
+                                  PyObject *kwnames) {                                             \
+        return call_kernel((ModelObject *)self, index, args, nargs, kwnames);                       \
+    }
+METHOD(leg_lengths, K_LEG_LENGTHS)
+METHOD(jacobian, K_JACOBIAN)
+METHOD(jacobian_rate, K_JACOBIAN_RATE)
+METHOD(forward_kinematics, K_FORWARD_KINEMATICS)
+METHOD(mass_matrix, K_MASS_MATRIX)
+METHOD(bias, K_BIAS)
+METHOD(leg_forces, K_LEG_FORCES)
+METHOD(motor_inverse_dynamics, K_MOTOR_INVERSE_DYNAMICS)
+METHOD(plant_rhs, K_PLANT_RHS)
+METHOD(plant_step, K_PLANT_STEP)
+METHOD(plant_outputs, K_PLANT_OUTPUTS)
+METHOD(leg_sensors, K_LEG_SENSORS)
+METHOD(controller_step, K_CONTROLLER_STEP)
+METHOD(controller_step_joint, K_CONTROLLER_STEP_JOINT)
+METHOD(controller_step_pd, K_CONTROLLER_STEP_PD)
+
+static int model_init(PyObject *self_obj, PyObject *args, PyObject *kwargs) {
+    ModelObject *self = (ModelObject *)self_obj;
+    static char *keywords[] = {"p", NULL};
+    PyObject *p_obj;
+    if (!PyArg_ParseTupleAndKeywords(args, kwargs, "O:Model", keywords, &p_obj)) return -1;
+    PyArrayObject *p = as_float64(p_obj, "Model", "p");
+    if (p == NULL) return -1;
+    if (PyArray_NDIM(p) != 1 || PyArray_DIMS(p)[0] != MB_N_PARAMS) {
+        PyErr_Format(PyExc_ValueError, "Model: p must have shape (%d,), the layout of generated/mb_layout.h",
+                     MB_N_PARAMS);
+        Py_DECREF(p);
+        return -1;
+    }
+    const double *v = (const double *)PyArray_DATA(p);
+    for (int k = 0; k < MB_N_PARAMS; ++k) {
+        if (isnan(v[k])) { /* ±inf is allowed: an absent limit */
+            PyErr_Format(PyExc_ValueError, "Model: p[%d] is NaN", k);
+            Py_DECREF(p);
+            return -1;
+        }
+    }
+    memcpy(self->p, v, sizeof self->p);
+    Py_DECREF(p);
+    if (self->w == NULL) {
+        casadi_int sz_iw, sz_w = max_work(&sz_iw);
+        self->w = PyMem_Calloc((size_t)sz_w + 1, sizeof(casadi_real));
+        self->iw = PyMem_Calloc((size_t)sz_iw + 1, sizeof(casadi_int));
+        if (self->w == NULL || self->iw == NULL) {
+            PyErr_NoMemory();
+            return -1;
+        }
+    }
+    return 0;
+}
+
+static void model_dealloc(PyObject *self_obj) {
+    ModelObject *self = (ModelObject *)self_obj;
+    PyMem_Free(self->w);
+    PyMem_Free(self->iw);
+    Py_TYPE(self_obj)->tp_free(self_obj);
+}
+
+static PyObject *model_params(PyObject *self_obj, void *closure) {
+    (void)closure;
+    npy_intp n = MB_N_PARAMS;
+    PyObject *a = PyArray_SimpleNew(1, &n, NPY_DOUBLE);
+    if (a != NULL) memcpy(PyArray_DATA((PyArrayObject *)a), ((ModelObject *)self_obj)->p, sizeof(double) * n);
+    return a;
+}
+
+#define DOC(name, text) {#name, (PyCFunction)(void (*)(void))model_##name, METH_FASTCALL | METH_KEYWORDS, text}
+static PyMethodDef model_methods[] = {
+    DOC(leg_lengths, "leg_lengths(x, out=None) -> l"),
+    DOC(jacobian, "jacobian(x, out=None) -> J = dl/dx, row-major"),
+    DOC(jacobian_rate, "jacobian_rate(x, xd, out=None) -> Jdot xd"),
+    DOC(forward_kinematics, "forward_kinematics(l, guess, out=None) -> (x, residual); residual unchecked"),
+    DOC(mass_matrix, "mass_matrix(x, out=None) -> M (controller model, no motors)"),
+    DOC(bias, "bias(x, xd, out=None) -> V + G + F_fr (controller model, no motors)"),
+    DOC(leg_forces, "leg_forces(x, xd, xdd, out=None) -> F_a"),
+    DOC(motor_inverse_dynamics, "motor_inverse_dynamics(x, xd, xdd, out=None) -> (i, v)"),
+    DOC(plant_rhs, "plant_rhs(state, v, out=None) -> d(state)/dt of the complete plant"),
+    DOC(plant_step, "plant_step(state, v, h, out=None) -> state after one RK4 step of length h"),
+    DOC(plant_outputs, "plant_outputs(state, v, out=None) -> (l, ld, F_a)"),
+    DOC(leg_sensors, "leg_sensors(state, out=None) -> (l, ld)"),
+    DOC(controller_step, "controller_step(l, ld, command, use_filter, controller_state) -> (v, state, info)"),
+    DOC(controller_step_joint, "controller_step_joint(...): the joint-space variant (Fig. 2b)"),
+    DOC(controller_step_pd, "controller_step_pd(...): the PD baseline designed at neutral"),
+    {NULL, NULL, 0, NULL},
+};
+
+static PyGetSetDef model_getset[] = {
+    {"p", model_params, NULL, "a copy of the parameter vector", NULL},
+    {NULL, NULL, NULL, NULL, NULL},
+};
+
+static PyTypeObject ModelType = {
+    PyVarObject_HEAD_INIT(NULL, 0).tp_name = "motionbase._kernels.Model",
+    .tp_basicsize = sizeof(ModelObject),
+    .tp_flags = Py_TPFLAGS_DEFAULT,
+    .tp_doc = "Model(p): the generated kernels bound to one parameter vector p.",
+    .tp_new = PyType_GenericNew,
+    .tp_init = model_init,
+    .tp_dealloc = model_dealloc,
+    .tp_methods = model_methods,
+    .tp_getset = model_getset,
+};
+
+/* Kernel signatures for the tests: {name: ((input names and shapes), (output names and shapes))}. */
+static PyObject *signature_list(const kernel_def *kd, int outputs) {
+    casadi_int n = outputs ? kd->n_out() : kd->n_in();
+    PyObject *list = PyList_New(0);
+    for (casadi_int i = 0; list != NULL && i < n; ++i) {
+        npy_intp rows, cols;
+        io_shape(outputs ? kd->sparsity_out : kd->sparsity_in, i, &rows, &cols);
+        PyObject *item = Py_BuildValue("(snn)", outputs ? kd->name_out(i) : kd->name_in(i), rows, cols);
+        if (item == NULL || PyList_Append(list, item) < 0) Py_CLEAR(list);
+        Py_XDECREF(item);
+    }
+    return list;
+}
+
+static PyObject *build_signatures(void) {
+    PyObject *d = PyDict_New();
+    for (int k = 0; d != NULL && k < N_KERNELS; ++k) {
+        PyObject *value = Py_BuildValue("(NN)", signature_list(&KERNELS[k], 0), signature_list(&KERNELS[k], 1));
+        if (value == NULL || PyDict_SetItemString(d, KERNELS[k].name, value) < 0) Py_CLEAR(d);
+        Py_XDECREF(value);
+    }
+    return d;
+}
+
+static PyObject *build_layout(void) {
+    PyObject *t = PyTuple_New(MB_N_PARAM_ENTRIES);
+    for (int k = 0; t != NULL && k < MB_N_PARAM_ENTRIES; ++k) {
+        PyObject *item = Py_BuildValue("(sii)", mb_param_layout[k].key, mb_param_layout[k].rows,
+                                       mb_param_layout[k].cols);
+        if (item == NULL) Py_CLEAR(t);
+        else PyTuple_SET_ITEM(t, k, item);
+    }
+    return t;
+}
+
+static struct PyModuleDef kernels_module = {
+    PyModuleDef_HEAD_INIT, "_kernels", "The generated C kernels of motionbase.", -1, NULL, NULL, NULL, NULL, NULL,
+};
+
+PyMODINIT_FUNC PyInit__kernels(void) {
+    import_array();
+    if (PyType_Ready(&ModelType) < 0) return NULL;
+    for (int k = 0; k < N_KERNELS; ++k) {
+        casadi_int sz_arg, sz_res, sz_iw, sz_w;
+        KERNELS[k].work(&sz_arg, &sz_res, &sz_iw, &sz_w);
+        if (sz_arg > MAX_IO || sz_res > MAX_IO) {
+            PyErr_Format(PyExc_ImportError, "%s needs more than %d argument slots", KERNELS[k].name, MAX_IO);
+            return NULL;
+        }
+    }
+    PyObject *m = PyModule_Create(&kernels_module);
+    if (m == NULL) return NULL;
+    Py_INCREF(&ModelType);
+    if (PyModule_AddObject(m, "Model", (PyObject *)&ModelType) < 0 ||
+        PyModule_AddObject(m, "PARAM_LAYOUT", build_layout()) < 0 ||
+        PyModule_AddObject(m, "SIGNATURES", build_signatures()) < 0 ||
+        PyModule_AddIntConstant(m, "N_PARAMS", MB_N_PARAMS) < 0 ||
+        PyModule_AddIntConstant(m, "STATE_SIZE", MB_STATE_SIZE) < 0 ||
+        PyModule_AddIntConstant(m, "CONTROLLER_STATE_SIZE", MB_CONTROLLER_STATE_SIZE) < 0 ||
+        PyModule_AddIntConstant(m, "INFO_SIZE", MB_INFO_SIZE) < 0) {
+        Py_DECREF(m);
+        return NULL;
+    }
+    return m;
+}

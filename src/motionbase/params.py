@@ -1,0 +1,437 @@
+"""Platform parameters: nested frozen dataclasses mirroring the TOML schema of SPEC §5.
+
+Every field documents its symbol, unit and source (the paper's equation or appendix, or
+"chosen" with the reason). Construction validates: a wrong type, shape, a NaN, or a
+non-physical value raises :class:`ParameterError` naming the key (and the file, when the
+values came from one).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+
+Vector = tuple[float, float, float]
+Matrix = tuple[Vector, Vector, Vector]
+Range = tuple[float, float]
+
+
+class ParameterError(ValueError):
+    """A parameter file or value is wrong; the message names the key and the file."""
+
+
+def param(symbol: str, unit: str, source: str, kind: str = "positive") -> Any:
+    """A documented field; ``kind`` is the physical range the value must lie in."""
+    return field(metadata={"symbol": symbol, "unit": unit, "source": source, "kind": kind})
+
+
+# kinds of values: how each is checked
+KINDS = {
+    "positive": "> 0",
+    "nonnegative": ">= 0",
+    "real": "finite",
+    "limit": "> 0, or inf for none",
+    "count": "integer >= 1",
+    "vector": "3 finite numbers",
+    "matrix": "3x3 finite numbers",
+    "spd": "3x3 symmetric positive definite",
+    "range": "[low, high] with low < 0 < high",
+    "phases": "3 finite numbers",
+}
+
+
+def _shape_of(kind: str) -> tuple[int, ...]:
+    return {"vector": (3,), "phases": (3,), "matrix": (3, 3), "spd": (3, 3), "range": (2,)}.get(kind, ())
+
+
+class _Section:
+    """Common checks of one TOML table; subclasses are frozen dataclasses."""
+
+    section: ClassVar[str]
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):  # type: ignore[arg-type]
+            key = f"{self.section}.{f.name}" if self.section else f.name
+            object.__setattr__(self, f.name, _check_value(key, getattr(self, f.name), f.metadata["kind"]))
+
+
+def _check_value(key: str, value: Any, kind: str) -> Any:
+    """Validate one value against its kind; return it as floats and tuples."""
+    shape = _shape_of(kind)
+    if kind == "count":
+        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            raise ParameterError(f"{key}: must be an integer >= 1, got {value!r}")
+        return value
+    try:
+        array = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{key}: must be {KINDS[kind]}, got {value!r}") from None
+    if _has_non_number(value):
+        raise ParameterError(f"{key}: must be {KINDS[kind]}, got {value!r}")
+    if array.shape != shape:
+        want = "a number" if shape == () else f"shape {shape}"
+        raise ParameterError(f"{key}: must be {want}, got shape {array.shape}: {value!r}")
+    if np.isnan(array).any() or (kind != "limit" and np.isinf(array).any()):
+        raise ParameterError(f"{key}: must be finite, got {value!r}")
+    if kind == "positive" and not array > 0:
+        raise ParameterError(f"{key}: must be > 0, got {value!r}")
+    if kind == "nonnegative" and not array >= 0:
+        raise ParameterError(f"{key}: must be >= 0, got {value!r}")
+    if kind == "limit" and not array > 0:
+        raise ParameterError(f"{key}: must be > 0 (inf for no limit), got {value!r}")
+    if kind == "range" and not array[0] < 0 < array[1]:
+        raise ParameterError(f"{key}: must be [low, high] with low < 0 < high, got {value!r}")
+    if kind == "spd":
+        if not np.allclose(array, array.T, rtol=1e-12, atol=0):
+            raise ParameterError(f"{key}: must be symmetric, got {value!r}")
+        if np.linalg.eigvalsh(array).min() <= 0:
+            raise ParameterError(f"{key}: must be positive definite, got {value!r}")
+    if shape == ():
+        return float(array)
+    if len(shape) == 1:
+        return tuple(float(v) for v in array)
+    return tuple(tuple(float(v) for v in row) for row in array)
+
+
+def _has_non_number(value: Any) -> bool:
+    """Booleans and strings convert to floats in NumPy; in a parameter file they are mistakes."""
+    if isinstance(value, (bool, str)):
+        return True
+    if isinstance(value, (list, tuple)):
+        return any(_has_non_number(v) for v in value)
+    return False
+
+
+@dataclass(frozen=True)
+class Payload(_Section):
+    """The payload: cockpit, pilot and deck as one rigid body (Appendix B)."""
+
+    section: ClassVar[str] = "payload"
+    mass: float = param("m", "kg", "Appendix B")
+    inertia: Matrix = param("I_c^m", "kg m^2", "Appendix B; about the CoM, deck axes", "spd")
+    com_offset: Vector = param("d^m", "m", "Appendix B; from p to the CoM, deck axes", "vector")
+
+
+@dataclass(frozen=True)
+class Geometry(_Section):
+    """Joint positions and leg strokes (SPEC §2)."""
+
+    section: ClassVar[str] = "geometry"
+    platform_joints: Matrix = param("a_i^m", "m", "Appendix B; deck joints, one row per leg", "matrix")
+    base_joints: Matrix = param("b_i", "m", "chosen: below the deck joints, legs vertical at neutral", "matrix")
+    leg_length_min: float = param("l_min", "m", "chosen: retracted length = stroke + 0.2 m")
+    leg_length_max: float = param("l_max", "m", "chosen: 1.4 m stroke covers the workspace")
+
+
+@dataclass(frozen=True)
+class Synchronizer(_Section):
+    """The scissor synchronizer, which holds p on a vertical line (Appendix A)."""
+
+    section: ClassVar[str] = "synchronizer"
+    inertia_mass: float = param("M_sync", "kg", "Appendix B; equivalent mass for inertia", "nonnegative")
+    gravity_mass: float = param("m_sync", "kg", "Appendix B; equivalent mass for gravity", "nonnegative")
+
+
+@dataclass(frozen=True)
+class Pneumatic(_Section):
+    """The vertical pneumatic actuator under p (A.2b)."""
+
+    section: ClassVar[str] = "pneumatic"
+    force: float = param("F_const", "N", "Appendix B (4 kN as printed; erratum 9)", "nonnegative")
+    damping: float = param("b_pnum", "N s/m", "Appendix B", "nonnegative")
+    coulomb: float = param("f_k0", "N", "chosen: seal friction, 1 % of the 40 kN static load", "nonnegative")
+    coulomb_smoothing: float = param("v_s", "m/s", "chosen: sgn(v) ~ tanh(v/v_s) for the integrator")
+
+
+@dataclass(frozen=True)
+class Legs(_Section):
+    """The three ball-screw legs: cylinder pivoting at b_i, rod sliding in it (SPEC §3)."""
+
+    section: ClassVar[str] = "legs"
+    viscous: float = param("b", "N s/m", "chosen: seals and guides of eq. 6", "nonnegative")
+    coulomb: float = param("f_k0", "N", "chosen: ball-screw preload and seals of eq. 6", "nonnegative")
+    coulomb_smoothing: float = param("v_s", "m/s", "chosen: sgn(v) ~ tanh(v/v_s) for the integrator")
+    cylinder_mass: float = param("m_cyl", "kg", "chosen: 60 % of a leg; legs are 13 % of m", "nonnegative")
+    rod_mass: float = param("m_rod", "kg", "chosen: 40 % of a leg; legs are 13 % of m", "nonnegative")
+    cylinder_com: float = param("c_cyl", "m", "chosen: from b_i along n_i, motor end low", "nonnegative")
+    rod_com: float = param("c_rod", "m", "chosen: from u_i along -n_i, mid-rod", "nonnegative")
+    cylinder_inertia: float = param("I_cyl", "kg m^2", "chosen: slender tube m L^2/12, L = 1.6 m", "nonnegative")
+    rod_inertia: float = param("I_rod", "kg m^2", "chosen: slender tube m L^2/12, L = 1.5 m", "nonnegative")
+
+
+@dataclass(frozen=True)
+class Motor(_Section):
+    """The permanent-magnet DC servomotor and ball screw of each leg (eq. 7)."""
+
+    section: ClassVar[str] = "motor"
+    torque_constant: float = param("K_a", "N m/A", "Appendix B")
+    resistance: float = param("R_a", "ohm", "Appendix B")
+    inductance: float = param("L_a", "H", "Appendix B")
+    back_emf: float = param("K_b", "V s/rad", "Appendix B")
+    rotor_inertia: float = param("J_m", "kg m^2", "Appendix B", "nonnegative")
+    viscous: float = param("b", "N m s/rad", "Appendix B", "nonnegative")
+    screw_ratio: float = param("r", "rad/m", "Appendix B: 2 pi / 5 mm lead")
+
+
+@dataclass(frozen=True)
+class Control(_Section):
+    """The model-based controller (eq. 9-13) and its derivative filter."""
+
+    section: ClassVar[str] = "control"
+    natural_frequency: float = param("omega", "rad/s", "section 4: K_p = 3364 = omega^2")
+    damping_ratio: float = param("zeta", "-", "section 4: critical damping, K_d = 116 = 2 zeta omega")
+    filter_hz: float = param("f_f", "Hz", "section 4 and Fig. 5: derivative filter at 100 Hz (or 200)")
+    rate_hz: float = param("f_s", "Hz", "chosen: 10 kHz, 17x the electrical pole R_a/L_a")
+
+
+@dataclass(frozen=True)
+class Limits(_Section):
+    """Drive limits on the motor voltage and current magnitudes (inf: none)."""
+
+    section: ClassVar[str] = "limits"
+    voltage: float = param("v_max", "V", "chosen: the paper has none", "limit")
+    current: float = param("i_max", "A", "chosen: the paper has none", "limit")
+
+
+@dataclass(frozen=True)
+class Simulation(_Section):
+    """How the closed loop is integrated."""
+
+    section: ClassVar[str] = "simulation"
+    substeps: int = param("n", "-", "chosen: RK4 steps of the plant per control period", "count")
+    record_hz: float = param("f_rec", "Hz", "chosen: rate of the written time series")
+
+
+@dataclass(frozen=True)
+class Workspace(_Section):
+    """The declared workspace: poses the platform must reach with J well-conditioned."""
+
+    section: ClassVar[str] = "workspace"
+    heave: Range = param("z", "m", "chosen: the paper trajectory with 10 % margin", "range")
+    roll: Range = param("phi", "rad", "chosen: the paper trajectory with 10 % margin", "range")
+    pitch: Range = param("theta", "rad", "chosen: the paper trajectory with 13 % margin", "range")
+
+
+@dataclass(frozen=True)
+class Trajectory(_Section):
+    """The command of eq. 14: z_c1 + z_c0 sin(w1 t + phi1), phi_c0 sin(w2 t + phi2), ..."""
+
+    section: ClassVar[str] = "trajectory"
+    heave_offset: float = param("z_c1", "m", "chosen: 0, the neutral pose (not given)", "real")
+    heave_amplitude: float = param("z_c0", "m", "section 4", "nonnegative")
+    roll_amplitude: float = param("phi_c0", "rad", "section 4: 20 deg", "nonnegative")
+    pitch_amplitude: float = param("theta_c0", "rad", "section 4: 15 deg", "nonnegative")
+    heave_frequency: float = param("omega_1", "rad/s", "section 4", "nonnegative")
+    attitude_frequency: float = param("omega_2", "rad/s", "section 4", "nonnegative")
+    phases: Vector = param("phi_1..3", "rad", "section 4: pi/2, pi/6, pi/3", "phases")
+
+
+SECTIONS: dict[str, type[_Section]] = {
+    cls.section: cls
+    for cls in (
+        Payload,
+        Geometry,
+        Synchronizer,
+        Pneumatic,
+        Legs,
+        Motor,
+        Control,
+        Limits,
+        Simulation,
+        Workspace,
+        Trajectory,
+    )
+}
+
+
+@dataclass(frozen=True)
+class Params:
+    """All parameters of one platform; ``Params.preset("paper")`` or ``Params.from_toml(path)``."""
+
+    gravity: float = param("g", "m/s^2", "standard gravity; z points down")
+    payload: Payload = field(metadata={"kind": "section"})
+    geometry: Geometry = field(metadata={"kind": "section"})
+    synchronizer: Synchronizer = field(metadata={"kind": "section"})
+    pneumatic: Pneumatic = field(metadata={"kind": "section"})
+    legs: Legs = field(metadata={"kind": "section"})
+    motor: Motor = field(metadata={"kind": "section"})
+    control: Control = field(metadata={"kind": "section"})
+    limits: Limits = field(metadata={"kind": "section"})
+    simulation: Simulation = field(metadata={"kind": "section"})
+    workspace: Workspace = field(metadata={"kind": "section"})
+    trajectory: Trajectory = field(metadata={"kind": "section"})
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "gravity", _check_value("gravity", self.gravity, "positive"))
+        for name, cls in SECTIONS.items():
+            if not isinstance(getattr(self, name), cls):
+                raise ParameterError(f"{name}: must be a {cls.__name__}, got {type(getattr(self, name)).__name__}")
+        self._check_geometry()
+        if not self.control.filter_hz < self.control.rate_hz / 2:
+            raise ParameterError(
+                f"control.filter_hz: {self.control.filter_hz} Hz must be below half of control.rate_hz "
+                f"({self.control.rate_hz} Hz)"
+            )
+
+    def _check_geometry(self) -> None:
+        """Strokes cover neutral, and J is far from singular there."""
+        g = self.geometry
+        if not g.leg_length_min < g.leg_length_max:
+            raise ParameterError(
+                f"geometry.leg_length_min: {g.leg_length_min} m must be below leg_length_max ({g.leg_length_max} m)"
+            )
+        a, b = np.array(g.platform_joints), np.array(g.base_joints)
+        legs = a - b  # u_i − b_i at neutral (p = 0, R = I)
+        lengths = np.linalg.norm(legs, axis=1)
+        for i, length in enumerate(lengths):
+            if not g.leg_length_min <= length <= g.leg_length_max:
+                raise ParameterError(
+                    f"geometry.base_joints: leg {i + 1} is {length:.4g} m long at neutral, outside the stroke "
+                    f"[{g.leg_length_min}, {g.leg_length_max}] m"
+                )
+        n = legs / lengths[:, None]
+        # J at neutral: l̇_i = n_i · (ż e_z + φ̇ e_x × a_i + θ̇ e_y × a_i)
+        J = np.column_stack([n[:, 2], np.einsum("ij,ij->i", n, np.cross([1, 0, 0], a)), np.einsum("ij,ij->i", n, np.cross([0, 1, 0], a))])
+        if np.linalg.cond(J) > 1e6:
+            raise ParameterError(
+                f"geometry.base_joints: the Jacobian J = dl/dx is singular at neutral (condition {np.linalg.cond(J):.3g})"
+            )
+
+    # -- construction ------------------------------------------------------------------------
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], source: str = "<dict>") -> Params:
+        """Build from the nested mapping of a TOML file; errors name ``source`` and the key."""
+        try:
+            return cls._from_dict(data)
+        except ParameterError as error:
+            raise ParameterError(f"{source}: {error}") from None
+
+    @classmethod
+    def _from_dict(cls, data: dict[str, Any]) -> Params:
+        if not isinstance(data, dict):
+            raise ParameterError(f"expected a table of sections, got {type(data).__name__}")
+        top = {"gravity"} | set(SECTIONS)
+        _check_keys("", data, top)
+        kwargs: dict[str, Any] = {"gravity": data["gravity"]}
+        for name, section_cls in SECTIONS.items():
+            table = data[name]
+            if not isinstance(table, dict):
+                raise ParameterError(f"{name}: must be a table [{name}], got {table!r}")
+            names = {f.name for f in dataclasses.fields(section_cls)}  # type: ignore[arg-type]
+            _check_keys(name, table, names)
+            kwargs[name] = section_cls(**table)
+        return cls(**kwargs)
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> Params:
+        """Read a platform file; errors name the file and the key."""
+        path = Path(path)
+        try:
+            text = path.read_text(encoding="utf-8")
+        except OSError as error:
+            raise ParameterError(f"{path}: cannot read: {error.strerror}") from None
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as error:
+            raise ParameterError(f"{path}: not valid TOML: {error}") from None
+        return cls.from_dict(data, source=str(path))
+
+    @classmethod
+    def preset(cls, name: str) -> Params:
+        """A platform file shipped with motionbase, e.g. ``"paper"``."""
+        names = preset_names()
+        if name not in names:
+            hint = _nearest(name, names)
+            raise ParameterError(f"unknown preset {name!r}{hint}; presets: {', '.join(names)}")
+        with resources.as_file(resources.files("motionbase") / "presets" / f"{name}.toml") as path:
+            return cls.from_toml(path)
+
+    # -- export ------------------------------------------------------------------------------
+
+    def to_dict(self) -> dict[str, Any]:
+        """The nested mapping of the TOML file (tuples as lists)."""
+
+        def plain(value: Any) -> Any:
+            return [plain(v) for v in value] if isinstance(value, tuple) else value
+
+        out: dict[str, Any] = {"gravity": self.gravity}
+        for name in SECTIONS:
+            section = getattr(self, name)
+            out[name] = {f.name: plain(getattr(section, f.name)) for f in dataclasses.fields(section)}
+        return out
+
+    def to_toml(self) -> str:
+        """The parameters as a TOML document that ``from_toml`` reads back identically."""
+
+        def literal(value: Any) -> str:
+            if isinstance(value, list):
+                return "[" + ", ".join(literal(v) for v in value) + "]"
+            if isinstance(value, float) and math.isinf(value):
+                return "inf" if value > 0 else "-inf"
+            return repr(value)
+
+        data = self.to_dict()
+        lines = [f"gravity = {literal(data.pop('gravity'))}"]
+        for name, table in data.items():
+            lines += ["", f"[{name}]"] + [f"{key} = {literal(value)}" for key, value in table.items()]
+        return "\n".join(lines) + "\n"
+
+    def get(self, key: str) -> Any:
+        """The value at a dotted key, e.g. ``params.get("motor.resistance")``."""
+        value: Any = self
+        for part in key.split("."):
+            value = getattr(value, part)
+        return value
+
+    def replace(self, **changes: Any) -> Params:
+        """A copy with dotted keys changed, e.g. ``params.replace(**{"payload.mass": 4200.0})``."""
+        data = self.to_dict()
+        for key, value in changes.items():
+            *sections, name = key.split(".")
+            table = data
+            for part in sections:
+                table = table[part]
+            if name not in table:
+                raise ParameterError(f"{key}: unknown key{_nearest(key, _all_keys())}")
+            table[name] = value
+        return Params.from_dict(data, source="<replace>")
+
+    def vector(self, layout: tuple[tuple[str, int, int], ...]) -> np.ndarray:
+        """The flat kernel parameter vector in ``layout`` order (matrices row by row)."""
+        return np.concatenate([np.ravel(np.asarray(self.get(key), dtype=np.float64)) for key, _, _ in layout])
+
+
+def _all_keys() -> list[str]:
+    keys = ["gravity"]
+    for name, cls in SECTIONS.items():
+        keys += [f"{name}.{f.name}" for f in dataclasses.fields(cls)]  # type: ignore[arg-type]
+    return keys
+
+
+def _nearest(name: str, candidates: Any) -> str:
+    match = difflib.get_close_matches(name, list(candidates), n=1, cutoff=0.6)
+    return f" (did you mean {match[0]!r}?)" if match else ""
+
+
+def _check_keys(section: str, table: dict[str, Any], allowed: set[str]) -> None:
+    prefix = f"{section}." if section else ""
+    for key in table:
+        if key not in allowed:
+            raise ParameterError(f"{prefix}{key}: unknown key{_nearest(key, allowed)}")
+    for key in sorted(allowed - set(table)):
+        raise ParameterError(f"{prefix}{key}: missing")
+
+
+def preset_names() -> list[str]:
+    """The platform files shipped in ``motionbase/presets``."""
+    folder = resources.files("motionbase") / "presets"
+    return sorted(p.name.removesuffix(".toml") for p in folder.iterdir() if p.name.endswith(".toml"))
