@@ -1,0 +1,67 @@
+"""Shared fixtures: the paper platform, seeded random states across its workspace."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import motionbase as mb
+from motionbase import _kernels
+
+SEED = 20261213
+
+
+@pytest.fixture(scope="session")
+def params() -> mb.Params:
+    return mb.Params.preset("paper")
+
+
+@pytest.fixture(scope="session")
+def p(params) -> np.ndarray:
+    """The flat kernel parameter vector of the paper platform."""
+    return params.vector(_kernels.PARAM_LAYOUT)
+
+
+@pytest.fixture(scope="session")
+def platform(params) -> mb.Platform:
+    return mb.Platform(params)
+
+
+@pytest.fixture(scope="session")
+def plant(params) -> mb.Plant:
+    return mb.Plant(params)
+
+
+@pytest.fixture(scope="session")
+def model():
+    """The CasADi model factory (interpreted)."""
+    from model.factory import Model
+
+    return Model()
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    return np.random.default_rng(SEED)
+
+
+def random_poses(params: mb.Params, rng: np.random.Generator, n: int) -> np.ndarray:
+    """Poses drawn uniformly from the declared workspace box."""
+    w = params.workspace
+    low = np.array([w.heave[0], w.roll[0], w.pitch[0]])
+    high = np.array([w.heave[1], w.roll[1], w.pitch[1]])
+    return rng.uniform(low, high, size=(n, 3))
+
+
+def random_states(params: mb.Params, rng: np.random.Generator, n: int):
+    """Poses, rates (0.5 m/s, 1 rad/s) and accelerations (5 m/s², 10 rad/s²)."""
+    x = random_poses(params, rng, n)
+    xd = rng.normal(size=(n, 3)) * [0.5, 1.0, 1.0]
+    xdd = rng.normal(size=(n, 3)) * [5.0, 10.0, 10.0]
+    return x, xd, xdd
+
+
+def rel_diff(a, b) -> float:
+    """max |a − b| / max |b|: a relative difference robust to zero entries."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    return float(np.max(np.abs(a - b)) / max(np.max(np.abs(b)), 1e-300))

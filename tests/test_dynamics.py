@@ -1,0 +1,159 @@
+"""Dynamics: M SPD, Lagrange (SymPy) = Kane (CasADi) = Newton-Euler, energy, massless legs, errata."""
+
+import numpy as np
+import pytest
+import sympy as sp
+from scipy.integrate import solve_ivp
+
+import motionbase as mb
+from tests.conftest import random_states, rel_diff
+
+LEVELS = {"controller": {}, "motors": {"rotors": True}, "plant": {"rotors": True, "legs": True}}
+
+
+def _casadi_level(model, level):
+    return {"controller": model.controller_model, "motors": model.motor_model, "plant": model.plant_model}[level]
+
+
+@pytest.mark.parametrize("level", LEVELS)
+def test_mass_matrix_symmetric_positive_definite(model, params, p, level):
+    x, _, _ = random_states(params, np.random.default_rng(1), 1000)
+    M = np.array([np.array(_casadi_level(model, level).mass_matrix(xi, p)) for xi in x])
+    assert np.max(np.abs(M - M.transpose(0, 2, 1))) <= 1e-12 * np.max(np.abs(M))
+    assert np.min(np.linalg.eigvalsh(M)) > 0
+
+
+@pytest.mark.parametrize("level", LEVELS)
+def test_lagrange_equals_kane(model, params, p, level):
+    """Two derivations from one geometry: SymPy's Lagrange equations and CasADi's Kane form."""
+    from model.lagrange import derive, lambdify
+
+    d = derive(**LEVELS[level])
+    reference = lambdify(d, d.M, d.V, d.G, d.F)
+    dyn = _casadi_level(model, level)
+    worst = 0.0
+    for x, xd, _ in zip(*random_states(params, np.random.default_rng(2), 50)):
+        M, V, G, F = reference(x, xd, p)
+        ours = [dyn.mass_matrix(x, p), dyn.velocity_terms(x, xd, p), dyn.gravity(x, p), dyn.friction(x, xd, p)]
+        worst = max(worst, *(rel_diff(np.array(a), b) for a, b in zip(ours, [M, V, G, F])))
+    assert worst < 1e-12
+
+
+def test_newton_euler_equals_lagrange(model, params, p):
+    from model.newton_euler import newton_euler_acceleration
+
+    ne = newton_euler_acceleration()
+    rng = np.random.default_rng(3)
+    worst = 0.0
+    for x, xd, _ in zip(*random_states(params, rng, 1000)):
+        F_a = rng.normal(12e3, 5e3, size=3)
+        worst = max(worst, rel_diff(np.array(ne(x, xd, F_a, p)[0]), np.array(model.forward_dynamics(x, xd, F_a, p))))
+    print(f"Newton-Euler vs Lagrange: max relative difference in xdd {worst:.2e}")
+    assert worst < 1e-10
+
+
+def _frictionless(params):
+    return params.replace(
+        **{
+            "legs.viscous": 0.0,
+            "legs.coulomb": 0.0,
+            "pneumatic.damping": 0.0,
+            "pneumatic.coulomb": 0.0,
+            "motor.viscous": 0.0,
+        }
+    )
+
+
+def test_energy_conserved_without_friction_and_current(model, params):
+    """Complete plant, currents held at zero, no friction: T + U constant over 1 s."""
+    frictionless = _frictionless(params)
+    plant = mb.Plant(frictionless)
+    p = frictionless.vector(mb._kernels.PARAM_LAYOUT)
+
+    def mechanics(_t, y):
+        return plant.rhs(np.concatenate([y, np.zeros(3)]), np.zeros(3))[:6]
+
+    y0 = np.array([0.05, 0.1, -0.08, 0.3, -0.6, 0.5])
+    sol = solve_ivp(mechanics, (0.0, 1.0), y0, method="DOP853", rtol=1e-13, atol=1e-13, dense_output=True)
+    assert sol.success
+    energy = np.array([float(model.plant_energy(np.concatenate([sol.sol(t), np.zeros(3)]), p)) for t in np.linspace(0, 1, 51)])
+    kinetic0 = energy[0] - float(model.plant_energy(np.concatenate([y0[:3], np.zeros(6)]), p))
+    drift = np.max(np.abs(energy - energy[0]))
+    print(f"energy drift over 1 s: {drift / abs(energy[0]):.2e} of E, {drift / kinetic0:.2e} of T(0)")
+    assert drift < 1e-8 * abs(energy[0])
+    assert drift < 1e-8 * kinetic0
+
+
+def test_massless_legs_plant_is_the_controller_model(params):
+    """With the legs' masses zero, the plant's ẍ is what the controller model's inverse dynamics inverts."""
+    massless = params.replace(
+        **{"legs.cylinder_mass": 0.0, "legs.rod_mass": 0.0, "legs.cylinder_inertia": 0.0, "legs.rod_inertia": 0.0}
+    )
+    plant, platform = mb.Plant(massless), mb.Platform(massless)
+    rng = np.random.default_rng(4)
+    worst = 0.0
+    for x, xd, _ in zip(*random_states(params, rng, 200)):
+        current = rng.normal(20.0, 30.0, size=3)
+        xdd = plant.rhs(np.concatenate([x, xd, current]), np.zeros(3))[3:6]
+        i, _ = platform.motor_inverse_dynamics(x, xd, xdd)
+        worst = max(worst, rel_diff(i, current))
+    assert worst < 1e-10
+    # and the legs do matter in the complete plant
+    state = np.concatenate([x, xd, current])
+    assert rel_diff(mb.Plant(params).rhs(state, np.zeros(3))[3:6], plant.rhs(state, np.zeros(3))[3:6]) > 1e-3
+
+
+# -- errata of SPEC §4, checked -------------------------------------------------------------
+
+
+def test_erratum_1_angular_velocity_map():
+    """ω^m from Rᵀ Ṙ is [φ̇, θ̇ cos φ, −θ̇ sin φ], not A.3a's [φ̇, θ̇, −θ̇ tan φ]."""
+    from model.geometry import SYMPY, body_rates
+    from model.lagrange import coordinates
+
+    x, xd = coordinates()
+    omega = sp.simplify(body_rates(x, xd, SYMPY))
+    phi, phid, thetad = x[1], xd[1], xd[2]
+    assert sp.simplify(omega - sp.Matrix([phid, thetad * sp.cos(phi), -thetad * sp.sin(phi)])) == sp.zeros(3, 1)
+
+
+def test_erratum_2_motor_inertia(model, platform, params, p):
+    """Eq. 8: the rotors add Jᵀ diag(J_m r²) J (symmetric), not Jᵀ diag(J_m r²) J⁻¹."""
+    x = np.array([0.1, 0.2, -0.1])
+    J = platform.jacobian(x)
+    reflected = params.motor.rotor_inertia * params.motor.screw_ratio**2
+    added = np.array(model.motor_model.mass_matrix(x, p)) - platform.mass_matrix(x)
+    assert rel_diff(added, reflected * J.T @ J) < 1e-12
+    assert rel_diff(added, reflected * J.T @ np.linalg.inv(J)) > 0.1
+
+
+def test_erratum_3_joint_space_bias(platform, params, rng):
+    """Eq. 5: M* l̈ + V* + G* = F_a holds with V* = J⁻ᵀ (V − M J⁻¹ J̇ ẋ), not J⁻ᵀ (V − M J̇ ẋ)."""
+    for x, xd, xdd in zip(*random_states(params, rng, 20)):
+        J, M = platform.jacobian(x), platform.mass_matrix(x)
+        jdot_xd = platform.jacobian_rate(x, xd)
+        lddot = J @ xdd + jdot_xd
+        bias = platform.bias(x, xd)  # V + G + F_fr
+        M_star = np.linalg.solve(J.T, M) @ np.linalg.inv(J)
+        exact = M_star @ lddot + np.linalg.solve(J.T, bias - M @ np.linalg.solve(J, jdot_xd))
+        printed = M_star @ lddot + np.linalg.solve(J.T, bias - M @ jdot_xd)
+        F_a = platform.leg_forces(x, xd, xdd)
+        assert rel_diff(exact, F_a) < 1e-12
+    assert rel_diff(printed, F_a) > 1e-6
+
+
+def test_erratum_7_newton_euler_matrix_not_symmetric(params, p):
+    """A.4a stacks a Newton row and two Euler rows: a valid A(x) ẍ = b, but A is not M."""
+    from model.newton_euler import newton_euler_acceleration
+
+    A = np.array(newton_euler_acceleration()(np.array([0.1, 0.2, -0.1]), np.zeros(3), np.zeros(3), p)[1])
+    assert np.max(np.abs(A - A.T)) > 1e-3 * np.max(np.abs(A))
+
+
+def test_erratum_6_and_9_static_leg_loads(platform, params):
+    """At neutral the legs carry (m + m_sync) g − F_const, shared equally (legs vertical, CoM over p)."""
+    weight = (params.payload.mass + params.synchronizer.gravity_mass) * params.gravity
+    F = platform.leg_forces(np.zeros(3), np.zeros(3), np.zeros(3))
+    assert np.allclose(F, (weight - params.pneumatic.force) / 3, rtol=1e-12)
+    balanced = mb.Platform(params.replace(**{"pneumatic.force": weight}))
+    assert np.max(np.abs(balanced.leg_forces(np.zeros(3), np.zeros(3), np.zeros(3)))) < 1e-9
