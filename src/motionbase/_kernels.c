@@ -92,26 +92,34 @@ static PyArrayObject *as_float64(PyObject *obj, const char *kernel, const char *
         PyErr_Format(PyExc_TypeError, "%s: %s must be an array of real numbers, got None", kernel, arg);
         return NULL;
     }
+    PyArrayObject *a = (PyArrayObject *)obj;
     if (PyArray_Check(obj)) {
-        PyArrayObject *a = (PyArrayObject *)obj;
         if (PyArray_TYPE(a) == NPY_DOUBLE && PyArray_IS_C_CONTIGUOUS(a) && PyArray_ISALIGNED(a)) {
             Py_INCREF(obj);
             return a;
         }
-        if (!PyArray_ISNUMBER(a) || PyArray_ISCOMPLEX(a)) {
-            PyErr_Format(PyExc_TypeError, "%s: %s must be real numbers, got an array of dtype %R", kernel,
-                         arg, (PyObject *)PyArray_DESCR(a));
-            return NULL;
-        }
-    }
-    PyObject *a = PyArray_FromAny(obj, PyArray_DescrFromType(NPY_DOUBLE), 0, 0,
-                                  NPY_ARRAY_C_CONTIGUOUS | NPY_ARRAY_ALIGNED, NULL);
-    if (a == NULL) {
+        Py_INCREF(obj);
+    } else if ((a = (PyArrayObject *)PyArray_FROM_O(obj)) == NULL) { /* lists, scalars */
         PyErr_Clear();
         PyErr_Format(PyExc_TypeError, "%s: %s must be an array of real numbers, got %.100s", kernel, arg,
                      Py_TYPE(obj)->tp_name);
+        return NULL;
     }
-    return (PyArrayObject *)a;
+    if (!PyArray_ISNUMBER(a) && !PyArray_ISBOOL(a)) {
+        PyErr_Format(PyExc_TypeError, "%s: %s must be real numbers, got %.100s of dtype %R", kernel, arg,
+                     Py_TYPE(obj)->tp_name, (PyObject *)PyArray_DESCR(a));
+        Py_DECREF(a);
+        return NULL;
+    }
+    if (PyArray_ISCOMPLEX(a)) {
+        PyErr_Format(PyExc_TypeError, "%s: %s must be real numbers, got complex values", kernel, arg);
+        Py_DECREF(a);
+        return NULL;
+    }
+    PyArrayObject *converted = (PyArrayObject *)PyArray_FromArray(a, PyArray_DescrFromType(NPY_DOUBLE),
+                                                                   NPY_ARRAY_C_CONTIGUOUS | NPY_ARRAY_ALIGNED);
+    Py_DECREF(a);
+    return converted;
 }
 
 /* Check that `a` holds one (n,) or a batch (N, n) of length-n vectors; returns N (-1 alone). */

@@ -1,0 +1,200 @@
+"""The compiled kernels: agreement three ways, staleness, strict compilation, the binding's checks."""
+
+import difflib
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import motionbase as mb
+from motionbase import _kernels
+from tests.conftest import random_states
+
+ROOT = Path(__file__).resolve().parents[1]
+N_CASES = 25
+
+
+@pytest.fixture(scope="module")
+def reference(p, params):
+    from tests.reference import SymPyReference
+
+    return SymPyReference(p, params)
+
+
+def _inputs(name, params, platform, rng):
+    """Plausible arguments for each kernel input, by name."""
+    x, xd, xdd = (a[0] for a in random_states(params, rng, 1))
+    current = rng.normal(15.0, 40.0, size=3)
+    values = {
+        "x": x,
+        "xd": xd,
+        "xdd": xdd,
+        "l": platform.leg_lengths(x),
+        "guess": x + rng.normal(scale=0.02, size=3),
+        "state": np.concatenate([x, xd, current]),
+        "v": rng.normal(0.0, 300.0, size=3),
+        "h": np.array([1e-4]),
+        "ld": platform.jacobian(x) @ xd,
+        "command": np.concatenate([x + rng.normal(scale=0.05, size=3), xd, xdd]),
+        "use_filter": np.array([float(rng.integers(2))]),
+        "controller_state": np.concatenate(
+            [x + rng.normal(scale=1e-4, size=3), x, xd, xdd, current + rng.normal(scale=1.0, size=3)]
+        ),
+    }
+    return [values[arg] for arg, _, _ in _kernels.SIGNATURES[name][0][:-1]]
+
+
+def _close(a, b, tol=1e-12):
+    a, b = np.asarray(a, float).ravel(), np.asarray(b, float).ravel()
+    scale = max(np.max(np.abs(b)), 1.0)
+    return float(np.max(np.abs(a - b)) / scale)
+
+
+@pytest.mark.parametrize("name", sorted(_kernels.SIGNATURES))
+def test_compiled_equals_casadi_equals_sympy(name, platform, params, p, model, reference, rng):
+    compiled = getattr(platform._model, name)
+    interpreted = next(k for k in model.kernels() if k.name() == f"mb_{name}")
+    lambdified = getattr(reference, name)
+    worst_casadi = worst_sympy = 0.0
+    for _ in range(N_CASES):
+        args = _inputs(name, params, platform, rng)
+        ours = compiled(*args)
+        ours = ours if isinstance(ours, tuple) else (ours,)
+        casadi_out = interpreted(*args, p)
+        casadi_out = casadi_out if isinstance(casadi_out, tuple) else (casadi_out,)
+        sympy_out = lambdified(*args)
+        sympy_out = sympy_out if isinstance(sympy_out, tuple) else (sympy_out,)
+        # matrices leave CasADi transposed (row-major in C)
+        casadi_out = [np.array(c).T if np.ndim(o) == 2 else np.array(c) for c, o in zip(casadi_out, ours)]
+        for a, b, c in zip(ours, casadi_out, sympy_out):
+            worst_casadi = max(worst_casadi, _close(a, b))
+            worst_sympy = max(worst_sympy, _close(a, c))
+    print(f"{name}: compiled vs CasADi {worst_casadi:.1e}, vs SymPy {worst_sympy:.1e}")
+    assert worst_casadi < 1e-12
+    assert worst_sympy < 1e-12
+
+
+def test_generated_code_is_current(tmp_path):
+    from codegen.generate import generate
+
+    for fresh in generate(tmp_path):
+        committed = ROOT / "generated" / fresh.name
+        assert committed.exists(), f"generated/{fresh.name} is missing: run `make codegen`"
+        new, old = fresh.read_text(), committed.read_text()
+        if new != old:
+            diff = "".join(list(difflib.unified_diff(old.splitlines(True), new.splitlines(True), str(committed), "fresh"))[:60])
+            pytest.fail(f"generated/{fresh.name} is stale: run `make codegen`\n{diff}")
+
+
+def test_codegen_is_deterministic(tmp_path):
+    from codegen.generate import generate
+
+    first = {f.name: f.read_bytes() for f in generate(tmp_path / "a")}
+    second = {f.name: f.read_bytes() for f in generate(tmp_path / "b")}
+    assert first == second
+    for text in first.values():
+        assert b"Do not edit" in text and str(tmp_path).encode() not in text
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
+def test_generated_c_compiles_strictly(tmp_path):
+    obj = tmp_path / "mb_kernels.o"
+    cmd = ["gcc", "-std=c99", "-Wall", "-Wextra", "-Werror", "-O1", "-c", str(ROOT / "generated/mb_kernels.c"), "-o", str(obj)]
+    result = subprocess.run(cmd, capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    symbols = subprocess.run(["nm", "--defined-only", str(obj)], capture_output=True, text=True).stdout.split()
+    for name in _kernels.SIGNATURES:
+        assert f"mb_{name}" in symbols, f"mb_{name} not exported"
+
+
+def test_runtime_needs_neither_casadi_nor_sympy():
+    code = """
+import sys
+class Block:
+    def find_spec(self, name, path=None, target=None):
+        if name.split('.')[0] in ('casadi', 'sympy'):
+            raise ImportError('blocked: ' + name)
+sys.meta_path.insert(0, Block())
+import numpy as np
+import motionbase as mb
+plat = mb.Platform(mb.Params.preset('paper'))
+plat.leg_forces(np.zeros(3), np.zeros(3), np.zeros(3))
+plat.forward_kinematics(plat.leg_lengths(np.array([0.1, 0.1, 0.1])))
+mb.Plant(plat.params).rhs(np.zeros(9), np.zeros(3))
+print('ok')
+"""
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert result.returncode == 0 and result.stdout.strip() == "ok", result.stderr
+
+
+# -- the binding's checks ------------------------------------------------------------------
+
+
+def test_batches_and_out(platform, params, rng):
+    x = random_states(params, rng, 5)[0]
+    out = np.empty((5, 3))
+    result = platform.leg_lengths(x, out=out)
+    assert result is out
+    assert np.array_equal(out, np.array([platform.leg_lengths(xi) for xi in x]))
+    J = platform.jacobian(x)
+    assert J.shape == (5, 3, 3)
+    i, v = platform.motor_inverse_dynamics(x, np.zeros(3), np.zeros((5, 3)))  # broadcasting a single row
+    assert i.shape == v.shape == (5, 3)
+
+
+def test_lists_and_integers_are_converted(platform):
+    assert np.array_equal(platform.leg_lengths([0, 0, 0]), platform.leg_lengths(np.zeros(3)))
+
+
+@pytest.mark.parametrize(
+    "bad, error, match",
+    [
+        (np.zeros(2), ValueError, r"shape \(3,\) or \(N, 3\)"),
+        (np.zeros((2, 2, 3)), ValueError, "shape"),
+        (np.array([0.0, np.nan, 0.0]), ValueError, "NaN or inf"),
+        (np.array([np.inf, 0.0, 0.0]), ValueError, "NaN or inf"),
+        (np.zeros(3, dtype=complex), TypeError, "real numbers"),
+        ("abc", TypeError, "real numbers"),
+        (None, TypeError, "got None"),
+        ([0.0, None, 0.0], TypeError, "real numbers"),
+        (object(), TypeError, "real numbers"),
+    ],
+)
+def test_bad_inputs_raise_with_a_message(platform, bad, error, match):
+    with pytest.raises(error, match=match):
+        platform.leg_lengths(bad)
+
+
+def test_bad_out(platform):
+    with pytest.raises(ValueError, match="out"):
+        platform.leg_lengths(np.zeros(3), out=np.empty(4))
+    with pytest.raises(TypeError, match="out"):
+        platform.leg_lengths(np.zeros(3), out=np.empty(3, dtype=np.float32))
+    with pytest.raises(TypeError, match="out"):
+        platform.leg_lengths(np.zeros(3), out=np.empty(6)[::2])
+    with pytest.raises(TypeError, match="tuple of 2"):
+        platform.motor_inverse_dynamics(np.zeros(3), np.zeros(3), np.zeros(3), out=np.empty(3))
+
+
+def test_mismatched_batches(platform):
+    with pytest.raises(ValueError, match="batch sizes differ"):
+        platform.leg_forces(np.zeros((2, 3)), np.zeros((3, 3)), np.zeros(3))
+
+
+def test_wrong_argument_count(platform):
+    with pytest.raises(TypeError, match="takes 3 array"):
+        platform._model.leg_forces(np.zeros(3), np.zeros(3))
+
+
+def test_non_contiguous_input_is_read_correctly(platform, params, rng):
+    x = random_states(params, rng, 6)[0]
+    strided = np.asfortranarray(x)[::2]
+    assert np.array_equal(platform.leg_lengths(strided), platform.leg_lengths(np.ascontiguousarray(strided)))
+
+
+def test_platform_rejects_non_params():
+    with pytest.raises(TypeError, match="motionbase.Params"):
+        mb.Platform({"payload": {}})
