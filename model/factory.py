@@ -144,7 +144,7 @@ class Model:
         return self.P["motor.back_emf"] * self.P["motor.screw_ratio"] * (self.J(x, p) @ xd)  # K_b r l̇
 
     def _current_command(self, x: ca.SX, xd: ca.SX, xdd: ca.SX, p: ca.SX) -> ca.SX:
-        """i = J⁻ᵀ τ / (r K_a) with τ from the controller model with motors (eq. 8, 11-13)."""
+        """I = J⁻ᵀ τ / (r K_a) with τ from the controller model with motors (eq. 8, 11-13)."""
         mot = self.motor_model
         tau = mot.mass_matrix(x, p) @ xdd + mot.bias(x, xd, p)
         return ca.solve(self.J(x, p).T, tau) / (self.P["motor.screw_ratio"] * self.P["motor.torque_constant"])

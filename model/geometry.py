@@ -8,13 +8,14 @@ of both libraries already share ``@``, ``.T`` and ``[i, j]``.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 import casadi as ca
 import sympy as sp
 
-from model.layout import PARAM_LAYOUT, PARAM_OFFSETS, N_PARAMS
+from model.layout import N_PARAMS, PARAM_LAYOUT, PARAM_OFFSETS
 
 
 @dataclass(frozen=True)
@@ -29,6 +30,7 @@ class Backend:
     jacobian: Callable[[Any, Any], Any]
 
     def column(self, items: list[Any]) -> Any:
+        """A column vector of ``items``."""
         return self.matrix([[item] for item in items])
 
     def row(self, matrix: Any, i: int) -> Any:
@@ -91,7 +93,7 @@ class Parameters:
             elif symbol == "I_c":
                 values[key] = sp.Matrix(3, 3, lambda i, j: sp.Symbol(f"I_{axes[i]}{axes[j]}", real=True))
             else:  # one row per leg: a_1 = (a_1x, a_1y, a_1z)
-                values[key] = sp.Matrix(3, 3, lambda i, j: sp.Symbol(f"{symbol}_{i + 1}{axes[j]}", real=True))
+                values[key] = sp.Matrix(3, 3, lambda i, j, s=symbol: sp.Symbol(f"{s}_{i + 1}{axes[j]}", real=True))
         return cls(values)
 
     def flat(self) -> list[Any]:
@@ -112,10 +114,12 @@ def rotation(phi: Any, theta: Any, be: Backend) -> Any:
 
 
 def cross(a: Any, b: Any, be: Backend) -> Any:
+    """The cross product a × b of two 3-vectors."""
     return be.column([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
 def dot(a: Any, b: Any) -> Any:
+    """The scalar product aᵀ b of two column vectors."""
     return (a.T @ b)[0, 0]
 
 
@@ -134,6 +138,7 @@ class Pose:
         self.units = [v / length for v, length in zip(legs, self.lengths)]
 
     def leg_lengths(self) -> Any:
+        """The leg lengths as a column vector."""
         return self.be.column(self.lengths)
 
     def jacobian(self) -> Any:
@@ -174,7 +179,14 @@ def bodies(x: Any, xd: Any, P: Parameters, be: Backend, *, rotors: bool, legs: b
     ]
     rates = pose.jacobian() @ xd
     if rotors:  # rotor speed ω_m = r l̇ (eq. 7)
-        out += [Body(f"rotor {i + 1}", be.matrix([[P["motor.rotor_inertia"]]]), be.column([P["motor.screw_ratio"] * rates[i]])) for i in range(3)]
+        out += [
+            Body(
+                f"rotor {i + 1}",
+                be.matrix([[P["motor.rotor_inertia"]]]),
+                be.column([P["motor.screw_ratio"] * rates[i]]),
+            )
+            for i in range(3)
+        ]
     if legs:
         # Cylinder (CoM at b + c_cyl n) and rod (CoM at u − c_rod n) turn with ω = n × ṅ; as
         # n ⊥ ṅ, |ω| = |ṅ|, so the cylinder's translation and both rotations are one term in ṅ.
@@ -192,6 +204,7 @@ def bodies(x: Any, xd: Any, P: Parameters, be: Backend, *, rotors: bool, legs: b
 
 
 def kinetic_energy(body_list: list[Body]) -> Any:
+    """T = Σ ½ wᵀ W w over the body terms."""
     return sum(dot(b.velocity, b.metric @ b.velocity) / 2 for b in body_list)
 
 
@@ -222,5 +235,7 @@ def friction(x: Any, xd: Any, P: Parameters, be: Backend, *, rotors: bool) -> An
     ]
     if rotors:  # motor viscous torque b ω_m reflected to the leg: b r² l̇
         leg = [f + P["motor.viscous"] * P["motor.screw_ratio"] ** 2 * rates[i] for i, f in enumerate(leg)]
-    pneumatic = P["pneumatic.damping"] * xd[0] + P["pneumatic.coulomb"] * be.tanh(xd[0] / P["pneumatic.coulomb_smoothing"])
+    pneumatic = P["pneumatic.damping"] * xd[0] + P["pneumatic.coulomb"] * be.tanh(
+        xd[0] / P["pneumatic.coulomb_smoothing"]
+    )
     return J.T @ be.column(leg) + be.column([pneumatic, 0, 0])

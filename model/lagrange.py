@@ -35,6 +35,7 @@ class Derivation:
 
 
 def coordinates() -> tuple[sp.Matrix, sp.Matrix]:
+    """The generalized coordinates x = [z, φ, θ] and their rates as SymPy symbols."""
     z, phi, theta = sp.symbols("z phi theta", real=True)
     zd, phid, thetad = sp.symbols(r"\dot{z} \dot{\phi} \dot{\theta}", real=True)
     return sp.Matrix([z, phi, theta]), sp.Matrix([zd, phid, thetad])

@@ -57,4 +57,6 @@ def newton_euler_acceleration() -> ca.Function:
     residual = ca.vertcat(newton, ca.dot(ca.DM([0, 1, 0]), euler), ca.dot(R[:, 0], euler))
     A = ca.jacobian(residual, xdd)
     b = -ca.substitute(residual, xdd, ca.DM.zeros(3))
-    return ca.Function("newton_euler_acceleration", [x, xd, F_a, p], [ca.solve(A, b), A], ["x", "xd", "F_a", "p"], ["xdd", "A"])
+    return ca.Function(
+        "newton_euler_acceleration", [x, xd, F_a, p], [ca.solve(A, b), A], ["x", "xd", "F_a", "p"], ["xdd", "A"]
+    )

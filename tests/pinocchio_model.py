@@ -25,7 +25,9 @@ class PinocchioPlatform:
         pitch = model.addJoint(heave, pin.JointModelRY(), pin.SE3.Identity(), "pitch")
         roll = model.addJoint(pitch, pin.JointModelRX(), pin.SE3.Identity(), "roll")
         pl = params.payload
-        model.appendBodyToJoint(roll, pin.Inertia(pl.mass, np.array(pl.com_offset), np.array(pl.inertia)), pin.SE3.Identity())
+        model.appendBodyToJoint(
+            roll, pin.Inertia(pl.mass, np.array(pl.com_offset), np.array(pl.inertia)), pin.SE3.Identity()
+        )
         model.armature = np.array([params.synchronizer.inertia_mass, 0.0, 0.0])
         self.frames = []
         for i, a in enumerate(params.geometry.platform_joints):

@@ -144,4 +144,3 @@ class SymPyReference:
 
     def controller_step_pd(self, *args):
         return self._controller("pd", *args)
-

@@ -76,7 +76,9 @@ def test_energy_conserved_without_friction_and_current(model, params):
     y0 = np.array([0.05, 0.1, -0.08, 0.3, -0.6, 0.5])
     sol = solve_ivp(mechanics, (0.0, 1.0), y0, method="DOP853", rtol=1e-13, atol=1e-13, dense_output=True)
     assert sol.success
-    energy = np.array([float(model.plant_energy(np.concatenate([sol.sol(t), np.zeros(3)]), p)) for t in np.linspace(0, 1, 51)])
+    energy = np.array(
+        [float(model.plant_energy(np.concatenate([sol.sol(t), np.zeros(3)]), p)) for t in np.linspace(0, 1, 51)]
+    )
     kinetic0 = energy[0] - float(model.plant_energy(np.concatenate([y0[:3], np.zeros(6)]), p))
     drift = np.max(np.abs(energy - energy[0]))
     print(f"energy drift over 1 s: {drift / abs(energy[0]):.2e} of E, {drift / kinetic0:.2e} of T(0)")

@@ -85,7 +85,9 @@ def test_generated_code_is_current(tmp_path):
         assert committed.exists(), f"generated/{fresh.name} is missing: run `make codegen`"
         new, old = fresh.read_text(), committed.read_text()
         if new != old:
-            diff = "".join(list(difflib.unified_diff(old.splitlines(True), new.splitlines(True), str(committed), "fresh"))[:60])
+            diff = "".join(
+                list(difflib.unified_diff(old.splitlines(True), new.splitlines(True), str(committed), "fresh"))[:60]
+            )
             pytest.fail(f"generated/{fresh.name} is stale: run `make codegen`\n{diff}")
 
 
@@ -102,7 +104,18 @@ def test_codegen_is_deterministic(tmp_path):
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
 def test_generated_c_compiles_strictly(tmp_path):
     obj = tmp_path / "mb_kernels.o"
-    cmd = ["gcc", "-std=c99", "-Wall", "-Wextra", "-Werror", "-O1", "-c", str(ROOT / "generated/mb_kernels.c"), "-o", str(obj)]
+    cmd = [
+        "gcc",
+        "-std=c99",
+        "-Wall",
+        "-Wextra",
+        "-Werror",
+        "-O1",
+        "-c",
+        str(ROOT / "generated/mb_kernels.c"),
+        "-o",
+        str(obj),
+    ]
     result = subprocess.run(cmd, capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
     symbols = subprocess.run(["nm", "--defined-only", str(obj)], capture_output=True, text=True).stdout.split()

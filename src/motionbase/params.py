@@ -15,7 +15,7 @@ import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any, ClassVar, dataclass_transform
 
 import numpy as np
 
@@ -31,6 +31,12 @@ class ParameterError(ValueError):
 def param(symbol: str, unit: str, source: str, kind: str = "positive") -> Any:
     """A documented field; ``kind`` is the physical range the value must lie in."""
     return field(metadata={"symbol": symbol, "unit": unit, "source": source, "kind": kind})
+
+
+@dataclass_transform(frozen_default=True, field_specifiers=(field, param))
+def section(cls: type) -> type:
+    """A frozen dataclass whose fields are declared with :func:`param`."""
+    return dataclass(frozen=True)(cls)
 
 
 # kinds of values: how each is checked
@@ -110,7 +116,7 @@ def _has_non_number(value: Any) -> bool:
     return False
 
 
-@dataclass(frozen=True)
+@section
 class Payload(_Section):
     """The payload: cockpit, pilot and deck as one rigid body (Appendix B)."""
 
@@ -120,7 +126,7 @@ class Payload(_Section):
     com_offset: Vector = param("d^m", "m", "Appendix B; from p to the CoM, deck axes", "vector")
 
 
-@dataclass(frozen=True)
+@section
 class Geometry(_Section):
     """Joint positions and leg strokes (SPEC §2)."""
 
@@ -131,7 +137,7 @@ class Geometry(_Section):
     leg_length_max: float = param("l_max", "m", "chosen: 1.4 m stroke covers the workspace")
 
 
-@dataclass(frozen=True)
+@section
 class Synchronizer(_Section):
     """The scissor synchronizer, which holds p on a vertical line (Appendix A)."""
 
@@ -140,7 +146,7 @@ class Synchronizer(_Section):
     gravity_mass: float = param("m_sync", "kg", "Appendix B; equivalent mass for gravity", "nonnegative")
 
 
-@dataclass(frozen=True)
+@section
 class Pneumatic(_Section):
     """The vertical pneumatic actuator under p (A.2b)."""
 
@@ -151,7 +157,7 @@ class Pneumatic(_Section):
     coulomb_smoothing: float = param("v_s", "m/s", "chosen: sgn(v) ~ tanh(v/v_s) for the integrator")
 
 
-@dataclass(frozen=True)
+@section
 class Legs(_Section):
     """The three ball-screw legs: cylinder pivoting at b_i, rod sliding in it (SPEC §3)."""
 
@@ -167,7 +173,7 @@ class Legs(_Section):
     rod_inertia: float = param("I_rod", "kg m^2", "chosen: slender tube m L^2/12, L = 1.5 m", "nonnegative")
 
 
-@dataclass(frozen=True)
+@section
 class Motor(_Section):
     """The permanent-magnet DC servomotor and ball screw of each leg (eq. 7)."""
 
@@ -181,7 +187,7 @@ class Motor(_Section):
     screw_ratio: float = param("r", "rad/m", "Appendix B: 2 pi / 5 mm lead")
 
 
-@dataclass(frozen=True)
+@section
 class Control(_Section):
     """The model-based controller (eq. 9-13) and its derivative filter."""
 
@@ -192,7 +198,7 @@ class Control(_Section):
     rate_hz: float = param("f_s", "Hz", "chosen: 10 kHz, 17x the electrical pole R_a/L_a")
 
 
-@dataclass(frozen=True)
+@section
 class Limits(_Section):
     """Drive limits on the motor voltage and current magnitudes (inf: none)."""
 
@@ -201,7 +207,7 @@ class Limits(_Section):
     current: float = param("i_max", "A", "chosen: the paper has none", "limit")
 
 
-@dataclass(frozen=True)
+@section
 class Simulation(_Section):
     """How the closed loop is integrated."""
 
@@ -210,7 +216,7 @@ class Simulation(_Section):
     record_hz: float = param("f_rec", "Hz", "chosen: rate of the written time series")
 
 
-@dataclass(frozen=True)
+@section
 class Workspace(_Section):
     """The declared workspace: poses the platform must reach with J well-conditioned."""
 
@@ -220,7 +226,7 @@ class Workspace(_Section):
     pitch: Range = param("theta", "rad", "chosen: the paper trajectory with 13 % margin", "range")
 
 
-@dataclass(frozen=True)
+@section
 class Trajectory(_Section):
     """The command of eq. 14: z_c1 + z_c0 sin(w1 t + phi1), phi_c0 sin(w2 t + phi2), ..."""
 
@@ -252,7 +258,7 @@ SECTIONS: dict[str, type[_Section]] = {
 }
 
 
-@dataclass(frozen=True)
+@section
 class Params:
     """All parameters of one platform; ``Params.preset("paper")`` or ``Params.from_toml(path)``."""
 
@@ -299,10 +305,17 @@ class Params:
                 )
         n = legs / lengths[:, None]
         # J at neutral: l̇_i = n_i · (ż e_z + φ̇ e_x × a_i + θ̇ e_y × a_i)
-        J = np.column_stack([n[:, 2], np.einsum("ij,ij->i", n, np.cross([1, 0, 0], a)), np.einsum("ij,ij->i", n, np.cross([0, 1, 0], a))])
+        J = np.column_stack(
+            [
+                n[:, 2],
+                np.einsum("ij,ij->i", n, np.cross([1, 0, 0], a)),
+                np.einsum("ij,ij->i", n, np.cross([0, 1, 0], a)),
+            ]
+        )
         if np.linalg.cond(J) > 1e6:
             raise ParameterError(
-                f"geometry.base_joints: the Jacobian J = dl/dx is singular at neutral (condition {np.linalg.cond(J):.3g})"
+                "geometry.base_joints: the Jacobian J = dl/dx is singular at neutral "
+                f"(condition {np.linalg.cond(J):.3g})"
             )
 
     # -- construction ------------------------------------------------------------------------

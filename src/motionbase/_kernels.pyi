@@ -1,0 +1,17 @@
+"""Type stubs of the compiled kernels (src/motionbase/_kernels.c)."""
+
+from typing import Any
+
+import numpy as np
+
+PARAM_LAYOUT: tuple[tuple[str, int, int], ...]
+SIGNATURES: dict[str, tuple[list[tuple[str, int, int]], list[tuple[str, int, int]]]]
+N_PARAMS: int
+STATE_SIZE: int
+CONTROLLER_STATE_SIZE: int
+INFO_SIZE: int
+
+class Model:
+    p: np.ndarray
+    def __init__(self, p: Any) -> None: ...
+    def __getattr__(self, name: str) -> Any: ...
