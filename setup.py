@@ -1,9 +1,31 @@
-"""Build the compiled kernels: generated/ (CasADi C) plus the hand-written binding."""
+"""Build the compiled kernels: generated/ (CasADi C) plus the hand-written binding.
+
+The wheel also carries the generated C sources (``motionbase/generated/``), for
+deploying the controller on a real-time target without motionbase (docs/c-interface.md).
+"""
+
+from pathlib import Path
 
 import numpy
 from setuptools import Extension, setup
+from setuptools.command.build_py import build_py
+
+GENERATED = Path("generated")
+
+
+class BuildWithSources(build_py):
+    """Copy generated/*.c and *.h into the package."""
+
+    def run(self):
+        super().run()
+        target = Path(self.build_lib) / "motionbase" / "generated"
+        target.mkdir(parents=True, exist_ok=True)
+        for source in sorted(GENERATED.glob("*.[ch]")):
+            self.copy_file(str(source), str(target / source.name))
+
 
 setup(
+    cmdclass={"build_py": BuildWithSources},
     ext_modules=[
         Extension(
             "motionbase._kernels",
@@ -11,5 +33,5 @@ setup(
             include_dirs=["generated", numpy.get_include()],
             extra_compile_args=["-O2", "-std=c99"],  # portable: no -march=native
         )
-    ]
+    ],
 )
