@@ -347,6 +347,148 @@ static PyObject *model_params(PyObject *self_obj, void *closure) {
     return a;
 }
 
+/* -- the closed loop ---------------------------------------------------------------------- */
+
+static const int CONTROLLERS[] = {K_CONTROLLER_STEP, K_CONTROLLER_STEP_JOINT, K_CONTROLLER_STEP_PD};
+static const char *const CONTROLLER_NAMES[] = {"operational", "joint", "pd", NULL};
+
+/* Offset of a scalar parameter in p, by its TOML key; -1 if absent. */
+static int param_offset(const char *key) {
+    int offset = 0;
+    for (int k = 0; k < MB_N_PARAM_ENTRIES; ++k) {
+        if (strcmp(mb_param_layout[k].key, key) == 0) return offset;
+        offset += mb_param_layout[k].rows * mb_param_layout[k].cols;
+    }
+    return -1;
+}
+
+static int call(int k, const double **arg, double **res, casadi_int *iw, double *w) {
+    return KERNELS[k].fn(arg, res, iw, w, 0);
+}
+
+/* The rows recorded at each control period k, before the plant advances. */
+typedef struct {
+    double *state, *voltage, *force, *lengths, *rates, *info;
+} trace;
+
+/* Run n control periods: sensors, controller (zero-order hold), `substeps` RK4 steps of the
+ * plant. Returns the index of the first period whose state went non-finite, or n. */
+static npy_intp closed_loop(const double *p, int controller, int substeps, npy_intp n, const double *commands,
+                            double use_filter, double *state, double *cstate, trace out, casadi_int *iw,
+                            double *w) {
+    const double h = 1.0 / (p[param_offset("control.rate_hz")] * substeps);
+    double l[3], ld[3], v[3], info[MB_INFO_SIZE], next[MB_CONTROLLER_STATE_SIZE], stepped[MB_STATE_SIZE];
+    for (npy_intp k = 0; k < n; ++k) {
+        const double *sensor_arg[] = {state, p};
+        double *sensor_res[] = {l, ld};
+        call(K_LEG_SENSORS, sensor_arg, sensor_res, iw, w);
+        const double *ctrl_arg[] = {l, ld, commands + 9 * k, &use_filter, cstate, p};
+        double *ctrl_res[] = {v, next, info};
+        call(controller, ctrl_arg, ctrl_res, iw, w);
+        memcpy(cstate, next, sizeof next);
+        const double *out_arg[] = {state, v, p};
+        double *out_res[] = {out.lengths + 3 * k, out.rates + 3 * k, out.force + 3 * k};
+        call(K_PLANT_OUTPUTS, out_arg, out_res, iw, w);
+        memcpy(out.state + MB_STATE_SIZE * k, state, sizeof stepped);
+        memcpy(out.voltage + 3 * k, v, sizeof v);
+        memcpy(out.info + MB_INFO_SIZE * k, info, sizeof info);
+        for (int s = 0; s < substeps; ++s) {
+            const double *step_arg[] = {state, v, &h, p};
+            double *step_res[] = {stepped};
+            call(K_PLANT_STEP, step_arg, step_res, iw, w);
+            memcpy(state, stepped, sizeof stepped);
+        }
+        if (!all_finite(state, MB_STATE_SIZE) || !all_finite(v, 3)) return k;
+    }
+    return n;
+}
+
+static PyArrayObject *vector_argument(PyObject *obj, npy_intp n, const char *arg) {
+    PyArrayObject *a = as_float64(obj, "simulate", arg);
+    if (a == NULL) return NULL;
+    if (PyArray_NDIM(a) != 1 || PyArray_DIMS(a)[0] != n || check_finite(a, "simulate", arg) < 0) {
+        if (!PyErr_Occurred())
+            PyErr_Format(PyExc_ValueError, "simulate: %s must have shape (%zd,)", arg, (Py_ssize_t)n);
+        Py_DECREF(a);
+        return NULL;
+    }
+    return a;
+}
+
+static PyObject *model_simulate(PyObject *self_obj, PyObject *args, PyObject *kwargs) {
+    static char *keywords[] = {"controller", "state", "controller_state", "commands", "use_filter", "substeps", NULL};
+    const char *controller_name;
+    PyObject *state_obj, *cstate_obj, *commands_obj;
+    int use_filter, substeps;
+    if (!PyArg_ParseTupleAndKeywords(args, kwargs, "sOOOpi:simulate", keywords, &controller_name, &state_obj,
+                                     &cstate_obj, &commands_obj, &use_filter, &substeps))
+        return NULL;
+    int controller = -1;
+    for (int c = 0; CONTROLLER_NAMES[c] != NULL; ++c)
+        if (strcmp(controller_name, CONTROLLER_NAMES[c]) == 0) controller = CONTROLLERS[c];
+    if (controller < 0) {
+        PyErr_Format(PyExc_ValueError, "simulate: controller must be 'operational', 'joint' or 'pd', got %R",
+                     PyTuple_GET_ITEM(args, 0));
+        return NULL;
+    }
+    if (substeps < 1) {
+        PyErr_SetString(PyExc_ValueError, "simulate: substeps must be >= 1");
+        return NULL;
+    }
+    PyArrayObject *state0 = NULL, *cstate0 = NULL, *commands = NULL;
+    PyObject *result = NULL;
+    PyArrayObject *arrays[6] = {NULL};
+    double *w = NULL;
+    casadi_int *iw = NULL;
+    if ((state0 = vector_argument(state_obj, MB_STATE_SIZE, "state")) == NULL) goto done;
+    if ((cstate0 = vector_argument(cstate_obj, MB_CONTROLLER_STATE_SIZE, "controller_state")) == NULL) goto done;
+    if ((commands = as_float64(commands_obj, "simulate", "commands")) == NULL) goto done;
+    if (PyArray_NDIM(commands) != 2 || PyArray_DIMS(commands)[1] != 9) {
+        PyErr_SetString(PyExc_ValueError, "simulate: commands must have shape (N, 9): x_c, xd_c, xdd_c per period");
+        goto done;
+    }
+    if (check_finite(commands, "simulate", "commands") < 0) goto done;
+    const npy_intp n = PyArray_DIMS(commands)[0];
+    const npy_intp widths[6] = {MB_STATE_SIZE, 3, 3, 3, 3, MB_INFO_SIZE};
+    for (int a = 0; a < 6; ++a) {
+        npy_intp dims[2] = {n, widths[a]};
+        if ((arrays[a] = (PyArrayObject *)PyArray_SimpleNew(2, dims, NPY_DOUBLE)) == NULL) goto done;
+    }
+    casadi_int sz_iw, sz_w = max_work(&sz_iw);
+    w = PyMem_RawCalloc((size_t)sz_w + 1, sizeof(double)); /* own buffers: runs may share a Model across threads */
+    iw = PyMem_RawCalloc((size_t)sz_iw + 1, sizeof(casadi_int));
+    if (w == NULL || iw == NULL) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    double state[MB_STATE_SIZE], cstate[MB_CONTROLLER_STATE_SIZE];
+    memcpy(state, PyArray_DATA(state0), sizeof state);
+    memcpy(cstate, PyArray_DATA(cstate0), sizeof cstate);
+    trace out = {PyArray_DATA(arrays[0]), PyArray_DATA(arrays[1]), PyArray_DATA(arrays[2]),
+                 PyArray_DATA(arrays[3]), PyArray_DATA(arrays[4]), PyArray_DATA(arrays[5])};
+    npy_intp done_steps;
+    const double *cmd = PyArray_DATA(commands);
+    const double *p = ((ModelObject *)self_obj)->p;
+    Py_BEGIN_ALLOW_THREADS
+    done_steps = closed_loop(p, controller, substeps, n, cmd, use_filter ? 1.0 : 0.0, state, cstate, out, iw, w);
+    Py_END_ALLOW_THREADS
+    if (done_steps < n) {
+        PyErr_Format(PyExc_FloatingPointError, "simulate: the closed loop diverged (non-finite state) at period %zd",
+                     (Py_ssize_t)done_steps);
+        goto done;
+    }
+    result = Py_BuildValue("{sOsOsOsOsOsO}", "state", arrays[0], "voltage", arrays[1], "force", arrays[2],
+                           "lengths", arrays[3], "rates", arrays[4], "info", arrays[5]);
+done:
+    PyMem_RawFree(w);
+    PyMem_RawFree(iw);
+    Py_XDECREF(state0);
+    Py_XDECREF(cstate0);
+    Py_XDECREF(commands);
+    for (int a = 0; a < 6; ++a) Py_XDECREF(arrays[a]);
+    return result;
+}
+
 #define DOC(name, text) {#name, (PyCFunction)(void (*)(void))model_##name, METH_FASTCALL | METH_KEYWORDS, text}
 static PyMethodDef model_methods[] = {
     DOC(leg_lengths, "leg_lengths(x, out=None) -> l"),
@@ -364,6 +506,10 @@ static PyMethodDef model_methods[] = {
     DOC(controller_step, "controller_step(l, ld, command, use_filter, controller_state) -> (v, state, info)"),
     DOC(controller_step_joint, "controller_step_joint(...): the joint-space variant (Fig. 2b)"),
     DOC(controller_step_pd, "controller_step_pd(...): the PD baseline designed at neutral"),
+    {"simulate", (PyCFunction)(void (*)(void))model_simulate, METH_VARARGS | METH_KEYWORDS,
+     "simulate(controller, state, controller_state, commands, use_filter, substeps) -> dict of arrays\n"
+     "The closed loop in C, without the GIL: per control period, sensors, the controller step\n"
+     "('operational', 'joint' or 'pd'), then `substeps` RK4 steps of the plant, voltage held."},
     {NULL, NULL, 0, NULL},
 };
 

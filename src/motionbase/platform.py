@@ -112,15 +112,19 @@ class Plant(_Compiled):
         """Leg lengths l, rates l̇ and actuator forces F_a at the screws (eq. 7)."""
         return self._model.plant_outputs(state, v, out=out)
 
-    def equilibrium(self, x):
-        """The state at rest at the pose ``x`` with the currents that hold it there."""
-        x = np.asarray(x, dtype=np.float64)
-        state = np.concatenate([x, np.zeros(6)])
-        base = self.rhs(state, np.zeros(3))[3:6]  # ẍ is affine in i at rest
+    def state_for(self, x, xd, xdd):
+        """The state at pose ``x`` and rates ``xd`` whose currents produce the acceleration ``xdd``."""
+        x, xd, xdd = (np.asarray(a, dtype=np.float64) for a in (x, xd, xdd))
+        state = np.concatenate([x, xd, np.zeros(3)])
+        base = self.rhs(state, np.zeros(3))[3:6]  # ẍ is affine in the currents
         effect = np.empty((3, 3))
         for k in range(3):
             probe = state.copy()
             probe[6 + k] = 1.0
             effect[:, k] = self.rhs(probe, np.zeros(3))[3:6] - base
-        state[6:9] = np.linalg.solve(effect, -base)
+        state[6:9] = np.linalg.solve(effect, xdd - base)
         return state
+
+    def equilibrium(self, x):
+        """The state at rest at the pose ``x``, with the currents that hold it there."""
+        return self.state_for(x, np.zeros(3), np.zeros(3))

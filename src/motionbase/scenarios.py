@@ -1,0 +1,101 @@
+"""Commands for the platform: the paper's trajectory (eq. 14), steps, ramps and sines per axis.
+
+A scenario gives, at the control instants t, the command x_c and its exact derivatives
+ẋ_c, ẍ_c as one (N, 9) array; the controller uses the derivatives only when told to
+(``derivatives="exact"``), otherwise it filters x_c as the paper does.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from motionbase.params import Params
+
+AXES = ("z", "phi", "theta")
+SCENARIOS = ("paper", "step", "ramp", "sine")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A command x_c(t) = offset + Σ amplitude_k sin(ω_k t + phase_k), or a step or ramp on one axis."""
+
+    name: str
+    kind: str  # "sines", "step" or "ramp"
+    amplitude: tuple[float, float, float]
+    frequency: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    phase: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    ramp_rate: float = 0.0
+
+    def command(self, t: np.ndarray) -> np.ndarray:
+        """Rows [x_c, ẋ_c, ẍ_c] at the times ``t`` (N,)."""
+        t = np.asarray(t, dtype=np.float64)[:, None]
+        A, w, ph, x0 = (np.array(v) for v in (self.amplitude, self.frequency, self.phase, self.offset))
+        if self.kind == "sines":  # eq. 14
+            arg = w * t + ph
+            x, xd, xdd = x0 + A * np.sin(arg), A * w * np.cos(arg), -A * w**2 * np.sin(arg)
+        elif self.kind == "step":  # from neutral at t < 0 to the amplitude
+            x, xd, xdd = x0 + A * np.ones_like(t), 0 * t * A, 0 * t * A
+        else:  # ramp at ramp_rate towards the amplitude, then hold
+            direction = np.sign(A)
+            duration = np.abs(A) / self.ramp_rate
+            moving = t < duration
+            x = x0 + np.where(moving, direction * self.ramp_rate * t, A)
+            xd, xdd = np.where(moving, direction * self.ramp_rate, 0.0), 0 * t * A
+        return np.hstack([x, xd, xdd])
+
+
+def paper(params: Params) -> Scenario:
+    """Eq. 14 with the values of section 4 (``[trajectory]`` of the preset)."""
+    tr = params.trajectory
+    return Scenario(
+        name="paper",
+        kind="sines",
+        amplitude=(tr.heave_amplitude, tr.roll_amplitude, tr.pitch_amplitude),
+        frequency=(tr.heave_frequency, tr.attitude_frequency, tr.attitude_frequency),
+        phase=tr.phases,
+        offset=(tr.heave_offset, 0.0, 0.0),
+    )
+
+
+DEFAULT_AMPLITUDE = {"z": 0.1, "phi": np.radians(10.0), "theta": np.radians(10.0)}
+
+
+def make(name: str, params: Params, *, axis: str = "z", amplitude: float | None = None, frequency: float = 1.0, ramp_rate: float | None = None) -> Scenario:
+    """A scenario by name: ``paper``, or ``step``, ``ramp``, ``sine`` on one ``axis``.
+
+    Parameters
+    ----------
+    name : str
+        One of ``SCENARIOS``.
+    params : Params
+        The platform (the paper scenario reads its ``[trajectory]``).
+    axis : str
+        ``z``, ``phi`` or ``theta`` for the single-axis scenarios.
+    amplitude : float, optional
+        m or rad; default 0.1 m or 10°.
+    frequency : float
+        rad/s, for ``sine``.
+    ramp_rate : float, optional
+        m/s or rad/s, for ``ramp``; default: the amplitude in 1 s.
+    """
+    if name == "paper":
+        return paper(params)
+    if name not in SCENARIOS:
+        raise ValueError(f"unknown scenario {name!r}; choose one of {', '.join(SCENARIOS)}")
+    if axis not in AXES:
+        raise ValueError(f"unknown axis {axis!r}; choose one of {', '.join(AXES)}")
+    amp = DEFAULT_AMPLITUDE[axis] if amplitude is None else float(amplitude)
+    if not np.isfinite(amp) or not np.isfinite(frequency) or frequency < 0:
+        raise ValueError(f"amplitude and frequency must be finite (frequency >= 0), got {amplitude}, {frequency}")
+    vector = tuple(amp if a == axis else 0.0 for a in AXES)
+    if name == "sine":
+        return Scenario(name=f"sine-{axis}", kind="sines", amplitude=vector, frequency=(frequency,) * 3)
+    if name == "step":
+        return Scenario(name=f"step-{axis}", kind="step", amplitude=vector)
+    rate = abs(amp) if ramp_rate is None else float(ramp_rate)
+    if not rate > 0 or not np.isfinite(rate):
+        raise ValueError(f"ramp_rate must be finite and > 0, got {ramp_rate}")
+    return Scenario(name=f"ramp-{axis}", kind="ramp", amplitude=vector, ramp_rate=rate)
