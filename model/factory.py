@@ -236,9 +236,12 @@ class Model:
         ldd_c = self.J(x_c, p) @ xdd_c + self.Jdot_xd(x_c, xd_c, p)
         inputs = {"l": l, "ld": ld, "command": command, "use_filter": use_filter, "controller_state": cstate, "p": p}
 
-        def step(name: str, current: ca.SX, filter_state: ca.SX) -> ca.Function:
-            # v = R_a i* + K_b r l̇ + L_a di*/dt (eq. 7), di*/dt by the backward difference over one period
-            v = P["motor.resistance"] * current + P["motor.back_emf"] * P["motor.screw_ratio"] * ld
+        def step(name: str, current: ca.SX, filter_state: ca.SX, leg_acceleration: ca.SX) -> ca.Function:
+            # v = R_a i* + L_a di*/dt + K_b r l̇ (eq. 7), held over the period: di*/dt by the backward
+            # difference, and the back-EMF at the period's midpoint, l̇ + l̈ T/2 with the commanded l̈
+            # (with l̇ at the sample, the EMF's lag acts as an extra inertia (K_a K_b r²/R_a) T/2 per leg)
+            rate_mid = ld + leg_acceleration * period / 2
+            v = P["motor.resistance"] * current + P["motor.back_emf"] * P["motor.screw_ratio"] * rate_mid
             v += P["motor.inductance"] * (current - i_prev) / period
             return kernel(
                 name,
@@ -251,11 +254,14 @@ class Model:
             )
 
         a, filt, _, _ = track(x_c, xd_c, xdd_c, x, xd)  # operational space, Fig. 2a
-        self.controller_step = step("mb_controller_step", self._current_command(x, xd, a, p), filt)
+        leg_acc = J @ a + self.Jdot_xd(x, xd, p)
+        self.controller_step = step("mb_controller_step", self._current_command(x, xd, a, p), filt, leg_acc)
 
         a_l, filt_l, e_l, e_l_rate = track(l_c, ld_c, ldd_c, l, ld)  # joint space, Fig. 2b
         xdd_ref = ca.solve(J, a_l - self.Jdot_xd(x, xd, p))  # eq. 3, 5 (erratum 3)
-        self.controller_step_joint = step("mb_controller_step_joint", self._current_command(x, xd, xdd_ref, p), filt_l)
+        self.controller_step_joint = step(
+            "mb_controller_step_joint", self._current_command(x, xd, xdd_ref, p), filt_l, a_l
+        )
 
         # PD baseline: linear, designed at neutral with the joint-space inertia M* = J⁻ᵀ M J⁻¹ there
         zero = ca.SX.zeros(3, 1)
@@ -265,7 +271,7 @@ class Model:
         F_static = ca.solve(J0.T, self.motor_model.gravity(zero, p))  # G* at neutral (eq. 5)
         F_pd = F_static + M_star @ (Kp * e_l + Kd * e_l_rate)
         current_pd = F_pd / (P["motor.screw_ratio"] * P["motor.torque_constant"])
-        self.controller_step_pd = step("mb_controller_step_pd", current_pd, filt_l)
+        self.controller_step_pd = step("mb_controller_step_pd", current_pd, filt_l, zero)  # no model of l̈
 
     def kernels(self) -> list[ca.Function]:
         """The functions compiled into ``motionbase._kernels``, in a fixed order."""

@@ -125,15 +125,19 @@ class SymPyReference:
         a = acc + Kd * e_rate + Kp * e  # eq. 9, 13
         if law == "operational":
             i = self._current(x, xd, a)
+            leg_acc = self.jacobian(x) @ a + self.jacobian_rate(x, xd)
         elif law == "joint":
             i = self._current(x, xd, np.linalg.solve(self.jacobian(x), a - self.jacobian_rate(x, xd)))
+            leg_acc = a
         else:  # PD designed at neutral
             zero = np.zeros(3)
             J0 = self.jacobian(zero)
             M0, _, G0 = self._mot(zero, zero, self.p)
             M_star = np.linalg.solve(J0.T, M0) @ np.linalg.inv(J0)
             i = (np.linalg.solve(J0.T, G0.ravel()) + M_star @ (Kp * e + Kd * e_rate)) / self.rK
-        v = m.resistance * i + m.back_emf * m.screw_ratio * ld + m.inductance * (i - i_prev) * c.rate_hz
+            leg_acc = np.zeros(3)
+        rate_mid = ld + leg_acc / (2 * c.rate_hz)  # back-EMF at the period's midpoint
+        v = m.resistance * i + m.back_emf * m.screw_ratio * rate_mid + m.inductance * (i - i_prev) * c.rate_hz
         return v, np.concatenate([x, ref, rate_f, acc_f, i]), np.concatenate([x, xd, i, [residual]])
 
     def controller_step(self, *args):

@@ -137,10 +137,15 @@ plat = mb.Platform(mb.Params.preset('paper'))
 plat.leg_forces(np.zeros(3), np.zeros(3), np.zeros(3))
 plat.forward_kinematics(plat.leg_lengths(np.array([0.1, 0.1, 0.1])))
 mb.Plant(plat.params).rhs(np.zeros(9), np.zeros(3))
+from motionbase.simulate import simulate
+simulate(plat.params, duration=0.01)
+from motionbase.cli import main
+import tempfile
+assert main(['simulate', '--duration', '0.01', '--out', tempfile.mkdtemp()]) == 0
 print('ok')
 """
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
-    assert result.returncode == 0 and result.stdout.strip() == "ok", result.stderr
+    assert result.returncode == 0 and result.stdout.strip().endswith("ok"), result.stderr
 
 
 # -- the binding's checks ------------------------------------------------------------------

@@ -333,14 +333,19 @@ class Params:
         if not isinstance(data, dict):
             raise ParameterError(f"expected a table of sections, got {type(data).__name__}")
         top = {"gravity"} | set(SECTIONS)
-        _check_keys("", data, top)
+        fields = {name: {f.name for f in dataclasses.fields(cls)} for name, cls in SECTIONS.items()}  # type: ignore[arg-type]
+        # unknown keys first: a typo also shows up as a missing key, and the typo is the news
+        _check_unknown("", data, top)
+        for name, table in data.items():
+            if name in SECTIONS and isinstance(table, dict):
+                _check_unknown(name, table, fields[name])
+        _check_missing("", data, top)
         kwargs: dict[str, Any] = {"gravity": data["gravity"]}
         for name, section_cls in SECTIONS.items():
             table = data[name]
             if not isinstance(table, dict):
                 raise ParameterError(f"{name}: must be a table [{name}], got {table!r}")
-            names = {f.name for f in dataclasses.fields(section_cls)}  # type: ignore[arg-type]
-            _check_keys(name, table, names)
+            _check_missing(name, table, fields[name])
             kwargs[name] = section_cls(**table)
         return cls(**kwargs)
 
@@ -435,11 +440,15 @@ def _nearest(name: str, candidates: Any) -> str:
     return f" (did you mean {match[0]!r}?)" if match else ""
 
 
-def _check_keys(section: str, table: dict[str, Any], allowed: set[str]) -> None:
+def _check_unknown(section: str, table: dict[str, Any], allowed: set[str]) -> None:
     prefix = f"{section}." if section else ""
     for key in table:
         if key not in allowed:
             raise ParameterError(f"{prefix}{key}: unknown key{_nearest(key, allowed)}")
+
+
+def _check_missing(section: str, table: dict[str, Any], allowed: set[str]) -> None:
+    prefix = f"{section}." if section else ""
     for key in sorted(allowed - set(table)):
         raise ParameterError(f"{prefix}{key}: missing")
 

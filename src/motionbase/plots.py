@@ -12,7 +12,11 @@ import numpy as np  # noqa: E402
 
 from motionbase.simulate import Result  # noqa: E402
 
-LABELS = (("z", "heave z [mm]", 1e3), ("phi", "roll φ [deg]", np.degrees(1.0)), ("theta", "pitch θ [deg]", np.degrees(1.0)))
+LABELS = (
+    ("z", "heave z [mm]", 1e3),
+    ("phi", "roll φ [deg]", np.degrees(1.0)),
+    ("theta", "pitch θ [deg]", np.degrees(1.0)),
+)
 
 
 def response_figure(result: Result, path: Path) -> None:

@@ -63,7 +63,15 @@ def paper(params: Params) -> Scenario:
 DEFAULT_AMPLITUDE = {"z": 0.1, "phi": np.radians(10.0), "theta": np.radians(10.0)}
 
 
-def make(name: str, params: Params, *, axis: str = "z", amplitude: float | None = None, frequency: float = 1.0, ramp_rate: float | None = None) -> Scenario:
+def make(
+    name: str,
+    params: Params,
+    *,
+    axis: str = "z",
+    amplitude: float | None = None,
+    frequency: float = 1.0,
+    ramp_rate: float | None = None,
+) -> Scenario:
     """A scenario by name: ``paper``, or ``step``, ``ramp``, ``sine`` on one ``axis``.
 
     Parameters

@@ -154,7 +154,8 @@ def simulate(
         state = plant.equilibrium(np.zeros(3))
     else:
         state = plant.state_for(x_c0, xd_c0, xdd_c0)
-    cstate = _controller_state(platform, kind, state, commands[0], on_trajectory=start == "on-trajectory")
+    previous = command.command(np.array([-1 / rate]))[0] if start == "on-trajectory" else commands[0]
+    cstate = _controller_state(platform, kind, state, previous, on_trajectory=start == "on-trajectory")
     run = platform._model.simulate(kind, state, cstate, commands, derivatives == "filter", params.simulation.substeps)
     s, info = run["state"], run["info"]
     return Result(
@@ -182,14 +183,17 @@ def simulate(
     )
 
 
-def _controller_state(platform: Platform, kind: str, state: np.ndarray, command: np.ndarray, *, on_trajectory: bool) -> np.ndarray:
+def _controller_state(
+    platform: Platform, kind: str, state: np.ndarray, previous: np.ndarray, *, on_trajectory: bool
+) -> np.ndarray:
     """[x̂, reference at k−1, filtered rate, filtered acceleration, i* at k−1] before the first period.
 
-    The derivative filters start in steady state on the first command: at rest for a
-    start off the command (no kick, SPEC §8), on the command's derivatives for a start on it.
+    The derivative filters start in steady state: at rest on the first command for a start
+    off it (no kick, SPEC §8); for a start on it, on the command one period before t = 0 and
+    its exact derivatives there, which is the filters' state on a smooth command up to its lag.
     """
     x, xd = state[:3], state[3:6]
-    x_c, xd_c, xdd_c = command[:3], command[3:6], command[6:9]
+    x_c, xd_c, xdd_c = previous[:3], previous[3:6], previous[6:9]
     if kind == "operational":
         reference, rate, acc = x_c, xd_c, xdd_c
     else:  # joint space: the command's leg lengths and their derivatives

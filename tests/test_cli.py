@@ -1,0 +1,61 @@
+"""The command line: outputs of ``simulate``, one-line errors with exit status 2."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from motionbase.cli import CSV_HEADER, main
+
+
+def test_simulate_writes_outputs(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["simulate", "--duration", "0.5", "--out", str(out)]) == 0
+    lines = (out / "timeseries.csv").read_text().splitlines()
+    assert lines[0] == CSV_HEADER
+    table = np.loadtxt(out / "timeseries.csv", delimiter=",", skiprows=1)
+    assert table.shape == (500, 19)
+    assert np.allclose(table[0, 1:4], 0.0) and table[0, 4] == pytest.approx(0.2)
+    summary = json.loads((out / "summary.json").read_text())
+    assert set(summary["axes"]) == {"z", "phi", "theta"}
+    assert summary["axes"]["z"]["error_at_0.1s_relative"] < 0.05
+    assert {"peak_force", "peak_current", "peak_voltage", "stroke_used"} <= set(summary["legs"]["leg1"])
+    for figure in ("fig3_response.png", "fig4_error.png"):
+        assert (out / figure).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    printed = capsys.readouterr().out
+    assert "e(0.1 s)/e(0)" in printed and "peak |v| V" in printed
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["simulate", "--params", "missing.toml", "--out", "x"], "missing.toml: cannot read"),
+        (["simulate", "--preset", "papr", "--out", "x"], "did you mean 'paper'"),
+        (["simulate", "--duration", "-1", "--out", "x"], "must be a positive number"),
+        (["simulate", "--filter-hz", "nan", "--out", "x"], "must be a positive number"),
+        (["simulate", "--scenario", "circle", "--out", "x"], "invalid choice"),
+        (["simulate", "--controller", "pd", "--space", "operational", "--out", "x"], "joint space"),
+        (["simulate", "--filter-hz", "9000", "--duration", "0.1", "--out", "x"], "control.filter_hz"),
+        (["simulate"], "required: --out"),
+        (["fly"], "invalid choice"),
+    ],
+)
+def test_bad_input_is_one_line_with_exit_2(argv, message, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in err, err
+
+
+def test_bad_parameter_file_at_the_console_script(tmp_path):
+    path = tmp_path / "typo.toml"
+    path.write_text("gravity = 9.81\n[payload]\nmas = 4000.0\n")
+    result = subprocess.run(
+        [sys.executable, "-m", "motionbase.cli", "simulate", "--params", str(path), "--out", str(tmp_path / "o")],
+        capture_output=True,
+        text=True,
+    )
+    assert result.returncode == 2
+    assert "Traceback" not in result.stderr
+    assert str(path) in result.stderr and "payload.mas" in result.stderr
