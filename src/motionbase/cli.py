@@ -60,9 +60,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     sim = sub.add_parser("simulate", help="simulate the closed loop; write time series, summary and figures")
-    source = sim.add_mutually_exclusive_group()
-    source.add_argument("--preset", default="paper", help=f"a shipped platform ({', '.join(preset_names())})")
-    source.add_argument("--params", type=Path, help="a platform TOML file")
+    _platform_arguments(sim)
     sim.add_argument("--scenario", default="paper", choices=["paper", "step", "ramp", "sine"])
     sim.add_argument("--axis", default="z", choices=["z", "phi", "theta"], help="axis of step, ramp, sine")
     sim.add_argument("--amplitude", type=_number, help="m or rad (step, ramp, sine)")
@@ -76,7 +74,36 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--rate-hz", type=_positive, help="controller rate (default: the preset's)")
     sim.add_argument("--out", type=Path, required=True, help="output folder")
     sim.set_defaults(run=run_simulate)
+
+    bode = sub.add_parser("bode", help="closed-loop frequency response and bandwidth (Fig. 5)")
+    _platform_arguments(bode)
+    bode.add_argument("--filter-hz", type=_positive, nargs="+", default=[100.0, 200.0], help="filter break frequencies")
+    bode.add_argument("--at", type=_pose, default=(0.0, 0.0, 0.0), help="operating point z,phi,theta (m, rad)")
+    bode.add_argument("--workspace", action="store_true", help="also survey the workspace, computed torque vs PD")
+    bode.add_argument("--out", type=Path, required=True, help="output folder")
+    bode.set_defaults(run=run_bode)
     return parser
+
+
+def _platform_arguments(parser: argparse.ArgumentParser) -> None:
+    source = parser.add_mutually_exclusive_group()
+    source.add_argument("--preset", default="paper", help=f"a shipped platform ({', '.join(preset_names())})")
+    source.add_argument("--params", type=Path, help="a platform TOML file")
+
+
+def _pose(text: str) -> tuple[float, float, float]:
+    parts = text.split(",")
+    if len(parts) != 3:
+        raise argparse.ArgumentTypeError(f"expected z,phi,theta (three numbers), got {text!r}")
+    return tuple(_number(part) for part in parts)  # type: ignore[return-value]
+
+
+def _output_folder(out: Path) -> Path:
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise UsageError(f"cannot create {out}: {error.strerror}") from None
+    return out
 
 
 def run_simulate(args: argparse.Namespace) -> None:
@@ -100,11 +127,7 @@ def run_simulate(args: argparse.Namespace) -> None:
         rate_hz=args.rate_hz,
         **options,
     )
-    out: Path = args.out
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as error:
-        raise UsageError(f"cannot create {out}: {error.strerror}") from None
+    out = _output_folder(args.out)
     every = max(1, int(round(result.params.control.rate_hz / result.params.simulation.record_hz)))
     table = np.column_stack([result.t, result.x, result.x_cmd, result.l, result.F_a, result.i, result.v])[::every]
     np.savetxt(out / "timeseries.csv", table, delimiter=",", header=CSV_HEADER, comments="", fmt="%.10g")
@@ -142,6 +165,50 @@ def format_summary(summary: dict[str, Any]) -> str:
             f"{100 * d['stroke_used']:>11.1f}%"
         )
     return "\n".join(lines)
+
+
+def run_bode(args: argparse.Namespace) -> None:
+    """``motionbase bode``: write bode.csv and bode.png, print the bandwidth table."""
+    from motionbase import frequency, plots
+    from motionbase.platform import Platform
+
+    params = _params(args)
+    Platform(params).forward_kinematics(Platform(params).leg_lengths(np.array(args.at)))  # reachable?
+    out = _output_folder(args.out)
+    rows, curves = frequency.bode(params, args.filter_hz, at=args.at)
+    with open(out / "bode.csv", "w") as csv:
+        csv.write("filter_hz,axis,source,omega,mag_db,phase_deg\n")
+        for (f, axis, source), (w, mag, phase) in curves.items():
+            if source == "sampled":
+                continue  # bode.csv holds the closed form and the measurement (SPEC §7)
+            for values in zip(w, mag, phase):
+                csv.write(f"{f:g},{axis},{source},{values[0]:.10g},{values[1]:.10g},{values[2]:.10g}\n")
+    plots.bode_figure(curves, args.filter_hz, out / "bode.png")
+    print(f"operating point z, φ, θ = {args.at}")
+    print(f"{'filter':>8} {'axis':>6} {'model BW':>10} {'sampled BW':>11} {'measured BW':>12} {'model peak':>11} {'measured peak':>14}")
+    for r in rows:
+        print(
+            f"{r.filter_hz:>6g} Hz {r.axis:>6} {r.model_bandwidth:>6.0f} r/s {r.sampled_bandwidth:>7.0f} r/s "
+            f"{r.measured_bandwidth:>8.0f} r/s {r.model_peak_db:>8.2f} dB {r.measured_peak_db:>11.2f} dB"
+        )
+    written = ["bode.csv", "bode.png"]
+    if args.workspace:
+        survey = frequency.workspace_survey(params.replace(**{"control.filter_hz": args.filter_hz[0]}))
+        with open(out / "workspace.csv", "w") as csv:
+            csv.write("controller,point,axis,bandwidth,peak_db\n")
+            for row in survey:
+                csv.write(f"{row['controller']},{row['point']},{row['axis']},{row['bandwidth']:.6g},{row['peak_db']:.6g}\n")
+        plots.workspace_figure(survey, out / "workspace.png")
+        print(f"across the workspace ({len(frequency.WORKSPACE_POINTS)} points, filter {args.filter_hz[0]:g} Hz):")
+        for controller in dict.fromkeys(row["controller"] for row in survey):
+            bw = [row["bandwidth"] for row in survey if row["controller"] == controller]
+            peak = [row["peak_db"] for row in survey if row["controller"] == controller]
+            print(
+                f"  {controller:<16} bandwidth {min(bw):.0f}-{max(bw):.0f} rad/s (spread {100 * (max(bw) / min(bw) - 1):.1f} %), "
+                f"peak gain {min(peak):.2f} to {max(peak):.2f} dB"
+            )
+        written += ["workspace.csv", "workspace.png"]
+    print(f"wrote {', '.join(f'{out}/{name}' for name in written)}")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,0 +1,265 @@
+"""Closed-loop frequency response and bandwidth (the paper's Fig. 5).
+
+The model: the computed-torque law makes every axis ẍ = ẍ_d + K_d(ẋ_d − ẋ) + K_p(x_c − x),
+with ẋ_d = H x_c, ẍ_d = H² x_c, H(s) = ω_f s/(s + ω_f), so
+
+    T(s) = (H² + K_d H + K_p) / (s² + K_d s + K_p),
+
+as a ``control.TransferFunction``; and its sampled-data twin: the Tustin filter H(z), the
+plant's acceleration held over each control period (a double integrator under zero-order
+hold). The measurement: the nonlinear complete plant driven by a small multisine on one
+axis around an operating point; gain and phase from the DFT over whole periods.
+"""
+
+from __future__ import annotations
+
+import math
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+
+import control
+import numpy as np
+
+from motionbase.params import Params
+from motionbase.scenarios import AXES, Scenario
+from motionbase.simulate import simulate
+
+MEASURE_PERIOD = 6.25  # s: the multisine's period; 62,500 samples at 10 kHz, ω0 = 1.005 rad/s
+SETTLE = 0.5  # s before the analysed period: the closed loop settles in 0.1 s
+AMPLITUDE = {"z": 1e-4, "phi": 1e-4, "theta": 1e-4}  # m or rad per component: small, linear
+
+
+def _gains(params: Params) -> tuple[float, float, float]:
+    c = params.control
+    return c.natural_frequency**2, 2 * c.damping_ratio * c.natural_frequency, 2 * math.pi * c.filter_hz
+
+
+def model_tf(params: Params, controller: str = "computed-torque") -> control.TransferFunction:
+    """The continuous closed loop x/x_c of one axis (equal for all three).
+
+    With H = ω_f s/(s + ω_f): T = (ω_f² s² + K_d ω_f s (s + ω_f) + K_p (s + ω_f)²) /
+    ((s + ω_f)² (s² + K_d s + K_p)); for the PD baseline (no acceleration feedforward) the
+    ω_f² s² term is absent and one (s + ω_f) cancels.
+    """
+    Kp, Kd, w_f = _gains(params)
+    pole = np.array([1.0, w_f])  # s + ω_f
+    loop = np.array([1.0, Kd, Kp])
+    if controller == "computed-torque":
+        num = np.polyadd(np.polyadd([w_f**2, 0.0, 0.0], Kd * w_f * np.polymul([1.0, 0.0], pole)), Kp * np.polymul(pole, pole))
+        return control.tf(num, np.polymul(np.polymul(pole, pole), loop))
+    return control.tf(np.polyadd(Kd * w_f * np.array([1.0, 0.0]), Kp * pole), np.polymul(pole, loop))
+
+
+def sampled_tf(params: Params, controller: str = "computed-torque") -> control.TransferFunction:
+    """The sampled-data closed loop: Tustin H(z), acceleration held over each period T.
+
+    Under zero-order hold a double integrator gives X/A = T² (z + 1) / (2 (z − 1)²) and
+    V/A = T/(z − 1), so with a = F(z) x_c − K_d v − K_p x, F = H² + K_d H + K_p,
+
+        X/X_c = T² (z + 1) F(z) / (2 (z − 1)² + 2 K_d T (z − 1) + K_p T² (z + 1)),
+
+    built from polynomials (no pole-zero cancellation at z = 1 to trust numerically).
+    """
+    Kp, Kd, w_f = _gains(params)
+    T = 1 / params.control.rate_hz
+    alpha = 2 / T
+    num_h = np.array([w_f * alpha, -w_f * alpha])  # Tustin: H = num_h / den_h
+    den_h = np.array([alpha + w_f, -(alpha - w_f)])
+    if controller == "computed-torque":
+        num_f = np.polyadd(np.polyadd(np.polymul(num_h, num_h), Kd * np.polymul(num_h, den_h)), Kp * np.polymul(den_h, den_h))
+        den_f = np.polymul(den_h, den_h)
+    else:  # PD: no feedforward of the command's acceleration
+        num_f, den_f = np.polyadd(Kd * num_h, Kp * den_h), den_h
+    loop = np.polyadd(np.polyadd(2 * np.array([1.0, -2.0, 1.0]), 2 * Kd * T * np.array([1.0, -1.0])), Kp * T**2 * np.array([1.0, 1.0]))
+    numerator = np.polymul(T**2 * np.array([1.0, 1.0]), num_f)
+    return control.tf(numerator, np.polymul(loop, den_f), T)
+
+
+def response(system: control.TransferFunction, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Gain (dB) and phase (degrees, unwrapped) of ``system`` at ``omega`` (rad/s)."""
+    h = np.asarray(control.frequency_response(system, omega).complex).ravel()
+    return 20 * np.log10(np.abs(h)), np.degrees(np.unwrap(np.angle(h)))
+
+
+def bandwidth(omega: np.ndarray, mag_db: np.ndarray, drop_db: float = -3.0) -> float:
+    """The first frequency where the gain falls below ``drop_db`` (log interpolation); inf if none."""
+    below = np.flatnonzero(mag_db < drop_db)
+    if below.size == 0:
+        return math.inf
+    k = below[0]
+    if k == 0:
+        return float(omega[0])
+    w0, w1, m0, m1 = np.log(omega[k - 1]), np.log(omega[k]), mag_db[k - 1], mag_db[k]
+    return float(np.exp(w0 + (drop_db - m0) * (w1 - w0) / (m1 - m0)))
+
+
+def measurement_frequencies(count: int = 30, low: float = 1.0, high: float = 3000.0) -> np.ndarray:
+    """About ``count`` log-spaced harmonics of ω0 = 2π/6.25 s between ``low`` and ``high`` rad/s."""
+    w0 = 2 * math.pi / MEASURE_PERIOD
+    harmonics = np.unique(np.round(np.geomspace(low / w0, high / w0, count)).astype(int))
+    return harmonics * w0
+
+
+@dataclass(frozen=True)
+class Measured:
+    """Gain and phase of one axis at one operating point, from the nonlinear plant."""
+
+    axis: str
+    at: tuple[float, float, float]
+    omega: np.ndarray
+    mag_db: np.ndarray
+    phase_deg: np.ndarray
+
+    @property
+    def bandwidth(self) -> float:
+        return bandwidth(self.omega, self.mag_db)
+
+    @property
+    def peak_db(self) -> float:
+        return float(self.mag_db.max())
+
+
+def measure(
+    params: Params,
+    axis: str,
+    *,
+    at: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    controller: str = "computed-torque",
+    omega: np.ndarray | None = None,
+) -> Measured:
+    """Drive ``axis`` with a multisine around the pose ``at``; gain and phase per frequency.
+
+    Schroeder phases keep the multisine's peak small; all frequencies are harmonics of the
+    analysed period, sampled by a whole number of control periods, so the DFT is exact.
+    """
+    if axis not in AXES:
+        raise ValueError(f"axis must be one of {', '.join(AXES)}, got {axis!r}")
+    omega = measurement_frequencies() if omega is None else np.asarray(omega, dtype=float)
+    k = AXES.index(axis)
+    n = len(omega)
+    phases = -math.pi * np.arange(n) * (np.arange(n) + 1) / n  # Schroeder
+    rate = params.control.rate_hz
+    samples = int(round(MEASURE_PERIOD * rate))
+    settle = int(round(SETTLE * rate))
+    # one axis: a sum of sines, built from single-axis scenarios' formula
+    t = np.arange(settle + samples) / rate
+    command = np.tile(np.asarray(at, dtype=float), (len(t), 1))
+    rates, accelerations = np.zeros_like(command), np.zeros_like(command)
+    a = AMPLITUDE[axis]
+    arg = omega[None, :] * t[:, None] + phases[None, :]
+    command[:, k] += a * np.sin(arg).sum(axis=1)
+    rates[:, k] = a * (omega * np.cos(arg)).sum(axis=1)
+    accelerations[:, k] = -a * (omega**2 * np.sin(arg)).sum(axis=1)
+    scenario = _Tabulated(np.hstack([command, rates, accelerations]), rate)
+    run = simulate(params, scenario, controller=controller, start="on-trajectory", duration=len(t) / rate)
+    window = slice(settle, settle + samples)
+    bins = np.round(omega * MEASURE_PERIOD / (2 * math.pi)).astype(int)
+    response_x = np.fft.rfft(run.x[window, k])[bins]
+    response_c = np.fft.rfft(run.x_cmd[window, k])[bins]
+    h = response_x / response_c
+    return Measured(axis, tuple(at), omega, 20 * np.log10(np.abs(h)), np.degrees(np.unwrap(np.angle(h))))
+
+
+class _Tabulated(Scenario):
+    """A command given as samples at the control rate (and exact derivatives)."""
+
+    def __init__(self, rows: np.ndarray, rate: float):
+        super().__init__(name="multisine", kind="table", amplitude=(0.0, 0.0, 0.0))
+        object.__setattr__(self, "_rows", rows)
+        object.__setattr__(self, "_rate", rate)
+
+    def command(self, t: np.ndarray) -> np.ndarray:
+        index = np.clip(np.round(np.asarray(t) * self._rate).astype(int), 0, None)
+        rows = self._rows[np.minimum(index, len(self._rows) - 1)]
+        before = np.asarray(t) < 0  # one period before the start: the filters' initial state
+        if np.any(before):
+            rows = rows.copy()
+            rows[before, :3] -= rows[before, 3:6] / self._rate
+        return rows
+
+
+def measure_all(params: Params, jobs: list[dict], workers: int = 2) -> list[Measured]:
+    """Several measurements in parallel threads (the closed loop runs without the GIL)."""
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        return list(pool.map(lambda job: measure(params, **job), jobs))
+
+
+WORKSPACE_POINTS = {
+    "neutral": (0.0, 0.0, 0.0),
+    "heave +0.15 m": (0.15, 0.0, 0.0),
+    "heave -0.15 m": (-0.15, 0.0, 0.0),
+    "roll +15°": (0.0, math.radians(15.0), 0.0),
+    "roll -15°": (0.0, -math.radians(15.0), 0.0),
+    "pitch +12°": (0.0, 0.0, math.radians(12.0)),
+    "pitch -12°": (0.0, 0.0, -math.radians(12.0)),
+}
+
+
+@dataclass(frozen=True)
+class BodeRow:
+    """One line of the bandwidth table."""
+
+    filter_hz: float
+    axis: str
+    model_bandwidth: float
+    sampled_bandwidth: float
+    measured_bandwidth: float
+    model_peak_db: float
+    measured_peak_db: float
+
+
+def model_grid(low: float = 1.0, high: float = 3000.0, count: int = 400) -> np.ndarray:
+    """A dense log-spaced grid for the model curves."""
+    return np.geomspace(low, high, count)
+
+
+def bode(params: Params, filters: list[float], *, at=(0.0, 0.0, 0.0), workers: int = 2):
+    """Model and measured curves per filter and axis; returns (rows, curves).
+
+    ``curves`` maps (filter_hz, axis, source) to (omega, mag_db, phase_deg) with source
+    ``model`` (continuous T(s)), ``sampled`` (sampled-data model) or ``simulation``.
+    """
+    jobs, variants = [], []
+    for f in filters:
+        p = params.replace(**{"control.filter_hz": f})
+        for axis in AXES:
+            jobs.append((p, {"axis": axis, "at": tuple(at)}))
+            variants.append((f, axis, p))
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        measured = list(pool.map(lambda job: measure(job[0], **job[1]), jobs))
+    rows, curves = [], {}
+    grid = model_grid()
+    for (f, axis, p), m in zip(variants, measured):
+        model_db, model_phase = response(model_tf(p), grid)
+        sampled_db, sampled_phase = response(sampled_tf(p), grid)
+        curves[(f, axis, "model")] = (grid, model_db, model_phase)
+        curves[(f, axis, "sampled")] = (grid, sampled_db, sampled_phase)
+        curves[(f, axis, "simulation")] = (m.omega, m.mag_db, m.phase_deg)
+        rows.append(
+            BodeRow(
+                filter_hz=f,
+                axis=axis,
+                model_bandwidth=bandwidth(grid, model_db),
+                sampled_bandwidth=bandwidth(grid, sampled_db),
+                measured_bandwidth=m.bandwidth,
+                model_peak_db=float(model_db.max()),
+                measured_peak_db=m.peak_db,
+            )
+        )
+    return rows, curves
+
+
+def workspace_survey(params: Params, controllers=("computed-torque", "pd"), workers: int = 2) -> list[dict]:
+    """Measured bandwidth and peak gain at the operating points of ``WORKSPACE_POINTS``."""
+    jobs = [
+        {"axis": axis, "at": at, "controller": c}
+        for c in controllers
+        for at in WORKSPACE_POINTS.values()
+        for axis in AXES
+    ]
+    labels = [(c, name) for c in controllers for name in WORKSPACE_POINTS for _ in AXES]
+    results = measure_all(params, jobs, workers)
+    return [
+        {"controller": c, "point": name, "axis": m.axis, "bandwidth": m.bandwidth, "peak_db": m.peak_db}
+        for (c, name), m in zip(labels, results)
+    ]
