@@ -31,7 +31,7 @@ setup(
             "motionbase._kernels",
             sources=["src/motionbase/_kernels.c", "generated/mb_kernels.c"],
             include_dirs=["generated", numpy.get_include()],
-            extra_compile_args=["-O2", "-std=c99"],  # portable: no -march=native
+            extra_compile_args=["-O3", "-std=c99", "-fno-math-errno", "-fvisibility=hidden"],  # portable: no -march=native
         )
     ],
 )

@@ -181,23 +181,30 @@ class Model:
         self.plant_rhs = kernel("mb_plant_rhs", {"state": state, "v": v, "p": p}, {"state_dot": rhs})
         self.plant_energy = ca.Function("plant_energy", [state, p], [plant.energy(x, xd, p)])
 
-        f = ca.Function("f", [state, v, p], [rhs])
-        k1 = f(state, v, p)
-        k2 = f(state + h / 2 * k1, v, p)
-        k3 = f(state + h / 2 * k2, v, p)
-        k4 = f(state + h * k3, v, p)
-        self.plant_step = kernel(
-            "mb_plant_step",
-            {"state": state, "v": v, "h": h, "p": p},
-            {"state_next": state + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)},
-        )  # classical Runge-Kutta 4 with the voltage held over the step (zero-order hold)
-
         rates = J @ xd
-        lddot = J @ xdd + self.Jdot_xd(x, xd, p)
+        acc = _sym("xdd", 3)
+        lddot = J @ acc + self.Jdot_xd(x, xd, p)
         F_a = r * K_a * i - P["motor.rotor_inertia"] * r**2 * lddot - P["motor.viscous"] * r**2 * rates  # eq. 7
+        screw_force = ca.Function("screw_force", [state, acc, p], [F_a])  # the actuator force at the screw
         self.plant_outputs = kernel(
-            "mb_plant_outputs", {"state": state, "v": v, "p": p}, {"l": self.l(x, p), "ld": rates, "F_a": F_a}
+            "mb_plant_outputs",
+            {"state": state, "v": v, "p": p},
+            {"l": self.l(x, p), "ld": rates, "F_a": screw_force(state, xdd, p)},
         )
+        # RK4 as a function calling the generated right-hand side four times: inlining the four
+        # stages into one expression made the C slower (it spills), not faster
+        xs, vs, hs, ps = ca.MX.sym("state", STATE_SIZE), ca.MX.sym("v", 3), ca.MX.sym("h", 1), ca.MX.sym("p", N_PARAMS)
+        k1 = self.plant_rhs(xs, vs, ps)
+        k2 = self.plant_rhs(xs + hs / 2 * k1, vs, ps)
+        k3 = self.plant_rhs(xs + hs / 2 * k2, vs, ps)
+        k4 = self.plant_rhs(xs + hs * k3, vs, ps)
+        self.plant_step = ca.Function(
+            "mb_plant_step",
+            [xs, vs, hs, ps],
+            [xs + hs / 6 * (k1 + 2 * k2 + 2 * k3 + k4), screw_force(xs, k1[3:6], ps)],  # F_a from the first stage
+            ["state", "v", "h", "p"],
+            ["state_next", "F_a"],
+        )  # classical Runge-Kutta 4 with the voltage held over the step (zero-order hold)
         self.leg_sensors = kernel("mb_leg_sensors", {"state": state, "p": p}, {"l": self.l(x, p), "ld": rates})
 
     def _build_controllers(self, p: ca.SX) -> None:

@@ -86,7 +86,7 @@ class SymPyReference:
         k2 = self.plant_rhs(state + h / 2 * k1, v)
         k3 = self.plant_rhs(state + h / 2 * k2, v)
         k4 = self.plant_rhs(state + h * k3, v)
-        return state + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        return state + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4), self.plant_outputs(state, v)[2]
 
     def plant_outputs(self, state, v):
         x, xd, i = state[:3], state[3:6], state[6:]

@@ -386,15 +386,15 @@ static npy_intp closed_loop(const double *p, int controller, int substeps, npy_i
         double *ctrl_res[] = {v, next, info};
         call(controller, ctrl_arg, ctrl_res, iw, w);
         memcpy(cstate, next, sizeof next);
-        const double *out_arg[] = {state, v, p};
-        double *out_res[] = {out.lengths + 3 * k, out.rates + 3 * k, out.force + 3 * k};
-        call(K_PLANT_OUTPUTS, out_arg, out_res, iw, w);
         memcpy(out.state + MB_STATE_SIZE * k, state, sizeof stepped);
         memcpy(out.voltage + 3 * k, v, sizeof v);
+        memcpy(out.lengths + 3 * k, l, sizeof l);
+        memcpy(out.rates + 3 * k, ld, sizeof ld);
         memcpy(out.info + MB_INFO_SIZE * k, info, sizeof info);
         for (int s = 0; s < substeps; ++s) {
             const double *step_arg[] = {state, v, &h, p};
-            double *step_res[] = {stepped};
+            double force[3];
+            double *step_res[] = {stepped, s == 0 ? out.force + 3 * k : force}; /* F_a at the period's start */
             call(K_PLANT_STEP, step_arg, step_res, iw, w);
             memcpy(state, stepped, sizeof stepped);
         }
@@ -500,7 +500,7 @@ static PyMethodDef model_methods[] = {
     DOC(leg_forces, "leg_forces(x, xd, xdd, out=None) -> F_a"),
     DOC(motor_inverse_dynamics, "motor_inverse_dynamics(x, xd, xdd, out=None) -> (i, v)"),
     DOC(plant_rhs, "plant_rhs(state, v, out=None) -> d(state)/dt of the complete plant"),
-    DOC(plant_step, "plant_step(state, v, h, out=None) -> state after one RK4 step of length h"),
+    DOC(plant_step, "plant_step(state, v, h, out=None) -> (state after one RK4 step of length h, F_a at the start)"),
     DOC(plant_outputs, "plant_outputs(state, v, out=None) -> (l, ld, F_a)"),
     DOC(leg_sensors, "leg_sensors(state, out=None) -> (l, ld)"),
     DOC(controller_step, "controller_step(l, ld, command, use_filter, controller_state) -> (v, state, info)"),

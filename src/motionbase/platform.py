@@ -104,9 +104,9 @@ class Plant(_Compiled):
         """d(state)/dt for the voltages ``v``, limits of ``params.limits`` applied."""
         return self._model.plant_rhs(state, v, out=out)
 
-    def step(self, state, v, h, out=None):
+    def step(self, state, v, h):
         """The state after one classical Runge-Kutta step of ``h`` seconds, ``v`` held."""
-        return self._model.plant_step(state, v, np.full(1, h, dtype=np.float64), out=out)
+        return self._model.plant_step(state, v, np.full(1, h, dtype=np.float64))[0]
 
     def outputs(self, state, v, out=None):
         """Leg lengths l, rates l̇ and actuator forces F_a at the screws (eq. 7)."""
