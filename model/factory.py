@@ -166,7 +166,7 @@ class Model:
     def _build_plant(self, p: ca.SX) -> None:
         """The complete plant of §3: state [x, ẋ, i], input the three voltages."""
         P = self.P
-        state, v, h = _sym("state", STATE_SIZE), _sym("v", 3), _sym("h", 1)
+        state, v = _sym("state", STATE_SIZE), _sym("v", 3)
         x, xd, i = state[0:3], state[3:6], state[6:9]
         J = self.J(x, p)
         r, K_a = P["motor.screw_ratio"], P["motor.torque_constant"]

@@ -63,7 +63,7 @@ def test_sweep_is_deterministic(params, measured):
 
 def test_bandwidth_interpolation():
     omega = np.array([1.0, 10.0, 100.0])
-    assert fr.bandwidth(omega, np.array([0.0, -2.0, -4.0])) == pytest.approx(10 ** 1.5)
+    assert fr.bandwidth(omega, np.array([0.0, -2.0, -4.0])) == pytest.approx(10**1.5)
     assert fr.bandwidth(omega, np.array([0.0, 0.0, 0.0])) == math.inf
 
 

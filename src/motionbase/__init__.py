@@ -1,7 +1,9 @@
 """motionbase: verified, code-generated dynamics and model-based control of a 3-DoF motion platform."""
 
+from motionbase.controller import Controller
 from motionbase.params import ParameterError, Params
 from motionbase.platform import Plant, Platform, WorkspaceError
+from motionbase.simulate import Result, simulate
 
-__all__ = ["ParameterError", "Params", "Plant", "Platform", "WorkspaceError"]
+__all__ = ["Controller", "ParameterError", "Params", "Plant", "Platform", "Result", "WorkspaceError", "simulate"]
 __version__ = "0.1.0"

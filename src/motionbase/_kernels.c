@@ -530,6 +530,152 @@ static PyTypeObject ModelType = {
     .tp_getset = model_getset,
 };
 
+
+/* -- a controller object: the fused controller step with its state kept in C -------------- */
+
+typedef struct {
+    PyObject_HEAD
+    double p[MB_N_PARAMS];
+    double state[MB_CONTROLLER_STATE_SIZE];
+    double info[MB_INFO_SIZE];
+    double use_filter;
+    int kernel;
+    casadi_real *w;
+    casadi_int *iw;
+} ControllerObject;
+
+static int controller_init(PyObject *self_obj, PyObject *args, PyObject *kwargs) {
+    ControllerObject *self = (ControllerObject *)self_obj;
+    static char *keywords[] = {"model", "controller", "state", "use_filter", NULL};
+    PyObject *model_obj, *state_obj;
+    const char *name;
+    int use_filter;
+    if (!PyArg_ParseTupleAndKeywords(args, kwargs, "O!sOp:Controller", keywords, &ModelType, &model_obj, &name,
+                                     &state_obj, &use_filter))
+        return -1;
+    self->kernel = -1;
+    for (int c = 0; CONTROLLER_NAMES[c] != NULL; ++c)
+        if (strcmp(name, CONTROLLER_NAMES[c]) == 0) self->kernel = CONTROLLERS[c];
+    if (self->kernel < 0) {
+        PyErr_Format(PyExc_ValueError, "Controller: controller must be 'operational', 'joint' or 'pd', got '%s'", name);
+        return -1;
+    }
+    PyArrayObject *state = vector_argument(state_obj, MB_CONTROLLER_STATE_SIZE, "state");
+    if (state == NULL) return -1;
+    memcpy(self->state, PyArray_DATA(state), sizeof self->state);
+    Py_DECREF(state);
+    memcpy(self->p, ((ModelObject *)model_obj)->p, sizeof self->p);
+    memset(self->info, 0, sizeof self->info);
+    self->use_filter = use_filter ? 1.0 : 0.0;
+    if (self->w == NULL) {
+        casadi_int sz_iw, sz_w = max_work(&sz_iw);
+        self->w = PyMem_Calloc((size_t)sz_w + 1, sizeof(casadi_real));
+        self->iw = PyMem_Calloc((size_t)sz_iw + 1, sizeof(casadi_int));
+        if (self->w == NULL || self->iw == NULL) {
+            PyErr_NoMemory();
+            return -1;
+        }
+    }
+    return 0;
+}
+
+static void controller_dealloc(PyObject *self_obj) {
+    ControllerObject *self = (ControllerObject *)self_obj;
+    PyMem_Free(self->w);
+    PyMem_Free(self->iw);
+    Py_TYPE(self_obj)->tp_free(self_obj);
+}
+
+/* step(l, ld, command, out=None) -> v: one control period. */
+static PyObject *controller_step(PyObject *self_obj, PyObject *const *args, Py_ssize_t nargs, PyObject *kwnames) {
+    ControllerObject *self = (ControllerObject *)self_obj;
+    static const char *const names[] = {"l", "ld", "command"};
+    static const npy_intp sizes[] = {3, 3, 9};
+    PyObject *out = NULL;
+    if (kwnames != NULL) {
+        for (Py_ssize_t j = 0; j < PyTuple_GET_SIZE(kwnames); ++j) {
+            if (PyUnicode_CompareWithASCIIString(PyTuple_GET_ITEM(kwnames, j), "out") != 0) {
+                PyErr_Format(PyExc_TypeError, "step: unexpected keyword argument %R", PyTuple_GET_ITEM(kwnames, j));
+                return NULL;
+            }
+            out = args[nargs + j];
+        }
+    }
+    if (nargs != 3) {
+        PyErr_Format(PyExc_TypeError, "step takes 3 arrays (l, ld, command), got %zd", nargs);
+        return NULL;
+    }
+    PyArrayObject *in[3] = {NULL, NULL, NULL}, *v = NULL;
+    PyObject *result = NULL;
+    for (int i = 0; i < 3; ++i) {
+        if ((in[i] = vector_argument(args[i], sizes[i], names[i])) == NULL) goto done;
+    }
+    if (out == NULL || out == Py_None) {
+        npy_intp three = 3;
+        v = (PyArrayObject *)PyArray_SimpleNew(1, &three, NPY_DOUBLE);
+    } else if (PyArray_Check(out) && PyArray_TYPE((PyArrayObject *)out) == NPY_DOUBLE &&
+               PyArray_IS_C_CONTIGUOUS((PyArrayObject *)out) && PyArray_ISWRITEABLE((PyArrayObject *)out) &&
+               PyArray_SIZE((PyArrayObject *)out) == 3 && PyArray_NDIM((PyArrayObject *)out) == 1) {
+        Py_INCREF(out);
+        v = (PyArrayObject *)out;
+    } else {
+        PyErr_SetString(PyExc_TypeError, "step: out must be a writeable C-contiguous float64 array of shape (3,)");
+    }
+    if (v == NULL) goto done;
+    double next[MB_CONTROLLER_STATE_SIZE];
+    const double *arg[] = {PyArray_DATA(in[0]), PyArray_DATA(in[1]), PyArray_DATA(in[2]), &self->use_filter,
+                           self->state, self->p};
+    double *res[] = {PyArray_DATA(v), next, self->info};
+    KERNELS[self->kernel].fn(arg, res, self->iw, self->w, 0);
+    memcpy(self->state, next, sizeof next);
+    result = (PyObject *)v;
+    v = NULL;
+done:
+    for (int i = 0; i < 3; ++i) Py_XDECREF(in[i]);
+    Py_XDECREF(v);
+    return result;
+}
+
+static PyObject *copy_vector(const double *values, npy_intp n) {
+    PyObject *a = PyArray_SimpleNew(1, &n, NPY_DOUBLE);
+    if (a != NULL) memcpy(PyArray_DATA((PyArrayObject *)a), values, sizeof(double) * (size_t)n);
+    return a;
+}
+
+static PyObject *controller_get_state(PyObject *self, void *closure) {
+    (void)closure;
+    return copy_vector(((ControllerObject *)self)->state, MB_CONTROLLER_STATE_SIZE);
+}
+
+static PyObject *controller_get_info(PyObject *self, void *closure) {
+    (void)closure;
+    return copy_vector(((ControllerObject *)self)->info, MB_INFO_SIZE);
+}
+
+static PyMethodDef controller_methods[] = {
+    {"step", (PyCFunction)(void (*)(void))controller_step, METH_FASTCALL | METH_KEYWORDS,
+     "step(l, ld, command, out=None) -> v: one control period (sensors and command in, voltages out)"},
+    {NULL, NULL, 0, NULL},
+};
+
+static PyGetSetDef controller_getset[] = {
+    {"state", controller_get_state, NULL, "a copy of the controller state", NULL},
+    {"info", controller_get_info, NULL, "the last step's diagnostics [x_hat, xd_hat, i*, FK residual]", NULL},
+    {NULL, NULL, NULL, NULL, NULL},
+};
+
+static PyTypeObject ControllerType = {
+    PyVarObject_HEAD_INIT(NULL, 0).tp_name = "motionbase._kernels.Controller",
+    .tp_basicsize = sizeof(ControllerObject),
+    .tp_flags = Py_TPFLAGS_DEFAULT,
+    .tp_doc = "Controller(model, controller, state, use_filter): a controller step with its state in C.",
+    .tp_new = PyType_GenericNew,
+    .tp_init = controller_init,
+    .tp_dealloc = controller_dealloc,
+    .tp_methods = controller_methods,
+    .tp_getset = controller_getset,
+};
+
 /* Kernel signatures for the tests: {name: ((input names and shapes), (output names and shapes))}. */
 static PyObject *signature_list(const kernel_def *kd, int outputs) {
     casadi_int n = outputs ? kd->n_out() : kd->n_in();
@@ -571,7 +717,7 @@ static struct PyModuleDef kernels_module = {
 
 PyMODINIT_FUNC PyInit__kernels(void) {
     import_array();
-    if (PyType_Ready(&ModelType) < 0) return NULL;
+    if (PyType_Ready(&ModelType) < 0 || PyType_Ready(&ControllerType) < 0) return NULL;
     for (int k = 0; k < N_KERNELS; ++k) {
         casadi_int sz_arg, sz_res, sz_iw, sz_w;
         KERNELS[k].work(&sz_arg, &sz_res, &sz_iw, &sz_w);
@@ -583,7 +729,9 @@ PyMODINIT_FUNC PyInit__kernels(void) {
     PyObject *m = PyModule_Create(&kernels_module);
     if (m == NULL) return NULL;
     Py_INCREF(&ModelType);
+    Py_INCREF(&ControllerType);
     if (PyModule_AddObject(m, "Model", (PyObject *)&ModelType) < 0 ||
+        PyModule_AddObject(m, "Controller", (PyObject *)&ControllerType) < 0 ||
         PyModule_AddObject(m, "PARAM_LAYOUT", build_layout()) < 0 ||
         PyModule_AddObject(m, "SIGNATURES", build_signatures()) < 0 ||
         PyModule_AddIntConstant(m, "N_PARAMS", MB_N_PARAMS) < 0 ||

@@ -145,7 +145,8 @@ def format_summary(summary: dict[str, Any]) -> str:
     lines = [
         f"{summary['scenario']}, {summary['controller']}, derivatives: {summary['derivatives']}, "
         f"filter {summary['filter_hz']:g} Hz, control {summary['rate_hz']:g} Hz, {summary['duration']:g} s",
-        f"{'axis':<6} {'e(0)':>10} {'e(0.1 s)/e(0)':>14} {'peak |e| >0.1 s':>16} {'peak |e| >0.3 s':>16} {'rms >0.3 s':>12}",
+        f"{'axis':<6} {'e(0)':>10} {'e(0.1 s)/e(0)':>14} {'peak |e| >0.1 s':>16} {'peak |e| >0.3 s':>16}"
+        f" {'rms >0.3 s':>12}",
     ]
     for axis, a in summary["axes"].items():
         unit, scale = units[axis]
@@ -185,7 +186,10 @@ def run_bode(args: argparse.Namespace) -> None:
                 csv.write(f"{f:g},{axis},{source},{values[0]:.10g},{values[1]:.10g},{values[2]:.10g}\n")
     plots.bode_figure(curves, args.filter_hz, out / "bode.png")
     print(f"operating point z, φ, θ = {args.at}")
-    print(f"{'filter':>8} {'axis':>6} {'model BW':>10} {'sampled BW':>11} {'measured BW':>12} {'model peak':>11} {'measured peak':>14}")
+    print(
+        f"{'filter':>8} {'axis':>6} {'model BW':>10} {'sampled BW':>11} {'measured BW':>12} {'model peak':>11}"
+        f" {'measured peak':>14}"
+    )
     for r in rows:
         print(
             f"{r.filter_hz:>6g} Hz {r.axis:>6} {r.model_bandwidth:>6.0f} r/s {r.sampled_bandwidth:>7.0f} r/s "
@@ -197,14 +201,17 @@ def run_bode(args: argparse.Namespace) -> None:
         with open(out / "workspace.csv", "w") as csv:
             csv.write("controller,point,axis,bandwidth,peak_db\n")
             for row in survey:
-                csv.write(f"{row['controller']},{row['point']},{row['axis']},{row['bandwidth']:.6g},{row['peak_db']:.6g}\n")
+                csv.write(
+                    f"{row['controller']},{row['point']},{row['axis']},{row['bandwidth']:.6g},{row['peak_db']:.6g}\n"
+                )
         plots.workspace_figure(survey, out / "workspace.png")
         print(f"across the workspace ({len(frequency.WORKSPACE_POINTS)} points, filter {args.filter_hz[0]:g} Hz):")
         for controller in dict.fromkeys(row["controller"] for row in survey):
             bw = [row["bandwidth"] for row in survey if row["controller"] == controller]
             peak = [row["peak_db"] for row in survey if row["controller"] == controller]
             print(
-                f"  {controller:<16} bandwidth {min(bw):.0f}-{max(bw):.0f} rad/s (spread {100 * (max(bw) / min(bw) - 1):.1f} %), "
+                f"  {controller:<16} bandwidth {min(bw):.0f}-{max(bw):.0f} rad/s "
+                f"(spread {100 * (max(bw) / min(bw) - 1):.1f} %), "
                 f"peak gain {min(peak):.2f} to {max(peak):.2f} dB"
             )
         written += ["workspace.csv", "workspace.png"]

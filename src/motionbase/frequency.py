@@ -45,7 +45,9 @@ def model_tf(params: Params, controller: str = "computed-torque") -> control.Tra
     pole = np.array([1.0, w_f])  # s + ω_f
     loop = np.array([1.0, Kd, Kp])
     if controller == "computed-torque":
-        num = np.polyadd(np.polyadd([w_f**2, 0.0, 0.0], Kd * w_f * np.polymul([1.0, 0.0], pole)), Kp * np.polymul(pole, pole))
+        num = np.polyadd(
+            np.polyadd([w_f**2, 0.0, 0.0], Kd * w_f * np.polymul([1.0, 0.0], pole)), Kp * np.polymul(pole, pole)
+        )
         return control.tf(num, np.polymul(np.polymul(pole, pole), loop))
     return control.tf(np.polyadd(Kd * w_f * np.array([1.0, 0.0]), Kp * pole), np.polymul(pole, loop))
 
@@ -66,11 +68,15 @@ def sampled_tf(params: Params, controller: str = "computed-torque") -> control.T
     num_h = np.array([w_f * alpha, -w_f * alpha])  # Tustin: H = num_h / den_h
     den_h = np.array([alpha + w_f, -(alpha - w_f)])
     if controller == "computed-torque":
-        num_f = np.polyadd(np.polyadd(np.polymul(num_h, num_h), Kd * np.polymul(num_h, den_h)), Kp * np.polymul(den_h, den_h))
+        num_f = np.polyadd(
+            np.polyadd(np.polymul(num_h, num_h), Kd * np.polymul(num_h, den_h)), Kp * np.polymul(den_h, den_h)
+        )
         den_f = np.polymul(den_h, den_h)
     else:  # PD: no feedforward of the command's acceleration
         num_f, den_f = np.polyadd(Kd * num_h, Kp * den_h), den_h
-    loop = np.polyadd(np.polyadd(2 * np.array([1.0, -2.0, 1.0]), 2 * Kd * T * np.array([1.0, -1.0])), Kp * T**2 * np.array([1.0, 1.0]))
+    loop = np.polyadd(
+        np.polyadd(2 * np.array([1.0, -2.0, 1.0]), 2 * Kd * T * np.array([1.0, -1.0])), Kp * T**2 * np.array([1.0, 1.0])
+    )
     numerator = np.polymul(T**2 * np.array([1.0, 1.0]), num_f)
     return control.tf(numerator, np.polymul(loop, den_f), T)
 
@@ -112,10 +118,12 @@ class Measured:
 
     @property
     def bandwidth(self) -> float:
+        """The −3 dB bandwidth (rad/s)."""
         return bandwidth(self.omega, self.mag_db)
 
     @property
     def peak_db(self) -> float:
+        """The largest gain (dB)."""
         return float(self.mag_db.max())
 
 

@@ -12,15 +12,12 @@ from typing import Any
 
 import numpy as np
 
-from motionbase import _kernels
+from motionbase.controller import DERIVATIVES, choose, initial_state, kernel_name
 from motionbase.params import Params
 from motionbase.platform import Plant, Platform
 from motionbase.scenarios import AXES, Scenario, make
 
-CONTROLLERS = ("computed-torque", "pd")
-SPACES = ("operational", "joint")
 STARTS = ("neutral", "on-trajectory")
-DERIVATIVES = ("filter", "exact")
 
 
 @dataclass
@@ -86,12 +83,6 @@ class Result:
         }
 
 
-def _choose(name: str, value: str, options: tuple[str, ...]) -> str:
-    if value not in options:
-        raise ValueError(f"{name} must be one of {', '.join(options)}, got {value!r}")
-    return value
-
-
 def simulate(
     params: Params,
     scenario: str | Scenario = "paper",
@@ -127,15 +118,10 @@ def simulate(
     duration : float
         Seconds.
     """
-    _choose("controller", controller, CONTROLLERS)
-    _choose("derivatives", derivatives, DERIVATIVES)
-    _choose("start", start, STARTS)
-    if controller == "pd":
-        if space == "operational":
-            raise ValueError("the PD baseline works in joint space: use space='joint' or leave it unset")
-        space = "joint"
-    space = _choose("space", space or "operational", SPACES)
-    kind = "pd" if controller == "pd" else space
+    kind = kernel_name(controller, space)
+    choose("derivatives", derivatives, DERIVATIVES)
+    choose("start", start, STARTS)
+    space = "joint" if kind == "pd" else kind
     if not np.isfinite(duration) or duration <= 0:
         raise ValueError(f"duration must be a positive number of seconds, got {duration}")
     changes = {"control.filter_hz": filter_hz, "control.rate_hz": rate_hz, "simulation.substeps": substeps}
@@ -155,7 +141,7 @@ def simulate(
     else:
         state = plant.state_for(x_c0, xd_c0, xdd_c0)
     previous = command.command(np.array([-1 / rate]))[0] if start == "on-trajectory" else commands[0]
-    cstate = _controller_state(platform, kind, state, previous, on_trajectory=start == "on-trajectory")
+    cstate = initial_state(platform, kind, state[:3], state[3:6], previous, on_trajectory=start == "on-trajectory")
     run = platform._model.simulate(kind, state, cstate, commands, derivatives == "filter", params.simulation.substeps)
     s, info = run["state"], run["info"]
     return Result(
@@ -181,27 +167,3 @@ def simulate(
             "substeps": params.simulation.substeps,
         },
     )
-
-
-def _controller_state(
-    platform: Platform, kind: str, state: np.ndarray, previous: np.ndarray, *, on_trajectory: bool
-) -> np.ndarray:
-    """[x̂, reference at k−1, filtered rate, filtered acceleration, i* at k−1] before the first period.
-
-    The derivative filters start in steady state: at rest on the first command for a start
-    off it (no kick, SPEC §8); for a start on it, on the command one period before t = 0 and
-    its exact derivatives there, which is the filters' state on a smooth command up to its lag.
-    """
-    x, xd = state[:3], state[3:6]
-    x_c, xd_c, xdd_c = previous[:3], previous[3:6], previous[6:9]
-    if kind == "operational":
-        reference, rate, acc = x_c, xd_c, xdd_c
-    else:  # joint space: the command's leg lengths and their derivatives
-        J = platform.jacobian(x_c)
-        reference, rate, acc = platform.leg_lengths(x_c), J @ xd_c, J @ xdd_c + platform.jacobian_rate(x_c, xd_c)
-    if not on_trajectory:
-        rate, acc = np.zeros(3), np.zeros(3)
-    current, _ = platform.motor_inverse_dynamics(x, xd, xdd_c if on_trajectory else np.zeros(3))
-    cstate = np.concatenate([x, reference, rate, acc, current])
-    assert cstate.shape == (_kernels.CONTROLLER_STATE_SIZE,)
-    return cstate
