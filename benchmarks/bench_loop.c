@@ -8,7 +8,7 @@
  *   ./a.out INPUT [PERIODS]
  *
  * INPUT holds whitespace-separated numbers: p (MB_N_PARAMS), the plant state (9), the
- * controller state (15), then the command rows x_c, xd_c, xdd_c (9 each) of the run.
+ * controller state (MB_CONTROLLER_STATE_SIZE), then the command rows x_c, xd_c, xdd_c (9 each) of the run.
  * benchmarks/bench_controller.py writes it. Prints ns per controller step and per period.
  */
 #define _POSIX_C_SOURCE 199309L

@@ -22,11 +22,12 @@ from model.geometry import CASADI, Parameters, Pose, bodies, cross, friction, po
 from model.layout import N_PARAMS
 
 FK_ITERATIONS = 12  # cold start: Newton converges quadratically well within this
-FK_WARM_ITERATIONS = 2  # warm start from the previous control period
+FK_WARM_ITERATIONS = 1  # warm start from the previous period, predicted by x̂ + T x̂̇ (error ~ T² ẍ/2)
 STATE_SIZE = 9  # plant state [x, ẋ, i]
-# controller state: [x̂, command at k−1, filtered rate, filtered acceleration, i* at k−1]
-CONTROLLER_STATE_SIZE = 15
+# controller state: [x̂, x̂̇, command at k−1, filtered rate, filtered acceleration, i* at k−1]
+CONTROLLER_STATE_SIZE = 18
 INFO_SIZE = 10  # controller diagnostics: [x̂, x̂̇, i*, FK residual]
+SUBNORMAL_FLUSH = 1e-150  # filter outputs below this (m/s, rad/s, m/s², ...) are zero
 
 
 def _sym(name: str, n: int) -> ca.SX:
@@ -213,20 +214,25 @@ class Model:
         l, ld = _sym("l", 3), _sym("ld", 3)
         command, use_filter = _sym("command", 9), _sym("use_filter", 1)
         cstate = _sym("controller_state", CONTROLLER_STATE_SIZE)
-        x_prev, cmd_prev, rate_prev, acc_prev, i_prev = (cstate[k : k + 3] for k in range(0, 15, 3))
+        x_prev, xd_prev, cmd_prev, rate_prev, acc_prev, i_prev = (cstate[k : k + 3] for k in range(0, 18, 3))
         period = 1 / P["control.rate_hz"]
         Kp = P["control.natural_frequency"] ** 2  # eq. 10 (erratum 5)
         Kd = 2 * P["control.damping_ratio"] * P["control.natural_frequency"]
 
         # sensors: leg lengths and rates only; warm-started forward kinematics, ẋ = J⁻¹ l̇ (eq. 2)
-        x, residual = self._newton(l, x_prev, p, FK_WARM_ITERATIONS)
+        x, residual = self._newton(l, x_prev + period * xd_prev, p, FK_WARM_ITERATIONS)
         J = self.J(x, p)
         xd = ca.solve(J, ld)
 
         def derivative_filter(u: ca.SX, u_prev: ca.SX, y_prev: ca.SX) -> ca.SX:
-            """H(s) = ω_f s/(s + ω_f) by Tustin, s ← (2/T)(z − 1)/(z + 1): exact gain at low frequency."""
+            """H(s) = ω_f s/(s + ω_f) by Tustin, s ← (2/T)(z − 1)/(z + 1): exact gain at low frequency.
+
+            On a constant command the output decays geometrically into subnormal numbers, which
+            doubled the step's time on x86; values below SUBNORMAL_FLUSH are set to zero.
+            """
             w_f, alpha = 2 * math.pi * P["control.filter_hz"], 2 / period
-            return ((alpha - w_f) * y_prev + w_f * alpha * (u - u_prev)) / (alpha + w_f)
+            y = ((alpha - w_f) * y_prev + w_f * alpha * (u - u_prev)) / (alpha + w_f)
+            return ca.if_else(ca.fabs(y) < SUBNORMAL_FLUSH, 0, y)
 
         def track(reference, exact_rate, exact_acc, measured, measured_rate):
             """Filtered (or exact) command derivatives and a = ẍ_d + K_d ė + K_p e (eq. 9, 13)."""
@@ -255,7 +261,7 @@ class Model:
                 inputs,
                 {
                     "v": v,
-                    "controller_state_next": ca.vertcat(x, filter_state, current),
+                    "controller_state_next": ca.vertcat(x, xd, filter_state, current),
                     "info": ca.vertcat(x, xd, current, residual),
                 },
             )

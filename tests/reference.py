@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from model.factory import FK_ITERATIONS, FK_WARM_ITERATIONS
+from model.factory import FK_ITERATIONS, FK_WARM_ITERATIONS, SUBNORMAL_FLUSH
 from model.lagrange import derive, lambdify
 
 
@@ -103,13 +103,14 @@ class SymPyReference:
     def _filter(self, u, u_prev, y_prev):
         c = self.params.control
         w_f, alpha = 2 * math.pi * c.filter_hz, 2 * c.rate_hz
-        return ((alpha - w_f) * y_prev + w_f * alpha * (u - u_prev)) / (alpha + w_f)
+        y = ((alpha - w_f) * y_prev + w_f * alpha * (u - u_prev)) / (alpha + w_f)
+        return np.where(np.abs(y) < SUBNORMAL_FLUSH, 0.0, y)
 
     def _controller(self, law, l, ld, command, use_filter, cstate):
         c, m = self.params.control, self.params.motor
         Kp, Kd = c.natural_frequency**2, 2 * c.damping_ratio * c.natural_frequency
-        x_prev, cmd_prev, rate_prev, acc_prev, i_prev = np.split(np.asarray(cstate, float), 5)
-        x, residual = self._newton(l, x_prev, FK_WARM_ITERATIONS)
+        x_prev, xd_prev, cmd_prev, rate_prev, acc_prev, i_prev = np.split(np.asarray(cstate, float), 6)
+        x, residual = self._newton(l, x_prev + xd_prev / c.rate_hz, FK_WARM_ITERATIONS)
         xd = np.linalg.solve(self.jacobian(x), ld)
         x_c, xd_c, xdd_c = np.split(np.asarray(command, float), 3)
         if law == "operational":
@@ -138,7 +139,7 @@ class SymPyReference:
             leg_acc = np.zeros(3)
         rate_mid = ld + leg_acc / (2 * c.rate_hz)  # back-EMF at the period's midpoint
         v = m.resistance * i + m.back_emf * m.screw_ratio * rate_mid + m.inductance * (i - i_prev) * c.rate_hz
-        return v, np.concatenate([x, ref, rate_f, acc_f, i]), np.concatenate([x, xd, i, [residual]])
+        return v, np.concatenate([x, xd, ref, rate_f, acc_f, i]), np.concatenate([x, xd, i, [residual]])
 
     def controller_step(self, *args):
         return self._controller("operational", *args)

@@ -347,6 +347,8 @@ static PyObject *model_params(PyObject *self_obj, void *closure) {
     return a;
 }
 
+static PyTypeObject ModelType;
+
 /* -- the closed loop ---------------------------------------------------------------------- */
 
 static const int CONTROLLERS[] = {K_CONTROLLER_STEP, K_CONTROLLER_STEP_JOINT, K_CONTROLLER_STEP_PD};
@@ -373,13 +375,13 @@ typedef struct {
 
 /* Run n control periods: sensors, controller (zero-order hold), `substeps` RK4 steps of the
  * plant. Returns the index of the first period whose state went non-finite, or n. */
-static npy_intp closed_loop(const double *p, int controller, int substeps, npy_intp n, const double *commands,
-                            double use_filter, double *state, double *cstate, trace out, casadi_int *iw,
-                            double *w) {
+static npy_intp closed_loop(const double *p, const double *plant_p, int controller, int substeps, npy_intp n,
+                            const double *commands, double use_filter, double *state, double *cstate, trace out,
+                            casadi_int *iw, double *w) {
     const double h = 1.0 / (p[param_offset("control.rate_hz")] * substeps);
     double l[3], ld[3], v[3], info[MB_INFO_SIZE], next[MB_CONTROLLER_STATE_SIZE], stepped[MB_STATE_SIZE];
     for (npy_intp k = 0; k < n; ++k) {
-        const double *sensor_arg[] = {state, p};
+        const double *sensor_arg[] = {state, plant_p};
         double *sensor_res[] = {l, ld};
         call(K_LEG_SENSORS, sensor_arg, sensor_res, iw, w);
         const double *ctrl_arg[] = {l, ld, commands + 9 * k, &use_filter, cstate, p};
@@ -392,7 +394,7 @@ static npy_intp closed_loop(const double *p, int controller, int substeps, npy_i
         memcpy(out.rates + 3 * k, ld, sizeof ld);
         memcpy(out.info + MB_INFO_SIZE * k, info, sizeof info);
         for (int s = 0; s < substeps; ++s) {
-            const double *step_arg[] = {state, v, &h, p};
+            const double *step_arg[] = {state, v, &h, plant_p};
             double force[3];
             double *step_res[] = {stepped, s == 0 ? out.force + 3 * k : force}; /* F_a at the period's start */
             call(K_PLANT_STEP, step_arg, step_res, iw, w);
@@ -416,12 +418,13 @@ static PyArrayObject *vector_argument(PyObject *obj, npy_intp n, const char *arg
 }
 
 static PyObject *model_simulate(PyObject *self_obj, PyObject *args, PyObject *kwargs) {
-    static char *keywords[] = {"controller", "state", "controller_state", "commands", "use_filter", "substeps", NULL};
+    static char *keywords[] = {"controller", "state", "controller_state", "commands", "use_filter", "substeps",
+                               "plant", NULL};
     const char *controller_name;
-    PyObject *state_obj, *cstate_obj, *commands_obj;
+    PyObject *state_obj, *cstate_obj, *commands_obj, *plant_obj = NULL;
     int use_filter, substeps;
-    if (!PyArg_ParseTupleAndKeywords(args, kwargs, "sOOOpi:simulate", keywords, &controller_name, &state_obj,
-                                     &cstate_obj, &commands_obj, &use_filter, &substeps))
+    if (!PyArg_ParseTupleAndKeywords(args, kwargs, "sOOOpi|O!:simulate", keywords, &controller_name, &state_obj,
+                                     &cstate_obj, &commands_obj, &use_filter, &substeps, &ModelType, &plant_obj))
         return NULL;
     int controller = -1;
     for (int c = 0; CONTROLLER_NAMES[c] != NULL; ++c)
@@ -469,8 +472,10 @@ static PyObject *model_simulate(PyObject *self_obj, PyObject *args, PyObject *kw
     npy_intp done_steps;
     const double *cmd = PyArray_DATA(commands);
     const double *p = ((ModelObject *)self_obj)->p;
+    const double *plant_p = plant_obj == NULL ? p : ((ModelObject *)plant_obj)->p; /* the plant may differ */
     Py_BEGIN_ALLOW_THREADS
-    done_steps = closed_loop(p, controller, substeps, n, cmd, use_filter ? 1.0 : 0.0, state, cstate, out, iw, w);
+    done_steps =
+        closed_loop(p, plant_p, controller, substeps, n, cmd, use_filter ? 1.0 : 0.0, state, cstate, out, iw, w);
     Py_END_ALLOW_THREADS
     if (done_steps < n) {
         PyErr_Format(PyExc_FloatingPointError, "simulate: the closed loop diverged (non-finite state) at period %zd",
@@ -507,9 +512,10 @@ static PyMethodDef model_methods[] = {
     DOC(controller_step_joint, "controller_step_joint(...): the joint-space variant (Fig. 2b)"),
     DOC(controller_step_pd, "controller_step_pd(...): the PD baseline designed at neutral"),
     {"simulate", (PyCFunction)(void (*)(void))model_simulate, METH_VARARGS | METH_KEYWORDS,
-     "simulate(controller, state, controller_state, commands, use_filter, substeps) -> dict of arrays\n"
+     "simulate(controller, state, controller_state, commands, use_filter, substeps, plant=None) -> dict of arrays\n"
      "The closed loop in C, without the GIL: per control period, sensors, the controller step\n"
-     "('operational', 'joint' or 'pd'), then `substeps` RK4 steps of the plant, voltage held."},
+     "('operational', 'joint' or 'pd'), then `substeps` RK4 steps of the plant, voltage held.\n"
+     "`plant` (a Model) simulates a plant whose parameters differ from the controller's."},
     {NULL, NULL, 0, NULL},
 };
 

@@ -82,6 +82,18 @@ def build_parser() -> argparse.ArgumentParser:
     bode.add_argument("--workspace", action="store_true", help="also survey the workspace, computed torque vs PD")
     bode.add_argument("--out", type=Path, required=True, help="output folder")
     bode.set_defaults(run=run_bode)
+
+    batch = sub.add_parser("batch", help="the controller on many perturbed payloads, on all cores")
+    _platform_arguments(batch)
+    batch.add_argument("--runs", type=int, default=100, help="number of runs (default 100)")
+    batch.add_argument("--duration", type=_positive, default=1.0, help="seconds per run (default 1)")
+    batch.add_argument("--mass-spread", type=float, default=0.05, help="relative std of the payload mass (0.05)")
+    batch.add_argument("--com-spread", type=float, default=0.02, help="std of the CoM position, m (0.02)")
+    batch.add_argument("--start", default="on-trajectory", choices=["neutral", "on-trajectory"])
+    batch.add_argument("--workers", type=int, help="threads (default: all cores)")
+    batch.add_argument("--seed", type=int, default=0)
+    batch.add_argument("--out", type=Path, required=True, help="output folder")
+    batch.set_defaults(run=run_batch)
     return parser
 
 
@@ -216,6 +228,31 @@ def run_bode(args: argparse.Namespace) -> None:
             )
         written += ["workspace.csv", "workspace.png"]
     print(f"wrote {', '.join(f'{out}/{name}' for name in written)}")
+
+
+def run_batch(args: argparse.Namespace) -> None:
+    """``motionbase batch``: write batch.csv, print the spread of the errors."""
+    from motionbase import batch
+
+    params = _params(args)
+    if args.workers is not None and args.workers < 1:
+        raise UsageError(f"--workers must be >= 1, got {args.workers}")
+    plants = batch.perturbed_payloads(
+        params, args.runs, mass_spread=args.mass_spread, com_spread=args.com_spread, seed=args.seed
+    )
+    rows = batch.run_batch(params, plants, duration=args.duration, start=args.start, workers=args.workers)
+    out = _output_folder(args.out)
+    keys = ["mass", "com"] + [k for k in rows[0] if k not in ("mass", "com")]
+    with open(out / "batch.csv", "w") as csv:
+        csv.write("run,mass,com_x,com_y,com_z," + ",".join(keys[2:]) + "\n")
+        for k, row in enumerate(rows):
+            values = [row["mass"], *row["com"], *(row[key] for key in keys[2:])]
+            csv.write(f"{k}," + ",".join(f"{value:.6g}" for value in values) + "\n")
+    print(f"{len(rows)} runs of {args.duration:g} s, payload mass ±{100 * args.mass_spread:g} %, CoM ±{args.com_spread:g} m:")
+    for axis, unit, scale in (("z", "mm", 1e3), ("phi", "deg", np.degrees(1.0)), ("theta", "deg", np.degrees(1.0))):
+        peaks = scale * np.array([row[f"peak_error_{axis}"] for row in rows])
+        print(f"  peak |e| after 0.3 s, {axis:<5}: median {np.median(peaks):.4g}, max {peaks.max():.4g} {unit}")
+    print(f"wrote {out}/batch.csv")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -40,7 +40,7 @@ def kernel_name(controller: str, space: str | None) -> str:
 def initial_state(
     platform: Platform, kind: str, x: np.ndarray, xd: np.ndarray, previous: np.ndarray, *, on_trajectory: bool
 ) -> np.ndarray:
-    """[x̂, reference at k−1, filtered rate, filtered acceleration, i* at k−1] before the first period.
+    """[x̂, x̂̇, reference at k−1, filtered rate, filtered acceleration, i* at k−1] before the first period.
 
     The derivative filters start in steady state: at rest on the first command for a start
     off it (no kick, SPEC §8); for a start on it, on the command one period before t = 0 and
@@ -55,7 +55,7 @@ def initial_state(
     if not on_trajectory:
         rate, acc = np.zeros(3), np.zeros(3)
     current, _ = platform.motor_inverse_dynamics(x, xd, xdd_c if on_trajectory else np.zeros(3))
-    return np.concatenate([x, reference, rate, acc, current])
+    return np.concatenate([x, xd, reference, rate, acc, current])
 
 
 class Controller:

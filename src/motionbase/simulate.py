@@ -95,6 +95,7 @@ def simulate(
     duration: float = 10.0,
     rate_hz: float | None = None,
     substeps: int | None = None,
+    plant_params: Params | None = None,
     **scenario_options: Any,
 ) -> Result:
     """Simulate the closed loop and return its arrays.
@@ -117,6 +118,9 @@ def simulate(
         At rest in the neutral pose holding itself (the paper), or on the command.
     duration : float
         Seconds.
+    plant_params : Params, optional
+        A plant that differs from the controller's model (e.g. another payload); default
+        ``params``. The control settings (rate, filter) are always ``params``'.
     """
     kind = kernel_name(controller, space)
     choose("derivatives", derivatives, DERIVATIVES)
@@ -134,7 +138,7 @@ def simulate(
     n = int(round(duration * rate))
     t = np.arange(n) / rate
     commands = command.command(t)
-    platform, plant = Platform(params), Plant(params)
+    platform, plant = Platform(params), Plant(params if plant_params is None else plant_params)
     x_c0, xd_c0, xdd_c0 = commands[0, :3], commands[0, 3:6], commands[0, 6:9]
     if start == "neutral":
         state = plant.equilibrium(np.zeros(3))
@@ -142,7 +146,9 @@ def simulate(
         state = plant.state_for(x_c0, xd_c0, xdd_c0)
     previous = command.command(np.array([-1 / rate]))[0] if start == "on-trajectory" else commands[0]
     cstate = initial_state(platform, kind, state[:3], state[3:6], previous, on_trajectory=start == "on-trajectory")
-    run = platform._model.simulate(kind, state, cstate, commands, derivatives == "filter", params.simulation.substeps)
+    run = platform._model.simulate(
+        kind, state, cstate, commands, derivatives == "filter", params.simulation.substeps, plant._model
+    )
     s, info = run["state"], run["info"]
     return Result(
         t=t,
