@@ -31,8 +31,12 @@ codegen: venv
 demo: venv
 	$(VENV)/bin/motionbase simulate --scenario paper --out results
 
+# timings against peers in one process; results in benchmarks/results.json
 bench: venv
 	$(PY) benchmarks/bench_kernels.py
+	$(PY) benchmarks/bench_controller.py
+	$(PY) benchmarks/bench_scenario.py
+	$(PY) benchmarks/bench_batch.py
 
 clean:
 	rm -rf $(VENV) build src/*.egg-info src/motionbase/*.so

@@ -35,7 +35,8 @@ class Scenario:
         A, w, ph, x0 = (np.array(v) for v in (self.amplitude, self.frequency, self.phase, self.offset))
         if self.kind == "sines":  # eq. 14
             arg = w * t + ph
-            x, xd, xdd = x0 + A * np.sin(arg), A * w * np.cos(arg), -A * w**2 * np.sin(arg)
+            sine, cosine = np.sin(arg), np.cos(arg)
+            x, xd, xdd = x0 + A * sine, A * w * cosine, -A * w**2 * sine
         elif self.kind == "step":  # from neutral at t < 0 to the amplitude
             x, xd, xdd = x0 + A * np.ones_like(t), 0 * t * A, 0 * t * A
         else:  # ramp at ramp_rate towards the amplitude, then hold

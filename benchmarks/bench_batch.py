@@ -1,0 +1,39 @@
+"""A batch of runs on both cores: 1000 x 1 s of the paper scenario on perturbed payloads.
+
+The controller keeps the nominal model; each plant's payload mass is scaled by N(1, 5 %)
+and its CoM moved by N(0, 2 cm). Threads share the cores because the closed loop runs in
+C without the GIL; the scaling is the time on one thread over the time on all.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+
+from common import machine, save
+
+import motionbase as mb
+from motionbase.batch import perturbed_payloads, run_batch
+
+RUNS = 1000
+
+
+def main() -> None:
+    params = mb.Params.preset("paper")
+    plants = perturbed_payloads(params, RUNS, mass_spread=0.05, com_spread=0.02)
+    cores = os.cpu_count() or 1
+    times = {}
+    for workers in sorted({1, cores}):
+        start = time.perf_counter()
+        run_batch(params, plants, duration=1.0, start="on-trajectory", workers=workers)
+        times[workers] = time.perf_counter() - start
+    print(f"\n{RUNS} runs x 1 s, perturbed payloads  ({machine()})")
+    for workers, t in times.items():
+        print(f"  {workers} thread(s): {t:.2f} s wall, {t / RUNS * 1e3:.1f} ms per run")
+    scaling = times[1] / times[cores]
+    print(f"  scaling on {cores} cores: {scaling:.2f}x ({100 * scaling / cores:.0f} % of linear)")
+    save("batch", {"runs": RUNS, "wall_by_threads": {str(k): v for k, v in times.items()}, "scaling": scaling})
+
+
+if __name__ == "__main__":
+    main()
