@@ -57,7 +57,9 @@ def main() -> None:
     candidates = {
         "mb.Controller.step(out=) from Python": lambda: controller.step(l, ld, command, out=v),
         "mb.Controller.step from Python": lambda: controller.step(l, ld, command),
-        "generic kernel call, state passed in": lambda: platform._model.controller_step(l, ld, command, use_filter, cstate),
+        "generic kernel call, state passed in": lambda: platform._model.controller_step(
+            l, ld, command, use_filter, cstate
+        ),
     }
     times = time_per_call(candidates, calls=5000)
     loop = c_loop(params)

@@ -57,7 +57,7 @@ def scipy_peer(params, p):
             l, ld = reference.leg_sensors(s)
             v, c, _ = reference.controller_step(l, ld, command, np.ones(1), c)
             poses.append(s[:3])
-            s = solve_ivp(lambda _t, y: reference.plant_rhs(y, v), (0.0, T), s, rtol=1e-8, atol=1e-10).y[:, -1]
+            s = solve_ivp(lambda _t, y, v=v: reference.plant_rhs(y, v), (0.0, T), s, rtol=1e-8, atol=1e-10).y[:, -1]
         return np.array(poses)
 
     return run
@@ -96,10 +96,15 @@ def main() -> None:
     ours = wall(lambda: mb.simulate(params, "paper", duration=10.0))
     ours_short = mb.simulate(params, "paper", duration=PEER_HORIZON).x
     print(f"\npaper scenario, 10 s at 10 kHz, complete plant  ({machine()})")
-    print(f"motionbase mb.simulate: {ours:.3f} s wall, {10.0 / ours:.0f}x faster than real time (target <= 0.2 s, >= 50x)")
+    print(
+        f"motionbase mb.simulate: {ours:.3f} s wall, {10.0 / ours:.0f}x faster than real time (target <= 0.2 s, >= 50x)"
+    )
 
     rows = {"motionbase mb.simulate (C loop)": ours / 10.0}
-    for name, make in (("SciPy solve_ivp per period, NumPy (lambdified SymPy)", scipy_peer), ("CasADi integrator 'rk' + interpreted controller", casadi_peer)):
+    for name, make in (
+        ("SciPy solve_ivp per period, NumPy (lambdified SymPy)", scipy_peer),
+        ("CasADi integrator 'rk' + interpreted controller", casadi_peer),
+    ):
         try:
             run = make(params, p)
         except ImportError as error:

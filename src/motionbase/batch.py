@@ -17,7 +17,9 @@ from motionbase.params import Params
 from motionbase.simulate import simulate
 
 
-def perturbed_payloads(params: Params, runs: int, *, mass_spread: float, com_spread: float, seed: int = 0) -> list[Params]:
+def perturbed_payloads(
+    params: Params, runs: int, *, mass_spread: float, com_spread: float, seed: int = 0
+) -> list[Params]:
     """Plants whose payload mass is scaled by N(1, mass_spread) and whose CoM moves by N(0, com_spread) m."""
     if runs < 1:
         raise ValueError(f"runs must be >= 1, got {runs}")

@@ -9,7 +9,7 @@ import argparse
 import json
 import sys
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 import numpy as np
 
@@ -24,7 +24,7 @@ class UsageError(Exception):
 
 
 class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # argparse's own errors: one line, exit 2
+    def error(self, message: str) -> NoReturn:  # argparse's own errors: one line, exit 2
         raise UsageError(message)
 
 
@@ -248,7 +248,10 @@ def run_batch(args: argparse.Namespace) -> None:
         for k, row in enumerate(rows):
             values = [row["mass"], *row["com"], *(row[key] for key in keys[2:])]
             csv.write(f"{k}," + ",".join(f"{value:.6g}" for value in values) + "\n")
-    print(f"{len(rows)} runs of {args.duration:g} s, payload mass ±{100 * args.mass_spread:g} %, CoM ±{args.com_spread:g} m:")
+    print(
+        f"{len(rows)} runs of {args.duration:g} s, payload mass ±{100 * args.mass_spread:g} %, "
+        f"CoM ±{args.com_spread:g} m:"
+    )
     for axis, unit, scale in (("z", "mm", 1e3), ("phi", "deg", np.degrees(1.0)), ("theta", "deg", np.degrees(1.0))):
         peaks = scale * np.array([row[f"peak_error_{axis}"] for row in rows])
         print(f"  peak |e| after 0.3 s, {axis:<5}: median {np.median(peaks):.4g}, max {peaks.max():.4g} {unit}")

@@ -21,7 +21,7 @@ import control
 import numpy as np
 
 from motionbase.params import Params
-from motionbase.scenarios import AXES, Scenario
+from motionbase.scenarios import AXES, Tabulated
 from motionbase.simulate import simulate
 
 MEASURE_PERIOD = 6.25  # s: the multisine's period; 62,500 samples at 10 kHz, ω0 = 1.005 rad/s
@@ -158,32 +158,15 @@ def measure(
     command[:, k] += a * np.sin(arg).sum(axis=1)
     rates[:, k] = a * (omega * np.cos(arg)).sum(axis=1)
     accelerations[:, k] = -a * (omega**2 * np.sin(arg)).sum(axis=1)
-    scenario = _Tabulated(np.hstack([command, rates, accelerations]), rate)
+    scenario = Tabulated("multisine", np.hstack([command, rates, accelerations]), rate)
     run = simulate(params, scenario, controller=controller, start="on-trajectory", duration=len(t) / rate)
     window = slice(settle, settle + samples)
     bins = np.round(omega * MEASURE_PERIOD / (2 * math.pi)).astype(int)
     response_x = np.fft.rfft(run.x[window, k])[bins]
     response_c = np.fft.rfft(run.x_cmd[window, k])[bins]
     h = response_x / response_c
-    return Measured(axis, tuple(at), omega, 20 * np.log10(np.abs(h)), np.degrees(np.unwrap(np.angle(h))))
-
-
-class _Tabulated(Scenario):
-    """A command given as samples at the control rate (and exact derivatives)."""
-
-    def __init__(self, rows: np.ndarray, rate: float):
-        super().__init__(name="multisine", kind="table", amplitude=(0.0, 0.0, 0.0))
-        object.__setattr__(self, "_rows", rows)
-        object.__setattr__(self, "_rate", rate)
-
-    def command(self, t: np.ndarray) -> np.ndarray:
-        index = np.clip(np.round(np.asarray(t) * self._rate).astype(int), 0, None)
-        rows = self._rows[np.minimum(index, len(self._rows) - 1)]
-        before = np.asarray(t) < 0  # one period before the start: the filters' initial state
-        if np.any(before):
-            rows = rows.copy()
-            rows[before, :3] -= rows[before, 3:6] / self._rate
-        return rows
+    pose = (float(at[0]), float(at[1]), float(at[2]))
+    return Measured(axis, pose, omega, 20 * np.log10(np.abs(h)), np.degrees(np.unwrap(np.angle(h))))
 
 
 def measure_all(params: Params, jobs: list[dict], workers: int = 2) -> list[Measured]:

@@ -8,6 +8,7 @@ A scenario gives, at the control instants t, the command x_c and its exact deriv
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
@@ -15,6 +16,41 @@ from motionbase.params import Params
 
 AXES = ("z", "phi", "theta")
 SCENARIOS = ("paper", "step", "ramp", "sine")
+
+
+class Command(Protocol):
+    """Anything that gives the command rows [x_c, ẋ_c, ẍ_c] at given times."""
+
+    @property
+    def name(self) -> str:
+        """A short name for summaries and figures."""
+        ...
+
+    def command(self, t: np.ndarray) -> np.ndarray:
+        """Rows [x_c, ẋ_c, ẍ_c] (N, 9) at the times ``t`` (N,)."""
+        ...
+
+
+@dataclass(frozen=True)
+class Tabulated:
+    """A command sampled at the control rate: row k holds [x_c, ẋ_c, ẍ_c] at t = k / rate.
+
+    Before t = 0 (the derivative filters' state one period earlier) the first row is
+    extrapolated back along its rate.
+    """
+
+    name: str
+    rows: np.ndarray
+    rate: float
+
+    def command(self, t: np.ndarray) -> np.ndarray:
+        """Rows at the times ``t``: the nearest sample, held after the last."""
+        t = np.asarray(t, dtype=np.float64)
+        index = np.clip(np.round(t * self.rate).astype(int), 0, len(self.rows) - 1)
+        rows = self.rows[index].copy()
+        before = t < 0
+        rows[before, :3] += rows[before, 3:6] * t[before, None]
+        return rows
 
 
 @dataclass(frozen=True)
@@ -99,7 +135,7 @@ def make(
     amp = DEFAULT_AMPLITUDE[axis] if amplitude is None else float(amplitude)
     if not np.isfinite(amp) or not np.isfinite(frequency) or frequency < 0:
         raise ValueError(f"amplitude and frequency must be finite (frequency >= 0), got {amplitude}, {frequency}")
-    vector = tuple(amp if a == axis else 0.0 for a in AXES)
+    vector = (amp if axis == "z" else 0.0, amp if axis == "phi" else 0.0, amp if axis == "theta" else 0.0)
     if name == "sine":
         return Scenario(name=f"sine-{axis}", kind="sines", amplitude=vector, frequency=(frequency,) * 3)
     if name == "step":

@@ -15,7 +15,7 @@ import numpy as np
 from motionbase.controller import DERIVATIVES, choose, initial_state, kernel_name
 from motionbase.params import Params
 from motionbase.platform import Plant, Platform
-from motionbase.scenarios import AXES, Scenario, make
+from motionbase.scenarios import AXES, Command, make
 
 STARTS = ("neutral", "on-trajectory")
 
@@ -36,7 +36,7 @@ class Result:
     x_hat: np.ndarray  # the controller's forward kinematics
     fk_residual: np.ndarray
     params: Params
-    scenario: Scenario
+    scenario: Command
     controller: str
     settings: dict[str, Any] = field(default_factory=dict)
 
@@ -85,7 +85,7 @@ class Result:
 
 def simulate(
     params: Params,
-    scenario: str | Scenario = "paper",
+    scenario: str | Command = "paper",
     *,
     space: str | None = None,
     controller: str = "computed-torque",
@@ -106,7 +106,7 @@ def simulate(
         The platform; ``filter_hz``, ``rate_hz`` and ``substeps`` override its values.
     scenario : str or Scenario
         ``"paper"`` (eq. 14), ``"step"``, ``"ramp"``, ``"sine"`` (with ``axis=``,
-        ``amplitude=``, ``frequency=``), or a :class:`~motionbase.scenarios.Scenario`.
+        ``amplitude=``, ``frequency=``), or any command (``scenarios.Command``).
     space : {"operational", "joint"}, optional
         Where the computed-torque controller closes the loop (Fig. 2a or 2b); default
         operational. The PD baseline works in joint space.
@@ -132,7 +132,7 @@ def simulate(
     changes = {k: v for k, v in changes.items() if v is not None}
     if changes:
         params = params.replace(**changes)
-    command = scenario if isinstance(scenario, Scenario) else make(scenario, params, **scenario_options)
+    command = make(scenario, params, **scenario_options) if isinstance(scenario, str) else scenario
 
     rate = params.control.rate_hz
     n = int(round(duration * rate))
