@@ -3,17 +3,23 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
+BUILT := $(VENV)/.built
 
 .PHONY: venv test lint codegen demo bench clean
 
-venv: $(STAMP)
+venv: $(BUILT)
 
-# the package (compiling generated/ into motionbase._kernels) and its test tools
-$(STAMP): pyproject.toml setup.py src/motionbase/_kernels.c $(wildcard generated/*)
+# the package's dependencies and test tools, and the package itself
+$(STAMP): pyproject.toml setup.py
 	test -d $(VENV) || $(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet --upgrade pip "setuptools==80.9.0" wheel
 	$(PY) -m pip install --quiet -e '.[test,dev]'
-	touch $(STAMP)
+	touch $(STAMP) $(BUILT)
+
+# the compiled kernels: generated/ and the binding, rebuilt when either changes
+$(BUILT): $(STAMP) src/motionbase/_kernels.c $(wildcard generated/*)
+	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
+	touch $(BUILT)
 
 test: venv
 	$(PY) -m pytest
@@ -23,10 +29,12 @@ lint: venv
 	$(VENV)/bin/ruff format --check src model codegen tests benchmarks
 	$(VENV)/bin/mypy
 
-# regenerate the C kernels from model/, then rebuild the extension from them
-codegen: venv
+# regenerate the C kernels from model/ (and docs/matrices.md), then rebuild the extension
+codegen: $(STAMP)
 	$(PY) -m codegen.generate
+	$(PY) -m model.report > docs/matrices.md
 	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
+	touch $(BUILT)
 
 demo: venv
 	$(VENV)/bin/motionbase simulate --scenario paper --out results

@@ -14,7 +14,17 @@ from pathlib import Path
 
 import casadi as ca
 
-from model.factory import CONTROLLER_STATE_SIZE, INFO_SIZE, STATE_SIZE, Model
+from model.factory import (
+    CONTROLLER_STATE_SIZE,
+    FK_TOLERANCE,
+    INFO_SIZE,
+    STATE_SIZE,
+    STATUS_COMMAND_LIMITED,
+    STATUS_CURRENT_LIMITED,
+    STATUS_FK_FAILED,
+    STATUS_VOLTAGE_LIMITED,
+    Model,
+)
 from model.layout import N_PARAMS, PARAM_LAYOUT
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -46,6 +56,13 @@ def layout_header() -> str:
         f"#define MB_CONTROLLER_STATE_SIZE {CONTROLLER_STATE_SIZE}",
         f"#define MB_INFO_SIZE {INFO_SIZE}",
         f"#define MB_N_PARAM_ENTRIES {len(PARAM_LAYOUT)}",
+        f"#define MB_FK_TOLERANCE {FK_TOLERANCE!r}",
+        "",
+        "/* status bits of the controller step, info[MB_INFO_SIZE - 1] */",
+        f"#define MB_STATUS_COMMAND_LIMITED {STATUS_COMMAND_LIMITED}",
+        f"#define MB_STATUS_FK_FAILED {STATUS_FK_FAILED}",
+        f"#define MB_STATUS_VOLTAGE_LIMITED {STATUS_VOLTAGE_LIMITED}",
+        f"#define MB_STATUS_CURRENT_LIMITED {STATUS_CURRENT_LIMITED}",
         "",
         "/* one entry per TOML key: key, number of rows, number of columns (matrices row by row) */",
         "typedef struct { const char *key; int rows; int cols; } mb_param_entry;",

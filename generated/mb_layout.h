@@ -3,11 +3,18 @@
 #ifndef MB_LAYOUT_H
 #define MB_LAYOUT_H
 
-#define MB_N_PARAMS 62
+#define MB_N_PARAMS 68
 #define MB_STATE_SIZE 9
 #define MB_CONTROLLER_STATE_SIZE 18
-#define MB_INFO_SIZE 10
-#define MB_N_PARAM_ENTRIES 36
+#define MB_INFO_SIZE 11
+#define MB_N_PARAM_ENTRIES 39
+#define MB_FK_TOLERANCE 1e-09
+
+/* status bits of the controller step, info[MB_INFO_SIZE - 1] */
+#define MB_STATUS_COMMAND_LIMITED 1
+#define MB_STATUS_FK_FAILED 2
+#define MB_STATUS_VOLTAGE_LIMITED 4
+#define MB_STATUS_CURRENT_LIMITED 8
 
 /* one entry per TOML key: key, number of rows, number of columns (matrices row by row) */
 typedef struct { const char *key; int rows; int cols; } mb_param_entry;
@@ -48,6 +55,9 @@ static const mb_param_entry mb_param_layout[MB_N_PARAM_ENTRIES] = {
     {"control.rate_hz", 1, 1},  /* 1 value(s) */
     {"limits.voltage", 1, 1},  /* 1 value(s) */
     {"limits.current", 1, 1},  /* 1 value(s) */
+    {"workspace.heave", 2, 1},  /* 2 value(s) */
+    {"workspace.roll", 2, 1},  /* 2 value(s) */
+    {"workspace.pitch", 2, 1},  /* 2 value(s) */
 };
 
 #endif /* MB_LAYOUT_H */

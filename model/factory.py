@@ -26,7 +26,13 @@ FK_WARM_ITERATIONS = 1  # warm start from the previous period, predicted by x̂ 
 STATE_SIZE = 9  # plant state [x, ẋ, i]
 # controller state: [x̂, x̂̇, command at k−1, filtered rate, filtered acceleration, i* at k−1]
 CONTROLLER_STATE_SIZE = 18
-INFO_SIZE = 10  # controller diagnostics: [x̂, x̂̇, i*, FK residual]
+INFO_SIZE = 11  # controller diagnostics: [x̂, x̂̇, i*, FK residual, status]
+FK_TOLERANCE = 1e-9  # m: the largest forward-kinematics residual the controller trusts
+# status bits of the controller step (info[10])
+STATUS_COMMAND_LIMITED = 1  # the command left the declared workspace and was clamped to it
+STATUS_FK_FAILED = 2  # forward kinematics' residual above FK_TOLERANCE
+STATUS_VOLTAGE_LIMITED = 4  # a voltage clipped at limits.voltage
+STATUS_CURRENT_LIMITED = 8  # a current command clipped at limits.current
 SUBNORMAL_FLUSH = 1e-150  # filter outputs below this (m/s, rad/s, m/s², ...) are zero
 
 
@@ -243,26 +249,44 @@ class Model:
             e, e_rate = reference - measured, rate - measured_rate
             return acc + Kd * e_rate + Kp * e, ca.vertcat(reference, rate_f, acc_f), e, e_rate
 
-        x_c, xd_c, xdd_c = command[0:3], command[3:6], command[6:9]
+        # the command, limited to the declared workspace (reachable: Params checks it); a clamped
+        # axis has no rate or acceleration
+        low = ca.vertcat(P["workspace.heave"][0], P["workspace.roll"][0], P["workspace.pitch"][0])
+        high = ca.vertcat(P["workspace.heave"][1], P["workspace.roll"][1], P["workspace.pitch"][1])
+        x_c = ca.fmin(ca.fmax(command[0:3], low), high)
+        clamped = x_c != command[0:3]
+        xd_c = ca.if_else(clamped, 0, command[3:6])
+        xdd_c = ca.if_else(clamped, 0, command[6:9])
         l_c = self.l(x_c, p)
         ld_c = self.J(x_c, p) @ xd_c
         ldd_c = self.J(x_c, p) @ xdd_c + self.Jdot_xd(x_c, xd_c, p)
         inputs = {"l": l, "ld": ld, "command": command, "use_filter": use_filter, "controller_state": cstate, "p": p}
 
-        def step(name: str, current: ca.SX, filter_state: ca.SX, leg_acceleration: ca.SX) -> ca.Function:
+        i_max, v_max = P["limits.current"], P["limits.voltage"]
+
+        def step(name: str, demand: ca.SX, filter_state: ca.SX, leg_acceleration: ca.SX) -> ca.Function:
+            # the drive's limits: currents first, then voltages
+            current = ca.fmin(ca.fmax(demand, -i_max), i_max)
             # v = R_a i* + L_a di*/dt + K_b r l̇ (eq. 7), held over the period: di*/dt by the backward
             # difference, and the back-EMF at the period's midpoint, l̇ + l̈ T/2 with the commanded l̈
             # (with l̇ at the sample, the EMF's lag acts as an extra inertia (K_a K_b r²/R_a) T/2 per leg)
             rate_mid = ld + leg_acceleration * period / 2
             v = P["motor.resistance"] * current + P["motor.back_emf"] * P["motor.screw_ratio"] * rate_mid
             v += P["motor.inductance"] * (current - i_prev) / period
+            v_out = ca.fmin(ca.fmax(v, -v_max), v_max)
+            status = (
+                STATUS_COMMAND_LIMITED * ca.mmax(clamped)
+                + STATUS_FK_FAILED * (1 - (residual <= FK_TOLERANCE))  # a NaN residual fails too
+                + STATUS_VOLTAGE_LIMITED * ca.mmax(v_out != v)
+                + STATUS_CURRENT_LIMITED * ca.mmax(current != demand)
+            )
             return kernel(
                 name,
                 inputs,
                 {
-                    "v": v,
+                    "v": v_out,
                     "controller_state_next": ca.vertcat(x, xd, filter_state, current),
-                    "info": ca.vertcat(x, xd, current, residual),
+                    "info": ca.vertcat(x, xd, current, residual, status),
                 },
             )
 

@@ -47,6 +47,9 @@ PARAM_LAYOUT: tuple[tuple[str, tuple[int, ...], str], ...] = (
     ("control.rate_hz", (), "f_s"),
     ("limits.voltage", (), "v_max"),
     ("limits.current", (), "i_max"),
+    ("workspace.heave", (2,), "z_ws"),
+    ("workspace.roll", (2,), "phi_ws"),
+    ("workspace.pitch", (2,), "theta_ws"),
 )
 
 

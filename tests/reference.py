@@ -11,7 +11,16 @@ import math
 
 import numpy as np
 
-from model.factory import FK_ITERATIONS, FK_WARM_ITERATIONS, SUBNORMAL_FLUSH
+from model.factory import (
+    FK_ITERATIONS,
+    FK_TOLERANCE,
+    FK_WARM_ITERATIONS,
+    STATUS_COMMAND_LIMITED,
+    STATUS_CURRENT_LIMITED,
+    STATUS_FK_FAILED,
+    STATUS_VOLTAGE_LIMITED,
+    SUBNORMAL_FLUSH,
+)
 from model.lagrange import derive, lambdify
 
 
@@ -112,7 +121,11 @@ class SymPyReference:
         x_prev, xd_prev, cmd_prev, rate_prev, acc_prev, i_prev = np.split(np.asarray(cstate, float), 6)
         x, residual = self._newton(l, x_prev + xd_prev / c.rate_hz, FK_WARM_ITERATIONS)
         xd = np.linalg.solve(self.jacobian(x), ld)
-        x_c, xd_c, xdd_c = np.split(np.asarray(command, float), 3)
+        x_raw, xd_raw, xdd_raw = np.split(np.asarray(command, float), 3)
+        w = self.params.workspace
+        x_c = np.clip(x_raw, [w.heave[0], w.roll[0], w.pitch[0]], [w.heave[1], w.roll[1], w.pitch[1]])
+        clamped = x_c != x_raw  # a clamped axis has no rate or acceleration
+        xd_c, xdd_c = np.where(clamped, 0.0, xd_raw), np.where(clamped, 0.0, xdd_raw)
         if law == "operational":
             ref, ref_rate, ref_acc, meas, meas_rate = x_c, xd_c, xdd_c, x, xd
         else:
@@ -137,9 +150,19 @@ class SymPyReference:
             M_star = np.linalg.solve(J0.T, M0) @ np.linalg.inv(J0)
             i = (np.linalg.solve(J0.T, G0.ravel()) + M_star @ (Kp * e + Kd * e_rate)) / self.rK
             leg_acc = np.zeros(3)
+        lim = self.params.limits
+        demand, i = i, np.clip(i, -lim.current, lim.current)
         rate_mid = ld + leg_acc / (2 * c.rate_hz)  # back-EMF at the period's midpoint
         v = m.resistance * i + m.back_emf * m.screw_ratio * rate_mid + m.inductance * (i - i_prev) * c.rate_hz
-        return v, np.concatenate([x, xd, ref, rate_f, acc_f, i]), np.concatenate([x, xd, i, [residual]])
+        v_out = np.clip(v, -lim.voltage, lim.voltage)
+        status = (
+            STATUS_COMMAND_LIMITED * clamped.any()
+            + STATUS_FK_FAILED * (not residual <= FK_TOLERANCE)
+            + STATUS_VOLTAGE_LIMITED * (v_out != v).any()
+            + STATUS_CURRENT_LIMITED * (i != demand).any()
+        )
+        state = np.concatenate([x, xd, ref, rate_f, acc_f, i])
+        return v_out, state, np.concatenate([x, xd, i, [residual, status]])
 
     def controller_step(self, *args):
         return self._controller("operational", *args)

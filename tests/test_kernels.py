@@ -220,3 +220,32 @@ def test_non_contiguous_input_is_read_correctly(platform, params, rng):
 def test_platform_rejects_non_params():
     with pytest.raises(TypeError, match="motionbase.Params"):
         mb.Platform({"payload": {}})
+
+
+@pytest.fixture(scope="module")
+def realistic_reference():
+    from tests.reference import SymPyReference
+
+    realistic = mb.Params.preset("realistic")
+    return realistic, SymPyReference(realistic.vector(_kernels.PARAM_LAYOUT), realistic)
+
+
+@pytest.mark.parametrize("name", ["controller_step", "controller_step_joint", "controller_step_pd"])
+def test_controller_kernels_clamp_and_limit_as_the_reference(name, model, rng, realistic_reference):
+    """Commands outside the workspace and drives with limits: compiled = CasADi = SymPy."""
+    realistic, reference = realistic_reference
+    p = realistic.vector(_kernels.PARAM_LAYOUT)
+    platform = mb.Platform(realistic)
+    interpreted = next(k for k in model.kernels() if k.name() == f"mb_{name}")
+    statuses = 0
+    for _ in range(N_CASES):
+        args = _inputs(name, realistic, platform, rng)
+        args[2] = args[2] + np.concatenate([rng.normal(scale=0.3, size=3), np.zeros(6)])  # often beyond reach
+        ours = getattr(platform._model, name)(*args)
+        theirs = [np.array(v) for v in interpreted(*args, p)]
+        sympy_out = reference.__getattribute__(name)(*args)
+        for a, b, c in zip(ours, theirs, sympy_out):
+            assert _close(a, b) < 1e-12 and _close(a, c) < 1e-12
+        statuses |= int(ours[2][10])
+        assert np.all(np.abs(ours[0]) <= realistic.limits.voltage)
+    assert statuses & _kernels.STATUS_COMMAND_LIMITED and statuses & _kernels.STATUS_VOLTAGE_LIMITED

@@ -10,6 +10,7 @@
 #define NPY_NO_DEPRECATED_API NPY_1_7_API_VERSION
 #include <numpy/arrayobject.h>
 
+#include <limits.h>
 #include <math.h>
 #include <string.h>
 
@@ -349,6 +350,13 @@ static PyObject *model_params(PyObject *self_obj, void *closure) {
 
 static PyTypeObject ModelType;
 
+static PyObject *copy_vector(const double *values, npy_intp n) {
+    PyObject *a = PyArray_SimpleNew(1, &n, NPY_DOUBLE);
+    if (a != NULL) memcpy(PyArray_DATA((PyArrayObject *)a), values, sizeof(double) * (size_t)n);
+    return a;
+}
+
+
 /* -- the closed loop ---------------------------------------------------------------------- */
 
 static const int CONTROLLERS[] = {K_CONTROLLER_STEP, K_CONTROLLER_STEP_JOINT, K_CONTROLLER_STEP_PD};
@@ -368,39 +376,94 @@ static int call(int k, const double **arg, double **res, casadi_int *iw, double 
     return KERNELS[k].fn(arg, res, iw, w, 0);
 }
 
+/* status bits the closed loop adds to the controller's */
+#define STATUS_SENSOR_FAULT 16     /* a non-finite sensor, replaced by the last good one extrapolated */
+#define STATUS_SATURATION_FAULT 32 /* drive saturation for longer than the allowed time */
+
 /* The rows recorded at each control period k, before the plant advances. */
 typedef struct {
     double *state, *voltage, *force, *lengths, *rates, *info;
 } trace;
 
-/* Run n control periods: sensors, controller (zero-order hold), `substeps` RK4 steps of the
- * plant. Returns the index of the first period whose state went non-finite, or n. */
-static npy_intp closed_loop(const double *p, const double *plant_p, int controller, int substeps, npy_intp n,
-                            const double *commands, double use_filter, double *state, double *cstate, trace out,
+/* What carries over from one stretch of the loop to the next. */
+typedef struct {
+    double state[MB_STATE_SIZE], cstate[MB_CONTROLLER_STATE_SIZE];
+    double last_l[3], last_ld[3]; /* the last finite sensor readings */
+    long saturated;               /* consecutive periods in saturation */
+} loop_state;
+
+/* Run control periods k0..n-1: sensors (plus `sensor_faults`, may be NULL), controller (zero-order
+ * hold), `substeps` RK4 steps of the plant. Stops after the first period whose status meets
+ * `stop_mask` (returns k + 1, *fault = status) or whose state went non-finite (returns -1 - k). */
+static npy_intp closed_loop(const double *p, const double *plant_p, int controller, int substeps, npy_intp k0,
+                            npy_intp n, const double *commands, const double *sensor_faults, double use_filter,
+                            int stop_mask, long saturation_periods, loop_state *ls, trace out, int *fault,
                             casadi_int *iw, double *w) {
-    const double h = 1.0 / (p[param_offset("control.rate_hz")] * substeps);
+    const double period = 1.0 / p[param_offset("control.rate_hz")], h = period / substeps;
     double l[3], ld[3], v[3], info[MB_INFO_SIZE], next[MB_CONTROLLER_STATE_SIZE], stepped[MB_STATE_SIZE];
-    for (npy_intp k = 0; k < n; ++k) {
-        const double *sensor_arg[] = {state, plant_p};
+    *fault = 0;
+    for (npy_intp k = k0; k < n; ++k) {
+        const double *sensor_arg[] = {ls->state, plant_p};
         double *sensor_res[] = {l, ld};
         call(K_LEG_SENSORS, sensor_arg, sensor_res, iw, w);
-        const double *ctrl_arg[] = {l, ld, commands + 9 * k, &use_filter, cstate, p};
+        if (sensor_faults != NULL)
+            for (int j = 0; j < 3; ++j) {
+                l[j] += sensor_faults[6 * k + j];
+                ld[j] += sensor_faults[6 * k + 3 + j];
+            }
+        int status = 0;
+        for (int j = 0; j < 3; ++j) { /* never hand a NaN to the controller: a lost leg's last good */
+            if (!isfinite(l[j]) || !isfinite(ld[j])) { /* reading, extrapolated */
+                l[j] = ls->last_l[j] + period * ls->last_ld[j];
+                ld[j] = ls->last_ld[j];
+                status |= STATUS_SENSOR_FAULT;
+            }
+        }
+        const double *ctrl_arg[] = {l, ld, commands + 9 * k, &use_filter, ls->cstate, p};
         double *ctrl_res[] = {v, next, info};
         call(controller, ctrl_arg, ctrl_res, iw, w);
-        memcpy(cstate, next, sizeof next);
-        memcpy(out.state + MB_STATE_SIZE * k, state, sizeof stepped);
+        if ((int)info[MB_INFO_SIZE - 1] & MB_STATUS_FK_FAILED) {
+            /* the warm start lost the pose: full Newton iterations from the prediction */
+            double guess[3], pose[3], residual;
+            for (int j = 0; j < 3; ++j) guess[j] = ls->cstate[j] + period * ls->cstate[3 + j];
+            const double *fk_arg[] = {l, guess, p};
+            double *fk_res[] = {pose, &residual};
+            call(K_FORWARD_KINEMATICS, fk_arg, fk_res, iw, w);
+            if (status == 0 && residual <= MB_FK_TOLERANCE) { /* found: restart the estimate there */
+                for (int j = 0; j < 3; ++j) ls->cstate[j] = pose[j] - period * ls->cstate[3 + j];
+            } else { /* readings no pose has: treat them as lost, and use the last good ones */
+                for (int j = 0; j < 3; ++j) {
+                    l[j] = ls->last_l[j] + period * ls->last_ld[j];
+                    ld[j] = ls->last_ld[j];
+                }
+                status |= STATUS_SENSOR_FAULT | MB_STATUS_FK_FAILED;
+            }
+            call(controller, ctrl_arg, ctrl_res, iw, w); /* the period again */
+        }
+        memcpy(ls->last_l, l, sizeof l); /* good readings, or their substitutes */
+        memcpy(ls->last_ld, ld, sizeof ld);
+        memcpy(ls->cstate, next, sizeof next);
+        status |= (int)info[MB_INFO_SIZE - 1];
+        ls->saturated = (status & (MB_STATUS_VOLTAGE_LIMITED | MB_STATUS_CURRENT_LIMITED)) ? ls->saturated + 1 : 0;
+        if (ls->saturated > saturation_periods) status |= STATUS_SATURATION_FAULT;
+        info[MB_INFO_SIZE - 1] = status;
+        memcpy(out.state + MB_STATE_SIZE * k, ls->state, sizeof stepped);
         memcpy(out.voltage + 3 * k, v, sizeof v);
         memcpy(out.lengths + 3 * k, l, sizeof l);
         memcpy(out.rates + 3 * k, ld, sizeof ld);
         memcpy(out.info + MB_INFO_SIZE * k, info, sizeof info);
         for (int s = 0; s < substeps; ++s) {
-            const double *step_arg[] = {state, v, &h, plant_p};
+            const double *step_arg[] = {ls->state, v, &h, plant_p};
             double force[3];
             double *step_res[] = {stepped, s == 0 ? out.force + 3 * k : force}; /* F_a at the period's start */
             call(K_PLANT_STEP, step_arg, step_res, iw, w);
-            memcpy(state, stepped, sizeof stepped);
+            memcpy(ls->state, stepped, sizeof stepped);
         }
-        if (!all_finite(state, MB_STATE_SIZE) || !all_finite(v, 3)) return k;
+        if (!all_finite(ls->state, MB_STATE_SIZE) || !all_finite(v, 3)) return -1 - k;
+        if (status & stop_mask) {
+            *fault = status;
+            return k + 1;
+        }
     }
     return n;
 }
@@ -419,12 +482,15 @@ static PyArrayObject *vector_argument(PyObject *obj, npy_intp n, const char *arg
 
 static PyObject *model_simulate(PyObject *self_obj, PyObject *args, PyObject *kwargs) {
     static char *keywords[] = {"controller", "state", "controller_state", "commands", "use_filter", "substeps",
-                               "plant", NULL};
+                               "plant", "sensor_faults", "stop_mask", "saturation_periods", "start", "loop", NULL};
     const char *controller_name;
-    PyObject *state_obj, *cstate_obj, *commands_obj, *plant_obj = NULL;
-    int use_filter, substeps;
-    if (!PyArg_ParseTupleAndKeywords(args, kwargs, "sOOOpi|O!:simulate", keywords, &controller_name, &state_obj,
-                                     &cstate_obj, &commands_obj, &use_filter, &substeps, &ModelType, &plant_obj))
+    PyObject *state_obj, *cstate_obj, *commands_obj, *plant_obj = NULL, *faults_obj = Py_None, *loop_obj = Py_None;
+    int use_filter, substeps, stop_mask = 0;
+    long saturation_periods = LONG_MAX;
+    Py_ssize_t start = 0;
+    if (!PyArg_ParseTupleAndKeywords(args, kwargs, "sOOOpi|O!OilnO:simulate", keywords, &controller_name, &state_obj,
+                                     &cstate_obj, &commands_obj, &use_filter, &substeps, &ModelType, &plant_obj,
+                                     &faults_obj, &stop_mask, &saturation_periods, &start, &loop_obj))
         return NULL;
     int controller = -1;
     for (int c = 0; CONTROLLER_NAMES[c] != NULL; ++c)
@@ -434,12 +500,12 @@ static PyObject *model_simulate(PyObject *self_obj, PyObject *args, PyObject *kw
                      PyTuple_GET_ITEM(args, 0));
         return NULL;
     }
-    if (substeps < 1) {
-        PyErr_SetString(PyExc_ValueError, "simulate: substeps must be >= 1");
+    if (substeps < 1 || saturation_periods < 0) {
+        PyErr_SetString(PyExc_ValueError, "simulate: substeps must be >= 1 and saturation_periods >= 0");
         return NULL;
     }
-    PyArrayObject *state0 = NULL, *cstate0 = NULL, *commands = NULL;
-    PyObject *result = NULL;
+    PyArrayObject *state0 = NULL, *cstate0 = NULL, *commands = NULL, *faults = NULL;
+    PyObject *result = NULL, *arrays_obj = NULL;
     PyArrayObject *arrays[6] = {NULL};
     double *w = NULL;
     casadi_int *iw = NULL;
@@ -452,10 +518,37 @@ static PyObject *model_simulate(PyObject *self_obj, PyObject *args, PyObject *kw
     }
     if (check_finite(commands, "simulate", "commands") < 0) goto done;
     const npy_intp n = PyArray_DIMS(commands)[0];
+    if (start < 0 || start > n) {
+        PyErr_SetString(PyExc_ValueError, "simulate: start must lie within the commands");
+        goto done;
+    }
+    if (faults_obj != Py_None) { /* NaN allowed: that is the fault */
+        if ((faults = as_float64(faults_obj, "simulate", "sensor_faults")) == NULL) goto done;
+        if (PyArray_NDIM(faults) != 2 || PyArray_DIMS(faults)[0] != n || PyArray_DIMS(faults)[1] != 6) {
+            PyErr_SetString(PyExc_ValueError, "simulate: sensor_faults must have shape (N, 6): added to l, ld");
+            goto done;
+        }
+    }
+    /* the recording: new arrays, or those of an earlier stretch of the same run (`loop`) */
+    static const char *const names[6] = {"state", "voltage", "force", "lengths", "rates", "info"};
     const npy_intp widths[6] = {MB_STATE_SIZE, 3, 3, 3, 3, MB_INFO_SIZE};
     for (int a = 0; a < 6; ++a) {
-        npy_intp dims[2] = {n, widths[a]};
-        if ((arrays[a] = (PyArrayObject *)PyArray_SimpleNew(2, dims, NPY_DOUBLE)) == NULL) goto done;
+        if (loop_obj != Py_None) {
+            PyObject *given = PyDict_Check(loop_obj) ? PyDict_GetItemString(loop_obj, names[a]) : NULL;
+            if (given == NULL || !PyArray_Check(given) || PyArray_TYPE((PyArrayObject *)given) != NPY_DOUBLE ||
+                PyArray_NDIM((PyArrayObject *)given) != 2 || PyArray_DIMS((PyArrayObject *)given)[0] != n ||
+                PyArray_DIMS((PyArrayObject *)given)[1] != widths[a] ||
+                !PyArray_IS_C_CONTIGUOUS((PyArrayObject *)given)) {
+                PyErr_Format(PyExc_ValueError, "simulate: loop must be the dict an earlier call returned (%s)",
+                             names[a]);
+                goto done;
+            }
+            Py_INCREF(given);
+            arrays[a] = (PyArrayObject *)given;
+        } else {
+            npy_intp dims[2] = {n, widths[a]};
+            if ((arrays[a] = (PyArrayObject *)PyArray_SimpleNew(2, dims, NPY_DOUBLE)) == NULL) goto done;
+        }
     }
     casadi_int sz_iw, sz_w = max_work(&sz_iw);
     w = PyMem_RawCalloc((size_t)sz_w + 1, sizeof(double)); /* own buffers: runs may share a Model across threads */
@@ -464,32 +557,47 @@ static PyObject *model_simulate(PyObject *self_obj, PyObject *args, PyObject *kw
         PyErr_NoMemory();
         goto done;
     }
-    double state[MB_STATE_SIZE], cstate[MB_CONTROLLER_STATE_SIZE];
-    memcpy(state, PyArray_DATA(state0), sizeof state);
-    memcpy(cstate, PyArray_DATA(cstate0), sizeof cstate);
+    loop_state ls = {.saturated = 0};
+    memcpy(ls.state, PyArray_DATA(state0), sizeof ls.state);
+    memcpy(ls.cstate, PyArray_DATA(cstate0), sizeof ls.cstate);
+    {
+        const double *sensor_arg[] = {ls.state, plant_obj == NULL ? ((ModelObject *)self_obj)->p
+                                                                  : ((ModelObject *)plant_obj)->p};
+        double *sensor_res[] = {ls.last_l, ls.last_ld};
+        call(K_LEG_SENSORS, sensor_arg, sensor_res, iw, w);
+    }
     trace out = {PyArray_DATA(arrays[0]), PyArray_DATA(arrays[1]), PyArray_DATA(arrays[2]),
                  PyArray_DATA(arrays[3]), PyArray_DATA(arrays[4]), PyArray_DATA(arrays[5])};
-    npy_intp done_steps;
+    npy_intp reached;
+    int fault;
     const double *cmd = PyArray_DATA(commands);
+    const double *sf = faults == NULL ? NULL : PyArray_DATA(faults);
     const double *p = ((ModelObject *)self_obj)->p;
     const double *plant_p = plant_obj == NULL ? p : ((ModelObject *)plant_obj)->p; /* the plant may differ */
     Py_BEGIN_ALLOW_THREADS
-    done_steps =
-        closed_loop(p, plant_p, controller, substeps, n, cmd, use_filter ? 1.0 : 0.0, state, cstate, out, iw, w);
+    reached = closed_loop(p, plant_p, controller, substeps, start, n, cmd, sf, use_filter ? 1.0 : 0.0, stop_mask,
+                          saturation_periods, &ls, out, &fault, iw, w);
     Py_END_ALLOW_THREADS
-    if (done_steps < n) {
+    if (reached < 0) {
         PyErr_Format(PyExc_FloatingPointError, "simulate: the closed loop diverged (non-finite state) at period %zd",
-                     (Py_ssize_t)done_steps);
+                     (Py_ssize_t)(-1 - reached));
         goto done;
     }
-    result = Py_BuildValue("{sOsOsOsOsOsO}", "state", arrays[0], "voltage", arrays[1], "force", arrays[2],
-                           "lengths", arrays[3], "rates", arrays[4], "info", arrays[5]);
+    arrays_obj = Py_BuildValue("{sOsOsOsOsOsO}", "state", arrays[0], "voltage", arrays[1], "force", arrays[2],
+                               "lengths", arrays[3], "rates", arrays[4], "info", arrays[5]);
+    if (arrays_obj == NULL) goto done;
+    PyObject *final_state = copy_vector(ls.state, MB_STATE_SIZE);
+    PyObject *final_cstate = copy_vector(ls.cstate, MB_CONTROLLER_STATE_SIZE);
+    result = Py_BuildValue("{sOsnsisNsN}", "arrays", arrays_obj, "periods", (Py_ssize_t)reached, "fault", fault,
+                           "state", final_state, "controller_state", final_cstate);
 done:
+    Py_XDECREF(arrays_obj);
     PyMem_RawFree(w);
     PyMem_RawFree(iw);
     Py_XDECREF(state0);
     Py_XDECREF(cstate0);
     Py_XDECREF(commands);
+    Py_XDECREF(faults);
     for (int a = 0; a < 6; ++a) Py_XDECREF(arrays[a]);
     return result;
 }
@@ -512,7 +620,8 @@ static PyMethodDef model_methods[] = {
     DOC(controller_step_joint, "controller_step_joint(...): the joint-space variant (Fig. 2b)"),
     DOC(controller_step_pd, "controller_step_pd(...): the PD baseline designed at neutral"),
     {"simulate", (PyCFunction)(void (*)(void))model_simulate, METH_VARARGS | METH_KEYWORDS,
-     "simulate(controller, state, controller_state, commands, use_filter, substeps, plant=None) -> dict of arrays\n"
+     "simulate(controller, state, controller_state, commands, use_filter, substeps, plant=None, sensor_faults=None,\n"
+     "         stop_mask=0, saturation_periods=inf, start=0, loop=None) -> dict\n"
      "The closed loop in C, without the GIL: per control period, sensors, the controller step\n"
      "('operational', 'joint' or 'pd'), then `substeps` RK4 steps of the plant, voltage held.\n"
      "`plant` (a Model) simulates a plant whose parameters differ from the controller's."},
@@ -642,12 +751,6 @@ done:
     return result;
 }
 
-static PyObject *copy_vector(const double *values, npy_intp n) {
-    PyObject *a = PyArray_SimpleNew(1, &n, NPY_DOUBLE);
-    if (a != NULL) memcpy(PyArray_DATA((PyArrayObject *)a), values, sizeof(double) * (size_t)n);
-    return a;
-}
-
 static PyObject *controller_get_state(PyObject *self, void *closure) {
     (void)closure;
     return copy_vector(((ControllerObject *)self)->state, MB_CONTROLLER_STATE_SIZE);
@@ -743,7 +846,14 @@ PyMODINIT_FUNC PyInit__kernels(void) {
         PyModule_AddIntConstant(m, "N_PARAMS", MB_N_PARAMS) < 0 ||
         PyModule_AddIntConstant(m, "STATE_SIZE", MB_STATE_SIZE) < 0 ||
         PyModule_AddIntConstant(m, "CONTROLLER_STATE_SIZE", MB_CONTROLLER_STATE_SIZE) < 0 ||
-        PyModule_AddIntConstant(m, "INFO_SIZE", MB_INFO_SIZE) < 0) {
+        PyModule_AddIntConstant(m, "INFO_SIZE", MB_INFO_SIZE) < 0 ||
+        PyModule_AddIntConstant(m, "STATUS_COMMAND_LIMITED", MB_STATUS_COMMAND_LIMITED) < 0 ||
+        PyModule_AddIntConstant(m, "STATUS_FK_FAILED", MB_STATUS_FK_FAILED) < 0 ||
+        PyModule_AddIntConstant(m, "STATUS_VOLTAGE_LIMITED", MB_STATUS_VOLTAGE_LIMITED) < 0 ||
+        PyModule_AddIntConstant(m, "STATUS_CURRENT_LIMITED", MB_STATUS_CURRENT_LIMITED) < 0 ||
+        PyModule_AddIntConstant(m, "STATUS_SENSOR_FAULT", STATUS_SENSOR_FAULT) < 0 ||
+        PyModule_AddIntConstant(m, "STATUS_SATURATION_FAULT", STATUS_SATURATION_FAULT) < 0 ||
+        PyModule_AddObject(m, "FK_TOLERANCE", PyFloat_FromDouble(MB_FK_TOLERANCE)) < 0) {
         Py_DECREF(m);
         return NULL;
     }

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import itertools
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -51,11 +52,19 @@ KINDS = {
     "spd": "3x3 symmetric positive definite",
     "range": "[low, high] with low < 0 < high",
     "phases": "3 finite numbers",
+    "positive_vector": "3 numbers > 0",
 }
 
 
 def _shape_of(kind: str) -> tuple[int, ...]:
-    return {"vector": (3,), "phases": (3,), "matrix": (3, 3), "spd": (3, 3), "range": (2,)}.get(kind, ())
+    return {
+        "vector": (3,),
+        "phases": (3,),
+        "positive_vector": (3,),
+        "matrix": (3, 3),
+        "spd": (3, 3),
+        "range": (2,),
+    }.get(kind, ())
 
 
 class _Section:
@@ -87,7 +96,7 @@ def _check_value(key: str, value: Any, kind: str) -> Any:
         raise ParameterError(f"{key}: must be {want}, got shape {array.shape}: {value!r}")
     if np.isnan(array).any() or (kind != "limit" and np.isinf(array).any()):
         raise ParameterError(f"{key}: must be finite, got {value!r}")
-    if kind == "positive" and not array > 0:
+    if kind in ("positive", "positive_vector") and not np.all(array > 0):
         raise ParameterError(f"{key}: must be > 0, got {value!r}")
     if kind == "nonnegative" and not array >= 0:
         raise ParameterError(f"{key}: must be >= 0, got {value!r}")
@@ -227,6 +236,17 @@ class Workspace(_Section):
 
 
 @section
+class Safety(_Section):
+    """Bounds of the moves motionbase plans itself: park, unpark and the stop after a fault."""
+
+    section: ClassVar[str] = "safety"
+    velocity: Vector = param("v_max", "m/s, rad/s", "chosen: per axis z, phi, theta", "positive_vector")
+    acceleration: Vector = param("a_max", "m/s^2, rad/s^2", "chosen: per axis", "positive_vector")
+    jerk: Vector = param("j_max", "m/s^3, rad/s^3", "chosen: per axis, no step reaches the legs", "positive_vector")
+    saturation_time: float = param("t_sat", "s", "chosen: continuous drive saturation that counts as a fault")
+
+
+@section
 class Trajectory(_Section):
     """The command of eq. 14: z_c1 + z_c0 sin(w1 t + phi1), phi_c0 sin(w2 t + phi2), ..."""
 
@@ -253,6 +273,7 @@ SECTIONS: dict[str, type[_Section]] = {
         Limits,
         Simulation,
         Workspace,
+        Safety,
         Trajectory,
     )
 }
@@ -273,6 +294,7 @@ class Params:
     limits: Limits = field(metadata={"kind": "section"})
     simulation: Simulation = field(metadata={"kind": "section"})
     workspace: Workspace = field(metadata={"kind": "section"})
+    safety: Safety = field(metadata={"kind": "section"})
     trajectory: Trajectory = field(metadata={"kind": "section"})
 
     def __post_init__(self) -> None:
@@ -303,19 +325,31 @@ class Params:
                     f"geometry.base_joints: leg {i + 1} is {length:.4g} m long at neutral, outside the stroke "
                     f"[{g.leg_length_min}, {g.leg_length_max}] m"
                 )
-        n = legs / lengths[:, None]
-        # J at neutral: l̇_i = n_i · (ż e_z + φ̇ e_x × a_i + θ̇ e_y × a_i)
-        J = np.column_stack(
-            [
-                n[:, 2],
-                np.einsum("ij,ij->i", n, np.cross([1, 0, 0], a)),
-                np.einsum("ij,ij->i", n, np.cross([0, 1, 0], a)),
-            ]
-        )
-        if np.linalg.cond(J) > 1e6:
+        condition = float(_conditions(a, b, np.zeros((1, 3)))[0])
+        if not condition < 1e6:
             raise ParameterError(
-                "geometry.base_joints: the Jacobian J = dl/dx is singular at neutral "
-                f"(condition {np.linalg.cond(J):.3g})"
+                f"geometry.base_joints: the Jacobian J = dl/dx is singular at neutral (condition {condition:.3g})"
+            )
+        self._check_workspace(a, b)
+
+    def _check_workspace(self, a: np.ndarray, b: np.ndarray) -> None:
+        """Every pose of the declared workspace box is reachable within the strokes, J well-conditioned."""
+        w, g = self.workspace, self.geometry
+        poses = np.array(list(itertools.product(*(np.linspace(lo, hi, 5) for lo, hi in (w.heave, w.roll, w.pitch)))))
+        lengths = _leg_lengths(a, b, poses)
+        outside = (lengths.min(axis=1) < g.leg_length_min) | (lengths.max(axis=1) > g.leg_length_max)
+        if outside.any():
+            k = int(np.argmax(outside))
+            raise ParameterError(
+                f"workspace: the pose z, phi, theta = {np.round(poses[k], 4).tolist()} needs leg lengths "
+                f"{np.round(lengths[k], 4).tolist()} m, outside the stroke [{g.leg_length_min}, {g.leg_length_max}] m"
+            )
+        condition = _conditions(a, b, poses)
+        if not np.all(condition < WORKSPACE_CONDITION):
+            k = int(np.argmax(~(condition < WORKSPACE_CONDITION)))
+            raise ParameterError(
+                f"workspace: J = dl/dx is ill-conditioned at z, phi, theta = {np.round(poses[k], 4).tolist()} "
+                f"(condition {condition[k]:.3g}, the limit is {WORKSPACE_CONDITION:g})"
             )
 
     # -- construction ------------------------------------------------------------------------
@@ -426,6 +460,30 @@ class Params:
     def vector(self, layout: tuple[tuple[str, int, int], ...]) -> np.ndarray:
         """The flat kernel parameter vector in ``layout`` order (matrices row by row)."""
         return np.concatenate([np.ravel(np.asarray(self.get(key), dtype=np.float64)) for key, _, _ in layout])
+
+
+WORKSPACE_CONDITION = 1e3  # the largest condition number of J accepted over the declared workspace
+
+
+def _leg_lengths(a: np.ndarray, b: np.ndarray, poses: np.ndarray) -> np.ndarray:
+    """|p + R a_i − b_i| for poses (N, 3), R = Ry(θ) Rx(φ) (SPEC §2): validation needs no kernels."""
+    z, phi, theta = poses.T
+    cp, sp, ct, st = np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta)
+    zero = np.zeros_like(z)
+    R = np.stack(
+        [np.stack([ct, sp * st, cp * st], -1), np.stack([zero, cp, -sp], -1), np.stack([-st, sp * ct, cp * ct], -1)], 1
+    )
+    pivot = np.stack([zero, zero, z], -1)
+    deck = pivot[:, None, :] + np.einsum("nij,kj->nki", R, a)
+    return np.linalg.norm(deck - b[None], axis=2)
+
+
+def _conditions(a: np.ndarray, b: np.ndarray, poses: np.ndarray, h: float = 1e-6) -> np.ndarray:
+    """Condition numbers of J = ∂l/∂x at poses (N, 3), by central differences."""
+    J = np.stack(
+        [(_leg_lengths(a, b, poses + h * e) - _leg_lengths(a, b, poses - h * e)) / (2 * h) for e in np.eye(3)], -1
+    )
+    return np.linalg.cond(J)
 
 
 def _all_keys() -> list[str]:

@@ -12,7 +12,8 @@ from typing import Any
 
 import numpy as np
 
-from motionbase.controller import DERIVATIVES, choose, initial_state, kernel_name
+from motionbase import _kernels, motion
+from motionbase.controller import DERIVATIVES, STATUS_BITS, choose, initial_state, kernel_name
 from motionbase.params import Params
 from motionbase.platform import Plant, Platform
 from motionbase.scenarios import AXES, Command, make
@@ -35,10 +36,12 @@ class Result:
     v: np.ndarray  # motor voltages
     x_hat: np.ndarray  # the controller's forward kinematics
     fk_residual: np.ndarray
+    status: np.ndarray  # the controller's status bits per period (controller.STATUS_BITS)
     params: Params
     scenario: Command
     controller: str
     settings: dict[str, Any] = field(default_factory=dict)
+    fault: dict[str, Any] | None = None  # the fault that started a controlled stop, if any
 
     @property
     def error(self) -> np.ndarray:
@@ -80,7 +83,49 @@ class Result:
             "axes": axes,
             "legs": legs,
             "max_fk_residual": float(self.fk_residual.max()),
+            "events": self.events(),
+            "fault": self.fault,
         }
+
+    def events(self) -> dict[str, dict[str, Any]]:
+        """Per status bit: first time, number of periods and total time it was set."""
+        period = float(self.t[1] - self.t[0]) if len(self.t) > 1 else 0.0
+        out = {}
+        for name, bit in STATUS_BITS.items():
+            on = (self.status.astype(np.int64) & bit) != 0
+            out[name] = {
+                "first": float(self.t[np.argmax(on)]) if on.any() else None,
+                "periods": int(on.sum()),
+                "time": float(on.sum() * period),
+            }
+        return out
+
+
+@dataclass(frozen=True)
+class SensorFault:
+    """A fault of one leg's sensors from ``start`` for ``duration`` seconds.
+
+    ``value`` is added to the length (NaN: the reading is lost); ``rate`` to the rate.
+    """
+
+    leg: int
+    start: float
+    duration: float
+    value: float = float("nan")
+    rate: float = 0.0
+
+    def add_to(self, faults: np.ndarray, rate_hz: float) -> None:
+        """Add this fault to the (N, 6) array of sensor offsets."""
+        if self.leg not in (1, 2, 3):
+            raise ValueError(f"SensorFault.leg must be 1, 2 or 3, got {self.leg}")
+        if not (np.isfinite(self.start) and np.isfinite(self.duration)) or self.duration <= 0:
+            raise ValueError(f"SensorFault start and duration must be finite, duration > 0: {self}")
+        first, last = int(round(self.start * rate_hz)), int(round((self.start + self.duration) * rate_hz))
+        faults[first:last, self.leg - 1] += self.value
+        faults[first:last, self.leg + 2] += self.rate
+
+
+FAULTS = _kernels.STATUS_SENSOR_FAULT | _kernels.STATUS_FK_FAILED | _kernels.STATUS_SATURATION_FAULT
 
 
 def simulate(
@@ -96,6 +141,9 @@ def simulate(
     rate_hz: float | None = None,
     substeps: int | None = None,
     plant_params: Params | None = None,
+    park: bool = False,
+    sensor_faults: list[SensorFault] | None = None,
+    stop_on_fault: bool = True,
     **scenario_options: Any,
 ) -> Result:
     """Simulate the closed loop and return its arrays.
@@ -104,7 +152,7 @@ def simulate(
     ----------
     params : Params
         The platform; ``filter_hz``, ``rate_hz`` and ``substeps`` override its values.
-    scenario : str or Scenario
+    scenario : str or Command
         ``"paper"`` (eq. 14), ``"step"``, ``"ramp"``, ``"sine"`` (with ``axis=``,
         ``amplitude=``, ``frequency=``), or any command (``scenarios.Command``).
     space : {"operational", "joint"}, optional
@@ -117,10 +165,18 @@ def simulate(
     start : {"neutral", "on-trajectory"}
         At rest in the neutral pose holding itself (the paper), or on the command.
     duration : float
-        Seconds.
+        Seconds of the scenario.
     plant_params : Params, optional
         A plant that differs from the controller's model (e.g. another payload); default
         ``params``. The control settings (rate, filter) are always ``params``'.
+    park : bool
+        Start at rest in the neutral pose, unpark to the scenario's first state, run it, and
+        park back at neutral, with the moves bounded by ``params.safety``.
+    sensor_faults : list of SensorFault, optional
+        Faults injected into the leg sensors.
+    stop_on_fault : bool
+        On a fault (a lost sensor, forward kinematics that fails, the drives saturated for
+        longer than ``safety.saturation_time``) switch the command to a controlled stop.
     """
     kind = kernel_name(controller, space)
     choose("derivatives", derivatives, DERIVATIVES)
@@ -133,6 +189,9 @@ def simulate(
     if changes:
         params = params.replace(**changes)
     command = make(scenario, params, **scenario_options) if isinstance(scenario, str) else scenario
+    if park:
+        command, duration = _parked(command, duration, params)
+        start = "neutral"
 
     rate = params.control.rate_hz
     n = int(round(duration * rate))
@@ -146,30 +205,91 @@ def simulate(
         state = plant.state_for(x_c0, xd_c0, xdd_c0)
     previous = command.command(np.array([-1 / rate]))[0] if start == "on-trajectory" else commands[0]
     cstate = initial_state(platform, kind, state[:3], state[3:6], previous, on_trajectory=start == "on-trajectory")
+    faults = None
+    if sensor_faults:
+        faults = np.zeros((n, 6))
+        for fault in sensor_faults:
+            fault.add_to(faults, rate)
+    loop = {
+        "controller": kind,
+        "use_filter": derivatives == "filter",
+        "substeps": params.simulation.substeps,
+        "plant": plant._model,
+        "sensor_faults": faults,
+        "saturation_periods": int(round(params.safety.saturation_time * rate)),
+    }
     run = platform._model.simulate(
-        kind, state, cstate, commands, derivatives == "filter", params.simulation.substeps, plant._model
+        state=state, controller_state=cstate, commands=commands, stop_mask=FAULTS if stop_on_fault else 0, **loop
     )
-    s, info = run["state"], run["info"]
+    fault_record = None
+    if run["periods"] < n:  # a fault: a controlled stop from the controller's estimate, to the end
+        k = run["periods"]
+        info = run["arrays"]["info"][k - 1]
+        stop = motion.stop_move(info[0:3], info[3:6], commands[k - 1, 6:9], params, t0=t[k])
+        commands[k:] = stop.command(t[k:])
+        fault_record = {"time": float(t[k - 1]), "status": decode(int(run["fault"])), "stop_duration": stop.duration}
+        run = platform._model.simulate(
+            state=run["state"],
+            controller_state=run["controller_state"],
+            commands=commands,
+            start=k,
+            loop=run["arrays"],
+            **loop,
+        )
+    arrays = run["arrays"]
+    s, info = arrays["state"], arrays["info"]
     return Result(
         t=t,
         x=s[:, :3],
         xd=s[:, 3:6],
         x_cmd=commands[:, :3],
-        l=run["lengths"],
-        ld=run["rates"],
-        F_a=run["force"],
+        l=arrays["lengths"],
+        ld=arrays["rates"],
+        F_a=arrays["force"],
         i=s[:, 6:9],
-        v=run["voltage"],
+        v=arrays["voltage"],
         x_hat=info[:, :3],
         fk_residual=info[:, 9],
+        status=info[:, 10],
         params=params,
         scenario=command,
         controller=f"{controller} ({space} space)" if controller == "computed-torque" else "pd (joint space)",
         settings={
             "derivatives": derivatives,
             "start": start,
+            "park": park,
             "filter_hz": params.control.filter_hz,
             "rate_hz": rate,
             "substeps": params.simulation.substeps,
         },
+        fault=fault_record,
     )
+
+
+def decode(status: int) -> list[str]:
+    """The names of the bits set in a controller status."""
+    return [name for name, bit in STATUS_BITS.items() if status & bit]
+
+
+PARK_HOLD = 0.5  # s at rest in the neutral pose after parking
+
+
+def _parked(command: Command, duration: float, params: Params) -> tuple[Command, float]:
+    """Unpark from neutral to the command's first state, the command, then park at neutral."""
+    rest = motion.at_rest(np.zeros(3))
+    first = command.command(np.zeros(1))[0].reshape(3, 3)
+    unpark = motion.plan(rest, first, params, name="unpark")
+    last = command.command(np.array([duration]))[0].reshape(3, 3)
+    park = motion.plan(last, rest, params, name="park")
+    shifted = motion.Sequence((unpark, command, park), (0.0, unpark.duration, unpark.duration + duration), command.name)
+    total = unpark.duration + duration + park.duration + PARK_HOLD
+    return _Named(shifted, f"{command.name} (parked)"), total
+
+
+@dataclass(frozen=True)
+class _Named:
+    inner: Command
+    name: str
+
+    def command(self, t: np.ndarray) -> np.ndarray:
+        return self.inner.command(t)
