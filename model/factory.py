@@ -28,6 +28,7 @@ STATE_SIZE = 9  # plant state [x, ẋ, i]
 CONTROLLER_STATE_SIZE = 18
 INFO_SIZE = 11  # controller diagnostics: [x̂, x̂̇, i*, FK residual, status]
 FK_TOLERANCE = 1e-9  # m: the largest forward-kinematics residual the controller trusts
+NO_POSE = 1e300  # the residual reported when forward kinematics produced no number at all
 # status bits of the controller step (info[10])
 STATUS_COMMAND_LIMITED = 1  # the command left the declared workspace and was clamped to it
 STATUS_FK_FAILED = 2  # forward kinematics' residual above FK_TOLERANCE
@@ -44,6 +45,11 @@ def kernel(name: str, inputs: dict[str, ca.SX], outputs: dict[str, ca.SX]) -> ca
     """A function with named inputs and outputs, common subexpressions shared."""
     expressions = ca.cse([ca.densify(e) for e in outputs.values()])
     return ca.Function(name, list(inputs.values()), expressions, list(inputs), list(outputs))
+
+
+def all_finite(e: ca.SX) -> ca.SX:
+    """1 if every entry of ``e`` is finite: comparisons with NaN are false, and inf is not < 1e300."""
+    return ca.sum1(ca.fabs(e) < 1e300) == e.numel()
 
 
 def kane(body_list, x: ca.SX, xd: ca.SX) -> tuple[ca.SX, ca.SX]:
@@ -274,9 +280,18 @@ class Model:
             v = P["motor.resistance"] * current + P["motor.back_emf"] * P["motor.screw_ratio"] * rate_mid
             v += P["motor.inductance"] * (current - i_prev) / period
             v_out = ca.fmin(ca.fmax(v, -v_max), v_max)
+            # readings outside the strokes, or forward kinematics that failed: nothing computed from
+            # x̂ is to be trusted. Hold the predicted estimate, short the motors (v = 0): their
+            # back-EMF brakes the legs.
+            in_stroke = ca.logic_and(l >= P["geometry.leg_length_min"] - 0.01, l <= P["geometry.leg_length_max"] + 0.01)
+            trusted = ca.logic_and(
+                ca.logic_and(residual <= FK_TOLERANCE, ca.sum1(in_stroke) == 3),
+                all_finite(ca.vertcat(x, xd, current, v_out)),
+            )
+            predicted = x_prev + period * xd_prev
             status = (
                 STATUS_COMMAND_LIMITED * ca.mmax(clamped)
-                + STATUS_FK_FAILED * (1 - (residual <= FK_TOLERANCE))  # a NaN residual fails too
+                + STATUS_FK_FAILED * (1 - trusted)
                 + STATUS_VOLTAGE_LIMITED * ca.mmax(v_out != v)
                 + STATUS_CURRENT_LIMITED * ca.mmax(current != demand)
             )
@@ -284,9 +299,19 @@ class Model:
                 name,
                 inputs,
                 {
-                    "v": v_out,
-                    "controller_state_next": ca.vertcat(x, xd, filter_state, current),
-                    "info": ca.vertcat(x, xd, current, residual, status),
+                    "v": ca.if_else(trusted, v_out, 0),
+                    "controller_state_next": ca.if_else(
+                        trusted,
+                        ca.vertcat(x, xd, filter_state, current),
+                        ca.vertcat(predicted, xd_prev, filter_state, i_prev),
+                    ),
+                    "info": ca.if_else(
+                        trusted,
+                        ca.vertcat(x, xd, current, residual, status),
+                        ca.vertcat(
+                            predicted, xd_prev, i_prev, ca.if_else(all_finite(residual), residual, NO_POSE), status
+                        ),
+                    ),
                 },
             )
 

@@ -15,6 +15,7 @@ from model.factory import (
     FK_ITERATIONS,
     FK_TOLERANCE,
     FK_WARM_ITERATIONS,
+    NO_POSE,
     STATUS_COMMAND_LIMITED,
     STATUS_CURRENT_LIMITED,
     STATUS_FK_FAILED,
@@ -155,12 +156,21 @@ class SymPyReference:
         rate_mid = ld + leg_acc / (2 * c.rate_hz)  # back-EMF at the period's midpoint
         v = m.resistance * i + m.back_emf * m.screw_ratio * rate_mid + m.inductance * (i - i_prev) * c.rate_hz
         v_out = np.clip(v, -lim.voltage, lim.voltage)
+        g = self.params.geometry
+        in_stroke = np.all((l >= g.leg_length_min - 0.01) & (l <= g.leg_length_max + 0.01))
+        finite = np.all(np.isfinite(np.concatenate([x, xd, i, v_out])))
+        trusted = bool(residual <= FK_TOLERANCE and finite and in_stroke)
         status = (
             STATUS_COMMAND_LIMITED * clamped.any()
-            + STATUS_FK_FAILED * (not residual <= FK_TOLERANCE)
+            + STATUS_FK_FAILED * (not trusted)
             + STATUS_VOLTAGE_LIMITED * (v_out != v).any()
             + STATUS_CURRENT_LIMITED * (i != demand).any()
         )
+        if not trusted:  # hold the prediction, short the motors
+            predicted = x_prev + xd_prev / c.rate_hz
+            state = np.concatenate([predicted, xd_prev, ref, rate_f, acc_f, i_prev])
+            reported = residual if np.isfinite(residual) else NO_POSE
+            return np.zeros(3), state, np.concatenate([predicted, xd_prev, i_prev, [reported, status]])
         state = np.concatenate([x, xd, ref, rate_f, acc_f, i])
         return v_out, state, np.concatenate([x, xd, i, [residual, status]])
 

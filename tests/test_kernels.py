@@ -41,7 +41,7 @@ def _inputs(name, params, platform, rng):
         "command": np.concatenate([x + rng.normal(scale=0.05, size=3), xd, xdd]),
         "use_filter": np.array([float(rng.integers(2))]),
         "controller_state": np.concatenate(
-            [x + rng.normal(scale=1e-4, size=3), xd, x, xd, xdd, current + rng.normal(scale=1.0, size=3)]
+            [x + rng.normal(scale=1e-6, size=3), xd, x, xd, xdd, current + rng.normal(scale=1.0, size=3)]
         ),
     }
     return [values[arg] for arg, _, _ in _kernels.SIGNATURES[name][0][:-1]]

@@ -46,7 +46,8 @@ def test_saturation_fault_on_realistic_drives_ends_at_rest():
     realistic = mb.Params.preset("realistic")
     run = simulate(realistic, "paper", park=True)
     events = run.summary()["events"]
-    print(f"fault {run.fault}; saturated {events['voltage_limited']['time']:.3f} s from {events['voltage_limited']['first']:.3f} s")
+    saturated = events["voltage_limited"]
+    print(f"fault {run.fault}; saturated {saturated['time']:.3f} s from {saturated['first']:.3f} s")
     assert run.fault is not None and "saturation_fault" in run.fault["status"]
     assert events["voltage_limited"]["time"] >= realistic.safety.saturation_time
     assert np.max(np.abs(run.v)) <= realistic.limits.voltage
@@ -91,6 +92,7 @@ def test_controller_flags_readings_no_pose_has(params, platform):
     l = platform.leg_lengths(np.zeros(3))
     controller = mb.Controller(params, l, np.zeros(3), np.zeros(9))
     v = controller.step(l + [0.9, -0.5, 0.0], np.zeros(3), np.zeros(9))
+    assert np.array_equal(v, np.zeros(3))  # untrusted: the motors shorted
     assert int(controller._controller.info[10]) & _kernels.STATUS_FK_FAILED
     assert controller.fk_residual > _kernels.FK_TOLERANCE
 

@@ -19,6 +19,17 @@ class WorkspaceError(ValueError):
     """A pose or a set of leg lengths the platform cannot reach."""
 
 
+def _real(value, name: str) -> np.ndarray:
+    """``value`` as float64, or a TypeError for what is not real numbers, ValueError for NaN or inf."""
+    array = np.asarray(value) if not isinstance(value, np.ndarray) else value
+    if array.dtype.kind not in "biuf":
+        raise TypeError(f"{name} must be real numbers, got {type(value).__name__} of dtype {array.dtype}")
+    array = array.astype(np.float64)
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"{name} contains NaN or inf")
+    return array
+
+
 class _Compiled:
     def __init__(self, params: Params):
         if not isinstance(params, Params):
@@ -56,7 +67,7 @@ class Platform(_Compiled):
         WorkspaceError
             If a length is outside the stroke, or Newton's method does not converge.
         """
-        l = np.asarray(l, dtype=np.float64)
+        l = _real(l, "l")
         g = self.params.geometry
         with np.errstate(invalid="ignore"):
             outside = (l < g.leg_length_min) | (l > g.leg_length_max)
