@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 BUILT := $(VENV)/.built
 
-.PHONY: venv test lint codegen demo bench clean
+.PHONY: venv test lint codegen demo bench sanitize clean
 
 venv: $(BUILT)
 
@@ -45,6 +45,19 @@ bench: venv
 	$(PY) benchmarks/bench_controller.py
 	$(PY) benchmarks/bench_scenario.py
 	$(PY) benchmarks/bench_batch.py
+
+# the kernels and the binding built with AddressSanitizer and UBSan, the kernel tests run on them
+SAN := build/sanitize
+SANFLAGS := -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer -g
+sanitize: $(STAMP)
+	rm -rf $(SAN) && mkdir -p $(SAN)
+	CFLAGS="$(SANFLAGS)" LDFLAGS="$(SANFLAGS)" $(PY) setup.py -q build_ext --build-lib $(SAN) --build-temp $(SAN)/tmp
+	cp src/motionbase/*.py $(SAN)/motionbase/ && cp -r src/motionbase/presets $(SAN)/motionbase/
+	export PYTHONPATH=$(SAN) ASAN_OPTIONS=detect_leaks=0:verify_asan_link_order=0 UBSAN_OPTIONS=print_stacktrace=1 \
+	LD_PRELOAD="$$(gcc -print-file-name=libasan.so) $$(gcc -print-file-name=libubsan.so)"; \
+	$(PY) -c "import motionbase._kernels as k; assert '$(SAN)' in k.__file__, k.__file__" && \
+	$(PY) -m pytest -q -p no:cacheprovider tests/test_kernels.py tests/test_safety.py tests/test_fuzz.py \
+		-k "not generated_code_is_current and not codegen_is_deterministic"  # CasADi's codegen dlopens with RTLD_DEEPBIND, which ASan refuses
 
 clean:
 	rm -rf $(VENV) build src/*.egg-info src/motionbase/*.so

@@ -20,6 +20,10 @@
 #include "mb_kernels.h"
 #include "mb_layout.h"
 
+/* Argument and result slots per call: CasADi kernels use the slots past their own inputs and
+ * outputs as scratch, up to what *_work reports as sz_arg and sz_res (checked below). */
+#define SLOTS 16
+
 static double now(void) {
     struct timespec t;
     clock_gettime(CLOCK_MONOTONIC, &t);
@@ -58,6 +62,10 @@ int main(int argc, char **argv) {
         mb_leg_sensors_work, mb_controller_step_work, mb_plant_step_work};
     for (int k = 0; k < 3; ++k) {
         work[k](&sz_arg, &sz_res, &sz_iw, &sz_w);
+        if (sz_arg > SLOTS || sz_res > SLOTS) {
+            fprintf(stderr, "a kernel needs more than %d argument slots\n", SLOTS);
+            return 2;
+        }
         if (sz_iw > n_iw) n_iw = sz_iw;
         if (sz_w > n_w) n_w = sz_w;
     }
@@ -73,15 +81,15 @@ int main(int argc, char **argv) {
     /* the closed loop: sensors, controller, one RK4 step of the plant per period */
     double max_error = 0.0, start = now();
     for (long k = 0; k < periods; ++k) {
-        const double *sa[] = {state, p};
-        double *sr[] = {l, ld};
+        const double *sa[SLOTS] = {state, p};
+        double *sr[SLOTS] = {l, ld};
         mb_leg_sensors(sa, sr, iw, w, 0);
-        const double *ca[] = {l, ld, commands + 9 * k, &use_filter, cstate, p};
-        double *cr[] = {v, next, info};
+        const double *ca[SLOTS] = {l, ld, commands + 9 * k, &use_filter, cstate, p};
+        double *cr[SLOTS] = {v, next, info};
         mb_controller_step(ca, cr, iw, w, 0);
         memcpy(cstate, next, sizeof next);
-        const double *pa[] = {state, v, &period, p};
-        double *pr[] = {stepped, force};
+        const double *pa[SLOTS] = {state, v, &period, p};
+        double *pr[SLOTS] = {stepped, force};
         mb_plant_step(pa, pr, iw, w, 0);
         memcpy(state, stepped, sizeof stepped);
         double e = commands[9 * k + 1] - state[1];
@@ -94,8 +102,8 @@ int main(int argc, char **argv) {
     double sink = 0.0;
     start = now();
     for (long k = 0; k < repeats; ++k) {
-        const double *ca[] = {l, ld, commands + 9 * (periods - 1), &use_filter, cstate, p};
-        double *cr[] = {v, next, info};
+        const double *ca[SLOTS] = {l, ld, commands + 9 * (periods - 1), &use_filter, cstate, p};
+        double *cr[SLOTS] = {v, next, info};
         mb_controller_step(ca, cr, iw, w, 0);
         sink += v[0];
     }

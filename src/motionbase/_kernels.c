@@ -372,8 +372,14 @@ static int param_offset(const char *key) {
     return -1;
 }
 
+/* Call kernel k. CasADi functions use the argument and result slots past their own inputs and
+ * outputs as scratch (mb_plant_step calls mb_plant_rhs): hand them MAX_IO slots of each. */
 static int call(int k, const double **arg, double **res, casadi_int *iw, double *w) {
-    return KERNELS[k].fn(arg, res, iw, w, 0);
+    const double *arg_slots[MAX_IO] = {NULL};
+    double *res_slots[MAX_IO] = {NULL};
+    memcpy(arg_slots, arg, sizeof(*arg) * (size_t)KERNELS[k].n_in());
+    memcpy(res_slots, res, sizeof(*res) * (size_t)KERNELS[k].n_out());
+    return KERNELS[k].fn(arg_slots, res_slots, iw, w, 0);
 }
 
 /* status bits the closed loop adds to the controller's */
@@ -741,7 +747,7 @@ static PyObject *controller_step(PyObject *self_obj, PyObject *const *args, Py_s
     const double *arg[] = {PyArray_DATA(in[0]), PyArray_DATA(in[1]), PyArray_DATA(in[2]), &self->use_filter,
                            self->state, self->p};
     double *res[] = {PyArray_DATA(v), next, self->info};
-    KERNELS[self->kernel].fn(arg, res, self->iw, self->w, 0);
+    call(self->kernel, arg, res, self->iw, self->w);
     memcpy(self->state, next, sizeof next);
     result = (PyObject *)v;
     v = NULL;
