@@ -39,6 +39,8 @@ def test_simulate_writes_outputs(tmp_path, capsys):
         (["simulate", "--controller", "pd", "--space", "operational", "--out", "x"], "joint space"),
         (["simulate", "--filter-hz", "9000", "--duration", "0.1", "--out", "x"], "control.filter_hz"),
         (["simulate"], "required: --out"),
+        (["simulate", "--sensor-fault", "4,3,1", "--out", "x"], "LEG must be 1, 2 or 3"),
+        (["simulate", "--sensor-fault", "1,nan,1", "--out", "x"], "must be finite"),
         (["fly"], "invalid choice"),
     ],
 )
@@ -59,3 +61,12 @@ def test_bad_parameter_file_at_the_console_script(tmp_path):
     assert result.returncode == 2
     assert "Traceback" not in result.stderr
     assert str(path) in result.stderr and "payload.mas" in result.stderr
+
+
+def test_simulate_with_a_fault_and_park(tmp_path, capsys):
+    out = tmp_path / "fault"
+    assert main(["simulate", "--park", "--duration", "0.5", "--sensor-fault", "2,0.8,0.001", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["park"] is True and "sensor_fault" in summary["fault"]["status"]
+    assert summary["events"]["sensor_fault"]["periods"] == 10
+    assert "controlled stop" in capsys.readouterr().out

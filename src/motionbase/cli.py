@@ -72,6 +72,16 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--start", default="neutral", choices=["neutral", "on-trajectory"])
     sim.add_argument("--duration", type=_positive, default=10.0, help="seconds (default 10)")
     sim.add_argument("--rate-hz", type=_positive, help="controller rate (default: the preset's)")
+    sim.add_argument("--park", action="store_true", help="unpark from neutral first and park after (bounded moves)")
+    sim.add_argument(
+        "--sensor-fault",
+        type=_sensor_fault,
+        action="append",
+        default=[],
+        metavar="LEG,START,DURATION[,OFFSET]",
+        help="lose leg LEG's reading (or add OFFSET m) from START for DURATION s; repeatable",
+    )
+    sim.add_argument("--no-stop", action="store_true", help="ride through faults instead of a controlled stop")
     sim.add_argument("--out", type=Path, required=True, help="output folder")
     sim.set_defaults(run=run_simulate)
 
@@ -101,6 +111,19 @@ def _platform_arguments(parser: argparse.ArgumentParser) -> None:
     source = parser.add_mutually_exclusive_group()
     source.add_argument("--preset", default="paper", help=f"a shipped platform ({', '.join(preset_names())})")
     source.add_argument("--params", type=Path, help="a platform TOML file")
+
+
+def _sensor_fault(text: str):
+    from motionbase.simulate import SensorFault
+
+    parts = text.split(",")
+    if len(parts) not in (3, 4):
+        raise argparse.ArgumentTypeError(f"expected LEG,START,DURATION[,OFFSET], got {text!r}")
+    if parts[0] not in ("1", "2", "3"):
+        raise argparse.ArgumentTypeError(f"LEG must be 1, 2 or 3, got {parts[0]!r}")
+    start, duration = _number(parts[1]), _positive(parts[2])
+    value = _number(parts[3]) if len(parts) == 4 else float("nan")
+    return SensorFault(leg=int(parts[0]), start=start, duration=duration, value=value)
 
 
 def _pose(text: str) -> tuple[float, float, float]:
@@ -137,6 +160,9 @@ def run_simulate(args: argparse.Namespace) -> None:
         start=args.start,
         duration=args.duration,
         rate_hz=args.rate_hz,
+        park=args.park,
+        sensor_faults=args.sensor_fault,
+        stop_on_fault=not args.no_stop,
         **options,
     )
     out = _output_folder(args.out)
@@ -176,6 +202,14 @@ def format_summary(summary: dict[str, Any]) -> str:
         lines.append(
             f"{leg:<6} {d['peak_force'] / 1e3:>12.4g} {d['peak_current']:>12.4g} {d['peak_voltage']:>12.4g} "
             f"{100 * d['stroke_used']:>11.1f}%"
+        )
+    for name, event in summary["events"].items():
+        if event["periods"]:
+            lines.append(f"{name.replace('_', ' ')}: from {event['first']:.4f} s, {event['time']:.4f} s in all")
+    if summary["fault"]:
+        f = summary["fault"]
+        lines.append(
+            f"fault at {f['time']:.4f} s ({', '.join(f['status'])}): controlled stop in {f['stop_duration']:.3f} s"
         )
     return "\n".join(lines)
 
