@@ -80,6 +80,19 @@ static casadi_int max_work(casadi_int *sz_iw) {
     return w;
 }
 
+/* The work buffers every kernel fits in, allocated once per object (kept on re-init). */
+static int work_buffers(casadi_real **w, casadi_int **iw) {
+    if (*w != NULL) return 0;
+    casadi_int sz_iw, sz_w = max_work(&sz_iw);
+    *w = PyMem_Calloc((size_t)sz_w + 1, sizeof(casadi_real));
+    *iw = PyMem_Calloc((size_t)sz_iw + 1, sizeof(casadi_int));
+    if (*w == NULL || *iw == NULL) {
+        PyErr_NoMemory();
+        return -1;
+    }
+    return 0;
+}
+
 static int all_finite(const double *v, npy_intp n) {
     for (npy_intp k = 0; k < n; ++k)
         if (!isfinite(v[k])) return 0;
@@ -321,16 +334,7 @@ static int model_init(PyObject *self_obj, PyObject *args, PyObject *kwargs) {
     }
     memcpy(self->p, v, sizeof self->p);
     Py_DECREF(p);
-    if (self->w == NULL) {
-        casadi_int sz_iw, sz_w = max_work(&sz_iw);
-        self->w = PyMem_Calloc((size_t)sz_w + 1, sizeof(casadi_real));
-        self->iw = PyMem_Calloc((size_t)sz_iw + 1, sizeof(casadi_int));
-        if (self->w == NULL || self->iw == NULL) {
-            PyErr_NoMemory();
-            return -1;
-        }
-    }
-    return 0;
+    return work_buffers(&self->w, &self->iw);
 }
 
 static void model_dealloc(PyObject *self_obj) {
@@ -688,16 +692,7 @@ static int controller_init(PyObject *self_obj, PyObject *args, PyObject *kwargs)
     memcpy(self->p, ((ModelObject *)model_obj)->p, sizeof self->p);
     memset(self->info, 0, sizeof self->info);
     self->use_filter = use_filter ? 1.0 : 0.0;
-    if (self->w == NULL) {
-        casadi_int sz_iw, sz_w = max_work(&sz_iw);
-        self->w = PyMem_Calloc((size_t)sz_w + 1, sizeof(casadi_real));
-        self->iw = PyMem_Calloc((size_t)sz_iw + 1, sizeof(casadi_int));
-        if (self->w == NULL || self->iw == NULL) {
-            PyErr_NoMemory();
-            return -1;
-        }
-    }
-    return 0;
+    return work_buffers(&self->w, &self->iw);
 }
 
 static void controller_dealloc(PyObject *self_obj) {
