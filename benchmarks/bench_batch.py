@@ -32,7 +32,24 @@ def main() -> None:
         print(f"  {workers} thread(s): {t:.2f} s wall, {t / RUNS * 1e3:.1f} ms per run")
     scaling = times[1] / times[cores]
     print(f"  scaling on {cores} cores: {scaling:.2f}x ({100 * scaling / cores:.0f} % of linear)")
-    save("batch", {"runs": RUNS, "wall_by_threads": {str(k): v for k, v in times.items()}, "scaling": scaling})
+    by_runs = {}
+    for runs in (10, 100):
+        start = time.perf_counter()
+        run_batch(params, plants[:runs], duration=1.0, start="on-trajectory", workers=cores, progress=False)
+        by_runs[runs] = time.perf_counter() - start
+    by_runs[RUNS] = times[cores]
+    print("  cost against the number of runs, all cores:")
+    for runs, t in by_runs.items():
+        print(f"    {runs:>5} runs: {t:.2f} s wall, {t / runs * 1e3:.1f} ms per run")
+    save(
+        "batch",
+        {
+            "runs": RUNS,
+            "wall_by_threads": {str(k): v for k, v in times.items()},
+            "scaling": scaling,
+            "wall_by_runs": {str(k): v for k, v in by_runs.items()},
+        },
+    )
 
 
 if __name__ == "__main__":
