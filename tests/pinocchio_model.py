@@ -78,3 +78,46 @@ class PinocchioPlatform:
         tau = pin.rnea(self.model, self.data, self._q(x), self._q(xd), self._q(xdd))[ORDER]
         _, J = self.leg_geometry(x)
         return np.linalg.solve(J.T, tau + self._generalized_forces(x, xd, J))
+
+
+class PinocchioLeg:
+    """One leg as its own chain in Pinocchio: a universal joint at b_i (RX, then RY) and the rod's
+    prismatic joint along the leg; the cylinder on the universal joint, the rod on the slider.
+
+    Both parts get no inertia about the leg's axis, as in our model (SPEC §3); the universal
+    joint's small spin about that axis then carries no energy.
+    """
+
+    def __init__(self, params: mb.Params, leg: int):
+        g = params.legs
+        model = pin.Model()
+        model.gravity = pin.Motion(np.array([0.0, 0.0, params.gravity]), np.zeros(3))
+        base = pin.SE3(np.eye(3), np.array(params.geometry.base_joints[leg]))
+        rx = model.addJoint(0, pin.JointModelRX(), base, "ux")
+        ry = model.addJoint(rx, pin.JointModelRY(), pin.SE3.Identity(), "uy")
+        slider = model.addJoint(ry, pin.JointModelPZ(), pin.SE3.Identity(), "rod")
+        transverse = lambda I: np.diag([I, I, 0.0])  # noqa: E731
+        model.appendBodyToJoint(
+            ry,
+            pin.Inertia(g.cylinder_mass, np.array([0, 0, g.cylinder_com]), transverse(g.cylinder_inertia)),
+            pin.SE3.Identity(),
+        )
+        model.appendBodyToJoint(
+            slider, pin.Inertia(g.rod_mass, np.array([0, 0, -g.rod_com]), transverse(g.rod_inertia)), pin.SE3.Identity()
+        )
+        self.model, self.data = model, model.createData()
+
+    @staticmethod
+    def coordinates(u, b):
+        """Joint angles and length with Rx(α) Ry(β) e_z = n = (u − b)/|u − b|."""
+        leg = u - b
+        length = np.linalg.norm(leg)
+        n = leg / length
+        beta = np.arcsin(n[0])
+        alpha = np.arctan2(-n[1], n[2])
+        return np.array([alpha, beta, length])
+
+    def energies(self, q, v):
+        """Kinetic and potential energy of the leg."""
+        kinetic = pin.computeKineticEnergy(self.model, self.data, q, v)
+        return kinetic, pin.computePotentialEnergy(self.model, self.data, q)

@@ -55,3 +55,43 @@ def test_leg_forces(platform, engine, states):
     worst = max(rel_diff(a, b) for a, b in zip(ours, theirs))
     print(f"F_a: max relative difference {worst:.2e}")
     assert worst < TOLERANCE
+
+
+def test_legs_energy(params, p, model, states):
+    """The complete plant's legs against Pinocchio building each leg as a chain of its own.
+
+    Kinetic and potential energy of our plant less those of the model with motors (the legs' share
+    of our Kane bodies) = Σ_i T_i and Σ_i U_i of three Pinocchio chains, whose joint rates come
+    from central differences of their coordinates along ẋ.
+    """
+    from tests.pinocchio_model import PinocchioLeg
+
+    legs = [PinocchioLeg(params, i) for i in range(3)]
+    a, b = np.array(params.geometry.platform_joints), np.array(params.geometry.base_joints)
+    h = 1e-6
+
+    def deck_joints(x):
+        c, s = np.cos, np.sin
+        z, phi, theta = x
+        Rx = np.array([[1, 0, 0], [0, c(phi), -s(phi)], [0, s(phi), c(phi)]])
+        Ry = np.array([[c(theta), 0, s(theta)], [0, 1, 0], [-s(theta), 0, c(theta)]])
+        return np.array([0, 0, z]) + a @ (Ry @ Rx).T
+
+    def legs_share(x, xd):
+        plant, motors = model.plant_model.energy, model.motor_model.energy
+        total = float(plant(x, xd, p)) - float(motors(x, xd, p))
+        potential = float(plant(x, 0 * xd, p)) - float(motors(x, 0 * xd, p))
+        return total - potential, potential
+
+    worst = {"kinetic": 0.0, "potential": 0.0}
+    for x, xd in list(zip(states[0], states[1]))[:200]:
+        kinetic, potential = legs_share(x, xd)
+        theirs = np.zeros(2)
+        for i, leg in enumerate(legs):
+            q = leg.coordinates(deck_joints(x)[i], b[i])
+            ahead, behind = (leg.coordinates(deck_joints(x + s * h * xd)[i], b[i]) for s in (1, -1))
+            theirs += leg.energies(q, (ahead - behind) / (2 * h))
+        worst["kinetic"] = max(worst["kinetic"], abs(kinetic - theirs[0]) / abs(theirs[0]))
+        worst["potential"] = max(worst["potential"], abs(potential - theirs[1]) / abs(theirs[1]))
+    print(f"legs' energy: max relative difference {worst}")
+    assert worst["kinetic"] < 1e-7 and worst["potential"] < 1e-12
