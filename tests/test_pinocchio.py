@@ -12,6 +12,11 @@ N = 1000
 TOLERANCE = 1e-9
 
 
+def worst_row(ours, theirs) -> float:
+    """The largest relative difference over pairs of rows (one per state)."""
+    return max(rel_diff(a, b) for a, b in zip(ours, theirs))
+
+
 @pytest.fixture(scope="module")
 def engine(params):
     return PinocchioPlatform(params)
@@ -25,8 +30,7 @@ def states(params):
 def test_mass_matrix(platform, engine, states):
     x = states[0]
     ours = platform.mass_matrix(x)
-    theirs = np.array([engine.mass_matrix(xi) for xi in x])
-    worst = max(rel_diff(a, b) for a, b in zip(ours, theirs))
+    worst = worst_row(ours, [engine.mass_matrix(xi) for xi in x])
     print(f"M: max relative difference {worst:.2e}")
     assert worst < TOLERANCE
 
@@ -34,8 +38,7 @@ def test_mass_matrix(platform, engine, states):
 def test_gravity(platform, engine, states):
     x = states[0]
     ours = platform.bias(x, np.zeros_like(x))  # V(x, 0) = 0 and F_fr(0) = 0
-    theirs = np.array([engine.gravity(xi) for xi in x])
-    worst = max(rel_diff(a, b) for a, b in zip(ours, theirs))
+    worst = worst_row(ours, [engine.gravity(xi) for xi in x])
     print(f"G: max relative difference {worst:.2e}")
     assert worst < TOLERANCE
 
@@ -44,15 +47,13 @@ def test_leg_kinematics(platform, engine, states):
     x = states[0]
     lengths, J = zip(*(engine.leg_geometry(xi) for xi in x))
     assert rel_diff(platform.leg_lengths(x), np.array(lengths)) < TOLERANCE
-    worst = max(rel_diff(a, b) for a, b in zip(platform.jacobian(x), J))
-    assert worst < TOLERANCE
+    assert worst_row(platform.jacobian(x), J) < TOLERANCE
 
 
 def test_leg_forces(platform, engine, states):
     x, xd, xdd = states
     ours = platform.leg_forces(x, xd, xdd)
-    theirs = np.array([engine.leg_forces(*s) for s in zip(x, xd, xdd)])
-    worst = max(rel_diff(a, b) for a, b in zip(ours, theirs))
+    worst = worst_row(ours, [engine.leg_forces(*s) for s in zip(x, xd, xdd)])
     print(f"F_a: max relative difference {worst:.2e}")
     assert worst < TOLERANCE
 

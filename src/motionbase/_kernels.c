@@ -770,7 +770,7 @@ static PyMethodDef controller_methods[] = {
 
 static PyGetSetDef controller_getset[] = {
     {"state", controller_get_state, NULL, "a copy of the controller state", NULL},
-    {"info", controller_get_info, NULL, "the last step's diagnostics [x_hat, xd_hat, i*, FK residual]", NULL},
+    {"info", controller_get_info, NULL, "the last step's diagnostics [x_hat, xd_hat, i*, FK residual, status]", NULL},
     {NULL, NULL, NULL, NULL, NULL},
 };
 
