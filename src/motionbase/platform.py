@@ -19,17 +19,6 @@ class WorkspaceError(ValueError):
     """A pose or a set of leg lengths the platform cannot reach."""
 
 
-def _real(value, name: str) -> np.ndarray:
-    """``value`` as float64, or a TypeError for what is not real numbers, ValueError for NaN or inf."""
-    array = np.asarray(value) if not isinstance(value, np.ndarray) else value
-    if array.dtype.kind not in "biuf":
-        raise TypeError(f"{name} must be real numbers, got {type(value).__name__} of dtype {array.dtype}")
-    array = array.astype(np.float64)
-    if not np.all(np.isfinite(array)):
-        raise ValueError(f"{name} contains NaN or inf")
-    return array
-
-
 class _Compiled:
     def __init__(self, params: Params):
         if not isinstance(params, Params):
@@ -67,17 +56,16 @@ class Platform(_Compiled):
         WorkspaceError
             If a length is outside the stroke, or Newton's method does not converge.
         """
-        l = _real(l, "l")
+        if guess is None:
+            guess = np.zeros(np.shape(l))
+        x, residual = self._model.forward_kinematics(l, guess)  # checks l: type, shape, finiteness
+        l = np.asarray(l, dtype=np.float64)
         g = self.params.geometry
-        with np.errstate(invalid="ignore"):
-            outside = (l < g.leg_length_min) | (l > g.leg_length_max)
+        outside = (l < g.leg_length_min) | (l > g.leg_length_max)
         if np.any(outside):
             raise WorkspaceError(
                 f"leg lengths {l[outside]} m are outside the stroke [{g.leg_length_min}, {g.leg_length_max}] m"
             )
-        if guess is None:
-            guess = np.zeros(l.shape)
-        x, residual = self._model.forward_kinematics(l, guess)
         failed = ~(residual <= FK_TOLERANCE)
         if np.any(failed):
             raise WorkspaceError(
