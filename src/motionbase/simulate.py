@@ -281,15 +281,6 @@ def _parked(command: Command, duration: float, params: Params) -> tuple[Command,
     unpark = motion.plan(rest, first, params, name="unpark")
     last = command.command(np.array([duration]))[0].reshape(3, 3)
     park = motion.plan(last, rest, params, name="park")
-    shifted = motion.Sequence((unpark, command, park), (0.0, unpark.duration, unpark.duration + duration), command.name)
+    starts = (0.0, unpark.duration, unpark.duration + duration)
     total = unpark.duration + duration + park.duration + PARK_HOLD
-    return _Named(shifted, f"{command.name} (parked)"), total
-
-
-@dataclass(frozen=True)
-class _Named:
-    inner: Command
-    name: str
-
-    def command(self, t: np.ndarray) -> np.ndarray:
-        return self.inner.command(t)
+    return motion.Sequence((unpark, command, park), starts, f"{command.name} (parked)"), total
