@@ -220,9 +220,9 @@ def bode(params: Params, filters: list[float], *, at=(0.0, 0.0, 0.0), workers: i
         measured = list(pool.map(lambda job: measure(job[0], **job[1]), jobs))
     rows, curves = [], {}
     grid = model_grid()
-    for (f, axis, p), m in zip(variants, measured):
-        model_db, model_phase = response(model_tf(p), grid)
-        sampled_db, sampled_phase = response(sampled_tf(p), grid)
+    models = {f: (response(model_tf(p), grid), response(sampled_tf(p), grid)) for f, _, p in variants}  # same per axis
+    for (f, axis, _), m in zip(variants, measured):
+        (model_db, model_phase), (sampled_db, sampled_phase) = models[f]
         curves[(f, axis, "model")] = (grid, model_db, model_phase)
         curves[(f, axis, "sampled")] = (grid, sampled_db, sampled_phase)
         curves[(f, axis, "simulation")] = (m.omega, m.mag_db, m.phase_deg)
