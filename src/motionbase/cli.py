@@ -141,6 +141,15 @@ def _output_folder(out: Path) -> Path:
     return out
 
 
+def _write_atomic(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file in the same folder."""
+    import os
+
+    partial = path.with_name(f".{path.name}.partial")
+    partial.write_text(text, encoding="utf-8")
+    os.replace(partial, path)
+
+
 def run_simulate(args: argparse.Namespace) -> None:
     """``motionbase simulate``: write timeseries.csv, summary.json and the figures; print the summary."""
     from motionbase import plots
@@ -171,10 +180,11 @@ def run_simulate(args: argparse.Namespace) -> None:
     np.savetxt(out / "timeseries.csv", table, delimiter=",", header=CSV_HEADER, comments="", fmt="%.10g")
     summary = result.summary()
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    _write_atomic(out / "params.toml", result.params.to_toml())  # the run's platform: `view` reads it
     plots.response_figure(result, out / "fig3_response.png")
     plots.error_figure(result, out / "fig4_error.png")
     print(format_summary(summary))
-    print(f"wrote {out}/timeseries.csv, summary.json, fig3_response.png, fig4_error.png")
+    print(f"wrote {out}/timeseries.csv, summary.json, params.toml, fig3_response.png, fig4_error.png")
 
 
 def format_summary(summary: dict[str, Any]) -> str:
