@@ -1,4 +1,4 @@
-"""Geometry, body velocities and potential energy of the platform (SPEC §2-3).
+"""Geometry, body velocities and potential energy of the platform (docs/conventions.md §2-3).
 
 Written once and evaluated with either SymPy (the readable Lagrange derivation in
 ``lagrange.py``) or CasADi SX (the Kane form in ``factory.py`` that gets code-generated).
@@ -124,7 +124,7 @@ def dot(a: Any, b: Any) -> Any:
 
 
 class Pose:
-    """Joint points and legs at the pose ``x = [z, φ, θ]`` (SPEC §2)."""
+    """Joint points and legs at the pose ``x = [z, φ, θ]`` (docs/conventions.md §2)."""
 
     def __init__(self, x: Any, P: Parameters, be: Backend):
         self.x, self.P, self.be = x, P, be
@@ -142,7 +142,7 @@ class Pose:
         return self.be.column(self.lengths)
 
     def jacobian(self) -> Any:
-        """J = ∂l/∂x (SPEC §2), so that l̇ = J ẋ (eq. 2)."""
+        """J = ∂l/∂x (docs/conventions.md §2), so that l̇ = J ẋ (eq. 2)."""
         return self.be.jacobian(self.leg_lengths(), self.x)
 
 

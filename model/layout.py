@@ -1,6 +1,6 @@
 """The flat parameter vector shared by every kernel, defined once.
 
-Each entry is ``(key, shape, symbol)``: the dotted TOML key of SPEC §5, the shape of
+Each entry is ``(key, shape, symbol)``: the dotted TOML key of docs/conventions.md §5, the shape of
 its value, and the name of its SymPy symbol. Matrices are stored row by row. Codegen
 writes this table into ``generated/mb_layout.h`` and the compiled extension exports it,
 so the runtime packs ``Params`` with exactly the order the kernels were generated for.

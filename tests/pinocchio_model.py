@@ -84,7 +84,7 @@ class PinocchioLeg:
     """One leg as its own chain in Pinocchio: a universal joint at b_i (RX, then RY) and the rod's
     prismatic joint along the leg; the cylinder on the universal joint, the rod on the slider.
 
-    Both parts get no inertia about the leg's axis, as in our model (SPEC §3); the universal
+    Both parts get no inertia about the leg's axis, as in our model (docs/conventions.md §3); the universal
     joint's small spin about that axis then carries no energy.
     """
 

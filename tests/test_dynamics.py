@@ -105,7 +105,7 @@ def test_massless_legs_plant_is_the_controller_model(params):
     assert rel_diff(mb.Plant(params).rhs(state, np.zeros(3))[3:6], plant.rhs(state, np.zeros(3))[3:6]) > 1e-3
 
 
-# -- errata of SPEC §4, checked -------------------------------------------------------------
+# -- errata of docs/conventions.md §4, checked -------------------------------------------------------------
 
 
 def test_erratum_1_angular_velocity_map():
@@ -144,12 +144,102 @@ def test_erratum_3_joint_space_bias(platform, params, rng):
     assert rel_diff(printed, F_a) > 1e-6
 
 
-def test_erratum_7_newton_euler_matrix_not_symmetric(params, p):
-    """A.4a stacks a Newton row and two Euler rows: a valid A(x) ẍ = b, but A is not M."""
-    from model.newton_euler import newton_euler_acceleration
+def _skew(v):
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
-    A = np.array(newton_euler_acceleration()(np.array([0.1, 0.2, -0.1]), np.zeros(3), np.zeros(3), p)[1])
-    assert np.max(np.abs(A - A.T)) > 1e-3 * np.max(np.abs(A))
+
+def _rotation(phi, theta):
+    """R = Ry(θ) Rx(φ) (docs/conventions.md §2)."""
+    c, s = np.cos, np.sin
+    Ry = np.array([[c(theta), 0.0, s(theta)], [0.0, 1.0, 0.0], [-s(theta), 0.0, c(theta)]])
+    Rx = np.array([[1.0, 0.0, 0.0], [0.0, c(phi), -s(phi)], [0.0, s(phi), c(phi)]])
+    return Ry @ Rx
+
+
+def _body_rate_map(phi, printed):
+    """J_ω of A.3a as printed, or the exact map of erratum 1."""
+    if printed:
+        return np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, -np.tan(phi)]])
+    return np.array([[0.0, 1.0, 0.0], [0.0, 0.0, np.cos(phi)], [0.0, 0.0, -np.sin(phi)]])
+
+
+def _printed_a4a(params, phi, theta, printed=True):
+    """A.4a as printed, with A.3a-b: one Newton row (A.2a) and rows x, y of the Euler equation (A.1)."""
+    m, M_sync = params.payload.mass, params.synchronizer.inertia_mass
+    I_c, d = np.array(params.payload.inertia), np.array(params.payload.com_offset)
+    R, J_w = _rotation(phi, theta), _body_rate_map(phi, printed)
+    D_m, D = _skew(d), _skew(R @ d)  # D̃^m in deck axes, D̃ in {I}
+    J_c = np.vstack([-(R @ D_m @ J_w)[:2], [1.0, 0.0, 0.0]])  # A.3b
+    newton = (m + M_sync) * np.array([1.0, 0.0, 0.0]) + M_sync * (R @ D_m @ J_w)[2]
+    euler = (m * D @ J_c + R @ I_c @ J_w)[:2]
+    return np.vstack([newton, euler])
+
+
+def _mass_matrix_in_com_height(platform, params, x_com):
+    """Our M in the appendix's coordinate [z_c, φ, θ], z_c the CoM's height: Tᵀ M T, T = ∂[z_p, φ, θ]/∂x_com."""
+    z_c, phi, theta = x_com
+    d = np.array(params.payload.com_offset)
+    c, s = np.cos, np.sin
+    T = np.eye(3)  # z_p = z_c − (R d)_z
+    T[0, 1] = -np.array([0.0, c(phi) * c(theta), -s(phi) * c(theta)]) @ d
+    T[0, 2] = -np.array([-c(theta), -s(phi) * s(theta), -c(phi) * s(theta)]) @ d
+    M = platform.mass_matrix(np.array([z_c - (_rotation(phi, theta) @ d)[2], phi, theta]))
+    return T.T @ M @ T
+
+
+def test_erratum_7_printed_a4a_is_not_symmetric(params):
+    """A.4a as printed stacks a Newton row and two Euler rows: not the (symmetric) generalized mass matrix.
+
+    Not only because of erratum 1: with the exact body-rate map it is still not symmetric.
+    """
+    for printed in (True, False):
+        A = _printed_a4a(params, 0.2, -0.1, printed=printed)
+        asymmetry = np.max(np.abs(A - A.T)) / np.max(np.abs(A))
+        print(f"A.4a {'as printed' if printed else 'with the exact map'}: max |A - Aᵀ| / max |A| = {asymmetry:.3g}")
+        assert asymmetry > 1e-2
+
+
+def test_a2a_newton_row_is_right_in_the_appendix_coordinate(platform, params, rng):
+    """Errata 8 and 12: with z the CoM's height, A.2a's row (m + M_sync, M_sync [0 0 1] R D̃^m J_ω) is exact.
+
+    Our mass matrix, derived in p's z, transformed into the appendix's coordinate has A.4a's first row
+    (with erratum 1's exact map); its Euler rows it does not have (erratum 7).
+    """
+    for _ in range(20):
+        x_com = rng.uniform([-0.2, -0.35, -0.25], [0.2, 0.35, 0.25])
+        M = _mass_matrix_in_com_height(platform, params, x_com)
+        A = _printed_a4a(params, x_com[1], x_com[2], printed=False)
+        assert rel_diff(A[0], M[0]) < 1e-12
+        assert rel_diff(A[1:], M[1:]) > 1e-3
+    assert abs(M[0, 1]) > 1.0  # the coupling is there to be checked
+
+
+def test_erratum_14_back_emf_opposes_the_supply(plant, platform, params, rng):
+    """L_a di/dt = v − R_a i − K_b r l̇ (eq. 7), not eq. 8's + K_b r l̇."""
+    m = params.motor
+    for x, xd, _ in zip(*random_states(params, rng, 20)):
+        current, v = rng.normal(0.0, 20.0, 3), rng.normal(0.0, 100.0, 3)
+        di = plant.rhs(np.concatenate([x, xd, current]), v)[6:]
+        ld = platform.jacobian(x) @ xd
+        expected = (v - m.resistance * current - m.back_emf * m.screw_ratio * ld) / m.inductance
+        assert rel_diff(di, expected) < 1e-12
+
+
+def test_erratum_17_motor_viscous_torque(model, platform, params, p, rng):
+    """The motor's viscous torque is b ω_m = b r l̇: at the leg b r² l̇ (eq. 7's b l̇ has the wrong units)."""
+    m = params.motor
+    for x, xd, _ in zip(*random_states(params, rng, 20)):
+        J = platform.jacobian(x)
+        added = np.array(model.motor_model.friction(x, xd, p) - model.controller_model.friction(x, xd, p)).ravel()
+        assert rel_diff(added, J.T @ (m.viscous * m.screw_ratio**2 * (J @ xd))) < 1e-12
+
+
+@pytest.mark.parametrize("level", LEVELS)
+def test_friction_dissipates(model, params, p, rng, level):
+    """Errata 4 and 15: F_fr stands beside M ẍ and opposes the motion, so ẋᵀ F_fr > 0 for ẋ ≠ 0."""
+    dyn = _casadi_level(model, level)
+    for x, xd, _ in zip(*random_states(params, rng, 50)):
+        assert float(xd @ np.array(dyn.friction(x, xd, p)).ravel()) > 0
 
 
 def test_erratum_6_and_9_static_leg_loads(platform, params):

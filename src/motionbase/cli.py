@@ -1,4 +1,4 @@
-"""The ``motionbase`` command line (SPEC §7).
+"""The ``motionbase`` command line (docs/conventions.md §7).
 
 Exit 0 on success; exit 2 with one line on stderr, and no traceback, on bad input.
 """
@@ -237,7 +237,7 @@ def run_bode(args: argparse.Namespace) -> None:
         csv.write("filter_hz,axis,source,omega,mag_db,phase_deg\n")
         for (f, axis, source), (w, mag, phase) in curves.items():
             if source == "sampled":
-                continue  # bode.csv holds the closed form and the measurement (SPEC §7)
+                continue  # bode.csv holds the closed form and the measurement (docs/conventions.md §7)
             for values in zip(w, mag, phase):
                 csv.write(f"{f:g},{axis},{source},{values[0]:.10g},{values[1]:.10g},{values[2]:.10g}\n")
     plots.bode_figure(curves, args.filter_hz, out / "bode.png")

@@ -1,4 +1,4 @@
-"""Platform parameters: nested frozen dataclasses mirroring the TOML schema of SPEC §5.
+"""Platform parameters: nested frozen dataclasses mirroring the TOML schema of docs/conventions.md §5.
 
 Every field documents its symbol, unit and source (the paper's equation or appendix, or
 "chosen" with the reason). Construction validates: a wrong type, shape, a NaN, or a
@@ -137,7 +137,7 @@ class Payload(_Section):
 
 @section
 class Geometry(_Section):
-    """Joint positions and leg strokes (SPEC §2)."""
+    """Joint positions and leg strokes (docs/conventions.md §2)."""
 
     section: ClassVar[str] = "geometry"
     platform_joints: Matrix = param("a_i^m", "m", "Appendix B; deck joints, one row per leg", "matrix")
@@ -168,7 +168,7 @@ class Pneumatic(_Section):
 
 @section
 class Legs(_Section):
-    """The three ball-screw legs: cylinder pivoting at b_i, rod sliding in it (SPEC §3)."""
+    """The three ball-screw legs: cylinder pivoting at b_i, rod sliding in it (docs/conventions.md §3)."""
 
     section: ClassVar[str] = "legs"
     viscous: float = param("b", "N s/m", "chosen: seals and guides of eq. 6", "nonnegative")
@@ -204,7 +204,7 @@ class Control(_Section):
     natural_frequency: float = param("omega", "rad/s", "section 4: K_p = 3364 = omega^2")
     damping_ratio: float = param("zeta", "-", "section 4: critical damping, K_d = 116 = 2 zeta omega")
     filter_hz: float = param("f_f", "Hz", "section 4 and Fig. 5: derivative filter at 100 Hz (or 200)")
-    rate_hz: float = param("f_s", "Hz", "chosen: 10 kHz, 17x the electrical pole R_a/L_a")
+    rate_hz: float = param("f_s", "Hz", "chosen: 10 kHz, 37x the electrical pole R_a/L_a (271 Hz)")
 
 
 @section
@@ -466,7 +466,7 @@ WORKSPACE_CONDITION = 1e3  # the largest condition number of J accepted over the
 
 
 def _leg_lengths(a: np.ndarray, b: np.ndarray, poses: np.ndarray) -> np.ndarray:
-    """|p + R a_i − b_i| for poses (N, 3), R = Ry(θ) Rx(φ) (SPEC §2): validation needs no kernels."""
+    """|p + R a_i − b_i| for poses (N, 3), R = Ry(θ) Rx(φ) (docs/conventions.md §2): validation needs no kernels."""
     z, phi, theta = poses.T
     cp, sp, ct, st = np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta)
     zero = np.zeros_like(z)

@@ -93,7 +93,7 @@ class Platform(_Compiled):
 
 
 class Plant(_Compiled):
-    """The complete model of section 4: legs' mass and inertia, motors, friction (SPEC §3).
+    """The complete model of section 4: legs' mass and inertia, motors, friction (docs/conventions.md §3).
 
     The state is ``[x, ẋ, i]`` (9,): pose, rates and the three motor currents; the input
     is the three motor voltages.
