@@ -1,8 +1,10 @@
 """A batch of runs on both cores: 1000 x 1 s of the paper scenario on perturbed payloads.
 
 The controller keeps the nominal model; each plant's payload mass is scaled by N(1, 5 %)
-and its CoM moved by N(0, 2 cm). Threads share the cores because the closed loop runs in
-C without the GIL; the scaling is the time on one thread over the time on all.
+and its CoM moved by N(0, 2 cm): ``motionbase batch``, a case of ``motionbase sweep``
+(``sweep.payload_batch``). Threads share the cores because the closed loop runs in C without
+the GIL; the scaling is the time on one thread over the time on all. ``bench_sweep.py``
+measures the sweep engines, local and on Dask, against the number of runs.
 """
 
 from __future__ import annotations
@@ -13,19 +15,19 @@ import time
 from common import machine, save
 
 import motionbase as mb
-from motionbase.batch import perturbed_payloads, run_batch
+from motionbase.sweep import execute, payload_batch
 
 RUNS = 1000
 
 
 def main() -> None:
     params = mb.Params.preset("paper")
-    plants = perturbed_payloads(params, RUNS, mass_spread=0.05, com_spread=0.02)
+    batch = payload_batch(params, RUNS, mass_spread=0.05, com_spread=0.02, duration=1.0, start="on-trajectory")
     cores = os.cpu_count() or 1
     times = {}
     for workers in sorted({1, cores}):
         start = time.perf_counter()
-        run_batch(params, plants, duration=1.0, start="on-trajectory", workers=workers)
+        execute(batch, workers=workers)
         times[workers] = time.perf_counter() - start
     print(f"\n{RUNS} runs x 1 s, perturbed payloads  ({machine()})")
     for workers, t in times.items():
@@ -35,7 +37,7 @@ def main() -> None:
     by_runs = {}
     for runs in (10, 100):
         start = time.perf_counter()
-        run_batch(params, plants[:runs], duration=1.0, start="on-trajectory", workers=cores, progress=False)
+        execute(batch, range(runs), workers=cores, progress=False)
         by_runs[runs] = time.perf_counter() - start
     by_runs[RUNS] = times[cores]
     print("  cost against the number of runs, all cores:")

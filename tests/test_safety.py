@@ -5,8 +5,8 @@ import pytest
 
 import motionbase as mb
 from motionbase import _kernels, motion
-from motionbase.batch import perturbed_payloads, run_batch
 from motionbase.simulate import SensorFault, simulate
+from motionbase.sweep import execute, payload_batch
 
 
 def _inside(params, x, margin=1e-9):
@@ -138,9 +138,9 @@ def test_runs_are_bit_identical(params):
 
 
 def test_batches_are_bit_identical_across_threads(params):
-    plants = perturbed_payloads(params, 8, mass_spread=0.05, com_spread=0.02, seed=3)
-    one = run_batch(params, plants, duration=0.3, workers=1, progress=False)
-    two = run_batch(params, plants, duration=0.3, workers=2, progress=False)
+    batch = payload_batch(params, 8, mass_spread=0.05, com_spread=0.02, duration=0.3, seed=3)
+    one = execute(batch, workers=1, progress=False).rows
+    two = execute(batch, workers=2, chunk=1, progress=False).rows
     assert one == two
 
 

@@ -93,7 +93,7 @@ def build_parser() -> argparse.ArgumentParser:
     bode.add_argument("--out", type=Path, required=True, help="output folder")
     bode.set_defaults(run=run_bode)
 
-    batch = sub.add_parser("batch", help="the controller on many perturbed payloads, on all cores")
+    batch = sub.add_parser("batch", help="the controller on many perturbed payloads: a case of sweep")
     _platform_arguments(batch)
     batch.add_argument("--runs", type=int, default=100, help="number of runs (default 100)")
     batch.add_argument("--duration", type=_positive, default=1.0, help="seconds per run (default 1)")
@@ -104,7 +104,34 @@ def build_parser() -> argparse.ArgumentParser:
     batch.add_argument("--seed", type=int, default=0)
     batch.add_argument("--out", type=Path, required=True, help="output folder")
     batch.set_defaults(run=run_batch)
+    _add_sweep_parser(sub)
+    _add_view_parser(sub)
     return parser
+
+
+def _add_sweep_parser(sub: Any) -> None:
+    sweep = sub.add_parser("sweep", help="design sweeps and Monte Carlo from a sweep file, on all cores or on Dask")
+    sweep.add_argument("file", type=Path, metavar="SWEEP.toml", help="the sweep file (docs/sweeps.md)")
+    sweep.add_argument("--out", type=Path, required=True, help="output folder")
+    sweep.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="a Dask scheduler (default: local threads)")
+    sweep.add_argument("--workers", type=int, help="local threads (default: all cores)")
+    sweep.add_argument("--chunk", type=int, help="runs per task (default: about 0.5 s of work per task)")
+    sweep.add_argument("--resume", action="store_true", help="keep the finished runs of an interrupted sweep in --out")
+    sweep.add_argument("--no-progress", action="store_true", help="no progress bar")
+    sweep.set_defaults(run=run_sweep)
+
+
+def run_sweep(args: argparse.Namespace) -> None:
+    """``motionbase sweep``: runs.parquet, runs.csv, sweep.png and sweep.json in --out."""
+    from motionbase import sweep
+
+    sweep.command(args)
+
+
+def _add_view_parser(sub: Any) -> None:
+    from motionbase import view
+
+    view.add_parser(sub, _positive)
 
 
 def _platform_arguments(parser: argparse.ArgumentParser) -> None:
@@ -275,31 +302,30 @@ def run_bode(args: argparse.Namespace) -> None:
 
 
 def run_batch(args: argparse.Namespace) -> None:
-    """``motionbase batch``: write batch.csv, print the spread of the errors."""
-    from motionbase import batch
+    """``motionbase batch``: the sweep ``sweep.payload_batch``; runs.parquet, runs.csv, sweep.png in --out."""
+    from motionbase import sweep
 
     params = _params(args)
     if args.workers is not None and args.workers < 1:
         raise UsageError(f"--workers must be >= 1, got {args.workers}")
-    plants = batch.perturbed_payloads(
-        params, args.runs, mass_spread=args.mass_spread, com_spread=args.com_spread, seed=args.seed
+    batch = sweep.payload_batch(
+        params,
+        args.runs,
+        mass_spread=args.mass_spread,
+        com_spread=args.com_spread,
+        duration=args.duration,
+        start=args.start,
+        seed=args.seed,
     )
-    rows = batch.run_batch(params, plants, duration=args.duration, start=args.start, workers=args.workers)
-    out = _output_folder(args.out)
-    keys = ["mass", "com"] + [k for k in rows[0] if k not in ("mass", "com")]
-    with open(out / "batch.csv", "w") as csv:
-        csv.write("run,mass,com_x,com_y,com_z," + ",".join(keys[2:]) + "\n")
-        for k, row in enumerate(rows):
-            values = [row["mass"], *row["com"], *(row[key] for key in keys[2:])]
-            csv.write(f"{k}," + ",".join(f"{value:.6g}" for value in values) + "\n")
+    frame, outcome, written = sweep.run_into(batch, _output_folder(args.out), workers=args.workers)
     print(
-        f"{len(rows)} runs of {args.duration:g} s, payload mass ±{100 * args.mass_spread:g} %, "
+        f"{len(frame)} runs of {args.duration:g} s, payload mass ±{100 * args.mass_spread:g} %, "
         f"CoM ±{args.com_spread:g} m:"
     )
     for axis, unit, scale in (("z", "mm", 1e3), ("phi", "deg", np.degrees(1.0)), ("theta", "deg", np.degrees(1.0))):
-        peaks = scale * np.array([row[f"peak_error_{axis}"] for row in rows])
-        print(f"  peak |e| after 0.3 s, {axis:<5}: median {np.median(peaks):.4g}, max {peaks.max():.4g} {unit}")
-    print(f"wrote {out}/batch.csv")
+        peaks = scale * frame[f"{axis}.peak_error_after_0.1s"].to_numpy()
+        print(f"  peak |e| after 0.1 s, {axis:<5}: median {np.nanmedian(peaks):.4g}, max {np.nanmax(peaks):.4g} {unit}")
+    print(f"wrote {', '.join(str(p) for p in written)}")
 
 
 def main(argv: list[str] | None = None) -> int:

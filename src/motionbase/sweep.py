@@ -1,0 +1,954 @@
+"""Design sweeps and Monte Carlo: many closed-loop runs from one sweep file, on threads or on Dask.
+
+A sweep file (TOML, see ``docs/sweeps.md``) names a base platform, a scenario, what to vary —
+a grid over parameter keys, random draws, or both, for the controller and the plant together
+or for the plant alone — and which figures of merit to keep. Run ``k`` is defined by the file
+alone: its grid point is ``k // samples`` (the grid in file order, last key fastest) and its
+draws come from ``numpy.random.default_rng([seed, k])``, so any run can be rerun by itself,
+in any order, on any machine, and gives the same bits.
+
+Locally the runs go to threads (the closed loop runs in C without the GIL); with a scheduler
+address they go to a Dask cluster in chunks of runs. Either way the table is keyed by the run
+index: a chunk that Dask reruns after losing a worker replaces nothing and duplicates nothing.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import fnmatch
+import hashlib
+import json
+import math
+import os
+import re
+import sys
+import time
+import tomllib
+from collections.abc import Callable, Iterable, Sequence
+from concurrent.futures import ThreadPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from motionbase.params import ParameterError, Params, preset_names
+from motionbase.platform import WorkspaceError
+from motionbase.simulate import simulate
+
+TABLE = "runs"  # runs.parquet, runs.csv
+PARTIAL = "runs.partial.jsonl"  # rows of finished chunks, for --resume
+DEFAULT_METRICS = ("z.*", "phi.*", "theta.*", "legs.*", "max_fk_residual", "events.*.time", "fault.time")
+SCENARIO_KEYS = {
+    "name": str,
+    "axis": str,
+    "amplitude": float,
+    "frequency": float,
+    "ramp_rate": float,
+    "duration": float,
+    "start": str,
+    "controller": str,
+    "space": str,
+    "derivatives": str,
+    "park": bool,
+    "stop_on_fault": bool,
+}
+SWEEP_KEYS = {"base", "seed", "samples", "metrics", "plot"}
+TOP_KEYS = {"sweep", "scenario", "grid", "random", "plant"}
+_COMPONENT = re.compile(r"^(?P<key>[a-z_.]+)\[(?P<index>\d+)\]$")
+
+
+class SweepError(ValueError):
+    """A sweep file or its outputs are wrong; the message names the file and the key."""
+
+
+# -- what varies ------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Axis:
+    """One varied key: grid values, or a distribution to draw from.
+
+    ``key`` is a dotted parameter key, with ``[i]`` for one component of a vector
+    (``payload.com_offset[0]``); ``plant`` is true for a change of the plant alone (the
+    controller keeps its model). ``mode`` says how a value applies: ``"absolute"``, a
+    ``"relative"`` factor of the base value, or an ``"offset"`` added to it.
+    """
+
+    key: str
+    plant: bool
+    mode: str = "absolute"
+    values: tuple[float, ...] = ()  # a grid
+    distribution: str | None = None  # "uniform" (low, high) or "normal" (mean, std)
+    arguments: tuple[float, float] = (0.0, 0.0)
+    clip: tuple[float, float] | None = None
+
+    @property
+    def column(self) -> str:
+        """The table column: the key, prefixed ``plant.`` for plant-only changes."""
+        return f"plant.{self.key}" if self.plant else self.key
+
+    def draw(self, rng: np.random.Generator) -> float:
+        """One random value (before ``mode`` applies it to the base value)."""
+        a, b = self.arguments
+        value = float(rng.uniform(a, b) if self.distribution == "uniform" else rng.normal(a, b))
+        if self.clip is not None:
+            value = float(np.clip(value, *self.clip))
+        return value
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """A parsed sweep file: the base platform, the scenario, the grid, the draws and the metrics."""
+
+    base: Params
+    scenario: dict[str, Any]
+    grid: tuple[Axis, ...] = ()
+    random: tuple[Axis, ...] = ()
+    seed: int = 0
+    samples: int = 1
+    metrics: tuple[str, ...] = DEFAULT_METRICS
+    plot: tuple[str, ...] = ()
+    source: str = "<sweep>"
+    metric_names: tuple[str, ...] = field(default=(), compare=False)
+
+    @property
+    def runs(self) -> int:
+        """The number of runs: grid points times samples."""
+        return math.prod(len(a.values) for a in self.grid) * self.samples
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        """The varied columns of the table, grid first, in file order."""
+        return tuple(a.column for a in self.grid + self.random)
+
+    def fingerprint(self) -> str:
+        """A hash of everything that defines the runs (not the file's path or the plots)."""
+        spec = {
+            "base": self.base.to_dict(),
+            "scenario": self.scenario,
+            "grid": [dataclasses.asdict(a) for a in self.grid],
+            "random": [dataclasses.asdict(a) for a in self.random],
+            "seed": self.seed,
+            "samples": self.samples,
+            "metrics": self.metric_names,
+        }
+        return hashlib.sha256(json.dumps(spec, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+    # -- one run -----------------------------------------------------------------------------
+
+    def values(self, run: int) -> dict[str, float]:
+        """The parameter values of run ``run`` (relative and offset modes applied), as in its row."""
+        if not 0 <= run < self.runs:
+            raise IndexError(f"run {run} is outside 0..{self.runs - 1}")
+        point, _ = divmod(run, self.samples)
+        out: dict[str, float] = {}
+        sizes = [len(a.values) for a in self.grid]
+        for axis, k in zip(self.grid, _unravel(point, sizes)):
+            out[axis.column] = self._absolute(axis, axis.values[k])
+        if self.random:
+            rng = np.random.default_rng([self.seed, run])
+            for axis in self.random:
+                out[axis.column] = self._absolute(axis, axis.draw(rng))
+        return out
+
+    def _absolute(self, axis: Axis, value: float) -> float:
+        """The parameter value a grid value or a draw stands for: relative and offset against the base."""
+        if axis.mode == "absolute":
+            return value
+        key, index = _split(axis.key)
+        reference = self.base.get(key) if index is None else self.base.get(key)[index]
+        return reference * value if axis.mode == "relative" else reference + value
+
+    def platforms(self, values: dict[str, float]) -> tuple[Params, Params | None]:
+        """The controller's parameters and the plant's (None: the same) for a row's values."""
+        axes = {a.column: a for a in self.grid + self.random}
+        both = {c: v for c, v in values.items() if c in axes and not axes[c].plant}
+        plant = {c: v for c, v in values.items() if c in axes and axes[c].plant}
+        params = _apply(self.base, [(axes[c], v) for c, v in both.items()])
+        if not plant:
+            return params, None
+        return params, _apply(params, [(axes[c], v) for c, v in plant.items()])
+
+    def simulate(self, values: dict[str, float]):
+        """The closed-loop run of a row's values (a :class:`motionbase.Result`)."""
+        params, plant = self.platforms(values)
+        options = dict(self.scenario)
+        name = options.pop("name")
+        return simulate(params, name, plant_params=plant, **options)
+
+    def run(self, run: int) -> dict[str, Any]:
+        """The row of run ``run``: its index, the seed, the varied values and the figures of merit."""
+        values = self.values(run)
+        return {"run": run, "seed": self.seed, **values, **self.measure(values)}
+
+    def measure(self, values: dict[str, float]) -> dict[str, Any]:
+        """The figures of merit of a row's values; NaN and an ``error`` message if the run is impossible."""
+        try:
+            merit = figures_of_merit(self.simulate(values).summary())
+        except (ParameterError, WorkspaceError) as error:
+            return {**dict.fromkeys(self.metric_names, math.nan), "error": str(error)}
+        return {**{name: merit[name] for name in self.metric_names}, "error": ""}
+
+
+def _unravel(point: int, sizes: list[int]) -> list[int]:
+    out = []
+    for size in reversed(sizes):
+        point, k = divmod(point, size)
+        out.append(k)
+    return out[::-1]
+
+
+def _apply(params: Params, changes: list[tuple[Axis, float]]) -> Params:
+    """``params`` with the changes (parameter values; one component of a vector where indexed)."""
+    if not changes:
+        return params
+    updates: dict[str, Any] = {}
+    for axis, value in changes:
+        key, index = _split(axis.key)
+        if index is None:
+            updates[key] = value
+        else:
+            vector = updates.setdefault(key, list(params.get(key)))
+            vector[index] = value
+    return params.replace(**updates)
+
+
+def _split(key: str) -> tuple[str, int | None]:
+    match = _COMPONENT.match(key)
+    return (match["key"], int(match["index"])) if match else (key, None)
+
+
+def figures_of_merit(summary: dict[str, Any]) -> dict[str, float]:
+    """The summary of a run flattened to named numbers (None becomes NaN).
+
+    Per axis ``z.peak_error_after_0.1s`` …, per leg ``leg1.peak_current`` …, the worst leg
+    ``legs.peak_current`` (``legs.margin_to_stroke_ends`` is the smallest), ``max_fk_residual``,
+    per status bit ``events.saturation.time`` …, and ``fault.time`` (NaN without a fault).
+    """
+
+    def number(value: Any) -> float:
+        return math.nan if value is None else float(value)
+
+    out: dict[str, float] = {}
+    for axis, errors in summary["axes"].items():
+        for name, value in errors.items():
+            out[f"{axis}.{name}"] = number(value)
+    legs = summary["legs"]
+    for leg, demands in legs.items():
+        for name, value in demands.items():
+            if name == "length_range":
+                out[f"{leg}.length_min"], out[f"{leg}.length_max"] = map(float, value)
+            else:
+                out[f"{leg}.{name}"] = number(value)
+    for name in ("peak_force", "peak_current", "peak_voltage", "stroke_used"):
+        out[f"legs.{name}"] = max(float(d[name]) for d in legs.values())
+    out["legs.margin_to_stroke_ends"] = min(float(d["margin_to_stroke_ends"]) for d in legs.values())
+    out["max_fk_residual"] = number(summary["max_fk_residual"])
+    for name, event in summary["events"].items():
+        for what in ("first", "periods", "time"):
+            out[f"events.{name}.{what}"] = number(event[what])
+    out["fault.time"] = number(summary["fault"]["time"]) if summary["fault"] else math.nan
+    return out
+
+
+# -- the sweep file ---------------------------------------------------------------------------
+
+
+def load(path: str | Path) -> Sweep:
+    """Read a sweep file; errors name the file and the key."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except OSError as error:
+        raise SweepError(f"{path}: cannot read: {error.strerror}") from None
+    except tomllib.TOMLDecodeError as error:
+        raise SweepError(f"{path}: not valid TOML: {error}") from None
+    return from_dict(data, source=str(path), folder=path.parent)
+
+
+def from_dict(data: dict[str, Any], source: str = "<sweep>", folder: Path | None = None) -> Sweep:
+    """Build a sweep from the mapping of a sweep file; a base file is found relative to ``folder``."""
+    try:
+        return _from_dict(data, folder or Path.cwd(), source)
+    except (SweepError, ParameterError, WorkspaceError) as error:
+        text = str(error)
+        raise SweepError(text if text.startswith(source) else f"{source}: {text}") from None
+
+
+def _from_dict(data: dict[str, Any], folder: Path, source: str) -> Sweep:
+    _unknown("", data, TOP_KEYS)
+    head = _table(data, "sweep")
+    _unknown("sweep", head, SWEEP_KEYS)
+    base = _base(head.get("base", "paper"), folder)
+    seed, samples = head.get("seed", 0), head.get("samples", 1)
+    for key, value in (("seed", seed), ("samples", samples)):
+        if isinstance(value, bool) or not isinstance(value, int) or value < (key == "samples"):
+            raise SweepError(f"sweep.{key}: must be an integer >= {int(key == 'samples')}, got {value!r}")
+    scenario = _scenario(_table(data, "scenario"))
+    plant = _table(data, "plant")
+    _unknown("plant", plant, {"grid", "random"})
+    grid = [_axis("grid", k, v, base, False) for k, v in _table(data, "grid").items()]
+    grid += [_axis("plant.grid", k, v, base, True) for k, v in _table(plant, "grid", "plant.").items()]
+    random = [_axis("random", k, v, base, False) for k, v in _table(data, "random").items()]
+    random += [_axis("plant.random", k, v, base, True) for k, v in _table(plant, "random", "plant.").items()]
+    if not random and samples > 1:
+        raise SweepError(f"sweep.samples: {samples} samples of a sweep without [random] draws would repeat each run")
+    columns = [a.column for a in grid + random]
+    for column in columns:
+        if columns.count(column) > 1:
+            raise SweepError(f"{column}: varied twice")
+    sweep = Sweep(base=base, scenario=scenario, grid=tuple(grid), random=tuple(random), seed=seed, samples=samples)
+    names = tuple(figures_of_merit(_trial(sweep)).keys())
+    metrics = _patterns("sweep.metrics", head.get("metrics", list(DEFAULT_METRICS)), names)
+    chosen = tuple(n for n in names if any(fnmatch.fnmatchcase(n, p) for p in metrics))
+    plot = _patterns("sweep.plot", head.get("plot", list(chosen[:4])), chosen)
+    shown = tuple(dict.fromkeys(n for p in plot for n in chosen if fnmatch.fnmatchcase(n, p)))
+    return dataclasses.replace(sweep, metrics=tuple(metrics), plot=shown, source=source, metric_names=chosen)
+
+
+def _table(data: dict[str, Any], name: str, prefix: str = "") -> dict[str, Any]:
+    table = data.get(name, {})
+    if not isinstance(table, dict):
+        raise SweepError(f"{prefix}{name}: must be a table [{prefix}{name}], got {table!r}")
+    return table
+
+
+def _unknown(section: str, table: dict[str, Any], allowed: set[str]) -> None:
+    import difflib
+
+    for key in table:
+        if key not in allowed:
+            match = difflib.get_close_matches(key, sorted(allowed), n=1, cutoff=0.6)
+            hint = f" (did you mean {match[0]!r}?)" if match else f"; expected {', '.join(sorted(allowed))}"
+            raise SweepError(f"{section + '.' if section else ''}{key}: unknown key{hint}")
+
+
+def _base(base: Any, folder: Path) -> Params:
+    if not isinstance(base, str) or not base:
+        raise SweepError(f"sweep.base: must be a preset name or a parameter file, got {base!r}")
+    if base in preset_names():
+        return Params.preset(base)
+    path = Path(base) if Path(base).is_absolute() else folder / base
+    if not path.exists() and not base.endswith(".toml"):
+        raise SweepError(f"sweep.base: {base!r} is neither a preset ({', '.join(preset_names())}) nor a file")
+    return Params.from_toml(path)
+
+
+def _scenario(table: dict[str, Any]) -> dict[str, Any]:
+    _unknown("scenario", table, set(SCENARIO_KEYS))
+    out: dict[str, Any] = {"name": "paper", "duration": 10.0}
+    for key, value in table.items():
+        kind = SCENARIO_KEYS[key]
+        ok = isinstance(value, bool) if kind is bool else isinstance(value, kind) and not isinstance(value, bool)
+        if kind is float and isinstance(value, int) and not isinstance(value, bool):
+            value, ok = float(value), True
+        if not ok or (kind is float and not math.isfinite(value)):
+            raise SweepError(f"scenario.{key}: must be {kind.__name__}, got {value!r}")
+        out[key] = value
+    return out
+
+
+def _trial(sweep: Sweep) -> dict[str, Any]:
+    """A few control periods of the base run: checks the scenario and names the figures of merit."""
+    options = dict(sweep.scenario)
+    name = options.pop("name")
+    periods = 4 / sweep.base.control.rate_hz
+    try:
+        return simulate(sweep.base, name, **{**options, "duration": periods}).summary()
+    except (TypeError, ValueError) as error:
+        if isinstance(error, (ParameterError, WorkspaceError)):
+            raise
+        raise SweepError(f"scenario: {error}") from None
+
+
+def _axis(section: str, key: Any, spec: Any, base: Params, plant: bool) -> Axis:
+    where = f"{section}.{key!r}" if "." in str(key) else f"{section}.{key}"
+    name, index = _split(str(key))
+    try:
+        value = base.get(name)
+    except AttributeError:
+        import difflib
+
+        keys = [f"{s}.{k}" for s, t in base.to_dict().items() if isinstance(t, dict) for k in t]
+        match = difflib.get_close_matches(name, keys, n=1, cutoff=0.6)
+        hint = f" (did you mean {match[0]!r}?)" if match else ""
+        raise SweepError(f"{where}: unknown parameter key {name!r}{hint}") from None
+    if isinstance(value, tuple):
+        if index is None or isinstance(value[0], tuple):
+            raise SweepError(f"{where}: {name} is a vector: vary one component, e.g. '{name}[0]'")
+        if index >= len(value):
+            raise SweepError(f"{where}: {name} has {len(value)} components, no [{index}]")
+    elif index is not None:
+        raise SweepError(f"{where}: {name} is a number, not a vector")
+    if isinstance(spec, list):
+        spec = {"values": spec}
+    if not isinstance(spec, dict):
+        raise SweepError(f"{where}: expected a list of values or a table, got {spec!r}")
+    spec = dict(spec)
+    mode = spec.pop("mode", "absolute")
+    if mode not in ("absolute", "relative", "offset"):
+        raise SweepError(f"{where}.mode: must be 'absolute', 'relative' or 'offset', got {mode!r}")
+    clip = spec.pop("clip", None)
+    if clip is not None:
+        clip = _numbers(f"{where}.clip", clip, 2)
+        if not clip[0] < clip[1]:
+            raise SweepError(f"{where}.clip: must be [low, high] with low < high, got {list(clip)}")
+    if section.endswith("grid"):
+        if clip is not None:
+            raise SweepError(f"{where}.clip: only random draws are clipped")
+        values = _grid_values(where, spec)
+        return Axis(key=str(key), plant=plant, mode=mode, values=values)
+    _unknown(where, spec, {"uniform", "normal"})
+    if len(spec) != 1:
+        raise SweepError(f"{where}: give one distribution: uniform = [low, high] or normal = [mean, std]")
+    ((distribution, arguments),) = spec.items()
+    a, b = _numbers(f"{where}.{distribution}", arguments, 2)
+    if distribution == "uniform" and not a < b:
+        raise SweepError(f"{where}.uniform: must be [low, high] with low < high, got {[a, b]}")
+    if distribution == "normal" and not b >= 0:
+        raise SweepError(f"{where}.normal: must be [mean, std] with std >= 0, got {[a, b]}")
+    return Axis(key=str(key), plant=plant, mode=mode, distribution=distribution, arguments=(a, b), clip=clip)
+
+
+def _grid_values(where: str, spec: dict[str, Any]) -> tuple[float, ...]:
+    if "values" in spec:
+        _unknown(where, spec, {"values"})
+        values = spec["values"]
+        if not isinstance(values, list) or not values:
+            raise SweepError(f"{where}: must be a non-empty list of numbers, got {values!r}")
+        return _numbers(where, values, len(values))
+    _unknown(where, spec, {"start", "stop", "num", "spacing"})
+    for name in ("start", "stop", "num"):
+        if name not in spec:
+            raise SweepError(f"{where}.{name}: missing (a grid is values = [...] or start, stop, num)")
+    start, stop = _numbers(where, [spec["start"], spec["stop"]], 2)
+    num, spacing = spec["num"], spec.get("spacing", "linear")
+    if isinstance(num, bool) or not isinstance(num, int) or num < 1:
+        raise SweepError(f"{where}.num: must be an integer >= 1, got {num!r}")
+    if spacing not in ("linear", "log"):
+        raise SweepError(f"{where}.spacing: must be 'linear' or 'log', got {spacing!r}")
+    if spacing == "log":
+        if not (start > 0 and stop > 0):
+            raise SweepError(f"{where}: a log grid needs start and stop > 0, got {start}, {stop}")
+        return tuple(float(v) for v in np.geomspace(start, stop, num))
+    return tuple(float(v) for v in np.linspace(start, stop, num))
+
+
+def _numbers(where: str, values: Any, count: int) -> tuple[float, ...]:
+    if not isinstance(values, list) or len(values) != count:
+        raise SweepError(f"{where}: must be a list of {count} numbers, got {values!r}")
+    for v in values:
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise SweepError(f"{where}: must be finite numbers, got {v!r}")
+    return tuple(float(v) for v in values)
+
+
+def _patterns(where: str, patterns: Any, names: Sequence[str]) -> list[str]:
+    if not isinstance(patterns, list) or not all(isinstance(p, str) for p in patterns):
+        raise SweepError(f"{where}: must be a list of names or patterns, got {patterns!r}")
+    for pattern in patterns:
+        if not any(fnmatch.fnmatchcase(n, pattern) for n in names):
+            import difflib
+
+            match = difflib.get_close_matches(pattern, list(names), n=1, cutoff=0.6)
+            hint = f" (did you mean {match[0]!r}?)" if match else "; see docs/sweeps.md for the names"
+            raise SweepError(f"{where}: {pattern!r} matches no figure of merit{hint}")
+    return patterns
+
+
+# -- running ----------------------------------------------------------------------------------
+
+
+@dataclass
+class Outcome:
+    """The rows of a sweep, keyed by run index, and how the sweep ran."""
+
+    rows: dict[int, dict[str, Any]]
+    wall: float = 0.0  # s, from the first submission to the last result
+    busy: float = 0.0  # s, the time spent inside the chunks (all workers)
+    slots: int = 1  # threads (local) or worker threads (Dask) that ran the chunks
+    tasks: int = 0
+    chunk: int = 1
+    engine: str = "threads"
+
+    @property
+    def overhead(self) -> float:
+        """The share of the slots' wall time not spent running chunks: scheduling, transfer, idling."""
+        available = self.wall * self.slots
+        return 1.0 - self.busy / available if available > 0 else 0.0
+
+
+def run_chunk(sweep: Sweep, runs: Sequence[int]) -> tuple[list[dict[str, Any]], float]:
+    """The rows of ``runs`` and the seconds they took; the task that workers run."""
+    start = time.perf_counter()
+    rows = [sweep.run(k) for k in runs]
+    return rows, time.perf_counter() - start
+
+
+def seconds_per_run(sweep: Sweep) -> float:
+    """A rough cost of one run on one core: 2.7 µs per control period plus the set-up (measured here)."""
+    periods = sweep.scenario["duration"] * sweep.base.control.rate_hz * sweep.base.simulation.substeps
+    return 2.7e-6 * periods + 3e-3
+
+
+def chunk_size(runs: int, slots: int, per_run: float, *, target: float = 0.5) -> int:
+    """Runs per task: about ``target`` seconds of work, and at least 4 tasks per slot to balance."""
+    balanced = max(1, math.ceil(runs / (4 * slots)))
+    return max(1, min(balanced, round(target / per_run)))
+
+
+def execute(
+    sweep: Sweep,
+    runs: Iterable[int] | None = None,
+    *,
+    scheduler: Any = None,
+    workers: int | None = None,
+    chunk: int | None = None,
+    progress: bool = True,
+    on_chunk: Callable[[list[dict[str, Any]]], None] | None = None,
+) -> Outcome:
+    """Run a sweep's runs (default all) on local threads, or on Dask with ``scheduler``.
+
+    Parameters
+    ----------
+    sweep : Sweep
+        The sweep (``load``).
+    runs : iterable of int, optional
+        The run indices to do, in the order to submit them; default all.
+    scheduler : str or distributed.Client, optional
+        ``tcp://HOST:PORT`` of a Dask scheduler, or a connected client; default local threads.
+    workers : int, optional
+        Local threads (default: all cores); ignored with a scheduler.
+    chunk : int, optional
+        Runs per task; default from ``chunk_size``.
+    progress : bool
+        A progress bar on stderr.
+    on_chunk : callable, optional
+        Called with the rows of each finished chunk, in the order they finish (e.g. to save them).
+    """
+    todo = list(range(sweep.runs) if runs is None else runs)
+    if scheduler is None:
+        slots = workers or os.cpu_count() or 1
+        if slots < 1:
+            raise ValueError(f"workers must be >= 1, got {workers}")
+        size = chunk or max(1, min(32, math.ceil(len(todo) / (8 * slots))))
+        chunks = [todo[k : k + size] for k in range(0, len(todo), size)]
+        outcome = Outcome(rows={}, slots=slots, tasks=len(chunks), chunk=size, engine="threads")
+        with ThreadPoolExecutor(max_workers=slots) as pool:
+            start = time.perf_counter()
+            futures = [pool.submit(run_chunk, sweep, c) for c in chunks]
+            _collect(as_completed(futures), outcome, len(todo), progress, on_chunk)
+            outcome.wall = time.perf_counter() - start
+        return outcome
+    return _execute_dask(sweep, todo, scheduler, chunk, progress, on_chunk)
+
+
+def _execute_dask(sweep, todo, scheduler, chunk, progress, on_chunk) -> Outcome:
+    try:
+        from distributed import Client
+        from distributed import as_completed as dask_completed
+    except ImportError:
+        raise SweepError("--scheduler needs Dask: pip install 'motionbase[cluster]'") from None
+    client = scheduler if isinstance(scheduler, Client) else Client(scheduler)
+    try:
+        slots = max(1, sum(client.nthreads().values()))
+        size = chunk or chunk_size(len(todo), slots, seconds_per_run(sweep))
+        chunks = [todo[k : k + size] for k in range(0, len(todo), size)]
+        outcome = Outcome(rows={}, slots=slots, tasks=len(chunks), chunk=size, engine="dask")
+        tag = sweep.fingerprint()
+        start = time.perf_counter()
+        futures = [client.submit(run_chunk, sweep, c, key=f"motionbase-sweep-{tag}-{c[0]}-{len(c)}") for c in chunks]
+        _collect(dask_completed(futures), outcome, len(todo), progress, on_chunk)
+        outcome.wall = time.perf_counter() - start
+        for future in futures:
+            future.release()
+        return outcome
+    finally:
+        if client is not scheduler:
+            client.close()
+
+
+def _collect(finished: Iterable[Any], outcome: Outcome, total: int, progress: bool, on_chunk) -> None:
+    from tqdm import tqdm
+
+    with tqdm(total=total, disable=not progress, file=sys.stderr, unit="run", desc="sweep") as bar:
+        for future in finished:
+            rows, seconds = future.result()
+            outcome.busy += seconds
+            for row in rows:
+                outcome.rows[row["run"]] = row  # keyed: a rerun chunk replaces itself
+            if on_chunk is not None:
+                on_chunk(rows)
+            bar.update(len(rows))
+
+
+# -- the table --------------------------------------------------------------------------------
+
+
+def table(sweep: Sweep, rows: dict[int, dict[str, Any]]):
+    """The rows as a pandas DataFrame sorted by run: run, seed, the varied keys, the metrics, error."""
+    import pandas as pd
+
+    missing = sorted(set(range(sweep.runs)) - set(rows))
+    if missing:
+        raise SweepError(f"{len(missing)} runs have no row, e.g. run {missing[0]}")
+    ordered = [rows[k] for k in range(sweep.runs)]
+    data: dict[str, Any] = {
+        "run": np.arange(sweep.runs, dtype=np.int64),
+        "seed": np.full(sweep.runs, sweep.seed, dtype=np.int64),
+    }
+    for column in sweep.columns + sweep.metric_names:
+        data[column] = np.array([row[column] for row in ordered], dtype=np.float64)
+    data["error"] = pd.array([row["error"] for row in ordered], dtype="string")
+    return pd.DataFrame(data)
+
+
+def write_table(frame, out: Path) -> list[Path]:
+    """``runs.parquet`` and ``runs.csv`` in ``out``, each written atomically."""
+    written = []
+    for suffix in ("parquet", "csv"):
+        path = out / f"{TABLE}.{suffix}"
+        temporary = out / f".{TABLE}.{suffix}.tmp"
+        if suffix == "parquet":
+            frame.to_parquet(temporary, index=False)
+        else:  # shortest round-trip reprs: the CSV reads back to the same bits
+            frame.to_csv(temporary, index=False, float_format=None, na_rep="nan")
+        os.replace(temporary, path)
+        written.append(path)
+    return written
+
+
+def read_table(path: str | Path):
+    """A sweep's table (``runs.parquet`` or ``runs.csv``, or the folder holding them) as a DataFrame."""
+    import pandas as pd
+
+    path = Path(path)
+    if path.is_dir():
+        path = path / f"{TABLE}.parquet"
+    if path.suffix == ".csv":
+        frame = pd.read_csv(path, dtype={"error": "string"}, keep_default_na=False)
+        for column in frame.columns:
+            if column not in ("run", "seed", "error"):
+                frame[column] = frame[column].astype(np.float64)
+        frame["error"] = frame["error"].fillna("").astype("string")
+        return frame
+    return pd.read_parquet(path)
+
+
+# -- a sweep into a folder, with resume --------------------------------------------------------
+
+
+def run_into(
+    sweep: Sweep,
+    out: str | Path,
+    *,
+    resume: bool = False,
+    scheduler: Any = None,
+    workers: int | None = None,
+    chunk: int | None = None,
+    progress: bool = True,
+    figures: bool = True,
+) -> tuple[Any, Outcome, list[Path]]:
+    """Run a sweep into ``out``: the table, the figures and ``sweep.json``; resume a partial one.
+
+    Finished chunks are appended to ``runs.partial.jsonl`` as they arrive, so an interrupted
+    sweep loses at most the chunks in flight; ``resume=True`` keeps the rows found there (the
+    sweep must be the same: its fingerprint is checked) and runs only the others.
+
+    Returns
+    -------
+    frame : pandas.DataFrame
+        The table.
+    outcome : Outcome
+        How the runs of this call went (the resumed rows are not in it).
+    written : list of Path
+        The files written.
+    """
+    out = Path(out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise SweepError(f"cannot create {out}: {error.strerror}") from None
+    partial, tag = out / PARTIAL, sweep.fingerprint()
+    done: dict[int, dict[str, Any]] = {}
+    if resume:
+        done = _read_partial(partial, tag, sweep)
+        if not done and (out / f"{TABLE}.parquet").exists():
+            done = _rows_of_table(out / f"{TABLE}.parquet", out / "sweep.json", tag, sweep)
+    with open(partial, "w" if not done else "a", encoding="utf-8") as log:
+        if not done:
+            log.write(json.dumps({"fingerprint": tag}) + "\n")
+            log.flush()
+
+        def save(rows: list[dict[str, Any]]) -> None:
+            log.write("".join(json.dumps(row) + "\n" for row in rows))
+            log.flush()
+
+        todo = [k for k in range(sweep.runs) if k not in done]
+        outcome = execute(
+            sweep, todo, scheduler=scheduler, workers=workers, chunk=chunk, progress=progress, on_chunk=save
+        )
+    frame = table(sweep, {**done, **outcome.rows})
+    written = write_table(frame, out)
+    if figures:
+        written.append(figure(frame, sweep, out / "sweep.png"))
+    info = {
+        "source": sweep.source,
+        "fingerprint": tag,
+        "runs": sweep.runs,
+        "resumed": len(done),
+        "failed": int((frame["error"] != "").sum()),
+        "engine": outcome.engine,
+        "slots": outcome.slots,
+        "tasks": outcome.tasks,
+        "chunk": outcome.chunk,
+        "wall_s": outcome.wall,
+        "overhead": outcome.overhead,
+        "scenario": sweep.scenario,
+        "grid": [dataclasses.asdict(a) for a in sweep.grid],
+        "random": [dataclasses.asdict(a) for a in sweep.random],
+        "seed": sweep.seed,
+        "samples": sweep.samples,
+        "metrics": list(sweep.metric_names),
+        "base": sweep.base.to_toml(),
+    }
+    temporary = out / ".sweep.json.tmp"
+    temporary.write_text(json.dumps(info, indent=2, default=str) + "\n")
+    os.replace(temporary, out / "sweep.json")
+    written.append(out / "sweep.json")
+    partial.unlink()
+    return frame, outcome, written
+
+
+def _read_partial(partial: Path, tag: str, sweep: Sweep) -> dict[int, dict[str, Any]]:
+    if not partial.exists():
+        return {}
+    lines = partial.read_text(encoding="utf-8").splitlines()
+    try:
+        head = json.loads(lines[0]) if lines else {}
+    except json.JSONDecodeError:
+        head = {}
+    if head.get("fingerprint") != tag:
+        raise SweepError(f"{partial}: the partial results are of another sweep; run without --resume to start over")
+    rows: dict[int, dict[str, Any]] = {}
+    for line in lines[1:]:
+        try:
+            row = json.loads(line)
+        except json.JSONDecodeError:  # the line being written when the sweep stopped
+            continue
+        rows[int(row["run"])] = row
+    return rows
+
+
+def _rows_of_table(path: Path, info: Path, tag: str, sweep: Sweep) -> dict[int, dict[str, Any]]:
+    """A finished sweep's rows, if the folder holds this sweep (resume of a finished sweep: nothing to do)."""
+    try:
+        same = json.loads(info.read_text())["fingerprint"] == tag
+    except (OSError, KeyError, json.JSONDecodeError):
+        same = False
+    if not same:
+        raise SweepError(f"{path}: the table is of another sweep; run without --resume to start over")
+    frame = read_table(path)
+    return {int(row["run"]): row for row in frame.to_dict("records")}
+
+
+# -- batch: perturbed payloads, the first sweep motionbase had -----------------------------------
+
+
+def payload_batch(
+    base: Params,
+    runs: int,
+    *,
+    mass_spread: float,
+    com_spread: float,
+    duration: float = 1.0,
+    start: str = "on-trajectory",
+    seed: int = 0,
+) -> Sweep:
+    """Plants whose payload mass is scaled by N(1, mass_spread) and whose CoM moves by N(0, com_spread) m.
+
+    The mass factor is clipped to 0.5–1.5; the controller keeps the nominal model.
+    ``motionbase batch`` is this sweep.
+    """
+    if runs < 1:
+        raise SweepError(f"runs must be >= 1, got {runs}")
+    if not (math.isfinite(mass_spread) and math.isfinite(com_spread)) or mass_spread < 0 or com_spread < 0:
+        raise SweepError(f"spreads must be finite and >= 0, got {mass_spread}, {com_spread}")
+    data = {
+        "sweep": {"seed": seed, "samples": runs, "metrics": ["*.peak_error_after_0.1s", "legs.*"]},
+        "scenario": {"name": "paper", "duration": duration, "start": start},
+        "plant": {
+            "random": {
+                "payload.mass": {"normal": [1.0, mass_spread], "mode": "relative", "clip": [0.5, 1.5]},
+                **{f"payload.com_offset[{k}]": {"normal": [0.0, com_spread], "mode": "offset"} for k in range(3)},
+            }
+        },
+    }
+    sweep = from_dict(data, source="batch")
+    return dataclasses.replace(sweep, base=base, metric_names=sweep.metric_names)
+
+
+# -- figures ----------------------------------------------------------------------------------
+
+
+def unit(name: str) -> tuple[str, float]:
+    """The unit a figure of merit or a parameter is shown in, and the factor from SI."""
+    if name.startswith(("z.", "max_fk")) and "relative" not in name:
+        return "mm", 1e3
+    if name.startswith(("phi.", "theta.")) and "relative" not in name:
+        return "deg", float(np.degrees(1.0))
+    ends = {"peak_force": ("kN", 1e-3), "peak_current": ("A", 1.0), "peak_voltage": ("V", 1.0)}
+    for end, shown in ends.items():
+        if name.endswith(end):
+            return shown
+    if name.endswith(("stroke_used",)):
+        return "%", 100.0
+    if name.endswith(("margin_to_stroke_ends", "length_min", "length_max", "com_offset[0]", "com_offset[1]")):
+        return "m", 1.0
+    if name.endswith("com_offset[2]") or name.endswith(".time") or name.endswith(".first"):
+        return ("m", 1.0) if "com_offset" in name else ("s", 1.0)
+    if name.endswith("filter_hz"):
+        return "Hz", 1.0
+    if name.endswith("mass"):
+        return "kg", 1.0
+    return "", 1.0
+
+
+def _label(name: str) -> str:
+    shown, _ = unit(name)
+    return f"{name} [{shown}]" if shown else name
+
+
+def figure(frame: Any, sweep: Sweep, path: Path) -> Path:
+    """Figures of merit against the varied keys: lines for a 1-D grid, heat maps for 2-D, scatter for draws."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    metrics = list(sweep.plot) or list(sweep.metric_names[:4])
+    ok = frame[frame["error"] == ""]
+    grid = [a.column for a in sweep.grid]
+    draws = [a.column for a in sweep.random][:4] if len(grid) == 0 else []
+    rows, cols = len(metrics), max(1, len(draws))
+    if len(grid) == 1:
+        rows, cols = math.ceil(len(metrics) / 2), min(2, len(metrics))
+    elif len(grid) >= 2:
+        rows, cols = math.ceil(len(metrics) / 2), min(2, len(metrics))
+    fig, axes = plt.subplots(rows, cols, figsize=(5.2 * cols, 3.6 * rows), squeeze=False)
+    flat = list(axes.flat)
+    for ax in flat[len(metrics) * max(1, len(draws)) :]:
+        ax.set_visible(False)
+    for m, metric in enumerate(metrics):
+        _, scale = unit(metric)
+        if len(grid) == 1:
+            ax = flat[m]
+            x = grid[0]
+            _, xscale = unit(x)
+            groups = ok.groupby(x)[metric]
+            values = np.array(sorted(groups.groups))
+            if sweep.samples > 1:
+                ax.scatter(xscale * ok[x], scale * ok[metric], s=6, alpha=0.3, color="C0", label="runs")
+                ax.fill_between(
+                    xscale * values, scale * groups.min().to_numpy(), scale * groups.max().to_numpy(), alpha=0.2
+                )
+            ax.plot(xscale * values, scale * groups.median().to_numpy(), "o-", color="C0", ms=3)
+            ax.set_xlabel(_label(x))
+            ax.set_ylabel(_label(metric))
+            ax.grid(alpha=0.3)
+        elif len(grid) >= 2:
+            ax = flat[m]
+            y, x = grid[0], grid[1]
+            mean = ok.groupby([y, x])[metric].mean().unstack(x)
+            _, xscale = unit(x)
+            _, yscale = unit(y)
+            image = ax.imshow(scale * mean.to_numpy(), origin="lower", aspect="auto", cmap="viridis")
+            ax.set_xticks(range(len(mean.columns)), [f"{xscale * v:.3g}" for v in mean.columns], rotation=45)
+            ax.set_yticks(range(len(mean.index)), [f"{yscale * v:.3g}" for v in mean.index])
+            ax.set_xlabel(_label(x))
+            ax.set_ylabel(_label(y))
+            averaged = "mean over runs" if sweep.samples > 1 or len(grid) > 2 else ""
+            ax.set_title(f"{_label(metric)}" + (f"\n{averaged}" if averaged else ""), fontsize=9)
+            fig.colorbar(image, ax=ax)
+        else:
+            for d, x in enumerate(draws):
+                ax = flat[m * cols + d]
+                _, xscale = unit(x)
+                ax.scatter(xscale * ok[x], scale * ok[metric], s=4, alpha=0.4)
+                ax.set_xlabel(_label(x))
+                ax.set_ylabel(_label(metric))
+                ax.grid(alpha=0.3)
+    failed = int((frame["error"] != "").sum())
+    fig.suptitle(f"{Path(sweep.source).name}: {sweep.runs} runs" + (f", {failed} failed" if failed else ""))
+    fig.tight_layout()
+    temporary = path.with_name(f".{path.name}.tmp.png")
+    fig.savefig(temporary, dpi=110)
+    plt.close(fig)
+    os.replace(temporary, path)
+    return path
+
+
+# -- the command line -------------------------------------------------------------------------
+
+
+def command(args: Any) -> None:
+    """``motionbase sweep FILE --out DIR``: run, write the table and the figures, print the spread."""
+    for name in ("workers", "chunk"):
+        value = getattr(args, name)
+        if value is not None and value < 1:
+            raise SweepError(f"--{name} must be >= 1, got {value}")
+    sweep = load(args.file)
+    scheduler = None
+    if args.scheduler is not None:
+        scheduler = connect(args.scheduler)
+    try:
+        frame, outcome, written = run_into(
+            sweep,
+            args.out,
+            resume=args.resume,
+            scheduler=scheduler,
+            workers=args.workers,
+            chunk=args.chunk,
+            progress=not args.no_progress,
+        )
+    finally:
+        if scheduler is not None:
+            scheduler.close()
+    print(report(frame, sweep, outcome))
+    print(f"wrote {', '.join(str(p) for p in written)}")
+
+
+def connect(address: str) -> Any:
+    """A Dask client of the scheduler at ``address``; a clear error where there is none."""
+    try:
+        from distributed import Client
+    except ImportError:
+        raise SweepError("--scheduler needs Dask: pip install 'motionbase[cluster]'") from None
+    try:
+        return Client(address, timeout=10)
+    except (OSError, TimeoutError, ValueError) as error:
+        raise SweepError(f"--scheduler: cannot reach a Dask scheduler at {address!r}: {error}") from None
+
+
+def report(frame: Any, sweep: Sweep, outcome: Outcome) -> str:
+    """A few lines for the terminal: how the sweep ran, and the spread of the plotted figures of merit."""
+    failed = int((frame["error"] != "").sum())
+    lines = [
+        f"{sweep.runs} runs ({len(outcome.rows)} now, {sweep.runs - len(outcome.rows)} resumed), {failed} failed; "
+        f"{outcome.engine} on {outcome.slots} slot(s), {outcome.tasks} tasks of {outcome.chunk} run(s), "
+        f"{outcome.wall:.2f} s wall, overhead {100 * outcome.overhead:.1f} %"
+    ]
+    ok = frame[frame["error"] == ""]
+    for metric in sweep.plot or sweep.metric_names[:4]:
+        shown, scale = unit(metric)
+        values = scale * ok[metric].to_numpy()
+        values = values[np.isfinite(values)]
+        if values.size:
+            lines.append(
+                f"  {metric:<32} min {values.min():.4g}  median {np.median(values):.4g}  max {values.max():.4g} {shown}"
+            )
+    if failed:
+        first = frame[frame["error"] != ""].iloc[0]
+        lines.append(f"  run {int(first['run'])} failed: {first['error']}")
+    return "\n".join(lines)
