@@ -30,7 +30,8 @@ class ParameterError(ValueError):
 
 
 def param(symbol: str, unit: str, source: str, kind: str = "positive") -> Any:
-    """A documented field; ``kind`` is the physical range the value must lie in."""
+    """A documented field; ``kind``, one of :data:`KINDS`, is the physical range the value must lie in."""
+    _known_kind(kind)  # a misspelt kind would validate nothing: fail where the field is declared
     return field(metadata={"symbol": symbol, "unit": unit, "source": source, "kind": kind})
 
 
@@ -54,6 +55,12 @@ KINDS = {
     "phases": "3 finite numbers",
     "positive_vector": "3 numbers > 0",
 }
+
+
+def _known_kind(kind: str) -> None:
+    """Kinds are a closed set: an unknown one is a programming error, not a user's."""
+    if kind not in KINDS:
+        raise LookupError(f"unknown parameter kind {kind!r}{_nearest(kind, KINDS)}; kinds: {', '.join(KINDS)}")
 
 
 def _shape_of(kind: str) -> tuple[int, ...]:
@@ -80,6 +87,7 @@ class _Section:
 
 def _check_value(key: str, value: Any, kind: str) -> Any:
     """Validate one value against its kind; return it as floats and tuples."""
+    _known_kind(kind)
     shape = _shape_of(kind)
     if kind == "count":
         if isinstance(value, bool) or not isinstance(value, int) or value < 1:
@@ -310,7 +318,12 @@ class Params:
             )
 
     def _check_geometry(self) -> None:
-        """Strokes cover neutral, and J is far from singular there."""
+        """Strokes cover neutral, J is far from singular there and the workspace is reachable.
+
+        Once per geometry and workspace: ``replace`` and batches change other keys far more often.
+        """
+        if (self.geometry, self.workspace) in _GEOMETRIES_CHECKED:
+            return
         g = self.geometry
         if not g.leg_length_min < g.leg_length_max:
             raise ParameterError(
@@ -331,6 +344,9 @@ class Params:
                 f"geometry.base_joints: the Jacobian J = dl/dx is singular at neutral (condition {condition:.3g})"
             )
         self._check_workspace(a, b)
+        if len(_GEOMETRIES_CHECKED) >= 1024:
+            _GEOMETRIES_CHECKED.clear()
+        _GEOMETRIES_CHECKED.add((self.geometry, self.workspace))
 
     def _check_workspace(self, a: np.ndarray, b: np.ndarray) -> None:
         """Every pose of the declared workspace box is reachable within the strokes, J well-conditioned."""
@@ -385,17 +401,20 @@ class Params:
 
     @classmethod
     def from_toml(cls, path: str | Path) -> Params:
-        """Read a platform file; errors name the file and the key."""
+        """Read a platform file; errors name the file and the key.
+
+        A file may start with ``extends = "paper"`` (a preset) or ``extends = "base.toml"`` (a
+        path relative to the file) and give only what differs: tables merge key by key, any
+        other value replaces the base's. An error names the file that set the key.
+        """
         path = Path(path)
+        data, origins = _read_extending(path, ())
         try:
-            text = path.read_text(encoding="utf-8")
-        except OSError as error:
-            raise ParameterError(f"{path}: cannot read: {error.strerror}") from None
-        try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as error:
-            raise ParameterError(f"{path}: not valid TOML: {error}") from None
-        return cls.from_dict(data, source=str(path))
+            return cls._from_dict(data)
+        except ParameterError as error:
+            origin = origins.get(str(error).split(":", 1)[0], path)
+            via = "" if origin == path else f" (extended by {path})"
+            raise ParameterError(f"{origin}: {error}{via}") from None
 
     @classmethod
     def preset(cls, name: str) -> Params:
@@ -463,6 +482,7 @@ class Params:
 
 
 WORKSPACE_CONDITION = 1e3  # the largest condition number of J accepted over the declared workspace
+_GEOMETRIES_CHECKED: set[tuple[Geometry, Workspace]] = set()  # (geometry, workspace) pairs that passed
 
 
 def _leg_lengths(a: np.ndarray, b: np.ndarray, poses: np.ndarray) -> np.ndarray:
@@ -509,6 +529,55 @@ def _check_missing(section: str, table: dict[str, Any], allowed: set[str]) -> No
     prefix = f"{section}." if section else ""
     for key in sorted(allowed - set(table)):
         raise ParameterError(f"{prefix}{key}: missing")
+
+
+def _read_toml(path: Path) -> dict[str, Any]:
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as error:
+        raise ParameterError(f"{path}: cannot read: {error.strerror}") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as error:
+        raise ParameterError(f"{path}: not valid TOML: {error}") from None
+
+
+def _read_extending(path: Path, chain: tuple[Path, ...]) -> tuple[dict[str, Any], dict[str, Path]]:
+    """The file's tables merged over those of the file it ``extends``, and the file each key came from."""
+    data = _read_toml(path)
+    origins = {key: path for key in data}
+    origins.update({f"{key}.{k}": path for key, table in data.items() if isinstance(table, dict) for k in table})
+    if "extends" not in data:
+        return data, origins
+    base = data.pop("extends")
+    if not isinstance(base, str) or not base:
+        raise ParameterError(f"{path}: extends: must be a preset name or a path to a TOML file, got {base!r}")
+    if base.endswith(".toml") or "/" in base or "\\" in base:
+        base_path = path.parent / base
+    elif base in preset_names():
+        base_path = Path(str(resources.files("motionbase") / "presets" / f"{base}.toml"))
+    else:
+        hint = _nearest(base, preset_names())
+        raise ParameterError(
+            f"{path}: extends: no preset {base!r}{hint}; presets: {', '.join(preset_names())} (or a path to a .toml)"
+        )
+    seen = (*chain, path.resolve())
+    if base_path.resolve() in seen:
+        cycle = " -> ".join(str(p) for p in (*seen, base_path.resolve()))
+        raise ParameterError(f"{path}: extends: a cycle: {cycle}")
+    base_data, base_origins = _read_extending(base_path, seen)
+    return _merge(base_data, data), {**base_origins, **origins}
+
+
+def _merge(base: dict[str, Any], changes: dict[str, Any]) -> dict[str, Any]:
+    """``base`` with ``changes`` over it, table by table."""
+    out = dict(base)
+    for key, value in changes.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = _merge(out[key], value)
+        else:
+            out[key] = value
+    return out
 
 
 def preset_names() -> list[str]:
