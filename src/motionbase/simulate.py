@@ -48,6 +48,12 @@ class Result:
         """Tracking error e = x_c − x."""
         return self.x_cmd - self.x
 
+    def view(self, **options: Any) -> Any:
+        """The interactive 3D view of this run: a plotly figure (``motionbase.view.figure``'s options)."""
+        from motionbase import view
+
+        return view.figure(view.from_result(self), **options)
+
     def summary(self) -> dict[str, Any]:
         """Errors per axis and actuator demands per leg (see ``docs/simulation.md``)."""
         e = np.abs(self.error)

@@ -1,0 +1,942 @@
+"""An interactive 3D view of a run: the platform moving, beside its pose and leg plots.
+
+``motionbase view DIR`` reads a run folder (``timeseries.csv``, ``params.toml``, and
+``summary.json`` when there is one) and writes one self-contained HTML file: plotly with its
+JavaScript embedded, so it opens without a network. ``Result.view()`` returns the same
+figure for a notebook. See ``docs/view.md``.
+
+The project's frames have z down (docs/model.md); the view draws with z up for the eye, by
+the half turn about x: drawn (X, Y, Z) = (x, −y, −z), i.e. forward, left, up. It is a
+rotation, so the view is not mirrored.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import shutil
+import subprocess
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from motionbase.params import Params
+
+if TYPE_CHECKING:
+    import plotly.graph_objects as go
+
+    from motionbase.simulate import Result
+
+FPS = 30.0  # frames per second of run time: what a browser plays in real time
+SLOW = 4.0  # the slow-motion button plays this many times slower than real time
+HEAD = (0.0, 0.0, -1.2)  # m, deck axes from p: chosen, a seated pilot's head 1.2 m above p
+PLOT_POINTS = 1500  # buckets of the time plots; each keeps its minimum and maximum
+KINDS = {  # how status bits and events are marked on the time axes; any other name is a limit
+    "fault": ("fk_failed", "sensor_fault", "saturation_fault", "command_invalid", "fault"),
+    "stop": ("stopping", "parking", "parked", "drives_off", "controlled_stop"),
+}
+MARK_COLOURS = {"fault": "#d62728", "stop": "#9467bd", "limit": "#ff7f0e"}
+MAPPING = "drawn with z up: X = x (forward), Y = −y (left), Z = −z (up); the project's frames have z down"
+SCISSOR_RADIUS = 0.12  # m: the scissors' inner pivots, on the pneumatic column (schematic)
+DECK_POINTS = 16  # the deck trace: the joints' triangle, p to each joint, p to the head (NaN gaps)
+COLORSCALE = [[0.0, "#d62728"], [0.25, "#ff7f0e"], [0.5, "#bcbd22"], [1.0, "#2ca02c"]]
+
+
+class ViewError(ValueError):
+    """A run folder that cannot be drawn; the message names the file."""
+
+
+@dataclass
+class Run:
+    """What the view draws: one run's time series, its platform and its events.
+
+    Attributes
+    ----------
+    t : ndarray (N,)
+        Times, s.
+    x, x_cmd : ndarray (N, 3)
+        Pose and command ``[z, φ, θ]`` (m, rad); ``x_cmd`` may be None.
+    l : ndarray (N, 3)
+        Leg lengths, m.
+    params : Params
+        The platform the run used.
+    status : ndarray (N,) of int, optional
+        The controller's status bits per sample (``controller.STATUS_BITS``), when recorded.
+    events : dict
+        ``summary.json``'s ``events``: per status bit its first time and total time.
+    fault : dict, optional
+        ``summary.json``'s ``fault``: time, status names and the controlled stop's duration.
+    name : str
+        The title of the page.
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    x_cmd: np.ndarray | None
+    l: np.ndarray
+    params: Params
+    status: np.ndarray | None = None
+    events: dict[str, Any] = field(default_factory=dict)
+    fault: dict[str, Any] | None = None
+    name: str = "run"
+
+
+# -- reading runs ------------------------------------------------------------------------------
+
+
+def load_run(folder: str | Path, params: Params | None = None) -> Run:
+    """Read a run folder written by ``simulate``, ``cue``, ``live`` or ``replay``.
+
+    Parameters
+    ----------
+    folder : str or Path
+        Holds ``timeseries.csv`` and ``params.toml`` (and ``summary.json``, optional).
+    params : Params, optional
+        The platform, for folders written before runs recorded ``params.toml``.
+
+    Raises
+    ------
+    ViewError
+        A file is missing or malformed; the message names it.
+    """
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise ViewError(f"{folder}: not a run folder (no such directory)")
+    if params is None:
+        path = folder / "params.toml"
+        if not path.is_file():
+            raise ViewError(f"{path}: missing (the run's parameters; give the platform with --params)")
+        params = Params.from_toml(path)
+    columns = _read_timeseries(folder / "timeseries.csv")
+    summary: dict[str, Any] = {}
+    path = folder / "summary.json"
+    if path.is_file():
+        try:
+            summary = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, json.JSONDecodeError) as error:
+            raise ViewError(f"{path}: not valid JSON: {error}") from None
+        if not isinstance(summary, dict):
+            raise ViewError(f"{path}: expected a JSON object")
+    name = summary.get("scenario") or folder.resolve().name
+    if summary.get("controller"):
+        name = f"{name}, {summary['controller']}"
+    cmd = ("z_cmd", "phi_cmd", "theta_cmd")
+    return Run(
+        t=columns["t"],
+        x=np.column_stack([columns[k] for k in ("z", "phi", "theta")]),
+        x_cmd=np.column_stack([columns[k] for k in cmd]) if all(k in columns for k in cmd) else None,
+        l=np.column_stack([columns[k] for k in ("l1", "l2", "l3")]),
+        params=params,
+        status=columns["status"].astype(np.int64) if "status" in columns else None,
+        events=_checked_events(summary.get("events") or {}, folder / "summary.json"),
+        fault=summary.get("fault"),
+        name=str(name),
+    )
+
+
+def _read_timeseries(path: Path) -> dict[str, np.ndarray]:
+    """The columns of a time series by name; a unit after the name (``z [m]``) is ignored."""
+    try:
+        with open(path, encoding="utf-8") as file:
+            header = file.readline()
+            table = np.loadtxt(file, delimiter=",", ndmin=2)
+    except OSError as error:
+        raise ViewError(f"{path}: cannot read: {error.strerror}") from None
+    except ValueError as error:
+        raise ViewError(f"{path}: not a numeric CSV table: {error}") from None
+    names = [m.group(0) if (m := re.match(r"\s*([A-Za-z_]\w*)", name)) else "" for name in header.split(",")]
+    names = [name.strip() for name in names]
+    if table.shape[0] < 1 or table.shape[1] != len(names):
+        raise ViewError(f"{path}: {table.shape[1]} columns under a header of {len(names)}, or no rows")
+    columns = {name: table[:, k] for k, name in enumerate(names) if name}
+    for name in ("t", "z", "phi", "theta", "l1", "l2", "l3"):
+        if name not in columns:
+            raise ViewError(f"{path}: missing column {name!r} (header: {header.strip()})")
+    if not np.all(np.isfinite(columns["t"])) or np.any(np.diff(columns["t"]) <= 0):
+        raise ViewError(f"{path}: column 't' must be finite and increasing")
+    return columns
+
+
+def _checked_events(events: Any, path: Path) -> dict[str, Any]:
+    if not isinstance(events, dict) or not all(isinstance(e, dict) for e in events.values()):
+        raise ViewError(f"{path}: 'events' must map names to {{first, periods, time}}")
+    return events
+
+
+def from_result(result: Result) -> Run:
+    """The run of a :class:`motionbase.simulate.Result`, as the view draws it."""
+    return Run(
+        t=result.t,
+        x=result.x,
+        x_cmd=result.x_cmd,
+        l=result.l,
+        params=result.params,
+        status=np.asarray(result.status).astype(np.int64),
+        events=result.events(),
+        fault=result.fault,
+        name=f"{result.scenario.name}, {result.controller}",
+    )
+
+
+# -- geometry ----------------------------------------------------------------------------------
+
+
+def rotation(phi: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    """R = Ry(θ) Rx(φ) (docs/model.md) for arrays of angles: shape (N, 3, 3)."""
+    cp, sp, ct, st = np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta)
+    zero = np.zeros_like(phi)
+    rows = [[ct, sp * st, cp * st], [zero, cp, -sp], [-st, sp * ct, cp * ct]]
+    return np.stack([np.stack(row, -1) for row in rows], -2)
+
+
+def deck_points(params: Params, x: np.ndarray, head: tuple[float, float, float] = HEAD) -> dict[str, np.ndarray]:
+    """Points of the moving platform at the poses ``x`` (N, 3), in the project's frame (z down).
+
+    Returns
+    -------
+    dict
+        ``pivot`` p (N, 3), ``joints`` u_i = p + R a_i (N, 3, 3) and ``head`` (N, 3).
+    """
+    x = np.atleast_2d(np.asarray(x, dtype=np.float64))
+    R = rotation(x[:, 1], x[:, 2])
+    pivot = np.zeros((len(x), 3))
+    pivot[:, 2] = x[:, 0]  # p moves on the scissors' vertical line
+    a = np.array(params.geometry.platform_joints)
+    joints = pivot[:, None, :] + np.einsum("nij,kj->nki", R, a)
+    return {"pivot": pivot, "joints": joints, "head": pivot + R @ np.asarray(head, dtype=np.float64)}
+
+
+def drawn(points: np.ndarray) -> np.ndarray:
+    """The project's frame (z down) to the drawing's (z up): (x, y, z) -> (x, −y, −z)."""
+    return np.asarray(points) * np.array([1.0, -1.0, -1.0])
+
+
+def stroke_margin(params: Params, l: np.ndarray) -> np.ndarray:
+    """Distance of each leg to its nearer stroke end, as a share of half the stroke (0 at an end, 1 mid)."""
+    g = params.geometry
+    half = (g.leg_length_max - g.leg_length_min) / 2
+    return np.clip(np.minimum(l - g.leg_length_min, g.leg_length_max - l) / half, 0.0, 1.0)
+
+
+# -- events and frames -------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Mark:
+    """One event on the time axis: an instant (``end`` None) or an interval.
+
+    ``kind`` is ``"fault"``, ``"stop"`` or ``"limit"`` (see :data:`KINDS`).
+    """
+
+    name: str
+    start: float
+    end: float | None
+    kind: str
+    text: str
+
+
+def kind_of(name: str) -> str:
+    """``"fault"``, ``"stop"`` or ``"limit"``: how the view marks a status bit or event."""
+    for kind, names in KINDS.items():
+        if name in names:
+            return kind
+    return "limit"
+
+
+def marks(run: Run, min_gap: float = 0.0) -> list[Mark]:
+    """Faults, limits and stops of a run, for the time axes.
+
+    From the ``status`` column when there is one: every interval a bit was set (intervals
+    closer than ``min_gap`` merged). Else from the summary's events: the stop phases (stopping,
+    parking, ...) are contiguous, so each is the interval from its first time for its total
+    time; any other event is marked at its first time. The summary's ``fault`` is marked at
+    its time, with its controlled stop when the summary gives its duration.
+    """
+    out: list[Mark] = []
+    if run.status is not None:
+        from motionbase.controller import STATUS_BITS
+
+        for name, bit in STATUS_BITS.items():
+            on = (run.status & bit) != 0
+            for start, end in _intervals(run.t, on, min_gap):
+                label = name.replace("_", " ")
+                out.append(Mark(name, start, end, kind_of(name), f"{label} {start:.3f}–{end:.3f} s"))
+    else:
+        for name, event in run.events.items():
+            if not event.get("periods") or event.get("first") is None:
+                continue
+            first, total = float(event["first"]), float(event.get("time") or 0.0)
+            label = name.replace("_", " ")
+            if kind_of(name) == "stop":
+                out.append(Mark(name, first, first + total, "stop", f"{label} {first:.3f}–{first + total:.3f} s"))
+            else:
+                text = f"{label}: from {first:.3f} s, {total:.4g} s in all"
+                out.append(Mark(name, first, None, kind_of(name), text))
+    if run.fault and run.fault.get("time") is not None:
+        time, stop = float(run.fault["time"]), run.fault.get("stop_duration")
+        status = ", ".join(run.fault.get("status") or [])
+        if stop:
+            text = f"fault at {time:.3f} s ({status}): controlled stop in {float(stop):.3f} s"
+            out.append(Mark("fault", time, time + float(stop), "fault", text))
+        else:
+            out.append(Mark("fault", time, None, "fault", f"fault at {time:.3f} s ({status})"))
+    return out
+
+
+def _intervals(t: np.ndarray, on: np.ndarray, min_gap: float) -> list[tuple[float, float]]:
+    """The [start, end] times of the runs of True in ``on``; gaps shorter than ``min_gap`` closed."""
+    if not on.any():
+        return []
+    edges = np.diff(np.concatenate([[0], on.astype(np.int8), [0]]))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
+    merged: list[list[float]] = []
+    for s, e in zip(t[starts], t[ends]):
+        if merged and s - merged[-1][1] < min_gap:
+            merged[-1][1] = float(e)
+        else:
+            merged.append([float(s), float(e)])
+    return [(s, e) for s, e in merged]
+
+
+def frame_indices(t: np.ndarray, fps: float = FPS, events: list[float] | None = None) -> np.ndarray:
+    """Samples to animate: one every 1/fps s of run time, the last one, and the sample at each event.
+
+    Parameters
+    ----------
+    t : ndarray (N,)
+        Increasing sample times, s.
+    fps : float
+        Frames per second of run time.
+    events : list of float, optional
+        Times that must have a frame of their own (the nearest sample at or after each).
+    """
+    if not (np.isfinite(fps) and fps > 0):
+        raise ValueError(f"fps must be a positive number, got {fps}")
+    grid = np.arange(t[0], t[-1] + 0.5 / fps, 1.0 / fps)
+    nearest = np.clip(np.searchsorted(t, grid - 0.5 * _step(t)), 0, len(t) - 1)
+    at = [np.clip(np.searchsorted(t, e - 1e-9), 0, len(t) - 1) for e in events or [] if t[0] <= e <= t[-1]]
+    return np.unique(np.concatenate([nearest, [len(t) - 1], np.array(at, dtype=np.int64)]).astype(np.int64))
+
+
+def _step(t: np.ndarray) -> float:
+    return float(np.median(np.diff(t))) if len(t) > 1 else 0.0
+
+
+def _envelope(t: np.ndarray, y: np.ndarray, buckets: int = PLOT_POINTS) -> tuple[np.ndarray, np.ndarray]:
+    """At most 2·buckets points of (t, y) keeping each bucket's minimum and maximum: peaks survive."""
+    n = len(t)
+    if n <= 2 * buckets:
+        return t, y
+    edges = np.linspace(0, n, buckets + 1).astype(np.int64)
+    keep = [0, n - 1]
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        chunk = y[lo:hi]
+        keep += [lo + int(np.argmin(chunk)), lo + int(np.argmax(chunk))]
+    index = np.unique(keep)
+    return t[index], y[index]
+
+
+# -- the figure --------------------------------------------------------------------------------
+
+
+def figure(
+    run: Run, *, fps: float = FPS, slow: float = SLOW, head: tuple[float, float, float] | None = None
+) -> go.Figure:
+    """The animated figure of a run: the platform in 3D, the pose and leg plots with a cursor.
+
+    Parameters
+    ----------
+    run : Run
+        From :func:`load_run` or :func:`from_result`.
+    fps : float
+        Frames per second of run time (default 30): the real-time button plays them at that rate.
+    slow : float
+        The slow-motion button plays this many times slower than real time (default 4).
+    head : (3,) floats, optional
+        The pilot's head in deck axes from p, m: default the parameters' ``cueing.head_position``
+        when they have one, else ``HEAD``.
+
+    Returns
+    -------
+    plotly.graph_objects.Figure
+        With one frame per animated sample, a time slider and play/pause buttons.
+    """
+    import plotly.graph_objects as go
+    from plotly.subplots import make_subplots
+
+    if not (np.isfinite(slow) and slow > 0):
+        raise ValueError(f"slow must be a positive number, got {slow}")
+    event_marks = marks(run, min_gap=1.0 / fps)
+    event_times = [m.start for m in event_marks] + [m.end for m in event_marks if m.end is not None]
+    index = frame_indices(run.t, fps, event_times)
+    if head is None:
+        head = _head(run.params)
+    scene = _Scene(run, index, (float(head[0]), float(head[1]), float(head[2])))
+    t = run.t[index]
+
+    fig = make_subplots(
+        rows=3,
+        cols=2,
+        column_widths=[0.56, 0.44],
+        specs=[[{"type": "scene", "rowspan": 3}, {"type": "xy"}], [None, {"type": "xy"}], [None, {"type": "xy"}]],
+        shared_xaxes=True,
+        vertical_spacing=0.07,
+        horizontal_spacing=0.07,
+        subplot_titles=("", "heave z (mm)", "roll φ, pitch θ (deg)", "leg lengths l (m)"),
+    )
+    for trace in scene.static():
+        fig.add_trace(trace, row=1, col=1)
+    animated = []
+    for style, coordinates in zip(scene.styles(), scene.coordinates(0)):
+        fig.add_trace(style.update(coordinates), row=1, col=1)
+        animated.append(len(fig.data) - 1)
+    ranges = _time_plots(fig, run)
+
+    def cursors(k: int) -> list[dict[str, Any]]:
+        return [{"type": "scatter", "x": [float(t[k])] * 2, "y": list(span)} for span in ranges]
+
+    for row, cursor in enumerate(cursors(0), start=1):
+        line = {"color": "black", "width": 1.5}
+        fig.add_trace(go.Scatter(mode="lines", line=line, name="now", hoverinfo="skip", showlegend=False, **cursor),
+                      row=row, col=2)  # fmt: skip
+        animated.append(len(fig.data) - 1)
+    _add_marks(fig, event_marks, float(run.t[-1]))
+
+    # frames carry only what changes: coordinates, the legs' colours, the cursors
+    fig.frames = [  # plain mappings: plotly validates them once, here
+        {"name": str(k), "data": scene.coordinates(k) + cursors(k), "traces": animated} for k in range(len(t))
+    ]
+    labels = _frame_labels(t, event_marks)
+    step = 1000.0 / fps
+    play = {"frame": {"duration": step, "redraw": True}, "transition": {"duration": 0}, "fromcurrent": True}
+    slowed = {**play, "frame": {"duration": step * slow, "redraw": True}}
+    pause = {"frame": {"duration": 0, "redraw": False}, "mode": "immediate", "transition": {"duration": 0}}
+    seek = {"mode": "immediate", "frame": {"duration": 0, "redraw": True}, "transition": {"duration": 0}}
+    fig.update_layout(
+        autosize=True,
+        title={"text": f"motionbase · {run.name}<br><sup>{MAPPING}</sup>", "x": 0.01, "y": 0.97},
+        margin={"l": 10, "r": 20, "t": 95, "b": 20},
+        legend={"orientation": "h", "x": 0.58, "y": 1.03, "yanchor": "bottom", "font": {"size": 11}},
+        scene=scene.layout(),
+        updatemenus=[
+            {
+                "type": "buttons",
+                "direction": "left",
+                "x": 0.0,
+                "y": 0.0,
+                "xanchor": "left",
+                "yanchor": "top",
+                "pad": {"t": 10, "r": 10},
+                "showactive": False,
+                "buttons": [
+                    {"label": "▶ real time", "method": "animate", "args": [None, play]},
+                    {"label": f"▶ 1/{slow:g} speed", "method": "animate", "args": [None, slowed]},
+                    {"label": "❚❚ pause", "method": "animate", "args": [[None], pause]},
+                ],
+            }
+        ],
+        sliders=[
+            {
+                "active": 0,
+                "x": 0.22,
+                "len": 0.78,
+                "y": 0.0,
+                "yanchor": "top",
+                "pad": {"t": 10, "b": 5},
+                "currentvalue": {"prefix": "t = ", "font": {"size": 13}, "xanchor": "left"},
+                "font": {"color": "rgba(0, 0, 0, 0)"},  # a label per frame would be unreadable
+                "ticklen": 0,
+                "minorticklen": 0,
+                "steps": [{"label": labels[k], "method": "animate", "args": [[str(k)], seek]} for k in range(len(t))],
+            }
+        ],
+        meta={"frame_times": [round(float(v), 6) for v in t], "mapping": MAPPING},
+    )
+    return fig
+
+
+class _Scene:
+    """The 3D drawing of a run at its animated samples: static parts, styles, per-frame coordinates."""
+
+    def __init__(self, run: Run, index: np.ndarray, head: tuple[float, float, float]):
+        params, g = run.params, run.params.geometry
+        self.x, self.l = run.x[index], run.l[index]
+        self.deck = deck_points(params, self.x, head)
+        self.base = np.array(g.base_joints)
+        self.strokes = g.leg_length_min, g.leg_length_max
+        self.floor = float(self.base[:, 2].max())
+        lowest = max(float(run.x[:, 0].max()), params.workspace.heave[1])  # z down: the lowest p
+        highest = min(float(run.x[:, 0].min()), params.workspace.heave[0])
+        self.column_top = lowest + 0.5 * (self.floor - lowest)  # the pneumatic cylinder stays below p
+        # the scissors hold the slider at the deck joints' level; bars still slanted at the highest p
+        self.collar = max(float(np.mean(np.array(g.platform_joints)[:, 2])), 0.0)
+        self.bar = 1.05 * (self.floor - highest - self.collar) / 2
+        self.margin = stroke_margin(params, self.l)
+
+    def static(self) -> list[Any]:
+        """The base, its joints and the pneumatic cylinder."""
+        import plotly.graph_objects as go
+
+        floor = drawn(self.base)
+        cylinder = drawn(np.array([[0.0, 0.0, self.floor], [0.0, 0.0, self.column_top]]))
+        return [
+            go.Mesh3d(**_xyz(floor), i=[0], j=[1], k=[2], color="#bbbbbb", opacity=0.35, name="base",
+                      hoverinfo="name", showlegend=False),
+            go.Scatter3d(**_xyz(floor), mode="markers+text", marker={"size": 5, "color": "#333333"},
+                         text=[f"b{k + 1}" for k in range(3)], textposition="bottom center", name="base joints",
+                         showlegend=False),
+            go.Scatter3d(**_xyz(cylinder), mode="lines", line={"width": 18, "color": "#7f7f9f"},
+                         name="pneumatic cylinder", showlegend=False),
+        ]  # fmt: skip
+
+    def styles(self) -> list[Any]:
+        """The animated traces without their coordinates, in the order of :meth:`coordinates`."""
+        import plotly.graph_objects as go
+
+        def line(name: str, **style: Any) -> Any:
+            return go.Scatter3d(mode="lines", line=style, name=name, hoverinfo="skip", showlegend=False)
+
+        colour = {"colorscale": COLORSCALE, "cmin": 0.0, "cmax": 1.0}
+        return [
+            line("leg cylinders", width=16, showscale=True, colorbar=_colorbar(), **colour),
+            line("leg rods", width=8, **colour),
+            line("pneumatic rod", width=9, color="#b0b0c8"),
+            line("scissors", width=4, color="#8c564b"),
+            go.Mesh3d(i=[0], j=[1], k=[2], color="#4a78c2", opacity=0.55, name="deck", hoverinfo="skip"),
+            # the deck's frame from p to the joints, and the pilot's head on a post from p
+            go.Scatter3d(mode="lines+markers+text", line={"width": 5, "color": "#1f3b73"},
+                         marker={"size": [3] * (DECK_POINTS - 1) + [10], "color": ["#1f3b73"] * (DECK_POINTS - 1)
+                                 + ["#e377c2"]},
+                         text=[""] * (DECK_POINTS - 1) + ["head"], textposition="top center", name="deck",
+                         hoverinfo="skip", showlegend=False),
+        ]  # fmt: skip
+
+    def coordinates(self, k: int) -> list[dict[str, Any]]:
+        """What changes from frame to frame, per animated trace: points (drawn frame), legs' colours."""
+        u, p, h = self.deck["joints"][k], self.deck["pivot"][k], self.deck["head"][k]
+        gap = [np.nan] * 3
+        cylinders, colour = _leg_segments(self.base, u, self.l[k], *self.strokes, "cylinder", self.margin[k])
+        rods, _ = _leg_segments(self.base, u, self.l[k], *self.strokes, "rod", self.margin[k])
+        colours = {"color": _plain(np.round(colour, 3))}
+        lines: list[dict[str, Any]] = [
+            {**_xyz(cylinders), "line": colours},
+            {**_xyz(rods), "line": colours},
+            _xyz(drawn(np.array([[0.0, 0.0, self.column_top], p]))),
+            _xyz(self.scissors(k)),
+            {**_xyz(drawn(u)), "type": "mesh3d"},
+            _xyz(drawn(np.array([u[0], u[1], u[2], u[0], gap, p, u[0], gap, p, u[1], gap, p, u[2], gap, p, h]))),
+        ]
+        return [{"type": "scatter3d", **trace} for trace in lines]
+
+    def scissors(self, k: int) -> np.ndarray:
+        """The scissors at frame ``k``, drawn frame."""
+        return drawn(_scissor_points(self.base, self.floor, float(self.x[k, 0]) + self.collar, self.bar))
+
+    def layout(self) -> dict[str, Any]:
+        """Fixed axes around everything drawn, equal scales, looking from the front right."""
+        lowest = int(np.argmax(self.x[:, 0]))  # z down: the scissors are widest at the lowest p
+        points = np.concatenate(
+            [
+                drawn(self.base),
+                drawn(self.deck["joints"].reshape(-1, 3)),
+                drawn(self.deck["head"]),
+                self.scissors(lowest),
+                drawn(np.array([[0.0, 0.0, self.floor]])),
+            ]
+        )
+        return _scene(points)
+
+
+def _xyz(points: np.ndarray) -> dict[str, list[float | None]]:
+    """Points (N, 3) as plotly's x, y, z to 0.1 mm, NaN (a gap in a line) as null.
+
+    Short lists, not arrays: plotly validates a list of a few numbers much faster than an
+    array, and frames hold thousands of them.
+    """
+    rounded = np.round(np.asarray(points, dtype=np.float64), 4)
+    return {axis: _plain(rounded[:, k]) for k, axis in enumerate("xyz")}
+
+
+def _plain(values: np.ndarray) -> list[float | None]:
+    return [None if math.isnan(v) else v for v in values.tolist()]
+
+
+def _time_plots(fig: Any, run: Run) -> list[tuple[float, float]]:
+    """Heave, roll and pitch (with their commands) and the leg lengths against their strokes.
+
+    Returns the fixed y ranges of the three plots, which the cursors span.
+    """
+    import plotly.graph_objects as go
+
+    g = run.params.geometry
+    scale = [1e3, math.degrees(1.0), math.degrees(1.0)]
+    colours = ["#1f77b4", "#d62728", "#2ca02c"]
+    names = ["z", "φ", "θ"]
+    ranges = []
+
+    def curve(y: np.ndarray, row: int, **style: Any) -> np.ndarray:
+        tt, yy = _envelope(run.t, y)
+        fig.add_trace(go.Scattergl(x=tt.astype(np.float32), y=yy.astype(np.float32), mode="lines", **style),
+                      row=row, col=2)  # fmt: skip
+        return yy
+
+    for row, axes in ((1, [0]), (2, [1, 2])):
+        values = []
+        for a in axes:
+            for series, dash, label in ((run.x, "solid", ""), (run.x_cmd, "dash", " command")):
+                if series is not None:
+                    line = {"color": colours[a], "dash": dash, "width": 1.5 if dash == "solid" else 1.0}
+                    values.append(curve(series[:, a] * scale[a], row, line=line, name=f"{names[a]}{label}"))
+        ranges.append(_padded(np.concatenate(values)))
+    for k in range(3):
+        curve(run.l[:, k], 3, line={"color": colours[k], "width": 1.5}, name=f"l{k + 1}")
+    for end, label in ((g.leg_length_min, "l_min"), (g.leg_length_max, "l_max")):
+        fig.add_trace(
+            go.Scatter(x=[run.t[0], run.t[-1]], y=[end, end], mode="lines", line={"color": "#999999", "dash": "dot"},
+                       name=label, hoverinfo="name", showlegend=False),
+            row=3, col=2,
+        )  # fmt: skip
+    ranges.append(_padded(np.concatenate([run.l.ravel(), [g.leg_length_min, g.leg_length_max]])))
+    for row, span in enumerate(ranges, start=1):
+        fig.update_yaxes(range=list(span), row=row, col=2)
+    fig.update_xaxes(range=[float(run.t[0]), float(run.t[-1])], col=2)
+    fig.update_xaxes(title_text="t (s)", row=3, col=2)
+    return ranges
+
+
+def _head(params: Params) -> tuple[float, float, float]:
+    cueing = getattr(params, "cueing", None)
+    position = getattr(cueing, "head_position", None)
+    return HEAD if position is None else tuple(float(v) for v in position)  # type: ignore[return-value]
+
+
+def _leg_segments(
+    base: np.ndarray, joints: np.ndarray, l: np.ndarray, l_min: float, l_max: float, part: str, margin: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Cylinder (from b_i) or rod (to u_i) of each leg, NaN-separated, and a colour value per point.
+
+    Schematic lengths: the cylinder is 95 % of the retracted length, the rod the stroke plus
+    10 % of the retracted length, so the rod always shows and never leaves the cylinder.
+    """
+    stroke = l_max - l_min
+    points, colour = [], []
+    for i in range(3):
+        n = (joints[i] - base[i]) / l[i]
+        if part == "cylinder":
+            ends = [base[i], base[i] + 0.95 * l_min * n]
+        else:
+            ends = [joints[i] - min(stroke + 0.1 * l_min, 0.95 * l_min) * n, joints[i]]
+        points += [*drawn(np.array(ends)), [np.nan] * 3]
+        colour += [margin[i], margin[i], margin[i]]
+    return np.array(points[:-1]), np.array(colour[:-1])
+
+
+def _scissor_points(base: np.ndarray, floor: float, z: float, bar: float) -> np.ndarray:
+    """Three scissors of two stages between the floor and the slider at p (z down), schematic.
+
+    Each stands in a vertical plane half-way between two legs' azimuths; its bars have the
+    length ``bar``, so the scissors open as p rises.
+    """
+    azimuths = np.sort(np.arctan2(base[:, 1], base[:, 0]))
+    between = (azimuths + np.roll(azimuths, -1)) / 2
+    between[-1] += np.pi  # the pair that wraps around ±π
+    height = (floor - z) / 2  # one stage
+    width = math.sqrt(max(bar**2 - height**2, 0.0))
+    points: list[Any] = []
+    for angle in between:
+        radial = np.array([math.cos(angle), math.sin(angle), 0.0])
+
+        def at(r: float, depth: float, radial: np.ndarray = radial) -> np.ndarray:
+            return r * radial + np.array([0.0, 0.0, depth])
+
+        inner, outer = SCISSOR_RADIUS, SCISSOR_RADIUS + width
+        for stage in range(2):
+            low, high = floor - stage * height, floor - (stage + 1) * height
+            points += [at(inner, low), at(outer, high), [np.nan] * 3, at(outer, low), at(inner, high), [np.nan] * 3]
+        points += [at(0.0, z), at(inner, z), [np.nan] * 3]  # the slider's arm
+    return np.array(points[:-1], dtype=np.float64)
+
+
+def _scene(points: np.ndarray) -> dict[str, Any]:
+    """Fixed axes around everything drawn, equal scales, looking from the front right."""
+    points = points[np.all(np.isfinite(points), axis=1)]
+    low, high = points.min(axis=0) - 0.25, points.max(axis=0) + 0.25
+    span = high - low
+    titles = ["x forward (m)", "−y left (m)", "−z up (m)"]
+    axes = {
+        name: {"range": [float(lo), float(hi)], "title": {"text": title}, "backgroundcolor": "#f4f4f8"}
+        for name, lo, hi, title in zip(("xaxis", "yaxis", "zaxis"), low, high, titles)
+    }
+    ratio = span / span.max()
+    return {
+        **axes,
+        "aspectmode": "manual",
+        "aspectratio": {"x": float(ratio[0]), "y": float(ratio[1]), "z": float(ratio[2])},
+        "camera": {"eye": {"x": 0.3, "y": -1.45, "z": 0.4}, "center": {"x": 0.0, "y": 0.0, "z": -0.05}},
+        "domain": {"x": [0.0, 0.54], "y": [0.06, 1.0]},
+    }
+
+
+def _colorbar() -> dict[str, Any]:
+    return {
+        "title": {"text": "stroke margin", "side": "top"},
+        "tickvals": [0, 0.5, 1],
+        "ticktext": ["at an end", "half", "mid-stroke"],
+        "len": 0.3,
+        "x": 0.0,
+        "y": 0.75,
+        "thickness": 12,
+    }
+
+
+def _padded(values: np.ndarray) -> tuple[float, float]:
+    lo, hi = float(np.nanmin(values)), float(np.nanmax(values))
+    pad = 0.06 * (hi - lo) if hi > lo else max(abs(hi), 1.0) * 0.05
+    return lo - pad, hi + pad
+
+
+def _add_marks(fig: Any, event_marks: list[Mark], t_end: float) -> None:
+    """Events on the three time axes: intervals shaded, instants as lines; each name once on the top plot."""
+    named: set[str] = set()
+    for m in event_marks:
+        colour = MARK_COLOURS[m.kind]
+        for row in (1, 2, 3):
+            if m.end is not None and m.end > m.start:
+                fig.add_vrect(x0=m.start, x1=min(m.end, t_end), fillcolor=colour, opacity=0.15, line_width=0,
+                              row=row, col=2)  # fmt: skip
+            else:
+                fig.add_vline(x=m.start, line={"color": colour, "width": 1, "dash": "dash"}, row=row, col=2)
+        if m.name not in named:
+            named.add(m.name)
+            fig.add_annotation(
+                x=m.start, y=1.0 - (0.12 * (len(named) - 1)) % 0.6, xref="x", yref="y domain",
+                text=m.name.replace("_", " "), hovertext=m.text, showarrow=False, xanchor="left", yanchor="top",
+                font={"size": 10, "color": colour},
+            )  # fmt: skip
+
+
+def _frame_labels(t: np.ndarray, event_marks: list[Mark]) -> list[str]:
+    """The slider's label of each frame: its time, and the events that start there."""
+    labels = [f"{v:.3f} s" for v in t]
+    for m in event_marks:
+        k = int(np.clip(np.searchsorted(t, m.start - 1e-9), 0, len(t) - 1))
+        labels[k] += f" · {m.name.replace('_', ' ')}"
+    return labels
+
+
+# -- the page ----------------------------------------------------------------------------------
+
+# reports uncaught errors and console.error in a form a headless browser's log shows plainly
+_ERROR_TRAP = """<script>
+window.addEventListener('error', function (e) { console.log('MBVIEW-ERROR ' + e.message); });
+window.addEventListener('unhandledrejection', function (e) {
+  console.log('MBVIEW-ERROR ' + ((e.reason && e.reason.message) || e.reason));
+});
+(function () {
+  var error = console.error;
+  console.error = function () {
+    console.log('MBVIEW-ERROR ' + Array.prototype.join.call(arguments, ' '));
+    error.apply(console, arguments);
+  };
+})();
+</script>"""
+
+# after the plot and its frames: go to the frame nearest #t=SECONDS, then report the frame shown
+_SEEK = """
+var gd = document.getElementById('{plot_id}');
+var times = gd.layout.meta.frame_times;
+var match = /[#&]t=([-+0-9.eE]+)/.exec(window.location.hash);
+function shown(k) {
+  gd.setAttribute('data-frame', String(k));
+  console.log('MBVIEW-READY frame ' + k + ' t=' + times[k]);
+}
+if (match) {
+  var want = parseFloat(match[1]), k = 0;
+  for (var i = 1; i < times.length; i++) if (Math.abs(times[i] - want) < Math.abs(times[k] - want)) k = i;
+  Plotly.animate(gd, [String(k)], {mode: 'immediate', frame: {duration: 0, redraw: true},
+                                   transition: {duration: 0}}).then(function () { shown(k); });
+} else {
+  shown(0);
+}
+"""
+
+
+def write_html(fig: go.Figure, path: str | Path) -> Path:
+    """Write the figure as one self-contained page (plotly.js embedded), atomically.
+
+    The page opens at time 0, or at the frame nearest ``#t=SECONDS`` in its address.
+    """
+    path = Path(path)
+    html = fig.to_html(
+        include_plotlyjs=True,
+        full_html=True,
+        auto_play=False,
+        post_script=_SEEK,
+        default_width="100%",
+        default_height="100vh",
+        config={"responsive": True, "displaylogo": False},
+    )
+    html = html.replace("<head>", "<head>\n<meta charset='utf-8'>\n<title>motionbase view</title>\n" + _ERROR_TRAP, 1)
+    html = html.replace("<body>", "<body style='margin: 0'>", 1)
+    partial = path.with_name(f".{path.name}.partial")
+    try:
+        partial.write_text(html, encoding="utf-8")
+        os.replace(partial, path)
+    except OSError as error:
+        raise ViewError(f"{path}: cannot write: {error.strerror}") from None
+    return path
+
+
+# -- headless screenshots ----------------------------------------------------------------------
+
+
+def find_chromium() -> str | None:
+    """The path of a Chromium (Debian's ``chromium`` package) on PATH, or None."""
+    for name in ("chromium", "chromium-browser", "google-chrome"):
+        found = shutil.which(name)
+        if found:
+            return found
+    return None
+
+
+def screenshot(
+    html: str | Path,
+    png: str | Path,
+    time: float,
+    *,
+    size: tuple[int, int] = (1600, 1000),
+    chromium: str | None = None,
+    timeout: float = 120.0,
+) -> list[str]:
+    """Render the page at the frame nearest ``time`` in headless Chromium and save a PNG.
+
+    Parameters
+    ----------
+    html, png : str or Path
+        The page written by :func:`write_html`, and the screenshot to write.
+    time : float
+        Run time, s.
+    size : (int, int)
+        Window width and height, pixels.
+    chromium : str, optional
+        The browser (default: :func:`find_chromium`).
+    timeout : float
+        Seconds to wait for the browser.
+
+    Returns
+    -------
+    list of str
+        The page's console messages (``MBVIEW-ERROR ...`` for JavaScript errors,
+        ``MBVIEW-READY frame K t=T`` when the frame is shown).
+
+    Raises
+    ------
+    RuntimeError
+        No Chromium, or it failed or wrote no screenshot.
+    """
+    browser = chromium or find_chromium()
+    if browser is None:
+        raise RuntimeError("no chromium on PATH (Debian: apt-get install chromium)")
+    png = Path(png).resolve()
+    url = f"{Path(html).resolve().as_uri()}#t={float(time)!r}"
+    with tempfile.TemporaryDirectory(prefix="mbview-") as profile:
+        partial = png.with_name(f".{png.name}.partial.png")
+        command = [
+            browser,
+            "--headless",
+            "--no-sandbox",
+            "--disable-dev-shm-usage",
+            "--no-first-run",
+            "--enable-unsafe-swiftshader",
+            "--hide-scrollbars",
+            "--force-device-scale-factor=1",
+            f"--user-data-dir={profile}",
+            f"--window-size={size[0]},{size[1]}",
+            "--virtual-time-budget=15000",
+            "--enable-logging=stderr",
+            "--v=0",
+            f"--screenshot={partial}",
+            url,
+        ]
+        try:
+            done = subprocess.run(command, capture_output=True, text=True, timeout=timeout)
+        except (OSError, subprocess.TimeoutExpired) as error:
+            raise RuntimeError(f"{browser} failed: {error}") from None
+        if not partial.is_file():
+            raise RuntimeError(f"{browser} wrote no screenshot (exit {done.returncode}): {done.stderr[-2000:]}")
+        os.replace(partial, png)
+    return re.findall(r':CONSOLE[^\]]*\] "(.*)", source:', done.stderr)
+
+
+# -- the command line --------------------------------------------------------------------------
+
+
+def _head_option(text: str) -> tuple[float, float, float]:
+    import argparse
+
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected X,Y,Z in m, got {text!r}") from None
+    if len(values) != 3 or not all(np.isfinite(values)):
+        raise argparse.ArgumentTypeError(f"expected X,Y,Z in m (three finite numbers), got {text!r}")
+    return values  # type: ignore[return-value]
+
+
+def add_parser(sub: Any, positive: Any) -> None:
+    """Register ``motionbase view`` on the subcommands ``sub``; ``positive`` parses > 0 numbers."""
+    view = sub.add_parser("view", help="an interactive 3D view of a run folder: one self-contained HTML file")
+    view.add_argument("folder", type=Path, metavar="DIR", help="a run folder (simulate, cue, live or replay)")
+    view.add_argument("--out", type=Path, help="the HTML file (default DIR/view.html)")
+    view.add_argument("--params", type=Path, help="the platform, when DIR has no params.toml")
+    view.add_argument("--fps", type=positive, default=FPS, help=f"frames per second of run time (default {FPS:g})")
+    view.add_argument("--slow", type=positive, default=SLOW, help=f"slow-motion factor (default {SLOW:g})")
+    view.add_argument("--head", type=_head_option, help="pilot's head X,Y,Z in deck axes from p, m")
+    view.add_argument(
+        "--screenshot",
+        type=float,
+        action="append",
+        default=[],
+        metavar="T",
+        help="also save DIR/view_T.png at run time T s (headless chromium); repeatable",
+    )
+    view.set_defaults(run=run_view)
+
+
+def run_view(args: Any) -> None:
+    """``motionbase view DIR``: write the HTML page (and screenshots); print what was written."""
+    params = Params.from_toml(args.params) if args.params is not None else None
+    run = load_run(args.folder, params)
+    fig = figure(run, fps=args.fps, slow=args.slow, head=args.head)
+    path = write_html(fig, args.out if args.out is not None else args.folder / "view.html")
+    size = path.stat().st_size
+    print(f"wrote {path} ({size / 1e6:.2f} MB, {len(fig.frames)} frames of {run.t[-1] - run.t[0]:.3g} s)")
+    for time in args.screenshot:
+        png = path.with_name(f"view_t{time:g}.png")
+        try:
+            messages = screenshot(path, png, time)
+        except RuntimeError as error:
+            raise ViewError(f"--screenshot: {error}") from None
+        errors = [m for m in messages if "MBVIEW-ERROR" in m or "Uncaught" in m]
+        if errors:
+            raise ViewError(f"{path}: JavaScript errors in the page: {errors[0]}")
+        print(f"wrote {png}")
+
+
+__all__ = [
+    "Run",
+    "ViewError",
+    "load_run",
+    "from_result",
+    "figure",
+    "write_html",
+    "screenshot",
+    "marks",
+    "frame_indices",
+    "deck_points",
+]
