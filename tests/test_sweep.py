@@ -168,9 +168,10 @@ def test_an_impossible_run_is_a_row_with_its_error(tmp_path):
 @pytest.fixture(scope="module")
 def cluster():
     distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
-    ) as local, distributed.Client(local) as client:
+    with (
+        distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as local,
+        distributed.Client(local) as client,
+    ):
         yield client
 
 
@@ -283,3 +284,25 @@ def test_batch_is_a_case_of_sweep(tmp_path, capsys):
     batch = sw.payload_batch(mb.Params.preset("paper"), 4, mass_spread=0.05, com_spread=0.02, duration=SHORT, seed=5)
     assert frame.equals(sw.table(batch, {k: batch.run(k) for k in range(4)}))
     assert frame["plant.payload.mass"].nunique() == 4
+
+
+def test_a_cued_flight_is_a_scenario(tmp_path):
+    pytest.importorskip("motionbase.cueing")
+    t = np.arange(0.0, 1.0, 0.01)
+    rows = np.column_stack([t, np.sin(2 * t), 0 * t, -9.81 + 0.5 * np.sin(3 * t), 0.05 * np.sin(t), 0 * t, 0 * t])
+    write(
+        tmp_path / "flight.csv",
+        "t,fx,fy,fz,p,q,r\n" + "\n".join(",".join(f"{v!r}" for v in r.tolist()) for r in rows) + "\n",
+    )
+    text = (
+        '[sweep]\nmetrics = ["z.*"]\n[scenario]\nflight = "flight.csv"\n[plant.grid]\n"payload.mass" = [3800, 4200]\n'
+    )
+    sweep = sw.load(write(tmp_path / "cue.toml", text))
+    assert sweep.scenario["name"] == "cued"
+    result = sweep.simulate(sweep.values(1))
+    assert result.scenario.name.startswith("cued") and result.settings["derivatives"] == "exact"
+    frame = sw.table(sweep, sw.execute(sweep, progress=False).rows)
+    assert (frame["error"] == "").all() and frame["z.peak_error_after_0.3s"].nunique() == 2
+    bad = write(tmp_path / "bad.toml", '[scenario]\nflight = "nowhere.csv"\n')
+    with pytest.raises(sw.SweepError, match=r"scenario\.flight: .*nowhere\.csv"):
+        sw.load(bad)

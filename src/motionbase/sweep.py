@@ -52,6 +52,7 @@ SCENARIO_KEYS = {
     "derivatives": str,
     "park": bool,
     "stop_on_fault": bool,
+    "flight": str,
 }
 SWEEP_KEYS = {"base", "seed", "samples", "metrics", "plot"}
 TOP_KEYS = {"sweep", "scenario", "grid", "random", "plant"}
@@ -111,6 +112,7 @@ class Sweep:
     plot: tuple[str, ...] = ()
     source: str = "<sweep>"
     metric_names: tuple[str, ...] = field(default=(), compare=False)
+    flight: Any = field(default=None, compare=False)  # a cued flight's record (flight.Flight), read once
 
     @property
     def runs(self) -> int:
@@ -132,6 +134,7 @@ class Sweep:
             "seed": self.seed,
             "samples": self.samples,
             "metrics": self.metric_names,
+            "flight": None if self.flight is None else _digest(self.flight.t, self.flight.f, self.flight.omega),
         }
         return hashlib.sha256(json.dumps(spec, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
@@ -173,9 +176,7 @@ class Sweep:
     def simulate(self, values: dict[str, float]):
         """The closed-loop run of a row's values (a :class:`motionbase.Result`)."""
         params, plant = self.platforms(values)
-        options = dict(self.scenario)
-        name = options.pop("name")
-        return simulate(params, name, plant_params=plant, **options)
+        return _simulate(self, params, plant)
 
     def run(self, run: int) -> dict[str, Any]:
         """The row of run ``run``: its index, the seed, the varied values and the figures of merit."""
@@ -189,6 +190,40 @@ class Sweep:
         except (ParameterError, WorkspaceError) as error:
             return {**dict.fromkeys(self.metric_names, math.nan), "error": str(error)}
         return {**{name: merit[name] for name in self.metric_names}, "error": ""}
+
+
+def _simulate(sweep: Sweep, params: Params, plant: Params | None, **overrides: Any):
+    options = {**sweep.scenario, **overrides}
+    name = options.pop("name")
+    options.pop("flight", None)
+    if sweep.flight is None:
+        return simulate(params, name, plant_params=plant, **options)
+    command = _cued(params, sweep.flight)
+    options.setdefault("duration", command.duration)
+    options.setdefault("derivatives", "exact")  # cueing supplies the derivatives: no filter needed
+    return simulate(params, command, plant_params=plant, **options)
+
+
+_CUED: dict[tuple[Any, ...], Any] = {}  # per process: the washout runs once per distinct [cueing]
+
+
+def _cued(params: Params, flight: Any) -> Any:
+    """The cued command of a flight on this run's platform, reused while the washout's inputs are the same."""
+    from motionbase.cueing import Washout
+
+    key = (id(flight), params.cueing, params.workspace, params.gravity, params.control.rate_hz)
+    if key not in _CUED:
+        if len(_CUED) > 64:
+            _CUED.clear()
+        _CUED[key] = Washout.from_params(params).run(flight)
+    return _CUED[key]
+
+
+def _digest(*arrays: np.ndarray) -> str:
+    h = hashlib.sha256()
+    for array in arrays:
+        h.update(np.ascontiguousarray(array, dtype=np.float64).tobytes())
+    return h.hexdigest()[:16]
 
 
 def _unravel(point: int, sizes: list[int]) -> list[int]:
@@ -286,6 +321,7 @@ def _from_dict(data: dict[str, Any], folder: Path, source: str) -> Sweep:
         if isinstance(value, bool) or not isinstance(value, int) or value < (key == "samples"):
             raise SweepError(f"sweep.{key}: must be an integer >= {int(key == 'samples')}, got {value!r}")
     scenario = _scenario(_table(data, "scenario"))
+    flight = _flight(scenario, folder)
     plant = _table(data, "plant")
     _unknown("plant", plant, {"grid", "random"})
     grid = [_axis("grid", k, v, base, False) for k, v in _table(data, "grid").items()]
@@ -298,7 +334,9 @@ def _from_dict(data: dict[str, Any], folder: Path, source: str) -> Sweep:
     for column in columns:
         if columns.count(column) > 1:
             raise SweepError(f"{column}: varied twice")
-    sweep = Sweep(base=base, scenario=scenario, grid=tuple(grid), random=tuple(random), seed=seed, samples=samples)
+    sweep = Sweep(
+        base=base, scenario=scenario, grid=tuple(grid), random=tuple(random), seed=seed, samples=samples, flight=flight
+    )
     names = tuple(figures_of_merit(_trial(sweep)).keys())
     metrics = _patterns("sweep.metrics", head.get("metrics", list(DEFAULT_METRICS)), names)
     chosen = tuple(n for n in names if any(fnmatch.fnmatchcase(n, p) for p in metrics))
@@ -337,7 +375,7 @@ def _base(base: Any, folder: Path) -> Params:
 
 def _scenario(table: dict[str, Any]) -> dict[str, Any]:
     _unknown("scenario", table, set(SCENARIO_KEYS))
-    out: dict[str, Any] = {"name": "paper", "duration": 10.0}
+    out: dict[str, Any] = {"name": "paper"} if "flight" in table else {"name": "paper", "duration": 10.0}
     for key, value in table.items():
         kind = SCENARIO_KEYS[key]
         ok = isinstance(value, bool) if kind is bool else isinstance(value, kind) and not isinstance(value, bool)
@@ -346,16 +384,38 @@ def _scenario(table: dict[str, Any]) -> dict[str, Any]:
         if not ok or (kind is float and not math.isfinite(value)):
             raise SweepError(f"scenario.{key}: must be {kind.__name__}, got {value!r}")
         out[key] = value
+    if "flight" in out:
+        if "name" in table and table["name"] != "cued":
+            raise SweepError(f"scenario.name: a flight is cued, name = 'cued' (or none), got {table['name']!r}")
+        out["name"] = "cued"
+    elif out["name"] == "cued":
+        raise SweepError("scenario.flight: missing: a cued scenario needs the flight's CSV file")
     return out
+
+
+def _flight(scenario: dict[str, Any], folder: Path) -> Any:
+    """The flight record of a cued scenario, read on the client: workers need no file."""
+    if "flight" not in scenario:
+        return None
+    try:
+        from motionbase import cueing  # noqa: F401
+        from motionbase.flight import read_csv
+    except ImportError:
+        raise SweepError("scenario.flight: this motionbase has no motion cueing") from None
+    from motionbase.flight import FlightError
+
+    path = Path(scenario["flight"])
+    try:
+        return read_csv(path if path.is_absolute() else folder / path)
+    except FlightError as error:
+        raise SweepError(f"scenario.flight: {error}") from None
 
 
 def _trial(sweep: Sweep) -> dict[str, Any]:
     """A few control periods of the base run: checks the scenario and names the figures of merit."""
-    options = dict(sweep.scenario)
-    name = options.pop("name")
     periods = 4 / sweep.base.control.rate_hz
     try:
-        return simulate(sweep.base, name, **{**options, "duration": periods}).summary()
+        return _simulate(sweep, sweep.base, None, duration=periods).summary()
     except (TypeError, ValueError) as error:
         if isinstance(error, (ParameterError, WorkspaceError)):
             raise
@@ -826,6 +886,7 @@ def figure(frame: Any, sweep: Sweep, path: Path) -> Path:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
 
     metrics = list(sweep.plot) or list(sweep.metric_names[:4])
     ok = frame[frame["error"] == ""]
@@ -876,6 +937,7 @@ def figure(frame: Any, sweep: Sweep, path: Path) -> Path:
                 ax = flat[m * cols + d]
                 _, xscale = unit(x)
                 ax.scatter(xscale * ok[x], scale * ok[metric], s=4, alpha=0.4)
+                ax.xaxis.set_major_locator(MaxNLocator(5))
                 ax.set_xlabel(_label(x))
                 ax.set_ylabel(_label(metric))
                 ax.grid(alpha=0.3)
