@@ -29,8 +29,8 @@ setup(
     ext_modules=[
         Extension(
             "motionbase._kernels",
-            sources=["src/motionbase/_kernels.c", "generated/mb_kernels.c"],
-            include_dirs=["generated", numpy.get_include()],
+            sources=["src/motionbase/_kernels.c", "src/libmb/mb_runtime.c", "generated/mb_kernels.c"],
+            include_dirs=["generated", "src/libmb", numpy.get_include()],
             extra_compile_args=["-O3", "-std=c99", "-fno-math-errno", "-fvisibility=hidden"],  # portable: no -march=native
         )
     ],

@@ -14,18 +14,9 @@ from pathlib import Path
 
 import casadi as ca
 
-from model.factory import (
-    CONTROLLER_STATE_SIZE,
-    FK_TOLERANCE,
-    INFO_SIZE,
-    STATE_SIZE,
-    STATUS_COMMAND_LIMITED,
-    STATUS_CURRENT_LIMITED,
-    STATUS_FK_FAILED,
-    STATUS_VOLTAGE_LIMITED,
-    Model,
-)
-from model.layout import N_PARAMS, PARAM_LAYOUT
+from codegen import contract
+from model.factory import CONTROLLER_STATE_SIZE, FK_TOLERANCE, INFO_SIZE, STATE_SIZE, Model
+from model.layout import N_PARAMS, PARAM_LAYOUT, PARAM_OFFSETS
 
 ROOT = Path(__file__).resolve().parents[1]
 BASENAME = "mb_kernels"
@@ -44,8 +35,9 @@ SOURCE_BANNER = (
 )
 
 
-def layout_header() -> str:
-    """The parameter layout as C: sizes, offsets and the TOML key of every entry."""
+def layout_header(kernels: list[ca.Function]) -> str:
+    """The contract as C: sizes, offsets, status bits, modes, the kernel list and the parameter layout."""
+    sizes = {k: max(getattr(f, f"sz_{k}")() for f in kernels) for k in ("arg", "res", "iw", "w")}
     lines = [
         BANNER.rstrip(),
         "#ifndef MB_LAYOUT_H",
@@ -58,11 +50,34 @@ def layout_header() -> str:
         f"#define MB_N_PARAM_ENTRIES {len(PARAM_LAYOUT)}",
         f"#define MB_FK_TOLERANCE {FK_TOLERANCE!r}",
         "",
-        "/* status bits of the controller step, info[MB_INFO_SIZE - 1] */",
-        f"#define MB_STATUS_COMMAND_LIMITED {STATUS_COMMAND_LIMITED}",
-        f"#define MB_STATUS_FK_FAILED {STATUS_FK_FAILED}",
-        f"#define MB_STATUS_VOLTAGE_LIMITED {STATUS_VOLTAGE_LIMITED}",
-        f"#define MB_STATUS_CURRENT_LIMITED {STATUS_CURRENT_LIMITED}",
+        "/* the largest argument, result and work sizes of any kernel: buffers that fit them all */",
+        *(f"#define MB_MAX_SZ_{k.upper()} {v}" for k, v in sizes.items()),
+        "",
+        "/* status bits of a control period: X(NAME, name, bit) */",
+        "#define MB_STATUS_BITS(X) \\",
+        *(f"    X({n.upper()}, {n}, {bit}) /* {doc} */ \\" for n, bit, doc in contract.STATUS_BITS),
+        "",
+        *(f"#define MB_STATUS_{n.upper()} {bit}" for n, bit, _ in contract.STATUS_BITS),
+        "#define MB_STATUS_FAULTS (" + " | ".join(f"MB_STATUS_{n.upper()}" for n in contract.FAULT_BITS) + ")",
+        "",
+        "/* the supervisor's modes: X(NAME, name) */",
+        "#define MB_MODES(X) " + " ".join(f"X({m.upper()}, {m})" for m in contract.MODES),
+        "",
+        "/* the kernels in generated/mb_kernels.c: X(name, checks_outputs) (0: it reports failure itself) */",
+        "#define MB_KERNELS(X) \\",
+        *(
+            f"    X({f.name()[3:]}, {0 if f.name()[3:] in contract.REPORTS_OWN_FAILURE else 1}) \\"
+            for f in kernels
+        ),
+        "",
+        "/* offsets of the named parts of the controller state and of the step's info */",
+        *(f"#define MB_CSTATE_{n.upper()} {o}" for n, o, _ in contract.CONTROLLER_STATE_OFFSETS),
+        *(f"#define MB_INFO_{n.upper()} {o}" for n, o, _ in contract.INFO_OFFSETS),
+        "#define MB_CSTATE_PARTS(X) " + " ".join(f"X({n}, {o}, {z})" for n, o, z in contract.CONTROLLER_STATE_OFFSETS),
+        "#define MB_INFO_PARTS(X) " + " ".join(f"X({n}, {o}, {z})" for n, o, z in contract.INFO_OFFSETS),
+        "",
+        "/* the offset in p of every parameter (matrices row by row) */",
+        *(f"#define MB_P_{contract.c_name(key)} {PARAM_OFFSETS[key][0]}" for key, _, _ in PARAM_LAYOUT),
         "",
         "/* one entry per TOML key: key, number of rows, number of columns (matrices row by row) */",
         "typedef struct { const char *key; int rows; int cols; } mb_param_entry;",
@@ -75,13 +90,28 @@ def layout_header() -> str:
     return "\n".join(lines)
 
 
+def kernel_stub(kernels: list[ca.Function]) -> str:
+    """The binding's ``.pyi``: one method per kernel with its named inputs (p is the model's)."""
+    table = [
+        (f.name()[3:], [f.name_in(i) for i in range(f.n_in() - 1)], [f.name_out(i) for i in range(f.n_out())])
+        for f in kernels
+    ]
+    return contract.stub(table)
+
+
+# where each generated file lives in the repository
+DESTINATIONS = {"mb_kernels.c": "generated", "mb_kernels.h": "generated", "mb_layout.h": "generated"}
+DESTINATIONS["_kernels.pyi"] = "src/motionbase"
+
+
 def generate(out_dir: Path) -> list[Path]:
-    """Write ``mb_kernels.c``, ``mb_kernels.h`` and ``mb_layout.h`` into ``out_dir``."""
+    """Write ``mb_kernels.c``, ``mb_kernels.h``, ``mb_layout.h`` and ``_kernels.pyi`` into ``out_dir``."""
     out_dir.mkdir(parents=True, exist_ok=True)
     generator = ca.CodeGenerator(
         f"{BASENAME}.c", {"with_header": True, "casadi_real": "double", "casadi_int": "long long int"}
     )
-    for function in Model().kernels():
+    kernels = Model().kernels()
+    for function in kernels:
         generator.add(function)
     written = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -91,19 +121,24 @@ def generate(out_dir: Path) -> list[Path]:
             target = out_dir / name
             target.write_text((SOURCE_BANNER if name.endswith(".c") else BANNER) + text)
             written.append(target)
-    target = out_dir / "mb_layout.h"
-    target.write_text(layout_header())
-    written.append(target)
+    for name, text in (("mb_layout.h", layout_header(kernels)), ("_kernels.pyi", kernel_stub(kernels))):
+        target = out_dir / name
+        target.write_text(text)
+        written.append(target)
     return written
 
 
 def main() -> None:
-    """Command line: ``python -m codegen.generate [--out DIR]``."""
+    """Command line: ``python -m codegen.generate [--out DIR]`` (default: each file to its place)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, default=ROOT / "generated", help="output folder (default: generated/)")
+    parser.add_argument("--out", type=Path, help="write every file into this folder instead")
     args = parser.parse_args()
-    for path in generate(args.out):
-        print(f"wrote {path}")
+    with tempfile.TemporaryDirectory() as tmp:
+        for path in generate(args.out or Path(tmp)):
+            target = path if args.out else ROOT / DESTINATIONS[path.name] / path.name
+            if target != path:
+                target.write_bytes(path.read_bytes())
+            print(f"wrote {target}")
 
 
 if __name__ == "__main__":

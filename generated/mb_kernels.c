@@ -129,17 +129,17 @@ CASADI_SYMBOL_EXPORT int mb_kernels_casadi_int_size(void) { return (int) sizeof(
 CASADI_SYMBOL_EXPORT int mb_kernels_casadi_real_size(void) { return (int) sizeof(casadi_real); }
 
 static const casadi_int casadi_s0[3] = {3, 1, 1};
-static const casadi_int casadi_s1[3] = {68, 1, 1};
+static const casadi_int casadi_s1[3] = {81, 1, 1};
 static const casadi_int casadi_s2[3] = {3, 3, 1};
 static const casadi_int casadi_s3[3] = {1, 1, 1};
 static const casadi_int casadi_s4[3] = {9, 1, 1};
 static const casadi_int casadi_s5[3] = {18, 1, 1};
 static const casadi_int casadi_s6[3] = {11, 1, 1};
 
-static const casadi_real casadi_zeros[68] = 
+static const casadi_real casadi_zeros[81] = 
   {0.};
 
-/* mb_leg_lengths:(x[3],p[68])->(l[3]) */
+/* mb_leg_lengths:(x[3],p[81])->(l[3]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14;
@@ -320,7 +320,7 @@ CASADI_SYMBOL_EXPORT int mb_leg_lengths_work_bytes(casadi_int *sz_arg, casadi_in
   return 0;
 }
 
-/* mb_jacobian:(x[3],p[68])->(J[3x3]) */
+/* mb_jacobian:(x[3],p[81])->(J[3x3]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22;
@@ -613,7 +613,7 @@ CASADI_SYMBOL_EXPORT int mb_jacobian_work_bytes(casadi_int *sz_arg, casadi_int* 
   return 0;
 }
 
-/* mb_jacobian_rate:(x[3],xd[3],p[68])->(jdot_xd[3]) */
+/* mb_jacobian_rate:(x[3],xd[3],p[81])->(jdot_xd[3]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -1147,7 +1147,7 @@ CASADI_SYMBOL_EXPORT int mb_jacobian_rate_work_bytes(casadi_int *sz_arg, casadi_
   return 0;
 }
 
-/* mb_forward_kinematics:(l[3],guess[3],p[68])->(x[3],residual) */
+/* mb_forward_kinematics:(l[3],guess[3],p[81])->(x[3],residual) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -4287,7 +4287,7 @@ CASADI_SYMBOL_EXPORT int mb_forward_kinematics_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* mb_mass_matrix:(x[3],p[68])->(M[3x3]) */
+/* mb_mass_matrix:(x[3],p[81])->(M[3x3]) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -4509,7 +4509,7 @@ CASADI_SYMBOL_EXPORT int mb_mass_matrix_work_bytes(casadi_int *sz_arg, casadi_in
   return 0;
 }
 
-/* mb_bias:(x[3],xd[3],p[68])->(bias[3]) */
+/* mb_bias:(x[3],xd[3],p[81])->(bias[3]) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -5107,7 +5107,7 @@ CASADI_SYMBOL_EXPORT int mb_bias_work_bytes(casadi_int *sz_arg, casadi_int* sz_r
   return 0;
 }
 
-/* mb_leg_forces:(x[3],xd[3],xdd[3],p[68])->(F_a[3]) */
+/* mb_leg_forces:(x[3],xd[3],xdd[3],p[81])->(F_a[3]) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -5853,7 +5853,7 @@ CASADI_SYMBOL_EXPORT int mb_leg_forces_work_bytes(casadi_int *sz_arg, casadi_int
   return 0;
 }
 
-/* mb_motor_inverse_dynamics:(x[3],xd[3],xdd[3],p[68])->(i[3],v[3]) */
+/* mb_motor_inverse_dynamics:(x[3],xd[3],xdd[3],p[81])->(i[3],v[3]) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -6952,7 +6952,7 @@ CASADI_SYMBOL_EXPORT int mb_motor_inverse_dynamics_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* mb_plant_rhs:(state[9],v[3],p[68])->(state_dot[9]) */
+/* mb_plant_rhs:(state[9],v[3],p[81])->(state_dot[9]) */
 static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -8854,7 +8854,7 @@ CASADI_SYMBOL_EXPORT int mb_plant_rhs_work_bytes(casadi_int *sz_arg, casadi_int*
   return 0;
 }
 
-/* screw_force:(i0[9],i1[3],i2[68])->(o0[3]) */
+/* screw_force:(i0[9],i1[3],i2[81])->(o0[3]) */
 static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -9640,10 +9640,10 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   return 0;
 }
 
-/* mb_plant_step:(state[9],v[3],h,p[68])->(state_next[9],F_a[3]) */
+/* mb_plant_step:(state[9],v[3],h,p[81])->(state_next[9],F_a[3]) */
 static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i;
-  casadi_real **res1=res+2, *rr, w01, w02, *w03=w+198, *w05=w+201, w06, *w07=w+210, *w08=w+219, *w09=w+228, *w10=w+237;
+  casadi_real **res1=res+2, *rr, w01, w02, *w03=w+198, *w05=w+201, w06, *w07=w+210, *w08=w+219, *w09=w+228, *w10=w+237, *w11=w+243;
   const casadi_real **arg1=arg+4, *cr, *cs, *wr00, *wr04;
   /* #0: @0 = input[0][0] */
   wr00 = arg[0] ? arg[0] : casadi_zeros;
@@ -9715,18 +9715,32 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   for (i=0, rr=w07, cs=w07; i<9; ++i) (*rr++)  = (w02*(*cs++));
   /* #26: @7 = (@0+@7) */
   for (i=0, rr=w07, cr=wr00, cs=w07; i<9; ++i) (*rr++)  = ((*cr++)+(*cs++));
-  /* #27: output[0][0] = @7 */
-  casadi_copy(w07, 9, res[0]);
-  /* #28: @3 = @5[3:6] */
+  /* #27: @10 = @7[:6] */
+  for (rr=w10, cs=w07+0; cs!=w07+6; cs+=1) *rr++ = *cs;
+  /* #28: output[0][0] = @10 */
+  casadi_copy(w10, 6, res[0]);
+  /* #29: @3 = @7[6:9] */
+  for (rr=w03, cs=w07+6; cs!=w07+9; cs+=1) *rr++ = *cs;
+  /* #30: @2 = @4[61] */
+  w02 = wr04[61];
+  /* #31: @1 = (-@2) */
+  w01 = (- w02 );
+  /* #32: @3 = fmax(@3,@1) */
+  for (i=0, rr=w03, cr=w03; i<3; ++i) (*rr++)  = casadi_fmax((*cr++),w01);
+  /* #33: @3 = fmin(@3,@2) */
+  for (i=0, rr=w03, cr=w03; i<3; ++i) (*rr++)  = casadi_fmin((*cr++),w02);
+  /* #34: output[0][1] = @3 */
+  if (res[0]) casadi_copy(w03, 3, res[0]+6);
+  /* #35: @3 = @5[3:6] */
   for (rr=w03, cs=w05+3; cs!=w05+6; cs+=1) *rr++ = *cs;
-  /* #29: @10 = screw_force(@0, @3, @4) */
+  /* #36: @11 = screw_force(@0, @3, @4) */
   arg1[0]=wr00;
   arg1[1]=w03;
   arg1[2]=wr04;
-  res1[0]=w10;
+  res1[0]=w11;
   if (casadi_f10(arg1, res1, iw, w, 0)) return 1;
-  /* #30: output[1][0] = @10 */
-  casadi_copy(w10, 3, res[1]);
+  /* #37: output[1][0] = @11 */
+  casadi_copy(w11, 3, res[1]);
   return 0;
 }
 
@@ -9797,7 +9811,7 @@ CASADI_SYMBOL_EXPORT int mb_plant_step_work(casadi_int *sz_arg, casadi_int* sz_r
   if (sz_arg) *sz_arg = 7;
   if (sz_res) *sz_res = 3;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 240;
+  if (sz_w) *sz_w = 246;
   return 0;
 }
 
@@ -9805,11 +9819,11 @@ CASADI_SYMBOL_EXPORT int mb_plant_step_work_bytes(casadi_int *sz_arg, casadi_int
   if (sz_arg) *sz_arg = 7*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 3*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 240*sizeof(casadi_real);
+  if (sz_w) *sz_w = 246*sizeof(casadi_real);
   return 0;
 }
 
-/* mb_plant_outputs:(state[9],v[3],p[68])->(l[3],ld[3],F_a[3]) */
+/* mb_plant_outputs:(state[9],v[3],p[81])->(l[3],ld[3],F_a[3]) */
 static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -11681,7 +11695,7 @@ CASADI_SYMBOL_EXPORT int mb_plant_outputs_work_bytes(casadi_int *sz_arg, casadi_
   return 0;
 }
 
-/* mb_leg_sensors:(state[9],p[68])->(l[3],ld[3]) */
+/* mb_leg_sensors:(state[9],p[81])->(l[3],ld[3]) */
 static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -11992,7 +12006,7 @@ CASADI_SYMBOL_EXPORT int mb_leg_sensors_work_bytes(casadi_int *sz_arg, casadi_in
   return 0;
 }
 
-/* mb_controller_step:(l[3],ld[3],command[9],use_filter,controller_state[18],p[68])->(v[3],controller_state_next[18],info[11]) */
+/* mb_controller_step:(l[3],ld[3],command[9],use_filter,controller_state[18],p[81])->(v[3],controller_state_next[18],info[11]) */
 static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -13798,7 +13812,7 @@ CASADI_SYMBOL_EXPORT int mb_controller_step_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* mb_controller_step_joint:(l[3],ld[3],command[9],use_filter,controller_state[18],p[68])->(v[3],controller_state_next[18],info[11]) */
+/* mb_controller_step_joint:(l[3],ld[3],command[9],use_filter,controller_state[18],p[81])->(v[3],controller_state_next[18],info[11]) */
 static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -16112,7 +16126,7 @@ CASADI_SYMBOL_EXPORT int mb_controller_step_joint_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* mb_controller_step_pd:(l[3],ld[3],command[9],use_filter,controller_state[18],p[68])->(v[3],controller_state_next[18],info[11]) */
+/* mb_controller_step_pd:(l[3],ld[3],command[9],use_filter,controller_state[18],p[81])->(v[3],controller_state_next[18],info[11]) */
 static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;

@@ -3,18 +3,129 @@
 #ifndef MB_LAYOUT_H
 #define MB_LAYOUT_H
 
-#define MB_N_PARAMS 68
+#define MB_N_PARAMS 81
 #define MB_STATE_SIZE 9
 #define MB_CONTROLLER_STATE_SIZE 18
 #define MB_INFO_SIZE 11
-#define MB_N_PARAM_ENTRIES 39
+#define MB_N_PARAM_ENTRIES 44
 #define MB_FK_TOLERANCE 1e-09
 
-/* status bits of the controller step, info[MB_INFO_SIZE - 1] */
+/* the largest argument, result and work sizes of any kernel: buffers that fit them all */
+#define MB_MAX_SZ_ARG 7
+#define MB_MAX_SZ_RES 3
+#define MB_MAX_SZ_IW 0
+#define MB_MAX_SZ_W 339
+
+/* status bits of a control period: X(NAME, name, bit) */
+#define MB_STATUS_BITS(X) \
+    X(COMMAND_LIMITED, command_limited, 1) /* the controller clamped its command to the workspace (a backstop) */ \
+    X(FK_FAILED, fk_failed, 2) /* readings outside the strokes, or no pose found: motors shorted this period */ \
+    X(VOLTAGE_LIMITED, voltage_limited, 4) /* a voltage clipped at limits.voltage */ \
+    X(CURRENT_LIMITED, current_limited, 8) /* a current command clipped at limits.current */ \
+    X(SENSOR_FAULT, sensor_fault, 16) /* a reading lost or implausible, replaced by the command's leg plus the last tracking error */ \
+    X(SATURATION_FAULT, saturation_fault, 32) /* the drives saturated for longer than safety.saturation_time */ \
+    X(COMMAND_GOVERNED, command_governed, 64) /* the governor changed the command to keep it inside the workspace and [safety] */ \
+    X(COMMAND_INVALID, command_invalid, 128) /* a non-finite command, replaced by the last finite one */ \
+    X(STOPPING, stopping, 256) /* a controlled stop: the governed command brakes to rest */ \
+    X(PARKING, parking, 512) /* moving to safety.park_pose (or holding where it stopped) and settling there */ \
+    X(PARKED, parked, 1024) /* at rest after a stop, verified on trusted readings inside the workspace */ \
+    X(GOVERNOR_INFEASIBLE, governor_infeasible, 2048) /* no jerk kept the governed state viable (never expected: a bug if seen) */ \
+
 #define MB_STATUS_COMMAND_LIMITED 1
 #define MB_STATUS_FK_FAILED 2
 #define MB_STATUS_VOLTAGE_LIMITED 4
 #define MB_STATUS_CURRENT_LIMITED 8
+#define MB_STATUS_SENSOR_FAULT 16
+#define MB_STATUS_SATURATION_FAULT 32
+#define MB_STATUS_COMMAND_GOVERNED 64
+#define MB_STATUS_COMMAND_INVALID 128
+#define MB_STATUS_STOPPING 256
+#define MB_STATUS_PARKING 512
+#define MB_STATUS_PARKED 1024
+#define MB_STATUS_GOVERNOR_INFEASIBLE 2048
+#define MB_STATUS_FAULTS (MB_STATUS_SENSOR_FAULT | MB_STATUS_FK_FAILED | MB_STATUS_SATURATION_FAULT)
+
+/* the supervisor's modes: X(NAME, name) */
+#define MB_MODES(X) X(RUN, run) X(STOPPING, stopping) X(PARKING, parking) X(PARKED, parked)
+
+/* the kernels in generated/mb_kernels.c: X(name, checks_outputs) (0: it reports failure itself) */
+#define MB_KERNELS(X) \
+    X(leg_lengths, 1) \
+    X(jacobian, 1) \
+    X(jacobian_rate, 1) \
+    X(forward_kinematics, 0) \
+    X(mass_matrix, 1) \
+    X(bias, 1) \
+    X(leg_forces, 1) \
+    X(motor_inverse_dynamics, 1) \
+    X(plant_rhs, 1) \
+    X(plant_step, 1) \
+    X(plant_outputs, 1) \
+    X(leg_sensors, 1) \
+    X(controller_step, 1) \
+    X(controller_step_joint, 1) \
+    X(controller_step_pd, 1) \
+
+/* offsets of the named parts of the controller state and of the step's info */
+#define MB_CSTATE_X_HAT 0
+#define MB_CSTATE_XD_HAT 3
+#define MB_CSTATE_REFERENCE 6
+#define MB_CSTATE_FILTERED_RATE 9
+#define MB_CSTATE_FILTERED_ACCELERATION 12
+#define MB_CSTATE_CURRENT 15
+#define MB_INFO_X_HAT 0
+#define MB_INFO_XD_HAT 3
+#define MB_INFO_CURRENT 6
+#define MB_INFO_FK_RESIDUAL 9
+#define MB_INFO_STATUS 10
+#define MB_CSTATE_PARTS(X) X(x_hat, 0, 3) X(xd_hat, 3, 3) X(reference, 6, 3) X(filtered_rate, 9, 3) X(filtered_acceleration, 12, 3) X(current, 15, 3)
+#define MB_INFO_PARTS(X) X(x_hat, 0, 3) X(xd_hat, 3, 3) X(current, 6, 3) X(fk_residual, 9, 1) X(status, 10, 1)
+
+/* the offset in p of every parameter (matrices row by row) */
+#define MB_P_GRAVITY 0
+#define MB_P_PAYLOAD_MASS 1
+#define MB_P_PAYLOAD_INERTIA 2
+#define MB_P_PAYLOAD_COM_OFFSET 11
+#define MB_P_GEOMETRY_PLATFORM_JOINTS 14
+#define MB_P_GEOMETRY_BASE_JOINTS 23
+#define MB_P_GEOMETRY_LEG_LENGTH_MIN 32
+#define MB_P_GEOMETRY_LEG_LENGTH_MAX 33
+#define MB_P_SYNCHRONIZER_INERTIA_MASS 34
+#define MB_P_SYNCHRONIZER_GRAVITY_MASS 35
+#define MB_P_PNEUMATIC_FORCE 36
+#define MB_P_PNEUMATIC_DAMPING 37
+#define MB_P_PNEUMATIC_COULOMB 38
+#define MB_P_PNEUMATIC_COULOMB_SMOOTHING 39
+#define MB_P_LEGS_VISCOUS 40
+#define MB_P_LEGS_COULOMB 41
+#define MB_P_LEGS_COULOMB_SMOOTHING 42
+#define MB_P_LEGS_CYLINDER_MASS 43
+#define MB_P_LEGS_ROD_MASS 44
+#define MB_P_LEGS_CYLINDER_COM 45
+#define MB_P_LEGS_ROD_COM 46
+#define MB_P_LEGS_CYLINDER_INERTIA 47
+#define MB_P_LEGS_ROD_INERTIA 48
+#define MB_P_MOTOR_TORQUE_CONSTANT 49
+#define MB_P_MOTOR_RESISTANCE 50
+#define MB_P_MOTOR_INDUCTANCE 51
+#define MB_P_MOTOR_BACK_EMF 52
+#define MB_P_MOTOR_ROTOR_INERTIA 53
+#define MB_P_MOTOR_VISCOUS 54
+#define MB_P_MOTOR_SCREW_RATIO 55
+#define MB_P_CONTROL_NATURAL_FREQUENCY 56
+#define MB_P_CONTROL_DAMPING_RATIO 57
+#define MB_P_CONTROL_FILTER_HZ 58
+#define MB_P_CONTROL_RATE_HZ 59
+#define MB_P_LIMITS_VOLTAGE 60
+#define MB_P_LIMITS_CURRENT 61
+#define MB_P_WORKSPACE_HEAVE 62
+#define MB_P_WORKSPACE_ROLL 64
+#define MB_P_WORKSPACE_PITCH 66
+#define MB_P_SAFETY_VELOCITY 68
+#define MB_P_SAFETY_ACCELERATION 71
+#define MB_P_SAFETY_JERK 74
+#define MB_P_SAFETY_SATURATION_TIME 77
+#define MB_P_SAFETY_PARK_POSE 78
 
 /* one entry per TOML key: key, number of rows, number of columns (matrices row by row) */
 typedef struct { const char *key; int rows; int cols; } mb_param_entry;
@@ -58,6 +169,11 @@ static const mb_param_entry mb_param_layout[MB_N_PARAM_ENTRIES] = {
     {"workspace.heave", 2, 1},  /* 2 value(s) */
     {"workspace.roll", 2, 1},  /* 2 value(s) */
     {"workspace.pitch", 2, 1},  /* 2 value(s) */
+    {"safety.velocity", 3, 1},  /* 3 value(s) */
+    {"safety.acceleration", 3, 1},  /* 3 value(s) */
+    {"safety.jerk", 3, 1},  /* 3 value(s) */
+    {"safety.saturation_time", 1, 1},  /* 1 value(s) */
+    {"safety.park_pose", 3, 1},  /* 3 value(s) */
 };
 
 #endif /* MB_LAYOUT_H */

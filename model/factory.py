@@ -19,14 +19,23 @@ from dataclasses import dataclass
 import casadi as ca
 
 from model.geometry import CASADI, Parameters, Pose, bodies, cross, friction, potential_energy
-from model.layout import N_PARAMS
+from model.layout import N_PARAMS, PARAM_OFFSETS
 
 FK_ITERATIONS = 12  # cold start: Newton converges quadratically well within this
 FK_WARM_ITERATIONS = 1  # warm start from the previous period, predicted by x̂ + T x̂̇ (error ~ T² ẍ/2)
 STATE_SIZE = 9  # plant state [x, ẋ, i]
-# controller state: [x̂, x̂̇, command at k−1, filtered rate, filtered acceleration, i* at k−1]
-CONTROLLER_STATE_SIZE = 18
-INFO_SIZE = 11  # controller diagnostics: [x̂, x̂̇, i*, FK residual, status]
+# the controller state and the diagnostics of a step, named parts in order (name, size)
+CONTROLLER_STATE_LAYOUT = (
+    ("x_hat", 3),  # the pose estimate x̂ from forward kinematics
+    ("xd_hat", 3),  # x̂̇ = J⁻¹ l̇
+    ("reference", 3),  # the command (or its leg lengths, in joint space) at k − 1
+    ("filtered_rate", 3),  # the derivative filter's outputs at k − 1
+    ("filtered_acceleration", 3),
+    ("current", 3),  # i* at k − 1
+)
+INFO_LAYOUT = (("x_hat", 3), ("xd_hat", 3), ("current", 3), ("fk_residual", 1), ("status", 1))
+CONTROLLER_STATE_SIZE = sum(size for _, size in CONTROLLER_STATE_LAYOUT)
+INFO_SIZE = sum(size for _, size in INFO_LAYOUT)
 FK_TOLERANCE = 1e-9  # m: the largest forward-kinematics residual the controller trusts
 NO_POSE = 1e300  # the residual reported when forward kinematics produced no number at all
 # status bits of the controller step (info[10])
@@ -211,10 +220,15 @@ class Model:
         k2 = self.plant_rhs(xs + hs / 2 * k1, vs, ps)
         k3 = self.plant_rhs(xs + hs / 2 * k2, vs, ps)
         k4 = self.plant_rhs(xs + hs * k3, vs, ps)
+        stepped = xs + hs / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        # the drive's current loop holds |i| <= i_max: the right-hand side stops di at the limit, and
+        # the step must not carry the current past it between its stages
+        i_limit = ps[PARAM_OFFSETS["limits.current"][0]]
+        stepped = ca.vertcat(stepped[0:6], ca.fmin(ca.fmax(stepped[6:9], -i_limit), i_limit))
         self.plant_step = ca.Function(
             "mb_plant_step",
             [xs, vs, hs, ps],
-            [xs + hs / 6 * (k1 + 2 * k2 + 2 * k3 + k4), screw_force(xs, k1[3:6], ps)],  # F_a from the first stage
+            [stepped, screw_force(xs, k1[3:6], ps)],  # F_a from the first stage
             ["state", "v", "h", "p"],
             ["state_next", "F_a"],
         )  # classical Runge-Kutta 4 with the voltage held over the step (zero-order hold)

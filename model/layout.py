@@ -50,6 +50,12 @@ PARAM_LAYOUT: tuple[tuple[str, tuple[int, ...], str], ...] = (
     ("workspace.heave", (2,), "z_ws"),
     ("workspace.roll", (2,), "phi_ws"),
     ("workspace.pitch", (2,), "theta_ws"),
+    # read by the C runtime only (src/libmb/): the command governor, the stop and the park
+    ("safety.velocity", (3,), "v_gov"),
+    ("safety.acceleration", (3,), "a_gov"),
+    ("safety.jerk", (3,), "j_gov"),
+    ("safety.saturation_time", (), "t_sat"),
+    ("safety.park_pose", (3,), "x_park"),
 )
 
 

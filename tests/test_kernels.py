@@ -78,17 +78,17 @@ def test_compiled_equals_casadi_equals_sympy(name, platform, params, p, model, r
 
 
 def test_generated_code_is_current(tmp_path):
-    from codegen.generate import generate
+    from codegen.generate import DESTINATIONS, generate
 
     for fresh in generate(tmp_path):
-        committed = ROOT / "generated" / fresh.name
-        assert committed.exists(), f"generated/{fresh.name} is missing: run `make codegen`"
+        committed = ROOT / DESTINATIONS[fresh.name] / fresh.name
+        assert committed.exists(), f"{committed} is missing: run `make codegen`"
         new, old = fresh.read_text(), committed.read_text()
         if new != old:
             diff = "".join(
                 list(difflib.unified_diff(old.splitlines(True), new.splitlines(True), str(committed), "fresh"))[:60]
             )
-            pytest.fail(f"generated/{fresh.name} is stale: run `make codegen`\n{diff}")
+            pytest.fail(f"{committed} is stale: run `make codegen`\n{diff}")
 
 
 def test_codegen_is_deterministic(tmp_path):

@@ -1,9 +1,11 @@
-/* motionbase._kernels: the CPython binding of the generated C kernels (generated/).
+/* motionbase._kernels: the CPython binding of the generated kernels (generated/) and of the
+ * supervised loop (src/libmb/).
  *
- * Hand-written and deliberately thin. A `Model` holds one parameter vector and the work
- * buffers of every kernel; each method checks its arrays once (type, shape, finiteness),
- * then calls the CasADi-generated function per row, writing into preallocated outputs.
- * Inputs are vectors of fixed length, given alone (n,) or as a batch (N, n).
+ * Hand-written and deliberately thin: argument checks and arrays only. A `Model` holds one
+ * parameter vector and the work buffers of every kernel; each method checks its arrays once
+ * (type, shape, finiteness), then calls the CasADi-generated function per row, writing into
+ * preallocated outputs. Inputs are vectors of fixed length, given alone (n,) or as a batch
+ * (N, n). `Model.simulate` runs libmb's loop on the simulated plant without the GIL.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -16,8 +18,9 @@
 
 #include "mb_kernels.h"
 #include "mb_layout.h"
+#include "mb_runtime.h"
 
-#define MAX_IO 16 /* bound on any kernel's argument and result slots, checked at import */
+#define MAX_IO (MB_MAX_SZ_ARG > MB_MAX_SZ_RES ? MB_MAX_SZ_ARG : MB_MAX_SZ_RES) /* slots of any kernel */
 
 typedef int (*kernel_fn)(const casadi_real **, casadi_real **, casadi_int *, casadi_real *, int);
 typedef int (*work_fn)(casadi_int *, casadi_int *, casadi_int *, casadi_int *);
@@ -35,24 +38,14 @@ typedef struct {
     int check_outputs; /* 0 where an output reports failure itself (forward kinematics) */
 } kernel_def;
 
-#define KERNEL(n, check)                                                                        \
+#define KERNEL_DEF(n, check)                                                                    \
     {#n, mb_##n, mb_##n##_work, mb_##n##_sparsity_in, mb_##n##_sparsity_out, mb_##n##_n_in,     \
-     mb_##n##_n_out, mb_##n##_name_in, mb_##n##_name_out, check}
+     mb_##n##_n_out, mb_##n##_name_in, mb_##n##_name_out, check},
+#define KERNEL_INDEX(n, check) K_##n,
 
-enum {
-    K_LEG_LENGTHS, K_JACOBIAN, K_JACOBIAN_RATE, K_FORWARD_KINEMATICS, K_MASS_MATRIX, K_BIAS,
-    K_LEG_FORCES, K_MOTOR_INVERSE_DYNAMICS, K_PLANT_RHS, K_PLANT_STEP, K_PLANT_OUTPUTS,
-    K_LEG_SENSORS, K_CONTROLLER_STEP, K_CONTROLLER_STEP_JOINT, K_CONTROLLER_STEP_PD, N_KERNELS
-};
+enum { MB_KERNELS(KERNEL_INDEX) N_KERNELS };
 
-static const kernel_def KERNELS[N_KERNELS] = {
-    KERNEL(leg_lengths, 1),          KERNEL(jacobian, 1),          KERNEL(jacobian_rate, 1),
-    KERNEL(forward_kinematics, 0),   KERNEL(mass_matrix, 1),       KERNEL(bias, 1),
-    KERNEL(leg_forces, 1),           KERNEL(motor_inverse_dynamics, 1),
-    KERNEL(plant_rhs, 1),            KERNEL(plant_step, 1),        KERNEL(plant_outputs, 1),
-    KERNEL(leg_sensors, 1),          KERNEL(controller_step, 1),   KERNEL(controller_step_joint, 1),
-    KERNEL(controller_step_pd, 1),
-};
+static const kernel_def KERNELS[N_KERNELS] = {MB_KERNELS(KERNEL_DEF)};
 
 /* Shape of a kernel argument: rows x cols of the CasADi sparsity (always dense here). */
 static void io_shape(sparsity_fn sp, casadi_int i, npy_intp *rows, npy_intp *cols) {
@@ -290,26 +283,12 @@ done:
     return result;
 }
 
-#define METHOD(name, index)                                                                         \
+#define METHOD(name, check)                                                                         \
     static PyObject *model_##name(PyObject *self, PyObject *const *args, Py_ssize_t nargs,          \
                                   PyObject *kwnames) {                                             \
-        return call_kernel((ModelObject *)self, index, args, nargs, kwnames);                       \
+        return call_kernel((ModelObject *)self, K_##name, args, nargs, kwnames);                    \
     }
-METHOD(leg_lengths, K_LEG_LENGTHS)
-METHOD(jacobian, K_JACOBIAN)
-METHOD(jacobian_rate, K_JACOBIAN_RATE)
-METHOD(forward_kinematics, K_FORWARD_KINEMATICS)
-METHOD(mass_matrix, K_MASS_MATRIX)
-METHOD(bias, K_BIAS)
-METHOD(leg_forces, K_LEG_FORCES)
-METHOD(motor_inverse_dynamics, K_MOTOR_INVERSE_DYNAMICS)
-METHOD(plant_rhs, K_PLANT_RHS)
-METHOD(plant_step, K_PLANT_STEP)
-METHOD(plant_outputs, K_PLANT_OUTPUTS)
-METHOD(leg_sensors, K_LEG_SENSORS)
-METHOD(controller_step, K_CONTROLLER_STEP)
-METHOD(controller_step_joint, K_CONTROLLER_STEP_JOINT)
-METHOD(controller_step_pd, K_CONTROLLER_STEP_PD)
+MB_KERNELS(METHOD)
 
 static int model_init(PyObject *self_obj, PyObject *args, PyObject *kwargs) {
     ModelObject *self = (ModelObject *)self_obj;
@@ -361,254 +340,138 @@ static PyObject *copy_vector(const double *values, npy_intp n) {
 }
 
 
-/* -- the closed loop ---------------------------------------------------------------------- */
+/* -- the closed loop: libmb's supervised loop on the simulated plant ----------------------- */
 
-static const int CONTROLLERS[] = {K_CONTROLLER_STEP, K_CONTROLLER_STEP_JOINT, K_CONTROLLER_STEP_PD};
-static const char *const CONTROLLER_NAMES[] = {"operational", "joint", "pd", NULL};
+static const char *const CONTROLLER_NAMES[] = {"operational", "joint", "pd", NULL}; /* mb_controller_kind */
 
-/* Offset of a scalar parameter in p, by its TOML key; -1 if absent. */
-static int param_offset(const char *key) {
-    int offset = 0;
-    for (int k = 0; k < MB_N_PARAM_ENTRIES; ++k) {
-        if (strcmp(mb_param_layout[k].key, key) == 0) return offset;
-        offset += mb_param_layout[k].rows * mb_param_layout[k].cols;
-    }
+static int controller_kind(const char *name, const char *who) {
+    for (int c = 0; CONTROLLER_NAMES[c] != NULL; ++c)
+        if (strcmp(name, CONTROLLER_NAMES[c]) == 0) return c;
+    PyErr_Format(PyExc_ValueError, "%s: controller must be 'operational', 'joint' or 'pd', got '%s'", who, name);
     return -1;
 }
 
-/* Call kernel k. CasADi functions use the argument and result slots past their own inputs and
- * outputs as scratch (mb_plant_step calls mb_plant_rhs): hand them MAX_IO slots of each. */
-static int call(int k, const double **arg, double **res, casadi_int *iw, double *w) {
-    const double *arg_slots[MAX_IO] = {NULL};
-    double *res_slots[MAX_IO] = {NULL};
-    memcpy(arg_slots, arg, sizeof(*arg) * (size_t)KERNELS[k].n_in());
-    memcpy(res_slots, res, sizeof(*res) * (size_t)KERNELS[k].n_out());
-    return KERNELS[k].fn(arg_slots, res_slots, iw, w, 0);
-}
-
-/* status bits the closed loop adds to the controller's */
-#define STATUS_SENSOR_FAULT 16     /* a non-finite sensor, replaced by the last good one extrapolated */
-#define STATUS_SATURATION_FAULT 32 /* drive saturation for longer than the allowed time */
-
-/* The rows recorded at each control period k, before the plant advances. */
-typedef struct {
-    double *state, *voltage, *force, *lengths, *rates, *info;
-} trace;
-
-/* What carries over from one stretch of the loop to the next. */
-typedef struct {
-    double state[MB_STATE_SIZE], cstate[MB_CONTROLLER_STATE_SIZE];
-    double last_l[3], last_ld[3]; /* the last finite sensor readings */
-    long saturated;               /* consecutive periods in saturation */
-} loop_state;
-
-/* Run control periods k0..n-1: sensors (plus `sensor_faults`, may be NULL), controller (zero-order
- * hold), `substeps` RK4 steps of the plant. Stops after the first period whose status meets
- * `stop_mask` (returns k + 1, *fault = status) or whose state went non-finite (returns -1 - k). */
-static npy_intp closed_loop(const double *p, const double *plant_p, int controller, int substeps, npy_intp k0,
-                            npy_intp n, const double *commands, const double *sensor_faults, double use_filter,
-                            int stop_mask, long saturation_periods, loop_state *ls, trace out, int *fault,
-                            casadi_int *iw, double *w) {
-    const double period = 1.0 / p[param_offset("control.rate_hz")], h = period / substeps;
-    double l[3], ld[3], v[3], info[MB_INFO_SIZE], next[MB_CONTROLLER_STATE_SIZE], stepped[MB_STATE_SIZE];
-    *fault = 0;
-    for (npy_intp k = k0; k < n; ++k) {
-        const double *sensor_arg[] = {ls->state, plant_p};
-        double *sensor_res[] = {l, ld};
-        call(K_LEG_SENSORS, sensor_arg, sensor_res, iw, w);
-        if (sensor_faults != NULL)
-            for (int j = 0; j < 3; ++j) {
-                l[j] += sensor_faults[6 * k + j];
-                ld[j] += sensor_faults[6 * k + 3 + j];
-            }
-        int status = 0;
-        for (int j = 0; j < 3; ++j) { /* never hand a NaN to the controller: a lost leg's last good */
-            if (!isfinite(l[j]) || !isfinite(ld[j])) { /* reading, extrapolated */
-                l[j] = ls->last_l[j] + period * ls->last_ld[j];
-                ld[j] = ls->last_ld[j];
-                status |= STATUS_SENSOR_FAULT;
-            }
-        }
-        const double *ctrl_arg[] = {l, ld, commands + 9 * k, &use_filter, ls->cstate, p};
-        double *ctrl_res[] = {v, next, info};
-        call(controller, ctrl_arg, ctrl_res, iw, w);
-        if ((int)info[MB_INFO_SIZE - 1] & MB_STATUS_FK_FAILED) {
-            /* the warm start lost the pose: full Newton iterations from the prediction */
-            double guess[3], pose[3], residual;
-            for (int j = 0; j < 3; ++j) guess[j] = ls->cstate[j] + period * ls->cstate[3 + j];
-            const double *fk_arg[] = {l, guess, p};
-            double *fk_res[] = {pose, &residual};
-            call(K_FORWARD_KINEMATICS, fk_arg, fk_res, iw, w);
-            if (status == 0 && residual <= MB_FK_TOLERANCE) { /* found: restart the estimate there */
-                for (int j = 0; j < 3; ++j) ls->cstate[j] = pose[j] - period * ls->cstate[3 + j];
-            } else { /* readings no pose has: treat them as lost, and use the last good ones */
-                for (int j = 0; j < 3; ++j) {
-                    l[j] = ls->last_l[j] + period * ls->last_ld[j];
-                    ld[j] = ls->last_ld[j];
-                }
-                status |= STATUS_SENSOR_FAULT | MB_STATUS_FK_FAILED;
-            }
-            call(controller, ctrl_arg, ctrl_res, iw, w); /* the period again */
-        }
-        memcpy(ls->last_l, l, sizeof l); /* good readings, or their substitutes */
-        memcpy(ls->last_ld, ld, sizeof ld);
-        memcpy(ls->cstate, next, sizeof next);
-        status |= (int)info[MB_INFO_SIZE - 1];
-        ls->saturated = (status & (MB_STATUS_VOLTAGE_LIMITED | MB_STATUS_CURRENT_LIMITED)) ? ls->saturated + 1 : 0;
-        if (ls->saturated > saturation_periods) status |= STATUS_SATURATION_FAULT;
-        info[MB_INFO_SIZE - 1] = status;
-        memcpy(out.state + MB_STATE_SIZE * k, ls->state, sizeof stepped);
-        memcpy(out.voltage + 3 * k, v, sizeof v);
-        memcpy(out.lengths + 3 * k, l, sizeof l);
-        memcpy(out.rates + 3 * k, ld, sizeof ld);
-        memcpy(out.info + MB_INFO_SIZE * k, info, sizeof info);
-        for (int s = 0; s < substeps; ++s) {
-            const double *step_arg[] = {ls->state, v, &h, plant_p};
-            double force[3];
-            double *step_res[] = {stepped, s == 0 ? out.force + 3 * k : force}; /* F_a at the period's start */
-            call(K_PLANT_STEP, step_arg, step_res, iw, w);
-            memcpy(ls->state, stepped, sizeof stepped);
-        }
-        if (!all_finite(ls->state, MB_STATE_SIZE) || !all_finite(v, 3)) return -1 - k;
-        if (status & stop_mask) {
-            *fault = status;
-            return k + 1;
-        }
-    }
-    return n;
-}
-
-static PyArrayObject *vector_argument(PyObject *obj, npy_intp n, const char *arg) {
-    PyArrayObject *a = as_float64(obj, "simulate", arg);
+static PyArrayObject *vector_argument(PyObject *obj, npy_intp n, const char *who, const char *arg) {
+    PyArrayObject *a = as_float64(obj, who, arg);
     if (a == NULL) return NULL;
-    if (PyArray_NDIM(a) != 1 || PyArray_DIMS(a)[0] != n || check_finite(a, "simulate", arg) < 0) {
-        if (!PyErr_Occurred())
-            PyErr_Format(PyExc_ValueError, "simulate: %s must have shape (%zd,)", arg, (Py_ssize_t)n);
+    if (PyArray_NDIM(a) != 1 || PyArray_DIMS(a)[0] != n || check_finite(a, who, arg) < 0) {
+        if (!PyErr_Occurred()) PyErr_Format(PyExc_ValueError, "%s: %s must have shape (%zd,)", who, arg, (Py_ssize_t)n);
         Py_DECREF(a);
         return NULL;
     }
     return a;
 }
 
+/* rows (n, width) of float64, C-contiguous: the commands and the sensor faults */
+static PyArrayObject *rows_argument(PyObject *obj, npy_intp width, const char *arg, npy_intp *n) {
+    PyArrayObject *a = as_float64(obj, "simulate", arg);
+    if (a == NULL) return NULL;
+    if (PyArray_NDIM(a) != 2 || PyArray_DIMS(a)[1] != width || (*n >= 0 && PyArray_DIMS(a)[0] != *n)) {
+        PyErr_Format(PyExc_ValueError, "simulate: %s must have shape (N, %zd)%s", arg, (Py_ssize_t)width,
+                     *n >= 0 ? " with N the commands' rows" : "");
+        Py_DECREF(a);
+        return NULL;
+    }
+    *n = PyArray_DIMS(a)[0];
+    return a;
+}
+
+static const char *const LOOP_ERRORS[] = {"", "an unknown controller or a NaN parameter",
+                                          "the initial sensor readings have no pose",
+                                          "the governor's start is not finite, or outside the workspace on a start on it"};
+
 static PyObject *model_simulate(PyObject *self_obj, PyObject *args, PyObject *kwargs) {
-    static char *keywords[] = {"controller", "state", "controller_state", "commands", "use_filter", "substeps",
-                               "plant", "sensor_faults", "stop_mask", "saturation_periods", "start", "loop", NULL};
+    static char *keywords[] = {"controller", "state", "governor", "commands", "use_filter", "substeps", "plant",
+                               "sensor_faults", "stop_mask", "park_at", "extra", "on_trajectory",
+                               "hold_after_stop", NULL};
     const char *controller_name;
-    PyObject *state_obj, *cstate_obj, *commands_obj, *plant_obj = NULL, *faults_obj = Py_None, *loop_obj = Py_None;
-    int use_filter, substeps, stop_mask = 0;
-    long saturation_periods = LONG_MAX;
-    Py_ssize_t start = 0;
-    if (!PyArg_ParseTupleAndKeywords(args, kwargs, "sOOOpi|O!OilnO:simulate", keywords, &controller_name, &state_obj,
-                                     &cstate_obj, &commands_obj, &use_filter, &substeps, &ModelType, &plant_obj,
-                                     &faults_obj, &stop_mask, &saturation_periods, &start, &loop_obj))
+    PyObject *state_obj, *governor_obj, *commands_obj, *plant_obj = NULL, *faults_obj = Py_None;
+    int use_filter, substeps, stop_mask = 0, on_trajectory = 0, hold = 0;
+    Py_ssize_t park_at = -1, extra = 0;
+    if (!PyArg_ParseTupleAndKeywords(args, kwargs, "sOOOpi|O!Oinnpp:simulate", keywords, &controller_name, &state_obj,
+                                     &governor_obj, &commands_obj, &use_filter, &substeps, &ModelType, &plant_obj,
+                                     &faults_obj, &stop_mask, &park_at, &extra, &on_trajectory, &hold))
         return NULL;
-    int controller = -1;
-    for (int c = 0; CONTROLLER_NAMES[c] != NULL; ++c)
-        if (strcmp(controller_name, CONTROLLER_NAMES[c]) == 0) controller = CONTROLLERS[c];
-    if (controller < 0) {
-        PyErr_Format(PyExc_ValueError, "simulate: controller must be 'operational', 'joint' or 'pd', got %R",
-                     PyTuple_GET_ITEM(args, 0));
+    int controller = controller_kind(controller_name, "simulate");
+    if (controller < 0) return NULL;
+    if (substeps < 1 || extra < 0) {
+        PyErr_SetString(PyExc_ValueError, "simulate: substeps must be >= 1 and extra >= 0");
         return NULL;
     }
-    if (substeps < 1 || saturation_periods < 0) {
-        PyErr_SetString(PyExc_ValueError, "simulate: substeps must be >= 1 and saturation_periods >= 0");
-        return NULL;
-    }
-    PyArrayObject *state0 = NULL, *cstate0 = NULL, *commands = NULL, *faults = NULL;
-    PyObject *result = NULL, *arrays_obj = NULL;
-    PyArrayObject *arrays[6] = {NULL};
-    double *w = NULL;
-    casadi_int *iw = NULL;
-    if ((state0 = vector_argument(state_obj, MB_STATE_SIZE, "state")) == NULL) goto done;
-    if ((cstate0 = vector_argument(cstate_obj, MB_CONTROLLER_STATE_SIZE, "controller_state")) == NULL) goto done;
-    if ((commands = as_float64(commands_obj, "simulate", "commands")) == NULL) goto done;
-    if (PyArray_NDIM(commands) != 2 || PyArray_DIMS(commands)[1] != 9) {
-        PyErr_SetString(PyExc_ValueError, "simulate: commands must have shape (N, 9): x_c, xd_c, xdd_c per period");
-        goto done;
-    }
-    if (check_finite(commands, "simulate", "commands") < 0) goto done;
-    const npy_intp n = PyArray_DIMS(commands)[0];
-    if (start < 0 || start > n) {
-        PyErr_SetString(PyExc_ValueError, "simulate: start must lie within the commands");
-        goto done;
-    }
-    if (faults_obj != Py_None) { /* NaN allowed: that is the fault */
-        if ((faults = as_float64(faults_obj, "simulate", "sensor_faults")) == NULL) goto done;
-        if (PyArray_NDIM(faults) != 2 || PyArray_DIMS(faults)[0] != n || PyArray_DIMS(faults)[1] != 6) {
-            PyErr_SetString(PyExc_ValueError, "simulate: sensor_faults must have shape (N, 6): added to l, ld");
-            goto done;
-        }
-    }
-    /* the recording: new arrays, or those of an earlier stretch of the same run (`loop`) */
-    static const char *const names[6] = {"state", "voltage", "force", "lengths", "rates", "info"};
-    const npy_intp widths[6] = {MB_STATE_SIZE, 3, 3, 3, 3, MB_INFO_SIZE};
-    for (int a = 0; a < 6; ++a) {
-        if (loop_obj != Py_None) {
-            PyObject *given = PyDict_Check(loop_obj) ? PyDict_GetItemString(loop_obj, names[a]) : NULL;
-            if (given == NULL || !PyArray_Check(given) || PyArray_TYPE((PyArrayObject *)given) != NPY_DOUBLE ||
-                PyArray_NDIM((PyArrayObject *)given) != 2 || PyArray_DIMS((PyArrayObject *)given)[0] != n ||
-                PyArray_DIMS((PyArrayObject *)given)[1] != widths[a] ||
-                !PyArray_IS_C_CONTIGUOUS((PyArrayObject *)given)) {
-                PyErr_Format(PyExc_ValueError, "simulate: loop must be the dict an earlier call returned (%s)",
-                             names[a]);
-                goto done;
-            }
-            Py_INCREF(given);
-            arrays[a] = (PyArrayObject *)given;
-        } else {
-            npy_intp dims[2] = {n, widths[a]};
-            if ((arrays[a] = (PyArrayObject *)PyArray_SimpleNew(2, dims, NPY_DOUBLE)) == NULL) goto done;
-        }
-    }
-    casadi_int sz_iw, sz_w = max_work(&sz_iw);
-    w = PyMem_RawCalloc((size_t)sz_w + 1, sizeof(double)); /* own buffers: runs may share a Model across threads */
-    iw = PyMem_RawCalloc((size_t)sz_iw + 1, sizeof(casadi_int));
-    if (w == NULL || iw == NULL) {
+    PyArrayObject *state0 = NULL, *governor = NULL, *commands = NULL, *faults = NULL, *arrays[7] = {NULL};
+    PyObject *result = NULL;
+    mb_loop *loop = PyMem_RawMalloc(sizeof *loop); /* own buffers: runs may share a Model across threads */
+    mb_plant *plant = PyMem_RawMalloc(sizeof *plant);
+    npy_intp n = -1;
+    if (loop == NULL || plant == NULL) {
         PyErr_NoMemory();
         goto done;
     }
-    loop_state ls = {.saturated = 0};
-    memcpy(ls.state, PyArray_DATA(state0), sizeof ls.state);
-    memcpy(ls.cstate, PyArray_DATA(cstate0), sizeof ls.cstate);
-    {
-        const double *sensor_arg[] = {ls.state, plant_obj == NULL ? ((ModelObject *)self_obj)->p
-                                                                  : ((ModelObject *)plant_obj)->p};
-        double *sensor_res[] = {ls.last_l, ls.last_ld};
-        call(K_LEG_SENSORS, sensor_arg, sensor_res, iw, w);
-    }
-    trace out = {PyArray_DATA(arrays[0]), PyArray_DATA(arrays[1]), PyArray_DATA(arrays[2]),
-                 PyArray_DATA(arrays[3]), PyArray_DATA(arrays[4]), PyArray_DATA(arrays[5])};
-    npy_intp reached;
-    int fault;
-    const double *cmd = PyArray_DATA(commands);
-    const double *sf = faults == NULL ? NULL : PyArray_DATA(faults);
-    const double *p = ((ModelObject *)self_obj)->p;
-    const double *plant_p = plant_obj == NULL ? p : ((ModelObject *)plant_obj)->p; /* the plant may differ */
-    Py_BEGIN_ALLOW_THREADS
-    reached = closed_loop(p, plant_p, controller, substeps, start, n, cmd, sf, use_filter ? 1.0 : 0.0, stop_mask,
-                          saturation_periods, &ls, out, &fault, iw, w);
-    Py_END_ALLOW_THREADS
-    if (reached < 0) {
-        PyErr_Format(PyExc_FloatingPointError, "simulate: the closed loop diverged (non-finite state) at period %zd",
-                     (Py_ssize_t)(-1 - reached));
+    if ((state0 = vector_argument(state_obj, MB_STATE_SIZE, "simulate", "state")) == NULL) goto done;
+    if (governor_obj != Py_None &&
+        (governor = vector_argument(governor_obj, 9, "simulate", "governor")) == NULL)
+        goto done;
+    if ((commands = rows_argument(commands_obj, 9, "commands", &n)) == NULL) goto done;
+    if (n < 1) {
+        PyErr_SetString(PyExc_ValueError, "simulate: commands must have at least one row");
         goto done;
     }
-    arrays_obj = Py_BuildValue("{sOsOsOsOsOsO}", "state", arrays[0], "voltage", arrays[1], "force", arrays[2],
-                               "lengths", arrays[3], "rates", arrays[4], "info", arrays[5]);
-    if (arrays_obj == NULL) goto done;
-    PyObject *final_state = copy_vector(ls.state, MB_STATE_SIZE);
-    PyObject *final_cstate = copy_vector(ls.cstate, MB_CONTROLLER_STATE_SIZE);
-    result = Py_BuildValue("{sOsnsisNsN}", "arrays", arrays_obj, "periods", (Py_ssize_t)reached, "fault", fault,
-                           "state", final_state, "controller_state", final_cstate);
+    /* sensor faults: offsets added to l, ld per period; NaN is a lost reading */
+    if (faults_obj != Py_None && (faults = rows_argument(faults_obj, 6, "sensor_faults", &n)) == NULL) goto done;
+    static const char *const names[] = {"state", "voltage", "force", "lengths", "rates", "info", "command"};
+    static const npy_intp widths[] = {MB_STATE_SIZE, 3, 3, 3, 3, MB_INFO_SIZE, 9};
+    for (int k = 0; k < 7; ++k) {
+        npy_intp dims[2] = {n + extra, widths[k]};
+        if ((arrays[k] = (PyArrayObject *)PyArray_SimpleNew(2, dims, NPY_DOUBLE)) == NULL) goto done;
+    }
+    const double *p = ((ModelObject *)self_obj)->p;
+    memcpy(plant->p, plant_obj == NULL ? p : ((ModelObject *)plant_obj)->p, sizeof plant->p); /* may differ */
+    memcpy(plant->state, PyArray_DATA(state0), sizeof plant->state);
+    plant->substeps = substeps;
+    double l[3], ld[3];
+    mb_plant_sensors(plant, l, ld);
+    int error = mb_loop_init(loop, p, controller, use_filter, stop_mask, l, ld,
+                             governor == NULL ? NULL : PyArray_DATA(governor), on_trajectory);
+    if (error != MB_OK) {
+        PyErr_Format(PyExc_ValueError, "simulate: %s", LOOP_ERRORS[-error]);
+        goto done;
+    }
+    loop->hold_after_stop = hold;
+    mb_trace trace = {PyArray_DATA(arrays[0]), PyArray_DATA(arrays[1]), PyArray_DATA(arrays[2]),
+                      PyArray_DATA(arrays[3]), PyArray_DATA(arrays[4]), PyArray_DATA(arrays[5]),
+                      PyArray_DATA(arrays[6])};
+    long reached;
+    const double *cmd = PyArray_DATA(commands), *sf = faults == NULL ? NULL : PyArray_DATA(faults);
+    Py_BEGIN_ALLOW_THREADS
+    reached = mb_run(loop, plant, (long)n, cmd, sf, (long)park_at, (long)extra, trace, NULL);
+    Py_END_ALLOW_THREADS
+    if (reached < 0) {
+        PyErr_Format(PyExc_FloatingPointError, "simulate: the closed loop diverged (non-finite state) at period %ld",
+                     -1 - reached);
+        goto done;
+    }
+    PyObject *trimmed = PyDict_New();
+    if (trimmed == NULL) goto done;
+    for (int k = 0; k < 7; ++k) { /* the rows run: a view of the first `reached` */
+        PyObject *view = PySequence_GetSlice((PyObject *)arrays[k], 0, reached);
+        if (view == NULL || PyDict_SetItemString(trimmed, names[k], view) < 0) {
+            Py_XDECREF(view);
+            Py_DECREF(trimmed);
+            goto done;
+        }
+        Py_DECREF(view);
+    }
+    result = Py_BuildValue("{sNsnsisnsisisi}", "arrays", trimmed, "periods", (Py_ssize_t)reached, "fault",
+                           loop->fault, "fault_period", (Py_ssize_t)(loop->mode == MB_MODE_RUN ? -1 : loop->fault_period),
+                           "mode", loop->mode, "stop_trusted", loop->stop_trusted, "status", loop->status);
 done:
-    Py_XDECREF(arrays_obj);
-    PyMem_RawFree(w);
-    PyMem_RawFree(iw);
+    PyMem_RawFree(loop);
+    PyMem_RawFree(plant);
     Py_XDECREF(state0);
-    Py_XDECREF(cstate0);
+    Py_XDECREF(governor);
     Py_XDECREF(commands);
     Py_XDECREF(faults);
-    for (int a = 0; a < 6; ++a) Py_XDECREF(arrays[a]);
+    for (int k = 0; k < 7; ++k) Py_XDECREF(arrays[k]);
     return result;
 }
 
@@ -630,11 +493,12 @@ static PyMethodDef model_methods[] = {
     DOC(controller_step_joint, "controller_step_joint(...): the joint-space variant (Fig. 2b)"),
     DOC(controller_step_pd, "controller_step_pd(...): the PD baseline designed at neutral"),
     {"simulate", (PyCFunction)(void (*)(void))model_simulate, METH_VARARGS | METH_KEYWORDS,
-     "simulate(controller, state, controller_state, commands, use_filter, substeps, plant=None, sensor_faults=None,\n"
-     "         stop_mask=0, saturation_periods=inf, start=0, loop=None) -> dict\n"
-     "The closed loop in C, without the GIL: per control period, sensors, the controller step\n"
-     "('operational', 'joint' or 'pd'), then `substeps` RK4 steps of the plant, voltage held.\n"
-     "`plant` (a Model) simulates a plant whose parameters differ from the controller's."},
+     "simulate(controller, state, governor, commands, use_filter, substeps, plant=None, sensor_faults=None,\n"
+     "         stop_mask=0, park_at=-1, extra=0, on_trajectory=False, hold_after_stop=False) -> dict\n"
+     "libmb's supervised loop (mb_run) on the simulated plant, without the GIL: per control period,\n"
+     "the plant's sensors, mb_loop_step ('operational', 'joint' or 'pd'), then `substeps` RK4 steps of\n"
+     "the plant, voltage held. `governor`: the governed command's start (9,) or None (the estimate at\n"
+     "rest). `plant` (a Model) simulates a plant whose parameters differ from the controller's."},
     {NULL, NULL, 0, NULL},
 };
 
@@ -678,14 +542,11 @@ static int controller_init(PyObject *self_obj, PyObject *args, PyObject *kwargs)
     if (!PyArg_ParseTupleAndKeywords(args, kwargs, "O!sOp:Controller", keywords, &ModelType, &model_obj, &name,
                                      &state_obj, &use_filter))
         return -1;
-    self->kernel = -1;
-    for (int c = 0; CONTROLLER_NAMES[c] != NULL; ++c)
-        if (strcmp(name, CONTROLLER_NAMES[c]) == 0) self->kernel = CONTROLLERS[c];
-    if (self->kernel < 0) {
-        PyErr_Format(PyExc_ValueError, "Controller: controller must be 'operational', 'joint' or 'pd', got '%s'", name);
-        return -1;
-    }
-    PyArrayObject *state = vector_argument(state_obj, MB_CONTROLLER_STATE_SIZE, "state");
+    static const int kernels[] = {K_controller_step, K_controller_step_joint, K_controller_step_pd};
+    int kind = controller_kind(name, "Controller");
+    if (kind < 0) return -1;
+    self->kernel = kernels[kind];
+    PyArrayObject *state = vector_argument(state_obj, MB_CONTROLLER_STATE_SIZE, "Controller", "state");
     if (state == NULL) return -1;
     memcpy(self->state, PyArray_DATA(state), sizeof self->state);
     Py_DECREF(state);
@@ -724,7 +585,7 @@ static PyObject *controller_step(PyObject *self_obj, PyObject *const *args, Py_s
     PyArrayObject *in[3] = {NULL, NULL, NULL}, *v = NULL;
     PyObject *result = NULL;
     for (int i = 0; i < 3; ++i) {
-        if ((in[i] = vector_argument(args[i], sizes[i], names[i])) == NULL) goto done;
+        if ((in[i] = vector_argument(args[i], sizes[i], "step", names[i])) == NULL) goto done;
     }
     if (out == NULL || out == Py_None) {
         npy_intp three = 3;
@@ -742,7 +603,9 @@ static PyObject *controller_step(PyObject *self_obj, PyObject *const *args, Py_s
     const double *arg[] = {PyArray_DATA(in[0]), PyArray_DATA(in[1]), PyArray_DATA(in[2]), &self->use_filter,
                            self->state, self->p};
     double *res[] = {PyArray_DATA(v), next, self->info};
-    call(self->kernel, arg, res, self->iw, self->w);
+    const double *arg_slots[MAX_IO] = {arg[0], arg[1], arg[2], arg[3], arg[4], arg[5]};
+    double *res_slots[MAX_IO] = {res[0], res[1], res[2]};
+    KERNELS[self->kernel].fn(arg_slots, res_slots, self->iw, self->w, 0);
     memcpy(self->state, next, sizeof next);
     result = (PyObject *)v;
     v = NULL;
@@ -821,6 +684,59 @@ static PyObject *build_layout(void) {
     return t;
 }
 
+/* The generated contract (generated/mb_layout.h) as Python objects: STATUS_BITS {name: bit} and one
+ * STATUS_<NAME> constant per bit, MODES, and the offsets of the controller state and info parts. */
+static int add_contract(PyObject *m) {
+    PyObject *bits = PyDict_New(), *cstate = PyDict_New(), *info = PyDict_New();
+    int ok = bits != NULL && cstate != NULL && info != NULL;
+#define ADD_BIT(NAME, name, bit)                                                                   \
+    ok = ok && PyModule_AddIntConstant(m, "STATUS_" #NAME, bit) == 0;                               \
+    if (ok) {                                                                                        \
+        PyObject *value = PyLong_FromLong(bit);                                                      \
+        ok = value != NULL && PyDict_SetItemString(bits, #name, value) == 0;                         \
+        Py_XDECREF(value);                                                                           \
+    }
+    MB_STATUS_BITS(ADD_BIT)
+#undef ADD_BIT
+#define ADD_PART(dict)                                                                              \
+    if (ok) {                                                                                        \
+        PyObject *value = Py_BuildValue("(ii)", offset, size);                                       \
+        ok = value != NULL && PyDict_SetItemString(dict, name, value) == 0;                          \
+        Py_XDECREF(value);                                                                           \
+    }
+#define CSTATE_PART(n, o, z) { const char *name = #n; int offset = o, size = z; ADD_PART(cstate) }
+#define INFO_PART(n, o, z) { const char *name = #n; int offset = o, size = z; ADD_PART(info) }
+    MB_CSTATE_PARTS(CSTATE_PART)
+    MB_INFO_PARTS(INFO_PART)
+#undef CSTATE_PART
+#undef INFO_PART
+#undef ADD_PART
+#define MODE_NAME(NAME, name) #name,
+    static const char *const mode_names[] = {MB_MODES(MODE_NAME)};
+#undef MODE_NAME
+    const Py_ssize_t n_modes = (Py_ssize_t)(sizeof mode_names / sizeof mode_names[0]);
+    PyObject *modes = PyTuple_New(n_modes);
+    ok = ok && modes != NULL;
+    for (Py_ssize_t k = 0; ok && k < n_modes; ++k) {
+        PyObject *name = PyUnicode_FromString(mode_names[k]);
+        ok = name != NULL;
+        if (ok) PyTuple_SET_ITEM(modes, k, name);
+    }
+    ok = ok && PyModule_AddObject(m, "STATUS_BITS", bits) == 0;
+    if (ok) bits = NULL;
+    ok = ok && PyModule_AddObject(m, "CONTROLLER_STATE_OFFSETS", cstate) == 0;
+    if (ok) cstate = NULL;
+    ok = ok && PyModule_AddObject(m, "INFO_OFFSETS", info) == 0;
+    if (ok) info = NULL;
+    ok = ok && PyModule_AddObject(m, "MODES", modes) == 0;
+    if (ok) modes = NULL;
+    Py_XDECREF(bits);
+    Py_XDECREF(cstate);
+    Py_XDECREF(info);
+    Py_XDECREF(modes);
+    return ok ? 0 : -1;
+}
+
 static struct PyModuleDef kernels_module = {
     PyModuleDef_HEAD_INIT, "_kernels", "The generated C kernels of motionbase.", -1, NULL, NULL, NULL, NULL, NULL,
 };
@@ -848,12 +764,7 @@ PyMODINIT_FUNC PyInit__kernels(void) {
         PyModule_AddIntConstant(m, "STATE_SIZE", MB_STATE_SIZE) < 0 ||
         PyModule_AddIntConstant(m, "CONTROLLER_STATE_SIZE", MB_CONTROLLER_STATE_SIZE) < 0 ||
         PyModule_AddIntConstant(m, "INFO_SIZE", MB_INFO_SIZE) < 0 ||
-        PyModule_AddIntConstant(m, "STATUS_COMMAND_LIMITED", MB_STATUS_COMMAND_LIMITED) < 0 ||
-        PyModule_AddIntConstant(m, "STATUS_FK_FAILED", MB_STATUS_FK_FAILED) < 0 ||
-        PyModule_AddIntConstant(m, "STATUS_VOLTAGE_LIMITED", MB_STATUS_VOLTAGE_LIMITED) < 0 ||
-        PyModule_AddIntConstant(m, "STATUS_CURRENT_LIMITED", MB_STATUS_CURRENT_LIMITED) < 0 ||
-        PyModule_AddIntConstant(m, "STATUS_SENSOR_FAULT", STATUS_SENSOR_FAULT) < 0 ||
-        PyModule_AddIntConstant(m, "STATUS_SATURATION_FAULT", STATUS_SATURATION_FAULT) < 0 ||
+        add_contract(m) < 0 ||
         PyModule_AddObject(m, "FK_TOLERANCE", PyFloat_FromDouble(MB_FK_TOLERANCE)) < 0) {
         Py_DECREF(m);
         return NULL;

@@ -16,15 +16,8 @@ from motionbase.params import Params
 from motionbase.platform import Platform
 
 CONTROLLERS = ("computed-torque", "pd")
-# the status bits of a control period (the controller's, and the closed loop's own)
-STATUS_BITS = {
-    "command_limited": _kernels.STATUS_COMMAND_LIMITED,
-    "fk_failed": _kernels.STATUS_FK_FAILED,
-    "voltage_limited": _kernels.STATUS_VOLTAGE_LIMITED,
-    "current_limited": _kernels.STATUS_CURRENT_LIMITED,
-    "sensor_fault": _kernels.STATUS_SENSOR_FAULT,
-    "saturation_fault": _kernels.STATUS_SATURATION_FAULT,
-}
+# the status bits of a control period, the controller's and the supervised loop's (codegen/contract.py)
+STATUS_BITS = _kernels.STATUS_BITS
 SPACES = ("operational", "joint")
 DERIVATIVES = ("filter", "exact")
 

@@ -54,7 +54,9 @@ KINDS = {
     "range": "[low, high] with low < 0 < high",
     "phases": "3 finite numbers",
     "positive_vector": "3 numbers > 0",
+    "stop_action": '"park" or "hold"',
 }
+STOP_ACTIONS = ("park", "hold")
 
 
 def _known_kind(kind: str) -> None:
@@ -89,6 +91,10 @@ def _check_value(key: str, value: Any, kind: str) -> Any:
     """Validate one value against its kind; return it as floats and tuples."""
     _known_kind(kind)
     shape = _shape_of(kind)
+    if kind == "stop_action":
+        if value not in STOP_ACTIONS:
+            raise ParameterError(f"{key}: must be {KINDS[kind]}, got {value!r}")
+        return value
     if kind == "count":
         if isinstance(value, bool) or not isinstance(value, int) or value < 1:
             raise ParameterError(f"{key}: must be an integer >= 1, got {value!r}")
@@ -252,6 +258,8 @@ class Safety(_Section):
     acceleration: Vector = param("a_max", "m/s^2, rad/s^2", "chosen: per axis", "positive_vector")
     jerk: Vector = param("j_max", "m/s^3, rad/s^3", "chosen: per axis, no step reaches the legs", "positive_vector")
     saturation_time: float = param("t_sat", "s", "chosen: continuous drive saturation that counts as a fault")
+    park_pose: Vector = param("x_park", "m, rad", "chosen: where the platform rests after a stop or at the end", "vector")
+    after_stop: str = param("-", "-", "chosen: after a controlled stop, return to park_pose or hold", "stop_action")
 
 
 @section
@@ -266,6 +274,34 @@ class Trajectory(_Section):
     heave_frequency: float = param("omega_1", "rad/s", "section 4", "nonnegative")
     attitude_frequency: float = param("omega_2", "rad/s", "section 4", "nonnegative")
     phases: Vector = param("phi_1..3", "rad", "section 4: pi/2, pi/6, pi/3", "phases")
+
+
+@section
+class Cueing(_Section):
+    """Motion cueing: classical washout for heave, roll and pitch with tilt coordination (docs/cueing.md)."""
+
+    section: ClassVar[str] = "cueing"
+    head_position: Vector = param("h", "m", "chosen: the seated pilot's head, from p in deck axes", "vector")
+    rate_hz: float = param("f_c", "Hz", "chosen: the filters' grid, as fast as the fastest input (1 kHz)")
+    input_hz: float = param("f_in", "Hz", "chosen: input pre-filter, critically damped, under the loop's bandwidth")
+    heave_scale: float = param("k_z", "-", "chosen: share of fz + g cued in heave", "nonnegative")
+    heave_limit: float = param("a_z,max", "m/s^2", "chosen: the scaled heave input is limited smoothly to it")
+    heave_break: float = param("omega_z", "rad/s", "chosen: heave high-pass, second-order part")
+    heave_damping: float = param("zeta_z", "-", "chosen: damping of the heave high-pass")
+    heave_washout: float = param("omega_zb", "rad/s", "chosen: heave high-pass, first-order part (returns to neutral)")
+    roll_scale: float = param("k_p", "-", "chosen: share of p cued in roll", "nonnegative")
+    roll_break: float = param("omega_p", "rad/s", "chosen: roll high-pass, second order")
+    pitch_scale: float = param("k_q", "-", "chosen: share of q cued in pitch", "nonnegative")
+    pitch_break: float = param("omega_q", "rad/s", "chosen: pitch high-pass, second order")
+    rotation_damping: float = param("zeta_pq", "-", "chosen: damping of the roll and pitch high-passes")
+    rate_limit: float = param("w_max", "rad/s", "chosen: the scaled p and q are limited smoothly to it")
+    tilt_scale: float = param("k_t", "-", "chosen: share of fx, fy cued by tilt", "nonnegative")
+    tilt_break: float = param("omega_t", "rad/s", "chosen: tilt low-pass, critically damped second order")
+    tilt_max: float = param("beta_max", "rad", "chosen: largest tilt; with tilt_break it bounds the tilt rate")
+    tilt_rate_threshold: float = param("beta_dot_max", "rad/s", "Groen & Bles 2004: about 3 deg/s is not felt")
+    tilt_acceleration_threshold: float = param("beta_ddot_max", "rad/s^2", "chosen: bound on the tilt's acceleration")
+    margin: float = param("m_w", "-", "chosen: share of the workspace kept free at each end", "nonnegative")
+    soft_knee: float = param("k_s", "-", "chosen: share of the usable range where the smooth limiting starts")
 
 
 SECTIONS: dict[str, type[_Section]] = {
@@ -283,6 +319,7 @@ SECTIONS: dict[str, type[_Section]] = {
         Workspace,
         Safety,
         Trajectory,
+        Cueing,
     )
 }
 
@@ -304,6 +341,7 @@ class Params:
     workspace: Workspace = field(metadata={"kind": "section"})
     safety: Safety = field(metadata={"kind": "section"})
     trajectory: Trajectory = field(metadata={"kind": "section"})
+    cueing: Cueing = field(metadata={"kind": "section"})
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "gravity", _check_value("gravity", self.gravity, "positive"))
@@ -311,6 +349,12 @@ class Params:
             if not isinstance(getattr(self, name), cls):
                 raise ParameterError(f"{name}: must be a {cls.__name__}, got {type(getattr(self, name)).__name__}")
         self._check_geometry()
+        w, park = self.workspace, self.safety.park_pose
+        for axis, value, (low, high) in zip(("z", "phi", "theta"), park, (w.heave, w.roll, w.pitch)):
+            if not low <= value <= high:
+                raise ParameterError(
+                    f"safety.park_pose: {axis} = {value} is outside the declared workspace [{low}, {high}]"
+                )
         if not self.control.filter_hz < self.control.rate_hz / 2:
             raise ParameterError(
                 f"control.filter_hz: {self.control.filter_hz} Hz must be below half of control.rate_hz "

@@ -74,7 +74,7 @@ class Scenario:
             sine, cosine = np.sin(arg), np.cos(arg)
             x, xd, xdd = x0 + A * sine, A * w * cosine, -A * w**2 * sine
         elif self.kind == "step":  # from neutral at t < 0 to the amplitude
-            x, xd, xdd = x0 + A * np.ones_like(t), 0 * t * A, 0 * t * A
+            x, xd, xdd = x0 + A * (t >= 0), 0 * t * A, 0 * t * A
         else:  # ramp at ramp_rate towards the amplitude, then hold
             direction = np.sign(A)
             duration = np.abs(A) / self.ramp_rate

@@ -1,8 +1,10 @@
 """The closed loop: the model-based controller (Fig. 2) on the complete plant (section 4).
 
-The loop runs in C (``_kernels.Model.simulate``): per control period the sensors read the
-leg lengths and rates, the controller step turns them and the command into three voltages,
-held over the period (zero-order hold) while the plant advances by ``substeps`` RK4 steps.
+The loop is libmb's (``src/libmb/``, the same C code a real-time target runs), called through
+``_kernels.Model.simulate``: per control period the sensors read the leg lengths and rates, the
+supervisor checks them, the governor bounds the command, the controller step turns them into
+three voltages, held over the period (zero-order hold) while the plant advances by ``substeps``
+RK4 steps. After a fault (or at the end of a parked run) the loop brakes to rest and parks.
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from motionbase import _kernels, motion
-from motionbase.controller import DERIVATIVES, STATUS_BITS, choose, initial_state, kernel_name
+from motionbase.controller import DERIVATIVES, STATUS_BITS, choose, kernel_name
 from motionbase.params import Params
 from motionbase.platform import Plant, Platform
 from motionbase.scenarios import AXES, Command, make
@@ -41,6 +43,8 @@ class Result:
     scenario: Command
     controller: str
     settings: dict[str, Any] = field(default_factory=dict)
+    command: np.ndarray | None = None  # the governed command [x_c, ẋ_c, ẍ_c] (N, 9) the controller received
+    x_raw: np.ndarray | None = None  # the raw command's pose, before the governor
     fault: dict[str, Any] | None = None  # the fault that started a controlled stop, if any
 
     @property
@@ -126,12 +130,17 @@ class SensorFault:
             raise ValueError(f"SensorFault.leg must be 1, 2 or 3, got {self.leg}")
         if not (np.isfinite(self.start) and np.isfinite(self.duration)) or self.duration <= 0:
             raise ValueError(f"SensorFault start and duration must be finite, duration > 0: {self}")
+        end = len(faults) / rate_hz
+        if not 0 <= self.start < end:
+            raise ValueError(f"SensorFault on leg {self.leg} starts at {self.start} s, outside the run [0, {end:g}) s")
         first, last = int(round(self.start * rate_hz)), int(round((self.start + self.duration) * rate_hz))
         faults[first:last, self.leg - 1] += self.value
         faults[first:last, self.leg + 2] += self.rate
 
 
 FAULTS = _kernels.STATUS_SENSOR_FAULT | _kernels.STATUS_FK_FAILED | _kernels.STATUS_SATURATION_FAULT
+MAX_STOP_TIME = 10.0  # s the loop may run past a run's end to finish a stop and park
+PARKED = _kernels.MODES.index("parked")
 
 
 def simulate(
@@ -195,60 +204,58 @@ def simulate(
     if changes:
         params = params.replace(**changes)
     command = make(scenario, params, **scenario_options) if isinstance(scenario, str) else scenario
+    rate = params.control.rate_hz
+    park_at = -1
     if park:
-        command, duration = _parked(command, duration, params)
+        command, park_time = _unparked(command, params)
+        park_at = int(round((park_time + duration) * rate))
+        duration += park_time
         start = "neutral"
 
-    rate = params.control.rate_hz
     n = int(round(duration * rate))
     t = np.arange(n) / rate
     commands = command.command(t)
     platform, plant = Platform(params), Plant(params if plant_params is None else plant_params)
-    x_c0, xd_c0, xdd_c0 = commands[0, :3], commands[0, 3:6], commands[0, 6:9]
+    before = command.command(np.array([-1 / rate]))[0]  # the governed command starts one period before t = 0
     if start == "neutral":
         state = plant.equilibrium(np.zeros(3))
     else:
-        state = plant.state_for(x_c0, xd_c0, xdd_c0)
-    previous = command.command(np.array([-1 / rate]))[0] if start == "on-trajectory" else commands[0]
-    cstate = initial_state(platform, kind, state[:3], state[3:6], previous, on_trajectory=start == "on-trajectory")
+        _check_inside(commands[0, :3], params)
+        state = plant.state_for(commands[0, :3], commands[0, 3:6], commands[0, 6:9])
     faults = None
     if sensor_faults:
         faults = np.zeros((n, 6))
         for fault in sensor_faults:
             fault.add_to(faults, rate)
-    loop = {
-        "controller": kind,
-        "use_filter": derivatives == "filter",
-        "substeps": params.simulation.substeps,
-        "plant": plant._model,
-        "sensor_faults": faults,
-        "saturation_periods": int(round(params.safety.saturation_time * rate)),
-    }
     run = platform._model.simulate(
-        state=state, controller_state=cstate, commands=commands, stop_mask=FAULTS if stop_on_fault else 0, **loop
+        kind,
+        state,
+        None if park else before,
+        commands,
+        derivatives == "filter",
+        params.simulation.substeps,
+        plant=plant._model,
+        sensor_faults=faults,
+        stop_mask=FAULTS if stop_on_fault else 0,
+        park_at=park_at,
+        extra=int(round(MAX_STOP_TIME * rate)) if stop_on_fault or park else 0,
+        on_trajectory=start == "on-trajectory",
+        hold_after_stop=params.safety.after_stop == "hold",
     )
+    arrays, periods = run["arrays"], run["periods"]
+    t = np.arange(periods) / rate
+    raw = commands[np.minimum(np.arange(periods), n - 1), :3]
     fault_record = None
-    if run["periods"] < n:  # a fault: a controlled stop from the controller's estimate, to the end
-        k = run["periods"]
-        info = run["arrays"]["info"][k - 1]
-        stop = motion.stop_move(info[0:3], info[3:6], commands[k - 1, 6:9], params, t0=t[k])
-        commands[k:] = stop.command(t[k:])
-        fault_record = {"time": float(t[k - 1]), "status": decode(int(run["fault"])), "stop_duration": stop.duration}
-        run = platform._model.simulate(
-            state=run["state"],
-            controller_state=run["controller_state"],
-            commands=commands,
-            start=k,
-            loop=run["arrays"],
-            **loop,
-        )
-    arrays = run["arrays"]
+    if run["fault_period"] >= 0 and run["fault"]:  # a fault started a controlled stop
+        fault_record = _stop_record(run, arrays, rate)
+    elif run["fault_period"] >= 0:  # the park at the end
+        fault_record = None
     s, info = arrays["state"], arrays["info"]
     return Result(
         t=t,
         x=s[:, :3],
         xd=s[:, 3:6],
-        x_cmd=commands[:, :3],
+        x_cmd=arrays["command"][:, :3],
         l=arrays["lengths"],
         ld=arrays["rates"],
         F_a=arrays["force"],
@@ -259,6 +266,8 @@ def simulate(
         status=info[:, 10],
         params=params,
         scenario=command,
+        command=arrays["command"],
+        x_raw=raw,
         controller=f"{controller} ({space} space)" if controller == "computed-torque" else "pd (joint space)",
         settings={
             "derivatives": derivatives,
@@ -267,9 +276,36 @@ def simulate(
             "filter_hz": params.control.filter_hz,
             "rate_hz": rate,
             "substeps": params.simulation.substeps,
+            "parked": run["mode"] == PARKED,
         },
         fault=fault_record,
     )
+
+
+def _check_inside(x: np.ndarray, params: Params) -> None:
+    """A start on the command needs the command inside the declared workspace."""
+    w = params.workspace
+    for axis, value, (low, high) in zip(AXES, x, (w.heave, w.roll, w.pitch)):
+        if not low <= value <= high:
+            raise ValueError(
+                f"start='on-trajectory': the command starts at {axis} = {value:.6g}, outside the workspace "
+                f"[{low:g}, {high:g}]; start at neutral, or park=True"
+            )
+
+
+def _stop_record(run: dict[str, Any], arrays: dict[str, np.ndarray], rate: float) -> dict[str, Any]:
+    """What the controlled stop after a fault did: when, why, and whether it is verified parked."""
+    status = arrays["info"][:, 10].astype(np.int64)
+    parked = np.flatnonzero(status & _kernels.STATUS_PARKED)
+    k = run["fault_period"]
+    return {
+        "time": float(k / rate),
+        "status": decode(int(run["fault"])),
+        "parked": bool(run["mode"] == PARKED),
+        "parked_at": float(parked[0] / rate) if parked.size else None,
+        "stop_duration": float((parked[0] - k) / rate) if parked.size else None,
+        "trusted_throughout": bool(run["stop_trusted"]),
+    }
 
 
 def decode(status: int) -> list[str]:
@@ -277,16 +313,21 @@ def decode(status: int) -> list[str]:
     return [name for name, bit in STATUS_BITS.items() if status & bit]
 
 
-PARK_HOLD = 0.5  # s at rest in the neutral pose after parking
+def _unparked(command: Command, params: Params) -> tuple[Command, float]:
+    """Unpark from rest at neutral to the command's first state (within the workspace and [safety]).
 
-
-def _parked(command: Command, duration: float, params: Params) -> tuple[Command, float]:
-    """Unpark from neutral to the command's first state, the command, then park at neutral."""
-    rest = motion.at_rest(np.zeros(3))
+    The park at the end is the loop's own (``mb_loop_park``): it brakes the governed command to
+    rest and returns to ``safety.park_pose``.
+    """
+    w, limits = params.workspace, motion.limits_of(params)
+    low, high = (np.array([r[i] for r in (w.heave, w.roll, w.pitch)]) for i in (0, 1))
     first = command.command(np.zeros(1))[0].reshape(3, 3)
-    unpark = motion.plan(rest, first, params, name="unpark")
-    last = command.command(np.array([duration]))[0].reshape(3, 3)
-    park = motion.plan(last, rest, params, name="park")
-    starts = (0.0, unpark.duration, unpark.duration + duration)
-    total = unpark.duration + duration + park.duration + PARK_HOLD
-    return motion.Sequence((unpark, command, park), starts, f"{command.name} (parked)"), total
+    target = np.array([np.clip(first[0], low, high), np.clip(first[1], -limits[0], limits[0]), first[2]])
+    target[2] = np.clip(target[2], -limits[1], limits[1])
+    target[1:, first[0] != target[0]] = 0.0  # an axis clipped to the workspace starts at rest
+    name = f"{command.name} (parked)"
+    try:
+        unpark = motion.plan(motion.at_rest(np.zeros(3)), target, params, name="unpark")
+    except ValueError:  # no quintic reaches that state within [safety]: the governor takes it from rest
+        return motion.Sequence((command,), (0.0,), name), 0.0
+    return motion.Sequence((unpark, command), (0.0, unpark.duration), name), unpark.duration

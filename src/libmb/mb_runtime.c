@@ -1,0 +1,622 @@
+/* libmb: the supervised control loop (mb_runtime.h). Plain C99, no allocation. */
+#include "mb_runtime.h"
+
+#include <math.h>
+#include <string.h>
+
+/* The governor steers each axis along the fastest stop that ends on its target (a time-optimal,
+ * jerk-limited approach within [safety]), and passes the raw command through unchanged while
+ * that command is itself a trajectory within the limits. */
+/* how close the governed state must come to a target to be set onto it (m or rad, /s): a step
+ * of at most these sizes, far below what the legs feel */
+#define SNAP_POSITION 1e-6
+#define SNAP_RATE 1e-5
+/* the workspace the governor keeps to: the declared one, shrunk by this share of its width, so
+ * that rounding never takes the command onto the controller's own clamp */
+#define WORKSPACE_SHRINK 1e-7
+/* verifying that the platform is at rest: trusted readings for this long, |x_hat rate| below */
+#define SETTLE_TIME 0.1
+#define REST_RATE 1e-3
+
+static const int WORKSPACE[3] = {MB_P_WORKSPACE_HEAVE, MB_P_WORKSPACE_ROLL, MB_P_WORKSPACE_PITCH};
+
+/* Call a kernel with argument and result slots for the largest kernel: CasADi functions use the
+ * slots past their own inputs and outputs as scratch (mb_plant_step calls mb_plant_rhs). */
+typedef int (*kernel_fn)(const casadi_real **, casadi_real **, casadi_int *, casadi_real *, int);
+
+static void call(kernel_fn fn, const double *const *arg, int n_arg, double *const *res, int n_res, casadi_int *iw,
+                 double *w) {
+    const double *arg_slots[MB_MAX_SZ_ARG + 1] = {NULL};
+    double *res_slots[MB_MAX_SZ_RES + 1] = {NULL};
+    for (int k = 0; k < n_arg; ++k) arg_slots[k] = arg[k];
+    for (int k = 0; k < n_res; ++k) res_slots[k] = res[k];
+    fn(arg_slots, res_slots, iw, w, 0);
+}
+
+static const kernel_fn CONTROLLER_KERNELS[3] = {mb_controller_step, mb_controller_step_joint, mb_controller_step_pd};
+
+static double clamp(double value, double low, double high) { return value < low ? low : (value > high ? high : value); }
+
+static int all_finite(const double *v, int n) {
+    for (int k = 0; k < n; ++k)
+        if (!isfinite(v[k])) return 0;
+    return 1;
+}
+
+/* Solve A x = b for a 3x3 row-major A by Gaussian elimination with partial pivoting; 0 if singular. */
+static int solve3(const double A_in[9], const double b_in[3], double x[3]) {
+    double A[3][4];
+    for (int r = 0; r < 3; ++r) {
+        for (int c = 0; c < 3; ++c) A[r][c] = A_in[3 * r + c];
+        A[r][3] = b_in[r];
+    }
+    for (int c = 0; c < 3; ++c) {
+        int pivot = c;
+        for (int r = c + 1; r < 3; ++r)
+            if (fabs(A[r][c]) > fabs(A[pivot][c])) pivot = r;
+        if (!(fabs(A[pivot][c]) > 0)) return 0;
+        for (int k = 0; k < 4; ++k) {
+            double t = A[c][k];
+            A[c][k] = A[pivot][k];
+            A[pivot][k] = t;
+        }
+        for (int r = c + 1; r < 3; ++r) {
+            double f = A[r][c] / A[c][c];
+            for (int k = c; k < 4; ++k) A[r][k] -= f * A[c][k];
+        }
+    }
+    for (int r = 2; r >= 0; --r) {
+        double s = A[r][3];
+        for (int k = r + 1; k < 3; ++k) s -= A[r][k] * x[k];
+        x[r] = s / A[r][r];
+    }
+    return all_finite(x, 3);
+}
+
+/* -- the command governor ------------------------------------------------------------------ */
+
+typedef struct {
+    double low, high; /* the workspace, shrunk */
+    double v, a, j;   /* [safety] velocity, acceleration, jerk */
+} axis_limits;
+
+static axis_limits limits_of(const double *p, int k) {
+    double low = p[WORKSPACE[k]], high = p[WORKSPACE[k] + 1], margin = WORKSPACE_SHRINK * (high - low);
+    axis_limits lim = {low + margin, high - margin, p[MB_P_SAFETY_VELOCITY + k], p[MB_P_SAFETY_ACCELERATION + k],
+                       p[MB_P_SAFETY_JERK + k]};
+    return lim;
+}
+
+/* A position the governor may aim at: inside the limits by twice the overshoot (below). */
+static double aim(double x, const axis_limits *lim, double T) {
+    double hair = 20 * lim->j * T * T;
+    return clamp(x, lim->low + hair, lim->high - hair);
+}
+
+/* x, v, a after a period T at constant jerk j: the governed command is piecewise cubic, so its
+ * rate and acceleration are its exact derivatives */
+static void advance(double *x, double *v, double *a, double j, double T) {
+    *x += T * (*v + T * (*a / 2 + T * j / 6));
+    *v += T * (*a + T * j / 2);
+    *a += T * j;
+}
+
+/* The fastest stop from (x, v, a) to rest with |a| <= A, |jerk| <= J: at most three segments of
+ * constant jerk (to the braking acceleration, hold it, back to zero as the rate reaches zero).
+ * Gives the extremes of x and of |v| over the stop, where it ends, and its first jerk. */
+typedef struct {
+    double low, high, speed, end, first_jerk;
+} stop_extent;
+
+static stop_extent brake(double x, double v, double a, double A, double J) {
+    /* the rate once the acceleration is brought to zero as fast as possible */
+    double rest_rate = v + a * fabs(a) / (2 * J);
+    if (rest_rate < 0) { /* mirror: brake with a positive acceleration */
+        stop_extent m = brake(-x, -v, -a, A, J);
+        stop_extent s = {-m.high, -m.low, m.speed, -m.end, -m.first_jerk};
+        return s;
+    }
+    double jerk[3], time[3];
+    int n;
+    if (rest_rate == 0) {
+        jerk[0] = a > 0 ? -J : J;
+        time[0] = fabs(a) / J;
+        n = 1;
+    } else { /* decelerate: a -> a_peak < 0 (held when it reaches -A) -> 0 as v reaches 0 */
+        double peak = -sqrt(J * v + a * a / 2), hold = 0;
+        if (peak < -A) {
+            peak = -A;
+            hold = fmax(0.0, (v + (a * a - 2 * A * A) / (2 * J)) / A);
+        }
+        jerk[0] = -J, time[0] = fmax(0.0, (a - peak) / J);
+        jerk[1] = 0, time[1] = hold;
+        jerk[2] = J, time[2] = -peak / J;
+        n = 3;
+    }
+    stop_extent s = {x, x, fabs(v), x, 0};
+    int first = 1;
+    for (int k = 0; k < n; ++k) {
+        double j = jerk[k], d = time[k];
+        if (!(d > 0)) continue;
+        if (first) s.first_jerk = j, first = 0;
+        /* interior extremes: x where v(t) = v + a t + j t^2/2 = 0, |v| where a + j t = 0 */
+        double roots[2];
+        int m = 0;
+        if (j != 0) {
+            double disc = a * a - 2 * j * v;
+            if (disc >= 0) {
+                roots[m++] = (-a + sqrt(disc)) / j;
+                roots[m++] = (-a - sqrt(disc)) / j;
+            }
+            double t = -a / j;
+            if (t > 0 && t < d) s.speed = fmax(s.speed, fabs(v + a * t + j * t * t / 2));
+        } else if (a != 0) {
+            roots[m++] = -v / a;
+        }
+        for (int r = 0; r < m; ++r) {
+            double t = roots[r];
+            if (t > 0 && t < d) {
+                double xr = x + t * (v + t * (a / 2 + t * j / 6));
+                s.low = fmin(s.low, xr);
+                s.high = fmax(s.high, xr);
+            }
+        }
+        advance(&x, &v, &a, j, d);
+        s.low = fmin(s.low, x);
+        s.high = fmax(s.high, x);
+        s.speed = fmax(s.speed, fabs(v));
+    }
+    s.end = x;
+    return s;
+}
+
+/* Whether the platform, commanded from (x, v, a), can still stop inside the workspace and [safety],
+ * the position and speed limits widened by `dx` and `dv` (narrowed where they are negative). */
+static int within(double x, double v, double a, const axis_limits *lim, double dx, double dv) {
+    if (!(fabs(a) <= lim->a * (1 + 1e-12) && x >= lim->low - dx && x <= lim->high + dx)) return 0;
+    stop_extent s = brake(x, v, a, lim->a, lim->j);
+    return s.low >= lim->low - dx && s.high <= lim->high + dx && s.speed <= lim->v + dv;
+}
+
+/* A state the governor is handed (a sampled command) may be off by its rounding. */
+static int viable(double x, double v, double a, const axis_limits *lim) {
+    return within(x, v, a, lim, 1e-9 * (lim->high - lim->low), 1e-9 * lim->v);
+}
+
+/* What following the fastest stop a period at a time can overshoot it by, when its switches fall
+ * between periods (a few periods of jerk: J T^2 in rate, J T^2 times the stop's length in
+ * position; 10 J T^2 covers both here). The states the governor chooses keep this far inside, so
+ * the brake that follows never passes the limits themselves. */
+static double overshoot(const axis_limits *lim, double T) { return 10 * lim->j * T * T; }
+
+/* x, v, a after jerk j for one period keeps inside the limits by the overshoot */
+static int viable_after(double x, double v, double a, double j, const axis_limits *lim, double T) {
+    advance(&x, &v, &a, j, T);
+    return within(x, v, a, lim, -overshoot(lim, T), -overshoot(lim, T));
+}
+
+/* The jerk that puts the axis, one period on, on the fastest stop ending at the target (xt, vt, at):
+ * in coordinates relative to the target (taken to go on at its own rate and acceleration), the
+ * stop's end is monotonic in the jerk, so bisection finds it; beyond reach, full jerk. */
+static double stop_point_jerk(double x, double v, double a, double xt, double vt, double at, const axis_limits *lim,
+                              double T) {
+    const double A = fmax(lim->a - fabs(at), 0.1 * lim->a), J = lim->j;
+    double low = -J, high = J;
+    for (int side = 0; side < 2; ++side) {
+        double j = side ? high : low, e = x - xt, ed = v - vt, edd = a - at;
+        advance(&e, &ed, &edd, j, T);
+        double end = brake(e, ed, edd, A, J).end;
+        if (side == 0 && end >= 0) return low;
+        if (side == 1 && end <= 0) return high;
+    }
+    for (int it = 0; it < 30; ++it) {
+        double mid = (low + high) / 2, e = x - xt, ed = v - vt, edd = a - at;
+        advance(&e, &ed, &edd, mid, T);
+        if (brake(e, ed, edd, A, J).end > 0)
+            high = mid;
+        else
+            low = mid;
+    }
+    return (low + high) / 2;
+}
+
+/* The jerk nearest to `wanted` that keeps the axis viable after the period; *infeasible when none
+ * of the candidates does (never expected: the brake's own jerk keeps a viable state viable). */
+static double safe_jerk(double x, double v, double a, double wanted, const axis_limits *lim, double T,
+                        int *infeasible) {
+    double low = fmax(-lim->j, (-lim->a - a) / T), high = fmin(lim->j, (lim->a - a) / T);
+    if (low > high) low = high = clamp(-a / T, -lim->j, lim->j); /* beyond A: back towards it */
+    wanted = clamp(wanted, low, high);
+    if (viable_after(x, v, a, wanted, lim, T)) return wanted;
+    const double candidates[4] = {clamp(brake(x, v, a, lim->a, lim->j).first_jerk, low, high), low, 0, high};
+    double good = candidates[0];
+    int found = 0;
+    for (int k = 0; k < 4 && !found; ++k)
+        if (viable_after(x, v, a, clamp(candidates[k], low, high), lim, T)) good = clamp(candidates[k], low, high), found = 1;
+    if (!found) { /* on the narrowed limits' edge: the brake, which must keep to the limits themselves */
+        double xn = x, vn = v, an = a;
+        advance(&xn, &vn, &an, candidates[0], T);
+        if (!viable(xn, vn, an, lim)) *infeasible = 1;
+        return candidates[0];
+    }
+    double bad = wanted; /* bisect between a viable jerk and the wanted one */
+    for (int it = 0; it < 40; ++it) {
+        double mid = (good + bad) / 2;
+        if (viable_after(x, v, a, mid, lim, T))
+            good = mid;
+        else
+            bad = mid;
+    }
+    return good;
+}
+
+/* Move the governed command one period towards (xt, vt, at) on every axis; 1 when every axis is
+ * on it. An axis within SNAP_POSITION, SNAP_RATE and one period of jerk of it is set onto it: the
+ * discrete approach would otherwise circle the target at the jerk limit. */
+static int govern_towards(mb_loop *L, const double xt[3], const double vt[3], const double at[3], double T,
+                          int *status) {
+    mb_governor *g = &L->governor;
+    int arrived = 1, infeasible = 0;
+    for (int k = 0; k < 3; ++k) {
+        axis_limits lim = limits_of(L->p, k);
+        if (fabs(g->x[k] - xt[k]) <= SNAP_POSITION && fabs(g->xd[k] - vt[k]) <= SNAP_RATE &&
+            fabs(g->xdd[k] - at[k]) <= lim.j * T && viable(xt[k], vt[k], at[k], &lim)) {
+            g->x[k] = xt[k], g->xd[k] = vt[k], g->xdd[k] = at[k];
+            continue;
+        }
+        arrived = 0;
+        double j = stop_point_jerk(g->x[k], g->xd[k], g->xdd[k], xt[k], vt[k], at[k], &lim, T);
+        j = safe_jerk(g->x[k], g->xd[k], g->xdd[k], j, &lim, T, &infeasible);
+        advance(&g->x[k], &g->xd[k], &g->xdd[k], j, T);
+    }
+    if (infeasible) *status |= MB_STATUS_GOVERNOR_INFEASIBLE;
+    return arrived;
+}
+
+/* Whether the raw command's row continues the governed command within one period of jerk
+ * (the cubic through the last governed state, to the rounding of a sampled smooth command). */
+static int continues(const mb_governor *g, const double xt[3], const double vt[3], const double at[3],
+                     const double *p, double T) {
+    for (int k = 0; k < 3; ++k) {
+        axis_limits lim = limits_of(p, k);
+        double j = (at[k] - g->xdd[k]) / T, x = g->x[k], v = g->xd[k], a = g->xdd[k];
+        if (!(fabs(j) <= lim.j * (1 + 1e-6))) return 0;
+        advance(&x, &v, &a, j, T);
+        if (!(fabs(x - xt[k]) <= 1e-9 + lim.j * T * T * T && fabs(v - vt[k]) <= 1e-9 + lim.j * T * T)) return 0;
+        if (!(fabs(vt[k]) <= lim.v && viable(xt[k], vt[k], at[k], &lim))) return 0;
+    }
+    return 1;
+}
+
+/* The raw command made a target: a non-finite row is replaced by the last finite pose at rest;
+ * a pose outside the workspace is clipped to it (that axis at rest), rates and accelerations to
+ * [safety]. Returns the status bits it earned. */
+static int target_of(mb_loop *L, const double command[9], double xt[3], double vt[3], double at[3]) {
+    int status = 0;
+    if (!all_finite(command, 9)) {
+        status |= MB_STATUS_COMMAND_INVALID | MB_STATUS_COMMAND_GOVERNED;
+        for (int k = 0; k < 3; ++k) xt[k] = L->last_command[k], vt[k] = 0, at[k] = 0;
+        return status;
+    }
+    for (int k = 0; k < 3; ++k) {
+        axis_limits lim = limits_of(L->p, k);
+        xt[k] = aim(command[k], &lim, 1.0 / L->p[MB_P_CONTROL_RATE_HZ]);
+        vt[k] = clamp(command[3 + k], -lim.v, lim.v);
+        at[k] = clamp(command[6 + k], -lim.a, lim.a);
+        if (xt[k] != command[k]) vt[k] = 0, at[k] = 0;
+        if (xt[k] != command[k] || vt[k] != command[3 + k] || at[k] != command[6 + k])
+            status |= MB_STATUS_COMMAND_GOVERNED;
+        L->last_command[k] = xt[k];
+    }
+    return status;
+}
+
+/* Where the governed command comes to rest braking at half the limits, inside the workspace. */
+static void stop_target(mb_loop *L) {
+    mb_governor *g = &L->governor;
+    const double T = 1.0 / L->p[MB_P_CONTROL_RATE_HZ];
+    for (int k = 0; k < 3; ++k) {
+        axis_limits lim = limits_of(L->p, k);
+        g->target[k] = aim(brake(g->x[k], g->xd[k], g->xdd[k], lim.a / 2, lim.j / 2).end, &lim, T);
+    }
+    g->locked = 0;
+}
+
+static void begin_stop(mb_loop *L, int fault) {
+    L->mode = MB_MODE_STOPPING;
+    L->fault = fault;
+    L->fault_period = L->period;
+    L->stop_trusted = 1;
+    stop_target(L);
+}
+
+void mb_loop_park(mb_loop *L) {
+    if (L->mode == MB_MODE_RUN) begin_stop(L, 0);
+}
+
+/* One period of the governor in the loop's mode. */
+static int govern(mb_loop *L, const double command[9], double T) {
+    mb_governor *g = &L->governor;
+    static const double zero[3] = {0, 0, 0};
+    double xt[3], vt[3], at[3];
+    int status = 0;
+    switch (L->mode) {
+    case MB_MODE_RUN:
+        status |= target_of(L, command, xt, vt, at);
+        if (g->locked && !(status & MB_STATUS_COMMAND_GOVERNED) && continues(g, xt, vt, at, L->p, T)) {
+            for (int k = 0; k < 3; ++k) g->x[k] = xt[k], g->xd[k] = vt[k], g->xdd[k] = at[k];
+        } else {
+            g->locked = govern_towards(L, xt, vt, at, T, &status) && !(status & MB_STATUS_COMMAND_GOVERNED);
+            status |= MB_STATUS_COMMAND_GOVERNED;
+        }
+        break;
+    case MB_MODE_STOPPING:
+        if (govern_towards(L, g->target, zero, zero, T, &status)) {
+            L->mode = MB_MODE_PARKING;
+            for (int k = 0; !L->hold_after_stop && k < 3; ++k) {
+                axis_limits lim = limits_of(L->p, k);
+                g->target[k] = aim(L->p[MB_P_SAFETY_PARK_POSE + k], &lim, T);
+            }
+        }
+        break;
+    case MB_MODE_PARKING:
+    case MB_MODE_PARKED:
+        govern_towards(L, g->target, zero, zero, T, &status);
+        break;
+    }
+    return status;
+}
+
+void mb_loop_command(const mb_loop *L, double command[9]) {
+    memcpy(command, L->governor.x, 3 * sizeof(double));
+    memcpy(command + 3, L->governor.xd, 3 * sizeof(double));
+    memcpy(command + 6, L->governor.xdd, 3 * sizeof(double));
+}
+
+/* -- start ------------------------------------------------------------------------------------ */
+
+int mb_loop_init(mb_loop *L, const double *p, int controller, int use_filter, int stop_mask, const double l[3],
+                 const double ld[3], const double *command, int on_trajectory) {
+    memset(L, 0, sizeof *L);
+    if (controller < MB_CONTROLLER_OPERATIONAL || controller > MB_CONTROLLER_PD) return MB_ERROR_ARGUMENT;
+    for (int k = 0; k < MB_N_PARAMS; ++k)
+        if (isnan(p[k])) return MB_ERROR_ARGUMENT; /* inf: an absent drive limit */
+    memcpy(L->p, p, sizeof L->p);
+    L->controller = controller;
+    L->use_filter = use_filter ? 1.0 : 0.0;
+    L->stop_mask = stop_mask;
+    L->hold_after_stop = 0;
+    if (!all_finite(l, 3) || !all_finite(ld, 3)) return MB_ERROR_READINGS;
+
+    /* the estimate: forward kinematics from neutral (cold start), x_hat rate = J^-1 l rate (eq. 2) */
+    static const double neutral[3] = {0, 0, 0};
+    double x[3], residual, J[9], xd[3];
+    {
+        const double *arg[] = {l, neutral, L->p};
+        double *res[] = {x, &residual};
+        call(mb_forward_kinematics, arg, 3, res, 2, L->iw, L->w);
+    }
+    if (!(residual <= MB_FK_TOLERANCE) || !all_finite(x, 3)) return MB_ERROR_READINGS;
+    {
+        const double *arg[] = {x, L->p};
+        double *res[] = {J};
+        call(mb_jacobian, arg, 2, res, 1, L->iw, L->w);
+    }
+    if (!solve3(J, ld, xd)) return MB_ERROR_READINGS;
+
+    /* the governed command's start */
+    mb_governor *g = &L->governor;
+    double start[9] = {0};
+    if (command == NULL) {
+        memcpy(start, x, sizeof x);
+    } else {
+        if (!all_finite(command, 9)) return MB_ERROR_COMMAND;
+        memcpy(start, command, sizeof start);
+    }
+    g->locked = 1;
+    for (int k = 0; k < 3; ++k) {
+        axis_limits lim = limits_of(L->p, k);
+        if (on_trajectory && (start[k] < p[WORKSPACE[k]] || start[k] > p[WORKSPACE[k] + 1])) return MB_ERROR_COMMAND;
+        g->x[k] = clamp(start[k], lim.low, lim.high);
+        g->xd[k] = clamp(start[3 + k], -lim.v, lim.v);
+        g->xdd[k] = clamp(start[6 + k], -lim.a, lim.a);
+        if (!viable(g->x[k], g->xd[k], g->xdd[k], &lim)) g->xdd[k] = 0;
+        while (!viable(g->x[k], g->xd[k], g->xdd[k], &lim) && fabs(g->xd[k]) > 1e-12) g->xd[k] /= 2;
+        if (!viable(g->x[k], g->xd[k], g->xdd[k], &lim)) g->xd[k] = 0;
+        if (g->x[k] != start[k] || g->xd[k] != start[3 + k] || g->xdd[k] != start[6 + k]) g->locked = 0;
+        L->last_command[k] = g->x[k];
+    }
+
+    /* the controller state: estimate, reference at k - 1 and the filters (at rest on it, or on its
+     * derivatives), i* at k - 1 from the inverse dynamics */
+    double reference[9], *cs = L->cstate;
+    mb_loop_command(L, reference);
+    if (!on_trajectory) memset(reference + 3, 0, 6 * sizeof(double));
+    memcpy(cs + MB_CSTATE_X_HAT, x, sizeof x);
+    memcpy(cs + MB_CSTATE_XD_HAT, xd, sizeof xd);
+    if (controller == MB_CONTROLLER_OPERATIONAL) {
+        memcpy(cs + MB_CSTATE_REFERENCE, reference, 3 * sizeof(double));
+        memcpy(cs + MB_CSTATE_FILTERED_RATE, reference + 3, 3 * sizeof(double));
+        memcpy(cs + MB_CSTATE_FILTERED_ACCELERATION, reference + 6, 3 * sizeof(double));
+    } else { /* joint space: the command's leg lengths and their derivatives */
+        double Jc[9], jdot[3];
+        {
+            const double *arg[] = {reference, L->p};
+            double *res[] = {cs + MB_CSTATE_REFERENCE};
+            call(mb_leg_lengths, arg, 2, res, 1, L->iw, L->w);
+            double *res_j[] = {Jc};
+            call(mb_jacobian, arg, 2, res_j, 1, L->iw, L->w);
+            const double *arg_r[] = {reference, reference + 3, L->p};
+            double *res_r[] = {jdot};
+            call(mb_jacobian_rate, arg_r, 3, res_r, 1, L->iw, L->w);
+        }
+        for (int r = 0; r < 3; ++r) {
+            double rate = 0, acc = on_trajectory ? jdot[r] : 0;
+            for (int c = 0; c < 3; ++c) rate += Jc[3 * r + c] * reference[3 + c], acc += Jc[3 * r + c] * reference[6 + c];
+            cs[MB_CSTATE_FILTERED_RATE + r] = rate;
+            cs[MB_CSTATE_FILTERED_ACCELERATION + r] = acc;
+        }
+    }
+    {
+        double v[3];
+        const double *arg[] = {x, xd, reference + 6, L->p};
+        double *res[] = {cs + MB_CSTATE_CURRENT, v};
+        call(mb_motor_inverse_dynamics, arg, 4, res, 2, L->iw, L->w);
+    }
+    if (!all_finite(cs, MB_CONTROLLER_STATE_SIZE)) return MB_ERROR_READINGS;
+    memcpy(L->last_l, l, sizeof L->last_l);
+    memcpy(L->last_ld, ld, sizeof L->last_ld);
+    memcpy(L->previous_command, L->governor.x, sizeof L->previous_command);
+    L->mode = MB_MODE_RUN;
+    return MB_OK;
+}
+
+/* -- one period --------------------------------------------------------------------------------- */
+
+/* The command's leg lengths and rates (9: l, ld, and the lengths at the previous governed pose). */
+static void command_legs(mb_loop *L, const double governed[9], double lc[3], double ldc[3]) {
+    double J[9];
+    const double *arg[] = {governed, L->p};
+    double *res[] = {lc};
+    call(mb_leg_lengths, arg, 2, res, 1, L->iw, L->w);
+    double *res_j[] = {J};
+    call(mb_jacobian, arg, 2, res_j, 1, L->iw, L->w);
+    for (int r = 0; r < 3; ++r) ldc[r] = J[3 * r] * governed[3] + J[3 * r + 1] * governed[4] + J[3 * r + 2] * governed[5];
+}
+
+/* A lost reading replaced: the governed command's leg, plus the tracking error that leg had at its
+ * last good reading (held), at the command's rate. For a short loss this is the dead-reckoned
+ * reading; for a long one it keeps the controller steering the other legs along the command. */
+static void substitute(mb_loop *L, int leg, const double governed[9], double l[3], double ld[3]) {
+    double lc[3], ldc[3];
+    if (!(L->lost_legs & (1 << leg))) { /* just lost: the tracking error at the last good reading */
+        double previous[9] = {0}, lp[3], ldp[3];
+        memcpy(previous, L->previous_command, sizeof L->previous_command);
+        command_legs(L, previous, lp, ldp);
+        L->offset[leg] = L->last_l[leg] - lp[leg];
+        L->lost_legs |= 1 << leg;
+    }
+    command_legs(L, governed, lc, ldc);
+    l[leg] = lc[leg] + L->offset[leg];
+    ld[leg] = ldc[leg];
+}
+
+int mb_loop_step(mb_loop *L, const double l_in[3], const double ld_in[3], const double command[9], double v[3]) {
+    const double T = 1.0 / L->p[MB_P_CONTROL_RATE_HZ];
+    const long settle = (long)ceil(SETTLE_TIME / T);
+    double l[3], ld[3], info[MB_INFO_SIZE], next[MB_CONTROLLER_STATE_SIZE], governed[9];
+    int status = govern(L, command, T);
+    mb_loop_command(L, governed);
+    for (int j = 0; j < 3; ++j) { /* never hand a NaN to the controller */
+        l[j] = l_in[j];
+        ld[j] = ld_in[j];
+        if (!isfinite(l[j]) || !isfinite(ld[j])) {
+            substitute(L, j, governed, l, ld);
+            status |= MB_STATUS_SENSOR_FAULT;
+        }
+    }
+
+    const kernel_fn controller = CONTROLLER_KERNELS[L->controller];
+    const double *arg[] = {l, ld, governed, &L->use_filter, L->cstate, L->p};
+    double *res[] = {v, next, info};
+    call(controller, arg, 6, res, 3, L->iw, L->w);
+    if ((int)info[MB_INFO_STATUS] & MB_STATUS_FK_FAILED) {
+        /* the warm start lost the pose: full Newton iterations from the prediction */
+        double guess[3], pose[3], residual;
+        for (int j = 0; j < 3; ++j) guess[j] = L->cstate[MB_CSTATE_X_HAT + j] + T * L->cstate[MB_CSTATE_XD_HAT + j];
+        const double *fk_arg[] = {l, guess, L->p};
+        double *fk_res[] = {pose, &residual};
+        call(mb_forward_kinematics, fk_arg, 3, fk_res, 2, L->iw, L->w);
+        if (!(status & MB_STATUS_SENSOR_FAULT) && residual <= MB_FK_TOLERANCE) { /* restart the estimate */
+            for (int j = 0; j < 3; ++j) L->cstate[MB_CSTATE_X_HAT + j] = pose[j] - T * L->cstate[MB_CSTATE_XD_HAT + j];
+        } else { /* readings no pose has: which leg is wrong is unknown; replace them all */
+            for (int j = 0; j < 3; ++j) substitute(L, j, governed, l, ld);
+            status |= MB_STATUS_SENSOR_FAULT | MB_STATUS_FK_FAILED;
+        }
+        call(controller, arg, 6, res, 3, L->iw, L->w); /* the period again */
+    }
+    if (!(status & MB_STATUS_SENSOR_FAULT)) L->lost_legs = 0;
+    memcpy(L->last_l, l, sizeof l); /* good readings, or their substitutes */
+    memcpy(L->last_ld, ld, sizeof ld);
+    memcpy(L->previous_command, governed, sizeof L->previous_command);
+    memcpy(L->cstate, next, sizeof next);
+    memcpy(L->info, info, sizeof info);
+    status |= (int)info[MB_INFO_STATUS];
+
+    L->saturated = (status & (MB_STATUS_VOLTAGE_LIMITED | MB_STATUS_CURRENT_LIMITED)) ? L->saturated + 1 : 0;
+    if (L->saturated > (long)lround(L->p[MB_P_SAFETY_SATURATION_TIME] / T)) status |= MB_STATUS_SATURATION_FAULT;
+    L->trusted = (status & (MB_STATUS_SENSOR_FAULT | MB_STATUS_FK_FAILED)) ? 0 : L->trusted + 1;
+    if (L->mode == MB_MODE_RUN && (status & L->stop_mask)) begin_stop(L, status & L->stop_mask);
+    if (L->mode != MB_MODE_RUN && L->trusted == 0) L->stop_trusted = 0;
+
+    /* parked: the governed command at rest on its target, the platform at rest inside the
+     * workspace, on readings trusted for SETTLE_TIME */
+    if (L->mode == MB_MODE_PARKING || L->mode == MB_MODE_PARKED) {
+        int rest = L->trusted >= settle;
+        for (int k = 0; k < 3; ++k) {
+            double x = L->info[MB_INFO_X_HAT + k];
+            rest &= L->governor.x[k] == L->governor.target[k] && L->governor.xd[k] == 0 && L->governor.xdd[k] == 0;
+            rest &= fabs(L->info[MB_INFO_XD_HAT + k]) <= REST_RATE && x >= L->p[WORKSPACE[k]] &&
+                    x <= L->p[WORKSPACE[k] + 1];
+        }
+        L->mode = rest ? MB_MODE_PARKED : MB_MODE_PARKING;
+    }
+    static const int MODE_BITS[] = {0, MB_STATUS_STOPPING, MB_STATUS_PARKING, MB_STATUS_PARKED};
+    status |= MODE_BITS[L->mode];
+    L->info[MB_INFO_STATUS] = status;
+    L->status = status;
+    L->period += 1;
+    return status;
+}
+
+/* -- the simulated plant --------------------------------------------------------------------------- */
+
+void mb_plant_sensors(mb_plant *plant, double l[3], double ld[3]) {
+    const double *arg[] = {plant->state, plant->p};
+    double *res[] = {l, ld};
+    call(mb_leg_sensors, arg, 2, res, 2, plant->iw, plant->w);
+}
+
+void mb_plant_advance(mb_plant *plant, const double v[3], double period, double force[3]) {
+    const double h = period / plant->substeps;
+    double stepped[MB_STATE_SIZE], scratch[3];
+    for (int s = 0; s < plant->substeps; ++s) {
+        const double *arg[] = {plant->state, v, &h, plant->p};
+        double *res[] = {stepped, (s == 0 && force != NULL) ? force : scratch};
+        call(mb_plant_step, arg, 4, res, 2, plant->iw, plant->w);
+        memcpy(plant->state, stepped, sizeof stepped);
+    }
+}
+
+static void record(double *rows, long k, const double *values, int width) {
+    if (rows != NULL) memcpy(rows + (size_t)k * (size_t)width, values, sizeof(double) * (size_t)width);
+}
+
+long mb_run(mb_loop *L, mb_plant *plant, long n, const double *commands, const double *sensor_faults, long park_at,
+            long extra, mb_trace out, volatile const int *interrupt) {
+    const double T = 1.0 / L->p[MB_P_CONTROL_RATE_HZ];
+    double l[3], ld[3], v[3], force[3], governed[9];
+    for (long k = 0; k < n + extra; ++k) {
+        if (k == park_at) mb_loop_park(L);
+        if (k >= n && (L->mode == MB_MODE_RUN || L->mode == MB_MODE_PARKED)) return k;
+        if (interrupt != NULL && *interrupt) return k;
+        mb_plant_sensors(plant, l, ld);
+        if (sensor_faults != NULL && k < n)
+            for (int j = 0; j < 3; ++j) {
+                l[j] += sensor_faults[6 * k + j];
+                ld[j] += sensor_faults[6 * k + 3 + j];
+            }
+        record(out.state, k, plant->state, MB_STATE_SIZE);
+        mb_loop_step(L, l, ld, commands + 9 * (k < n ? k : n - 1), v);
+        mb_loop_command(L, governed);
+        record(out.voltage, k, v, 3);
+        record(out.lengths, k, L->last_l, 3);
+        record(out.rates, k, L->last_ld, 3);
+        record(out.info, k, L->info, MB_INFO_SIZE);
+        record(out.command, k, governed, 9);
+        mb_plant_advance(plant, v, T, force);
+        record(out.force, k, force, 3);
+        if (!all_finite(plant->state, MB_STATE_SIZE)) return -1 - k;
+    }
+    return n + extra;
+}

@@ -1,0 +1,127 @@
+/* libmb: the supervised control loop of motionbase, in plain C99 over generated/.
+ *
+ * One loop for every use: the Python extension (simulation, live runs), the C example and
+ * benchmark (benchmarks/bench_loop.c), its own tests (tests/test_libmb.c), a real-time target.
+ * No allocation, no globals, no Python. Per control period, mb_loop_step takes the leg
+ * sensors and the raw command and returns the three motor voltages:
+ *
+ *   readings  -> plausibility (finite, a pose has them), a lost reading replaced (docs/safety.md)
+ *   command   -> the governor: a C2 trajectory inside the workspace and [safety], exact derivatives
+ *   estimate  -> the controller kernel (forward kinematics, derivative filter, eq. 9-13, eq. 7),
+ *                with a cold forward-kinematics retry when the warm start fails
+ *   status    -> saturation timer, faults, controlled stop, park, verified rest
+ *
+ * The plant (mb_plant, mb_run) is here too, for simulation: it is the only part a real target
+ * replaces by its drives and sensors.
+ */
+#ifndef MB_RUNTIME_H
+#define MB_RUNTIME_H
+
+#include "mb_kernels.h"
+#include "mb_layout.h"
+
+typedef enum { MB_CONTROLLER_OPERATIONAL, MB_CONTROLLER_JOINT, MB_CONTROLLER_PD } mb_controller_kind;
+
+typedef enum {
+#define MB_MODE_ENUM(NAME, name) MB_MODE_##NAME,
+    MB_MODES(MB_MODE_ENUM)
+#undef MB_MODE_ENUM
+} mb_mode;
+
+/* errors of mb_loop_init */
+enum {
+    MB_OK = 0,
+    MB_ERROR_ARGUMENT = -1, /* an unknown controller, a non-finite parameter */
+    MB_ERROR_READINGS = -2, /* non-finite readings, or no pose has them */
+    MB_ERROR_COMMAND = -3   /* a non-finite start command, or one outside the workspace on a start on it */
+};
+
+/* The governed command: per axis z, phi, theta, position, rate and acceleration. */
+typedef struct {
+    double x[3], xd[3], xdd[3];
+    double target[3]; /* where a stop or a park is going */
+    int locked;       /* following the raw command exactly */
+} mb_governor;
+
+typedef struct {
+    /* configuration, fixed by mb_loop_init */
+    double p[MB_N_PARAMS];
+    int controller;      /* mb_controller_kind */
+    double use_filter;   /* 1: the paper's derivative filter; 0: the command's derivatives */
+    int stop_mask;       /* statuses that start a controlled stop (MB_STATUS_FAULTS), 0 to ride through */
+    int hold_after_stop; /* safety.after_stop = "hold" */
+    /* state */
+    double cstate[MB_CONTROLLER_STATE_SIZE];
+    double info[MB_INFO_SIZE]; /* the last step's: x_hat, xd_hat, i*, FK residual, status */
+    mb_governor governor;
+    double last_command[3]; /* the last finite raw command's pose */
+    double last_l[3], last_ld[3];   /* what the controller was given last */
+    double previous_command[3];     /* the governed pose last period */
+    double offset[3];               /* a lost leg's tracking error at its last good reading */
+    int lost_legs;                  /* bit j: leg j's reading is being replaced */
+    long saturated; /* consecutive periods of drive saturation */
+    long trusted;   /* consecutive periods of trusted readings */
+    long period;    /* periods stepped */
+    int mode;       /* mb_mode */
+    int status;     /* the last step's status bits */
+    int fault;      /* the status that started the stop (0: none, or a requested park) */
+    long fault_period;
+    int stop_trusted; /* every period of the stop on trusted readings */
+    /* scratch of the kernels, sized by the generated contract */
+    double w[MB_MAX_SZ_W + 1];
+    casadi_int iw[MB_MAX_SZ_IW + 1];
+} mb_loop;
+
+/* Start the loop from the sensors l, ld (forward kinematics from neutral, never the plant's
+ * true state). `command` (9: x, xd, xdd) is where the governed command starts, clipped into the
+ * workspace and [safety]: the first raw command (the paper's start, its offset the controller's
+ * to correct), or the estimate at rest (NULL) for a platform that must not jump. `on_trajectory`
+ * starts the derivative filters on the command's derivatives (the platform is on it). */
+int mb_loop_init(mb_loop *loop, const double *p, int controller, int use_filter, int stop_mask,
+                 const double l[3], const double ld[3], const double *command, int on_trajectory);
+
+/* One control period: readings and the raw command (x, xd, xdd; anything, NaN included) in,
+ * voltages out; returns the period's status bits (also loop->status). */
+int mb_loop_step(mb_loop *loop, const double l[3], const double ld[3], const double command[9], double v[3]);
+
+/* End the run: brake to rest and park (or hold), as after a fault. After mb_loop_init, set
+ * loop->hold_after_stop = 1 to hold where the stop ends instead of parking (safety.after_stop). */
+void mb_loop_park(mb_loop *loop);
+
+/* The governed command handed to the controller at the last step (9: x, xd, xdd). */
+void mb_loop_command(const mb_loop *loop, double command[9]);
+
+/* -- simulation: the complete plant in place of the drives and sensors -------------------- */
+
+typedef struct {
+    double p[MB_N_PARAMS]; /* may differ from the controller's (another payload) */
+    double state[MB_STATE_SIZE];
+    int substeps; /* RK4 steps per control period */
+    double w[MB_MAX_SZ_W + 1];
+    casadi_int iw[MB_MAX_SZ_IW + 1];
+} mb_plant;
+
+/* The plant's sensors: leg lengths and rates. */
+void mb_plant_sensors(mb_plant *plant, double l[3], double ld[3]);
+/* Hold v over one control period; `force` (may be NULL) gets F_a at the period's start. */
+void mb_plant_advance(mb_plant *plant, const double v[3], double period, double force[3]);
+
+/* Rows of a run, one per period, each pointer may be NULL. */
+typedef struct {
+    double *state;   /* MB_STATE_SIZE: the plant before the period */
+    double *voltage; /* 3 */
+    double *force;   /* 3: F_a at the period's start */
+    double *lengths, *rates; /* 3 each: what the controller was given (readings or substitutes) */
+    double *info;    /* MB_INFO_SIZE */
+    double *command; /* 9: the governed command */
+} mb_trace;
+
+/* Run `n` periods of `commands` (9 per row), with `sensor_faults` (6 per row: added to l, ld;
+ * may be NULL); at period `park_at` (-1: never) request a park; past n, go on for up to `extra`
+ * periods while a stop or park is under way. `interrupt` (may be NULL) is polled every
+ * period: when it becomes non-zero the run returns. Returns the periods run, or -1 - k when
+ * the plant's state went non-finite at period k. */
+long mb_run(mb_loop *loop, mb_plant *plant, long n, const double *commands, const double *sensor_faults,
+            long park_at, long extra, mb_trace trace, volatile const int *interrupt);
+
+#endif /* MB_RUNTIME_H */
