@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import re
 
 import numpy as np
@@ -166,24 +165,23 @@ def test_page_renders_in_headless_chromium(paper_page, tmp_path):
     if view.find_chromium() is None:
         pytest.skip("no chromium on PATH (Debian: apt-get install chromium; .ci/run installs it)")
     run, page = paper_page
-    times = np.array(json.loads(json.dumps(view.figure(run).layout.meta["frame_times"])))
-    shots = {}
-    for name, k in (("low", int(np.argmax(run.x[:, 0]))), ("high", int(np.argmin(run.x[:, 0])))):
-        frame = int(np.argmin(np.abs(times - run.t[k])))
-        png = tmp_path / f"{name}.png"
-        messages = view.screenshot(page, png, float(run.t[k]))
-        errors = [m for m in messages if "MBVIEW-ERROR" in m or "Uncaught" in m]
-        assert not errors, errors
-        assert any(m.startswith(f"MBVIEW-READY frame {frame} ") for m in messages), messages
-        shots[name] = _image(png)
-    width = shots["low"].shape[1]
-    for image in shots.values():
+    times = view.figure(run).layout.meta["frame_times"]
+    low, high = int(np.argmax(run.x[:, 0])), int(np.argmin(run.x[:, 0]))  # z down: p lowest, highest
+    frames = [int(np.argmin(np.abs(np.array(times) - run.t[k]))) for k in (low, high)]
+    pngs = [tmp_path / "low.png", tmp_path / "high.png"]
+    messages = view.screenshots(page, [(float(run.t[low]), pngs[0]), (float(run.t[high]), pngs[1])])
+    assert not view.page_errors(messages), messages
+    ready = [m for m in messages if "MBVIEW-READY" in m]
+    assert [int(m.split()[3]) for m in ready] == frames, messages  # each shot shows its own frame
+    shots = [_image(png) for png in pngs]
+    width = shots[0].shape[1]
+    for image in shots:
         assert image.shape[:2] == (1000, 1600)
         not_white = (image < 245).any(axis=2).mean()
         assert not_white > 0.05 and len(np.unique(image.reshape(-1, 3), axis=0)) > 500  # not blank
-    moved = np.abs(shots["low"] - shots["high"]).sum(axis=2) > 30
+    moved = np.abs(shots[0] - shots[1]).sum(axis=2) > 30
     scene, plots = moved[:, : int(0.5 * width)], moved[:, int(0.58 * width) :]
     assert scene.sum() > 2000 and scene.sum() > 3 * plots.sum()  # the platform moved, the plots only by the cursor
-    (low_rows, low_n), (high_rows, high_n) = (_deck_rows(shots[n], int(0.5 * width)) for n in ("low", "high"))
+    (low_rows, low_n), (high_rows, high_n) = (_deck_rows(image, int(0.5 * width)) for image in shots)
     assert low_n > 200 and high_n > 200
     assert np.median(high_rows) < np.median(low_rows) - 20  # the raised deck is higher on the screen

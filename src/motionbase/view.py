@@ -12,13 +12,17 @@ rotation, so the view is not mirrored.
 
 from __future__ import annotations
 
+import base64
+import fcntl
 import json
 import math
 import os
 import re
+import select
 import shutil
 import subprocess
 import tempfile
+import time as time_module
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -35,7 +39,7 @@ if TYPE_CHECKING:
 FPS = 30.0  # frames per second of run time: what a browser plays in real time
 SLOW = 4.0  # the slow-motion button plays this many times slower than real time
 HEAD = (0.0, 0.0, -1.2)  # m, deck axes from p: chosen, a seated pilot's head 1.2 m above p
-PLOT_POINTS = 1500  # buckets of the time plots; each keeps its minimum and maximum
+PLOT_POINTS = 600  # buckets of the time plots (about one a pixel); each keeps its minimum and maximum
 KINDS = {  # how status bits and events are marked on the time axes; any other name is a limit
     "fault": ("fk_failed", "sensor_fault", "saturation_fault", "command_invalid", "fault"),
     "stop": ("stopping", "parking", "parked", "drives_off", "controlled_stop"),
@@ -448,7 +452,7 @@ def figure(
                 "y": 0.0,
                 "yanchor": "top",
                 "pad": {"t": 10, "b": 5},
-                "currentvalue": {"prefix": "t = ", "font": {"size": 13}, "xanchor": "left"},
+                "currentvalue": {"prefix": "t = ", "font": {"size": 13, "color": "#2a3f5f"}, "xanchor": "left"},
                 "font": {"color": "rgba(0, 0, 0, 0)"},  # a label per frame would be unreadable
                 "ticklen": 0,
                 "minorticklen": 0,
@@ -581,7 +585,7 @@ def _time_plots(fig: Any, run: Run) -> list[tuple[float, float]]:
 
     def curve(y: np.ndarray, row: int, **style: Any) -> np.ndarray:
         tt, yy = _envelope(run.t, y)
-        fig.add_trace(go.Scattergl(x=tt.astype(np.float32), y=yy.astype(np.float32), mode="lines", **style),
+        fig.add_trace(go.Scatter(x=tt.astype(np.float32), y=yy.astype(np.float32), mode="lines", **style),
                       row=row, col=2)  # fmt: skip
         return yy
 
@@ -750,19 +754,23 @@ window.addEventListener('unhandledrejection', function (e) {
 _SEEK = """
 var gd = document.getElementById('{plot_id}');
 var times = gd.layout.meta.frame_times;
-var match = /[#&]t=([-+0-9.eE]+)/.exec(window.location.hash);
 function shown(k) {
-  gd.setAttribute('data-frame', String(k));
-  console.log('MBVIEW-READY frame ' + k + ' t=' + times[k]);
+  // two animation frames: the 3D scene has drawn the frame before anyone looks
+  requestAnimationFrame(function () { requestAnimationFrame(function () {
+    gd.setAttribute('data-frame', String(k));
+    console.log('MBVIEW-READY frame ' + k + ' t=' + times[k]);
+  }); });
 }
-if (match) {
+function seek() {
+  var match = /[#&]t=([-+0-9.eE]+)/.exec(window.location.hash);
+  if (!match) { shown(0); return; }
   var want = parseFloat(match[1]), k = 0;
   for (var i = 1; i < times.length; i++) if (Math.abs(times[i] - want) < Math.abs(times[k] - want)) k = i;
   Plotly.animate(gd, [String(k)], {mode: 'immediate', frame: {duration: 0, redraw: true},
                                    transition: {duration: 0}}).then(function () { shown(k); });
-} else {
-  shown(0);
 }
+window.addEventListener('hashchange', seek);
+seek();
 """
 
 
@@ -804,73 +812,192 @@ def find_chromium() -> str | None:
     return None
 
 
-def screenshot(
+def screenshots(
     html: str | Path,
-    png: str | Path,
-    time: float,
+    shots: list[tuple[float, str | Path]],
     *,
     size: tuple[int, int] = (1600, 1000),
     chromium: str | None = None,
     timeout: float = 120.0,
 ) -> list[str]:
-    """Render the page at the frame nearest ``time`` in headless Chromium and save a PNG.
+    """Render the page in headless Chromium at several times and save a PNG of each.
+
+    One browser loads the page once and moves it from time to time through its address
+    (``#t=SECONDS``), over the DevTools protocol on a pipe.
 
     Parameters
     ----------
-    html, png : str or Path
-        The page written by :func:`write_html`, and the screenshot to write.
-    time : float
-        Run time, s.
+    html : str or Path
+        The page written by :func:`write_html`.
+    shots : list of (float, path)
+        Run time (s) and the PNG to write, for each screenshot.
     size : (int, int)
-        Window width and height, pixels.
+        Width and height of the page, pixels.
     chromium : str, optional
         The browser (default: :func:`find_chromium`).
     timeout : float
-        Seconds to wait for the browser.
+        Seconds to wait for the browser, in all.
 
     Returns
     -------
     list of str
-        The page's console messages (``MBVIEW-ERROR ...`` for JavaScript errors,
-        ``MBVIEW-READY frame K t=T`` when the frame is shown).
+        The page's console messages as ``LEVEL: text``: ``error: ...`` for JavaScript errors
+        and ``console.error``, ``log: MBVIEW-READY frame K t=T`` each time a frame was shown.
 
     Raises
     ------
     RuntimeError
-        No Chromium, or it failed or wrote no screenshot.
+        No Chromium, it failed, or the page showed no frame in time.
     """
     browser = chromium or find_chromium()
     if browser is None:
         raise RuntimeError("no chromium on PATH (Debian: apt-get install chromium)")
-    png = Path(png).resolve()
-    url = f"{Path(html).resolve().as_uri()}#t={float(time)!r}"
-    with tempfile.TemporaryDirectory(prefix="mbview-") as profile:
-        partial = png.with_name(f".{png.name}.partial.png")
+    url = Path(html).resolve().as_uri()
+    with tempfile.TemporaryDirectory(prefix="mbview-") as profile, _DevTools(browser, profile, size, timeout) as tools:
+        session = tools.page_session()
+        for method in ("Page.enable", "Runtime.enable", "Log.enable"):
+            tools.call(method, session=session)
+        tools.call(
+            "Emulation.setDeviceMetricsOverride",
+            {"width": size[0], "height": size[1], "deviceScaleFactor": 1, "mobile": False},
+            session=session,
+        )
+        for k, (time, png) in enumerate(shots):
+            ready = len(tools.ready)
+            address = f"#t={float(time)!r}"
+            if k == 0:
+                tools.call("Page.navigate", {"url": url + address}, session=session)
+            else:
+                tools.call(
+                    "Runtime.evaluate", {"expression": f"location.hash = {json.dumps(address)}"}, session=session
+                )
+            tools.wait(lambda ready=ready: len(tools.ready) > ready)
+            data = tools.call("Page.captureScreenshot", {"format": "png"}, session=session)["data"]
+            png = Path(png)
+            partial = png.with_name(f".{png.name}.partial")
+            partial.write_bytes(base64.b64decode(data))
+            os.replace(partial, png)
+        return list(tools.messages)
+
+
+class _DevTools:
+    """A headless Chromium driven over ``--remote-debugging-pipe`` (JSON messages ending in NUL)."""
+
+    def __init__(self, browser: str, profile: str, size: tuple[int, int], timeout: float):
+        self.deadline = time_module.monotonic() + timeout
+        to_browser, self._send_fd = os.pipe()
+        self._read_fd, from_browser = os.pipe()
+        # the browser reads commands on fd 3 and writes on fd 4
+        high = [fcntl.fcntl(fd, fcntl.F_DUPFD_CLOEXEC, 10) for fd in (to_browser, from_browser)]
+
+        def plumb() -> None:
+            os.dup2(high[0], 3)  # inheritable copies; the originals close on exec
+            os.dup2(high[1], 4)
+
         command = [
-            browser,
-            "--headless",
-            "--no-sandbox",
-            "--disable-dev-shm-usage",
-            "--no-first-run",
-            "--enable-unsafe-swiftshader",
-            "--hide-scrollbars",
-            "--force-device-scale-factor=1",
-            f"--user-data-dir={profile}",
-            f"--window-size={size[0]},{size[1]}",
-            "--virtual-time-budget=15000",
-            "--enable-logging=stderr",
-            "--v=0",
-            f"--screenshot={partial}",
-            url,
-        ]
+            browser, "--headless", "--no-sandbox", "--disable-dev-shm-usage", "--no-first-run",
+            "--enable-unsafe-swiftshader", "--hide-scrollbars", "--remote-debugging-pipe",
+            f"--user-data-dir={profile}", f"--window-size={size[0]},{size[1]}", "about:blank",
+        ]  # fmt: skip
         try:
-            done = subprocess.run(command, capture_output=True, text=True, timeout=timeout)
-        except (OSError, subprocess.TimeoutExpired) as error:
-            raise RuntimeError(f"{browser} failed: {error}") from None
-        if not partial.is_file():
-            raise RuntimeError(f"{browser} wrote no screenshot (exit {done.returncode}): {done.stderr[-2000:]}")
-        os.replace(partial, png)
-    return re.findall(r':CONSOLE[^\]]*\] "(.*)", source:', done.stderr)
+            self.process = subprocess.Popen(  # close_fds would close 3 and 4 after plumb
+                command, close_fds=False, preexec_fn=plumb, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+            )
+        except OSError as error:
+            raise RuntimeError(f"{browser} failed to start: {error}") from None
+        finally:
+            for fd in (to_browser, from_browser, *high):
+                os.close(fd)
+        self._buffer = b""
+        self._next = 0
+        self._replies: dict[int, dict[str, Any]] = {}
+        self.messages: list[str] = []
+        self.ready: list[str] = []
+
+    def __enter__(self) -> _DevTools:
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        try:
+            self.call("Browser.close")
+        except RuntimeError:
+            pass
+        try:
+            self.process.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            self.process.kill()
+            self.process.wait()
+        os.close(self._send_fd)
+        os.close(self._read_fd)
+
+    def call(self, method: str, params: dict[str, Any] | None = None, session: str | None = None) -> dict[str, Any]:
+        """Send one command and return its result; a protocol error raises RuntimeError."""
+        self._next += 1
+        message: dict[str, Any] = {"id": self._next, "method": method, "params": params or {}}
+        if session is not None:
+            message["sessionId"] = session
+        try:
+            os.write(self._send_fd, json.dumps(message).encode() + b"\0")
+        except OSError as error:
+            raise RuntimeError(f"chromium went away: {error}") from None
+        ident = self._next
+        self.wait(lambda: ident in self._replies)
+        reply = self._replies.pop(ident)
+        if "error" in reply:
+            raise RuntimeError(f"chromium: {method}: {reply['error'].get('message')}")
+        return reply.get("result", {})
+
+    def page_session(self) -> str:
+        """Attach to the browser's page; return the session id."""
+        targets = self.call("Target.getTargets")["targetInfos"]
+        page = next(t["targetId"] for t in targets if t["type"] == "page")
+        return self.call("Target.attachToTarget", {"targetId": page, "flatten": True})["sessionId"]
+
+    def wait(self, done: Any) -> None:
+        """Read messages until ``done()``; RuntimeError past the deadline or if the browser exits."""
+        while not done():
+            left = self.deadline - time_module.monotonic()
+            if left <= 0:
+                raise RuntimeError(f"chromium: no answer in time; the page said: {self.messages[-5:]}")
+            readable, _, _ = select.select([self._read_fd], [], [], min(left, 1.0))
+            if not readable:
+                if self.process.poll() is not None:
+                    raise RuntimeError(f"chromium exited with status {self.process.returncode}")
+                continue
+            chunk = os.read(self._read_fd, 1 << 20)
+            if not chunk:
+                raise RuntimeError("chromium closed its pipe")
+            self._buffer += chunk
+            *complete, self._buffer = self._buffer.split(b"\0")
+            for raw in complete:
+                self._receive(json.loads(raw))
+
+    def _receive(self, message: dict[str, Any]) -> None:
+        if "id" in message:
+            self._replies[message["id"]] = message
+            return
+        method, params = message.get("method"), message.get("params", {})
+        if method == "Runtime.consoleAPICalled":
+            text = " ".join(str(a.get("value", a.get("description", ""))) for a in params.get("args", []))
+            self.messages.append(f"{params.get('type')}: {text}")
+            if text.startswith("MBVIEW-READY"):
+                self.ready.append(text)
+        elif method == "Runtime.exceptionThrown":
+            details = params.get("exceptionDetails", {})
+            text = details.get("exception", {}).get("description") or details.get("text", "")
+            self.messages.append(f"error: uncaught {text}")
+        elif method == "Log.entryAdded" and params.get("entry", {}).get("level") == "error":
+            self.messages.append(f"error: {params['entry'].get('text', '')}")
+
+
+def page_errors(messages: list[str]) -> list[str]:
+    """The errors among a page's console messages (from :func:`screenshots`)."""
+    return [m for m in messages if m.startswith("error:") or "MBVIEW-ERROR" in m]
+
+
+def screenshot(html: str | Path, png: str | Path, time: float, **options: Any) -> list[str]:
+    """One screenshot of the page at run time ``time``: :func:`screenshots` with one shot."""
+    return screenshots(html, [(time, png)], **options)
 
 
 # -- the command line --------------------------------------------------------------------------
@@ -916,16 +1043,16 @@ def run_view(args: Any) -> None:
     path = write_html(fig, args.out if args.out is not None else args.folder / "view.html")
     size = path.stat().st_size
     print(f"wrote {path} ({size / 1e6:.2f} MB, {len(fig.frames)} frames of {run.t[-1] - run.t[0]:.3g} s)")
-    for time in args.screenshot:
-        png = path.with_name(f"view_t{time:g}.png")
+    if args.screenshot:
+        shots = [(time, path.with_name(f"view_t{time:g}.png")) for time in args.screenshot]
         try:
-            messages = screenshot(path, png, time)
+            messages = screenshots(path, shots)
         except RuntimeError as error:
             raise ViewError(f"--screenshot: {error}") from None
-        errors = [m for m in messages if "MBVIEW-ERROR" in m or "Uncaught" in m]
+        errors = page_errors(messages)
         if errors:
             raise ViewError(f"{path}: JavaScript errors in the page: {errors[0]}")
-        print(f"wrote {png}")
+        print("wrote " + ", ".join(str(png) for _, png in shots))
 
 
 __all__ = [
@@ -936,6 +1063,8 @@ __all__ = [
     "figure",
     "write_html",
     "screenshot",
+    "screenshots",
+    "page_errors",
     "marks",
     "frame_indices",
     "deck_points",
