@@ -106,6 +106,7 @@ def build_parser() -> argparse.ArgumentParser:
     batch.set_defaults(run=run_batch)
     _add_sweep_parser(sub)
     _add_view_parser(sub)
+    _add_cue_parser(sub)
     return parser
 
 
@@ -126,6 +127,12 @@ def run_sweep(args: argparse.Namespace) -> None:
     from motionbase import sweep
 
     sweep.command(args)
+
+
+def _add_cue_parser(sub: Any) -> None:
+    from motionbase import cue_cli
+
+    cue_cli.add_parser(sub, _platform_arguments, _positive)
 
 
 def _add_view_parser(sub: Any) -> None:
@@ -177,6 +184,13 @@ def _write_atomic(path: Path, text: str) -> None:
     os.replace(partial, path)
 
 
+def write_timeseries(result: Any, path: Path) -> None:
+    """The closed-loop run's ``timeseries.csv`` (``CSV_HEADER``), at ``[simulation] record_hz``."""
+    every = max(1, int(round(result.params.control.rate_hz / result.params.simulation.record_hz)))
+    table = np.column_stack([result.t, result.x, result.x_cmd, result.l, result.F_a, result.i, result.v])[::every]
+    np.savetxt(path, table, delimiter=",", header=CSV_HEADER, comments="", fmt="%.10g")
+
+
 def run_simulate(args: argparse.Namespace) -> None:
     """``motionbase simulate``: write timeseries.csv, summary.json and the figures; print the summary."""
     from motionbase import plots
@@ -202,9 +216,7 @@ def run_simulate(args: argparse.Namespace) -> None:
         **options,
     )
     out = _output_folder(args.out)
-    every = max(1, int(round(result.params.control.rate_hz / result.params.simulation.record_hz)))
-    table = np.column_stack([result.t, result.x, result.x_cmd, result.l, result.F_a, result.i, result.v])[::every]
-    np.savetxt(out / "timeseries.csv", table, delimiter=",", header=CSV_HEADER, comments="", fmt="%.10g")
+    write_timeseries(result, out / "timeseries.csv")
     summary = result.summary()
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     _write_atomic(out / "params.toml", result.params.to_toml())  # the run's platform: `view` reads it

@@ -1,0 +1,618 @@
+"""Motion cueing: from a vehicle's motion at the pilot to the platform's command, scored by perception.
+
+Classical washout adapted to heave, roll and pitch (docs/cueing.md), with the values of the
+``[cueing]`` table:
+
+- every input passes a critically damped pre-filter P(s) = ω_in² / (s + ω_in)²;
+- heave: a = soft(k_z (fz + g)), high-passed in third order and integrated twice,
+  z = P s / ((s + ω_b)(s² + 2ζ ω_z s + ω_z²)) a;
+- roll and pitch: soft(k_p p) and soft(k_q q) high-passed in second order and integrated,
+  φ = P s / (s² + 2ζ ω s + ω²) p;
+- tilt coordination: the sustained fx and fy become a pitch and a roll that show the pilot
+  gravity instead, β = P ω_t² / (s + ω_t)² asin(soft(k_t f / g)), with |β| < β_max, so that the
+  tilt's rate and acceleration are bounded by ‖β̇‖ ≤ ‖h'‖₁ β_max (h the channel's impulse
+  response), checked against the perception thresholds when the washout is built.
+
+Each channel is a linear state-space system with relative degree ≥ 3, so the pose, its rate
+and its acceleration are C x, C A x and C A² x: exact and continuous. The input is interpolated
+linearly onto the grid ``[cueing] rate_hz`` and the systems are discretised exactly for such an
+input (first-order hold); between grid points the state is propagated exactly to any instant.
+Near the workspace's ends a smooth limiter (C²) scales the pose down; the share of time it is
+active is reported. The runtime's command governor is only the backstop.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from scipy import linalg, optimize, signal
+
+from motionbase import perception
+from motionbase.flight import Flight
+from motionbase.params import Cueing, ParameterError, Params
+from motionbase.platform import Platform
+from motionbase.simulate import Result, simulate
+
+CHANNELS = ("heave", "roll", "pitch", "tilt_pitch", "tilt_roll")  # the linear SISO channels, their order in u
+SCORE_CHANNELS = ("fx", "fy", "fz", "p", "q", "r")  # perceived specific force and rotation per head axis
+CUED_CHANNELS = ("fx", "fy", "fz", "p", "q")  # what a heave-roll-pitch platform can cue (not yaw)
+TUNED = ("heave_scale", "heave_break", "roll_scale", "roll_break", "pitch_scale", "pitch_break", "tilt_scale")
+SEARCH_RATE_HZ = 200.0  # the tuner's grid for the filters (the result is filtered at [cueing] rate_hz)
+DRIVE_MARGIN = 0.8  # the tuner keeps the inverse-dynamics voltage and current under 80 % of the limits
+
+
+# -- the smooth limiter -------------------------------------------------------------------------
+
+
+def soft_limit(
+    x: np.ndarray, low: np.ndarray, high: np.ndarray, knee: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The smooth limiter s(x) and its derivatives s'(x), s''(x): identity up to ``knee``, then tanh to the limit.
+
+    For |x| ≤ k L, s(x) = x; beyond, s(x) = sgn(x) (k L + (1 − k) L tanh((|x| − k L) / ((1 − k) L))),
+    with L = ``high`` for x > 0 and ``-low`` for x < 0: continuous to the second derivative at
+    the knee (tanh'' (0) = 0) and never reaching L.
+    """
+    x = np.asarray(x, dtype=np.float64)
+    limit = np.where(x >= 0, high, -low)
+    start = knee * limit
+    width = (1.0 - knee) * limit
+    over = np.maximum(np.abs(x) - start, 0.0) / width
+    tanh = np.tanh(over)
+    sign = np.sign(x)
+    y = np.where(over > 0, sign * (start + width * tanh), x)
+    slope = 1.0 - tanh**2
+    curvature = -2.0 * sign * tanh * slope / width
+    return y, slope, curvature
+
+
+def _soft_symmetric(x: np.ndarray, limit: float, knee: float) -> np.ndarray:
+    return soft_limit(x, np.asarray(-limit), np.asarray(limit), knee)[0]
+
+
+# -- the washout filters ------------------------------------------------------------------------
+
+
+def _channel_tfs(c: Cueing) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Numerator and denominator (descending powers of s) of each channel, in ``CHANNELS`` order."""
+    w_in = 2 * np.pi * c.input_hz
+    pre = (np.array([w_in**2]), np.polymul([1.0, w_in], [1.0, w_in]))
+
+    def series(*parts):
+        num, den = np.array([1.0]), np.array([1.0])
+        for n, d in parts:
+            num, den = np.polymul(num, n), np.polymul(den, d)
+        return num, den
+
+    def high_pass_integrated(w, zeta):  # s² / (s² + 2ζωs + ω²) · 1/s
+        return np.array([1.0, 0.0]), np.array([1.0, 2 * zeta * w, w**2])
+
+    heave = (
+        np.array([1.0, 0.0]),
+        np.polymul([1.0, c.heave_washout], [1.0, 2 * c.heave_damping * c.heave_break, c.heave_break**2]),
+    )
+    tilt = (np.array([c.tilt_break**2]), np.array([1.0, 2 * c.tilt_break, c.tilt_break**2]))
+    return [
+        series(pre, heave),
+        series(pre, high_pass_integrated(c.roll_break, c.rotation_damping)),
+        series(pre, high_pass_integrated(c.pitch_break, c.rotation_damping)),
+        series(pre, tilt),
+        series(pre, tilt),
+    ]
+
+
+def _realise(tfs: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[slice]]:
+    """One block-diagonal state-space system (A, B, C) of the SISO channels, and each channel's states."""
+    blocks = [signal.tf2ss(num, den) for num, den in tfs]
+    n = sum(a.shape[0] for a, *_ in blocks)
+    A, B, C = np.zeros((n, n)), np.zeros((n, len(tfs))), np.zeros((len(tfs), n))
+    slices, start = [], 0
+    for k, (a, b, c, d) in enumerate(blocks):
+        if np.any(d != 0):
+            raise ValueError("a cueing channel must be strictly proper")
+        m = a.shape[0]
+        s = slice(start, start + m)
+        A[s, s], B[s, k], C[k, s] = a, b[:, 0], c[0]
+        slices.append(s)
+        start += m
+    return A, B, C, slices
+
+
+def _hold_propagators(A: np.ndarray, B: np.ndarray, tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Φ, F1, F2 with x(τ) = Φ x0 + F1 u0 + F2 u̇ for an input u0 + u̇ s over [0, τ] (exact)."""
+    n, m = B.shape
+    M = np.zeros((n + 2 * m, n + 2 * m))
+    M[:n, :n], M[:n, n : n + m], M[n : n + m, n + m :] = A, B, np.eye(m)
+    E = linalg.expm(M * tau)
+    return E[:n, :n], E[:n, n : n + m], E[:n, n + m :]
+
+
+@dataclass(frozen=True)
+class Washout:
+    """The cueing filters of one ``[cueing]`` table on one platform: build with :meth:`from_params`."""
+
+    params: Params
+    cueing: Cueing
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    slices: list[slice]
+
+    @classmethod
+    def from_params(cls, params: Params, cueing: Cueing | None = None) -> Washout:
+        """Check the ``[cueing]`` values against the platform and build the filters.
+
+        Raises
+        ------
+        ParameterError
+            If the grid does not divide the control rate, a share is out of range, or the tilt's
+            rate or acceleration bound exceeds its threshold.
+        """
+        c = params.cueing if cueing is None else cueing
+        ratio = params.control.rate_hz / c.rate_hz
+        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+            raise ParameterError(
+                f"cueing.rate_hz: {c.rate_hz} Hz must divide control.rate_hz ({params.control.rate_hz} Hz)"
+            )
+        for name in ("margin", "soft_knee"):
+            if not getattr(c, name) < 1:
+                raise ParameterError(f"cueing.{name}: must be below 1, got {getattr(c, name)}")
+        if not c.tilt_max < np.pi / 2:
+            raise ParameterError(f"cueing.tilt_max: must be below pi/2, got {c.tilt_max}")
+        if not c.input_hz < c.rate_hz / 2:
+            raise ParameterError(f"cueing.input_hz: {c.input_hz} Hz must be below half of cueing.rate_hz")
+        A, B, C, slices = _realise(_channel_tfs(c))
+        washout = cls(params, c, A, B, C, slices)
+        rate, acceleration = washout.tilt_bounds()
+        if rate > c.tilt_rate_threshold * (1 + 1e-9):
+            raise ParameterError(
+                f"cueing.tilt_break: the tilt rate can reach {np.degrees(rate):.3g} deg/s with tilt_max "
+                f"{np.degrees(c.tilt_max):.3g} deg, above cueing.tilt_rate_threshold "
+                f"({np.degrees(c.tilt_rate_threshold):.3g} deg/s); lower tilt_break or tilt_max"
+            )
+        if acceleration > c.tilt_acceleration_threshold * (1 + 1e-9):
+            raise ParameterError(
+                f"cueing.tilt_break: the tilt acceleration can reach {acceleration:.3g} rad/s^2, above "
+                f"cueing.tilt_acceleration_threshold ({c.tilt_acceleration_threshold:.3g} rad/s^2)"
+            )
+        return washout
+
+    def tilt_bounds(self) -> tuple[float, float]:
+        """Bounds on |β̇| and |β̈| for any input: ‖h'‖₁ β_max and ‖h''‖₁ β_max (rad/s, rad/s²)."""
+        return tilt_bounds(self.cueing)
+
+    def inputs(self, f: np.ndarray, omega: np.ndarray) -> np.ndarray:
+        """The channels' inputs (N, 5): scaled, smoothly limited (and for tilt, turned into angles)."""
+        c, g = self.cueing, self.params.gravity
+        knee = c.soft_knee
+        heave = _soft_symmetric(c.heave_scale * (f[:, 2] + g), c.heave_limit, knee)
+        roll = _soft_symmetric(c.roll_scale * omega[:, 0], c.rate_limit, knee)
+        pitch = _soft_symmetric(c.pitch_scale * omega[:, 1], c.rate_limit, knee)
+        sine = np.sin(c.tilt_max)
+        tilt_pitch = np.arcsin(_soft_symmetric(c.tilt_scale * f[:, 0] / g, sine, knee))  # fx = g sin θ
+        tilt_roll = -np.arcsin(_soft_symmetric(c.tilt_scale * f[:, 1] / g, sine, knee))  # fy = −g cos θ sin φ
+        return np.column_stack([heave, roll, pitch, tilt_pitch, tilt_roll])
+
+    def run(self, flight: Flight) -> CuedCommand:
+        """Filter a flight into the platform's command (from rest at neutral at t = 0)."""
+        rate = self.cueing.rate_hz
+        steps = int(np.ceil(flight.duration * rate - 1e-9))
+        grid = np.arange(steps + 1) / rate
+        f, omega = flight.at(grid)
+        u = self.inputs(f, omega)
+        h = 1.0 / rate
+        Phi, F1, F2 = _hold_propagators(self.A, self.B, h)
+        drive = u[:-1] @ F1.T + (u[1:] - u[:-1]) @ F2.T / h
+        states = np.zeros((steps + 1, self.A.shape[0]))
+        x = states[0]
+        for k in range(steps):  # the exact discretisation for an input linear between grid points
+            x = Phi @ x + drive[k]
+            states[k + 1] = x
+        w = self.params.workspace
+        usable = 1.0 - self.cueing.margin
+        return CuedCommand(
+            name=f"cued {flight.name}",
+            rate=rate,
+            states=states,
+            inputs=u,
+            A=self.A,
+            B=self.B,
+            outputs=np.vstack([self.C, self.C @ self.A, self.C @ self.A @ self.A]),
+            low=usable * np.array([w.heave[0], w.roll[0], w.pitch[0]]),
+            high=usable * np.array([w.heave[1], w.roll[1], w.pitch[1]]),
+            knee=self.cueing.soft_knee,
+        )
+
+
+def tilt_bounds(c: Cueing) -> tuple[float, float]:
+    """Bounds on the tilt's rate and acceleration for any input, rad/s and rad/s².
+
+    The tilt channel's impulse response h starts with h = h' = 0 (relative degree 4), so
+    β̇ = h' * u and β̈ = h'' * u, and |u| < β_max gives |β̇| ≤ ‖h'‖₁ β_max, |β̈| ≤ ‖h''‖₁ β_max.
+    The norms are the total variations of h and h', sampled finely where they change fast.
+    """
+    num, den = _channel_tfs(c)[3]
+    A, B, C, _ = _realise([(num, den)])
+    fast = 10.0 / (2 * np.pi * c.input_hz)
+    pieces, x = [], B[:, 0]
+    for length, count in ((fast, 2000), (40.0 / c.tilt_break, 4000)):  # e^{A t} B on two uniform grids
+        step = linalg.expm(A * (length / count))
+        for _ in range(count):
+            pieces.append(x)
+            x = step @ x
+    pieces.append(x)
+    states = np.array(pieces)
+    h = states @ C[0]
+    h_rate = states @ (C[0] @ A)
+    return float(np.sum(np.abs(np.diff(h)))) * c.tilt_max, float(np.sum(np.abs(np.diff(h_rate)))) * c.tilt_max
+
+
+@dataclass(frozen=True)
+class CuedCommand:
+    """The platform command from the washout's states: rows [x, ẋ, ẍ] exact at any time (a ``Command``)."""
+
+    name: str
+    rate: float  # Hz of the filters' grid
+    states: np.ndarray  # (K + 1, n) at t = k / rate
+    inputs: np.ndarray  # (K + 1, 5), linear between grid points
+    A: np.ndarray
+    B: np.ndarray
+    outputs: np.ndarray  # [C; C A; C A²] (15, n)
+    low: np.ndarray  # usable workspace, per axis
+    high: np.ndarray
+    knee: float
+    _cache: dict = field(default_factory=dict, compare=False, repr=False)
+
+    @property
+    def duration(self) -> float:
+        """Seconds covered by the grid."""
+        return (len(self.states) - 1) / self.rate
+
+    def states_at(self, t: np.ndarray) -> np.ndarray:
+        """The filters' state (N, n) at the times ``t``: exact propagation from the grid point before."""
+        t = np.asarray(t, dtype=np.float64)
+        last = len(self.states) - 1
+        h = 1.0 / self.rate
+        k = np.clip(np.floor(t * self.rate + 1e-9).astype(np.int64), 0, last)
+        tau = np.round((t - k * h) * 1e9) / 1e9  # to the nanosecond: the control grid has few distinct offsets
+        slope = np.where((k < last)[:, None], self.inputs[np.minimum(k + 1, last)] - self.inputs[k], 0.0) / h
+        out = np.zeros((len(t), self.states.shape[1]))
+        for offset in np.unique(tau):
+            if offset < 0:
+                continue  # before t = 0: at rest
+            rows = tau == offset
+            if offset == 0:
+                out[rows] = self.states[k[rows]]
+                continue
+            if offset not in self._cache:
+                self._cache[offset] = _hold_propagators(self.A, self.B, float(offset))
+            Phi, F1, F2 = self._cache[offset]
+            out[rows] = self.states[k[rows]] @ Phi.T + self.inputs[k[rows]] @ F1.T + slope[rows] @ F2.T
+        return out
+
+    def channels(self, t: np.ndarray) -> np.ndarray:
+        """Each channel's output, rate and acceleration (N, 3, 5), before the limiter."""
+        y = self.states_at(t) @ self.outputs.T
+        return y.reshape(len(y), 3, 5)
+
+    def command(self, t: np.ndarray) -> np.ndarray:
+        """Rows [x_c, ẋ_c, ẍ_c] (N, 9): heave, roll + roll tilt, pitch + pitch tilt, smoothly limited."""
+        return self.command_and_limited(t)[0]
+
+    def limited(self, t: np.ndarray) -> np.ndarray:
+        """Whether the limiter scales the pose down at the times ``t`` (N,)."""
+        return self.command_and_limited(t)[1]
+
+    def command_and_limited(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The rows of :meth:`command` and the flags of :meth:`limited` in one pass."""
+        y = self.channels(np.asarray(t, dtype=np.float64))
+        raw = np.stack([y[:, :, 0], y[:, :, 1] + y[:, :, 4], y[:, :, 2] + y[:, :, 3]], axis=2)  # (N, 3, 3 axes)
+        x, xd, xdd = raw[:, 0], raw[:, 1], raw[:, 2]
+        s, slope, curvature = soft_limit(x, self.low, self.high, self.knee)
+        limited = np.any((x > self.knee * self.high) | (x < self.knee * self.low), axis=1)
+        return np.hstack([s, slope * xd, curvature * xd**2 + slope * xdd]), limited
+
+
+# -- the score ----------------------------------------------------------------------------------
+
+
+def _rms(a: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(a**2)))
+
+
+def felt(error: np.ndarray, threshold: float) -> np.ndarray:
+    """The part of a perceived error beyond the perception threshold: sgn(e) max(|e| − threshold, 0)."""
+    return np.sign(error) * np.maximum(np.abs(error) - threshold, 0.0)
+
+
+def score(
+    vehicle: tuple[np.ndarray, np.ndarray], platform: tuple[np.ndarray, np.ndarray], rate: float
+) -> dict[str, dict[str, float]]:
+    """Per channel: RMS of the perceived error on the platform and on a fixed base, false cues.
+
+    ``vehicle`` and ``platform`` are the perceived (f̂, ω̂) of :func:`perception.perceive`; a
+    fixed base perceives nothing, so its error is the vehicle's perception itself. The error
+    that counts is the part beyond the perception threshold (:func:`felt`: a difference the
+    pilot cannot feel is no error); the plain RMS is reported beside it (``rms_linear_*``).
+    """
+    v = np.hstack(vehicle)
+    p = np.hstack(platform)
+    thresholds = np.concatenate([perception.FORCE_THRESHOLDS, perception.RATE_THRESHOLDS])
+    out = {}
+    for k, name in enumerate(SCORE_CHANNELS):
+        error = p[:, k] - v[:, k]
+        wrong_sign = (np.abs(p[:, k]) > thresholds[k]) & (p[:, k] * v[:, k] < 0)
+        out[name] = {
+            "rms_error_platform": _rms(felt(error, thresholds[k])),
+            "rms_error_fixed_base": _rms(felt(v[:, k], thresholds[k])),
+            "rms_linear_error_platform": _rms(error),
+            "rms_linear_error_fixed_base": _rms(v[:, k]),
+            "peak_error_platform": float(np.max(np.abs(error))),
+            "wrong_sign_share": float(np.mean(wrong_sign)),
+            "error_above_threshold_share": float(np.mean(np.abs(error) > thresholds[k])),
+            "threshold": float(thresholds[k]),
+        }
+    return out
+
+
+def platform_perception(
+    params: Params, x: np.ndarray, xd: np.ndarray, xdd: np.ndarray, rate: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The pilot's perceived (f̂, ω̂) on the platform moving along x, ẋ, ẍ (sampled at ``rate``)."""
+    f, omega = perception.head_motion(x, xd, xdd, np.array(params.cueing.head_position), params.gravity)
+    return perception.perceive(f, omega, rate, params.gravity)
+
+
+def vehicle_perception(params: Params, flight: Flight, t: np.ndarray, rate: float) -> tuple[np.ndarray, np.ndarray]:
+    """The pilot's perceived (f̂, ω̂) in the vehicle, at the times ``t`` (uniform at ``rate``)."""
+    f, omega = flight.at(t)
+    return perception.perceive(f, omega, rate, params.gravity)
+
+
+def tilt_rotation_share(command: CuedCommand, t: np.ndarray, rate: float) -> dict[str, float]:
+    """Share of time the canals' response to the tilt alone exceeds the roll and pitch thresholds."""
+    y = command.channels(t)
+    tilt_rates = np.column_stack([y[:, 1, 4], y[:, 1, 3], np.zeros(len(t))])  # roll tilt, pitch tilt
+    felt = perception.canals(tilt_rates, rate)
+    return {
+        "roll": float(np.mean(np.abs(felt[:, 0]) > perception.RATE_THRESHOLDS[0])),
+        "pitch": float(np.mean(np.abs(felt[:, 1]) > perception.RATE_THRESHOLDS[1])),
+        "peak_tilt_rate_roll": float(np.max(np.abs(y[:, 1, 4]))),
+        "peak_tilt_rate_pitch": float(np.max(np.abs(y[:, 1, 3]))),
+    }
+
+
+# -- cueing a flight ----------------------------------------------------------------------------
+
+
+@dataclass
+class CueResult:
+    """A cued flight: the command, the closed-loop run, perception and the scores (``summary``)."""
+
+    flight: Flight
+    params: Params  # with the [cueing] table used (the tuned one after tune=True)
+    command: CuedCommand
+    result: Result | None
+    t: np.ndarray  # times of the perception arrays
+    vehicle: tuple[np.ndarray, np.ndarray]
+    platform: tuple[np.ndarray, np.ndarray]
+    summary: dict[str, Any]
+
+
+def evaluate_command(
+    params: Params,
+    flight: Flight,
+    washout: Washout | None = None,
+    vehicle: tuple[np.ndarray, np.ndarray] | None = None,
+) -> dict[str, Any]:
+    """Scores of the command alone (no closed loop) on the filters' grid: what the tuner minimises.
+
+    ``vehicle`` is the vehicle's perception on that grid, when it is already known (the tuner
+    computes it once, from the input at the full ``[cueing] rate_hz``).
+    """
+    washout = Washout.from_params(params) if washout is None else washout
+    command = washout.run(flight)
+    rate = command.rate
+    t = np.arange(len(command.states)) / rate
+    rows, limited = command.command_and_limited(t)
+    x, xd, xdd = rows[:, :3], rows[:, 3:6], rows[:, 6:9]
+    if vehicle is None:
+        vehicle = vehicle_perception(params, flight, t, rate)
+    scores = score(vehicle, platform_perception(params, x, xd, xdd, rate), rate)
+    i, v = Platform(params).motor_inverse_dynamics(x, xd, xdd)
+    return {
+        "channels": scores,
+        "peak_voltage": float(np.max(np.abs(v))),
+        "peak_current": float(np.max(np.abs(i))),
+        "limited_share": float(np.mean(limited)),
+    }
+
+
+def objective(evaluation: dict[str, Any], params: Params) -> float:
+    """The tuner's cost: Σ (perceived error / fixed base's)² over the cued channels, plus penalties.
+
+    The penalties grow with the drives' peak voltage and current beyond 80 % of their limits
+    (inverse dynamics of the command) and with the share of time the workspace limiter acts.
+    """
+    cost = 0.0
+    for name in CUED_CHANNELS:
+        ch = evaluation["channels"][name]
+        cost += (ch["rms_error_platform"] / max(ch["rms_error_fixed_base"], 0.1 * ch["threshold"])) ** 2
+    lim = params.limits
+    for peak, limit in ((evaluation["peak_voltage"], lim.voltage), (evaluation["peak_current"], lim.current)):
+        if np.isfinite(limit):
+            cost += 100.0 * max(0.0, peak / (DRIVE_MARGIN * limit) - 1.0) ** 2
+    return cost + 10.0 * evaluation["limited_share"]
+
+
+def _with_cueing(params: Params, **changes: Any) -> Params:
+    """A copy of ``params`` with values of its ``[cueing]`` table changed (validated)."""
+    return dataclasses.replace(params, cueing=dataclasses.replace(params.cueing, **changes))
+
+
+def tune(params: Params, flight: Flight, *, evaluations: int = 150) -> tuple[Params, dict[str, Any]]:
+    """Scales and break frequencies that minimise :func:`objective` on ``flight``, from the preset's.
+
+    Nelder–Mead (SciPy) on the logarithms of ``TUNED``, bounded to a factor 4 around the
+    start (scales at most 1), on the command alone; the tilt's break stays where its rate
+    bound holds; the search filters on a grid of ``SEARCH_RATE_HZ``. Returns the tuned
+    parameters and a record of the search.
+    """
+    start = np.array([getattr(params.cueing, name) for name in TUNED], dtype=np.float64)
+    start = np.maximum(start, 1e-3)
+    low, high = np.log(start / 4), np.log(start * 4)
+    for k, name in enumerate(TUNED):
+        if name.endswith("_scale"):
+            high[k] = min(high[k], 0.0)
+    low, high = np.minimum(low, np.log(start)), np.maximum(high, np.log(start))
+
+    def candidate(z: np.ndarray, **extra: float) -> Params:
+        values = np.exp(np.clip(z, low, high))
+        return _with_cueing(params, **{name: float(v) for name, v in zip(TUNED, values)}, **extra)
+
+    # the search filters on a coarser grid; the input pre-filter (5 Hz) leaves nothing above it
+    search_rate = min(params.cueing.rate_hz, SEARCH_RATE_HZ)
+    every = int(round(params.cueing.rate_hz / search_rate))
+    fine = np.arange(int(np.ceil(flight.duration * params.cueing.rate_hz - 1e-9)) + 1) / params.cueing.rate_hz
+    # the vehicle's perception from the input at the full rate, sampled on the search grid
+    f_hat, omega_hat = vehicle_perception(params, flight, fine, params.cueing.rate_hz)
+    steps = int(np.ceil(flight.duration * search_rate - 1e-9)) + 1
+    vehicle = (f_hat[::every][:steps], omega_hat[::every][:steps])
+
+    def cost(z: np.ndarray) -> float:
+        try:
+            trial = candidate(z, rate_hz=search_rate)
+            return objective(evaluate_command(trial, flight, vehicle=vehicle), trial)
+        except ParameterError:
+            return 1e6
+
+    initial = cost(np.log(start))
+    found = optimize.minimize(
+        cost,
+        np.log(start),
+        method="Nelder-Mead",
+        bounds=list(zip(low, high)),
+        options={
+            "maxfev": evaluations,
+            "xatol": 1e-3,
+            "fatol": 1e-4,
+            "initial_simplex": _simplex(np.log(start), low, high),
+        },
+    )
+    tuned = candidate(found.x)
+    return tuned, {
+        "evaluations": int(found.nfev),
+        "objective_default": float(initial),
+        "objective_tuned": float(found.fun),
+        "values": {name: getattr(tuned.cueing, name) for name in TUNED},
+    }
+
+
+def _simplex(z0: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+    """A first simplex of steps of a factor 1.5 from the start, inward at the bounds."""
+    step = np.log(1.5)
+    simplex = [z0]
+    for k in range(len(z0)):
+        z = z0.copy()
+        z[k] = z0[k] + step if z0[k] + step <= high[k] else z0[k] - step
+        simplex.append(np.clip(z, low, high))
+    return np.array(simplex)
+
+
+def cue(
+    params: Params,
+    flight: Flight,
+    *,
+    tune_washout: bool = False,
+    closed_loop: bool = True,
+    evaluations: int = 150,
+) -> CueResult:
+    """Cue a flight: the washout's command, the closed loop on it, and the perceived error.
+
+    Parameters
+    ----------
+    params : Params
+        The platform, with its ``[cueing]`` table (e.g. ``Params.preset("realistic")``).
+    flight : Flight
+        The vehicle's motion at the pilot (:func:`motionbase.flight.read_csv`,
+        :func:`motionbase.flight.from_jsbsim`).
+    tune_washout : bool
+        First fit the washout to this flight and platform (:func:`tune`).
+    closed_loop : bool
+        Score the platform's motion in the closed loop (controller and complete plant, with
+        the preset's drive limits); otherwise the command's own motion.
+    evaluations : int
+        Largest number of cost evaluations of the tuner.
+
+    Returns
+    -------
+    CueResult
+        The command (a ``Command``), the run, perception arrays and ``summary``: scores per
+        channel, false cues, workspace and drive use.
+    """
+    tuning = None
+    if tune_washout:
+        params, tuning = tune(params, flight, evaluations=evaluations)
+    washout = Washout.from_params(params)
+    command = washout.run(flight)
+    rate = params.simulation.record_hz if closed_loop else command.rate
+    result = None
+    if closed_loop:
+        result = simulate(params, command, derivatives="exact", duration=flight.duration, start="neutral")
+        every = max(1, int(round(params.control.rate_hz / rate)))
+        rate = params.control.rate_hz / every
+        from motionbase.platform import Plant
+
+        plant = Plant(params)
+        state = np.hstack([result.x, result.xd, result.i])[::every]
+        xdd = plant.rhs(state, result.v[::every])[:, 3:6]  # ẍ from the plant: no finite differences
+        t = result.t[::every]
+        x, xd = state[:, :3], state[:, 3:6]
+    else:
+        t = np.arange(len(command.states)) / rate
+        rows = command.command(t)
+        x, xd, xdd = rows[:, :3], rows[:, 3:6], rows[:, 6:9]
+    vehicle = vehicle_perception(params, flight, t, rate)
+    platform = platform_perception(params, x, xd, xdd, rate)
+    channels = score(vehicle, platform, rate)
+    summary: dict[str, Any] = {
+        "flight": flight.name,
+        "duration": flight.duration,
+        "tuned": tuning is not None,
+        "tuning": tuning,
+        "channels": channels,
+        "tilt_rotation_above_threshold": tilt_rotation_share(command, t, rate),
+        "tilt_bounds": dict(zip(("rate", "acceleration"), washout.tilt_bounds())),
+        "limited_share": float(np.mean(command.limited(t))),
+        "workspace": _workspace_use(params, x),
+        "cueing": dataclasses.asdict(params.cueing),
+    }
+    if result is not None:
+        run = result.summary()
+        lim = params.limits
+        summary["legs"] = run["legs"]
+        summary["events"] = run["events"]
+        summary["fault"] = run["fault"]
+        summary["drives"] = {
+            "peak_voltage": max(leg["peak_voltage"] for leg in run["legs"].values()),
+            "peak_current": max(leg["peak_current"] for leg in run["legs"].values()),
+            "voltage_limit": lim.voltage,
+            "current_limit": lim.current,
+            "limited_periods": run["events"]["voltage_limited"]["periods"]
+            + run["events"]["current_limited"]["periods"],
+        }
+        summary["max_tracking_error"] = np.abs(result.error).max(axis=0).tolist()
+    return CueResult(flight, params, command, result, t, vehicle, platform, summary)
+
+
+def _workspace_use(params: Params, x: np.ndarray) -> dict[str, Any]:
+    """Per axis: the pose's range and the largest share of the workspace's half-range it used."""
+    w = params.workspace
+    out = {}
+    for k, (axis, (low, high)) in enumerate(zip(("z", "phi", "theta"), (w.heave, w.roll, w.pitch))):
+        lo, hi = float(x[:, k].min()), float(x[:, k].max())
+        out[axis] = {"range": [lo, hi], "used": max(hi / high, lo / low, 0.0)}
+    return out

@@ -1,0 +1,150 @@
+"""What the pilot's vestibular system perceives: otoliths (specific force) and semicircular canals (rotation).
+
+Linear models per head axis, with the parameters Telban & Cardullo collect in *Motion Cueing
+Algorithm Development: Human-Centered Linear and Nonlinear Approaches*, NASA CR-2005-213747
+(2005), section 2 (after Young & Meiry 1968 for the otoliths, Fernandez & Goldberg 1971 and
+Zacharias 1978 for the canals):
+
+- otolith: f̂/f = K (τ_a s + 1) / ((τ_L s + 1)(τ_s s + 1)), K = 0.4, τ_a = 13.2 s, τ_L = 5.33 s,
+  τ_s = 0.66 s, applied to the specific force's deviation from rest, f − (0, 0, −g);
+- canals: ω̂/ω = τ_a τ_L s² / ((τ_a s + 1)(τ_L s + 1)(τ_s s + 1)), τ_a = 80 s (adaptation),
+  τ_L = 5.73 s, τ_s = 0.005 s;
+- thresholds: 0.17, 0.17, 0.28 m/s² (x, y, z) and 3.0, 3.6, 2.6 °/s (roll, pitch, yaw).
+
+The models are linear and time-invariant, so they are discretised exactly for an input linear
+between samples (first-order hold) and run as difference equations; they start in the steady
+state of the first sample (a pilot adapted to the motion before the record starts).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import signal
+
+# Telban & Cardullo (2005), NASA CR-2005-213747, section 2
+OTOLITH_GAIN = 0.4
+OTOLITH_LEAD = 13.2  # s, τ_a
+OTOLITH_LONG = 5.33  # s, τ_L
+OTOLITH_SHORT = 0.66  # s, τ_s
+CANAL_ADAPTATION = 80.0  # s, τ_a
+CANAL_LONG = 5.73  # s, τ_L
+CANAL_SHORT = 0.005  # s, τ_s
+FORCE_THRESHOLDS = np.array([0.17, 0.17, 0.28])  # m/s², head x, y, z
+RATE_THRESHOLDS = np.radians([3.0, 3.6, 2.6])  # rad/s, roll, pitch, yaw
+
+
+def otolith_tf() -> tuple[np.ndarray, np.ndarray]:
+    """Numerator and denominator (descending powers of s) of the otolith model."""
+    num = OTOLITH_GAIN * np.array([OTOLITH_LEAD, 1.0])
+    den = np.polymul([OTOLITH_LONG, 1.0], [OTOLITH_SHORT, 1.0])
+    return num, den
+
+
+def canal_tf() -> tuple[np.ndarray, np.ndarray]:
+    """Numerator and denominator (descending powers of s) of the semicircular-canal model."""
+    num = np.array([CANAL_ADAPTATION * CANAL_LONG, 0.0, 0.0])
+    den = np.polymul(np.polymul([CANAL_ADAPTATION, 1.0], [CANAL_LONG, 1.0]), [CANAL_SHORT, 1.0])
+    return num, den
+
+
+def _filter(tf: tuple[np.ndarray, np.ndarray], u: np.ndarray, rate: float) -> np.ndarray:
+    """The model ``tf`` applied to each column of ``u`` sampled at ``rate``, from the first sample's steady state."""
+    num, den, _ = signal.cont2discrete(tf, 1.0 / rate, method="foh")
+    b, a = np.ravel(num), np.ravel(den)
+    zi = signal.lfilter_zi(b, a)
+    out = np.empty_like(u)
+    for k in range(u.shape[1]):
+        out[:, k], _ = signal.lfilter(b, a, u[:, k], zi=zi * u[0, k])
+    return out
+
+
+def canals(omega: np.ndarray, rate: float) -> np.ndarray:
+    """The semicircular canals' output (N, 3), rad/s, for the angular velocity ``omega`` (N, 3) at ``rate`` Hz."""
+    return _filter(canal_tf(), np.asarray(omega, dtype=np.float64), rate)
+
+
+def perceive(f: np.ndarray, omega: np.ndarray, rate: float, gravity: float) -> tuple[np.ndarray, np.ndarray]:
+    """Perceived specific force (deviation from rest) and angular velocity.
+
+    Parameters
+    ----------
+    f : ndarray, shape (N, 3)
+        Specific force at the head, head axes (x forward, y right, z down), m/s²; at rest,
+        level, it is (0, 0, −g).
+    omega : ndarray, shape (N, 3)
+        Angular velocity of the head, head axes, rad/s.
+    rate : float
+        Sampling rate of ``f`` and ``omega``, Hz (uniform).
+    gravity : float
+        g, m/s².
+
+    Returns
+    -------
+    f_hat : ndarray, shape (N, 3)
+        The otoliths' output for f − (0, 0, −g), m/s².
+    omega_hat : ndarray, shape (N, 3)
+        The canals' output, rad/s.
+    """
+    f = np.asarray(f, dtype=np.float64)
+    omega = np.asarray(omega, dtype=np.float64)
+    deviation = f + np.array([0.0, 0.0, gravity])
+    return _filter(otolith_tf(), deviation, rate), canals(omega, rate)
+
+
+def _axis_rotation(axis: int, angle: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rotations about ``axis`` (N, 3, 3) and the skew matrix S of the axis, so that dR/dangle = R S."""
+    c, s = np.cos(angle), np.sin(angle)
+    R = np.zeros((len(angle), 3, 3))
+    i, j = [(1, 2), (2, 0), (0, 1)][axis]
+    R[:, axis, axis] = 1.0
+    R[:, i, i], R[:, i, j], R[:, j, i], R[:, j, j] = c, -s, s, c
+    S = np.zeros((3, 3))
+    S[i, j], S[j, i] = -1.0, 1.0
+    return R, S
+
+
+def head_motion(
+    x: np.ndarray, xd: np.ndarray, xdd: np.ndarray, head: np.ndarray, gravity: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Specific force and angular velocity at the head on the deck, in deck axes.
+
+    The head sits at ``head`` (deck axes, from the pivot p); the deck's pose is p = (0, 0, z)
+    and R = Ry(θ) Rx(φ) (x forward, y right, z down), so the head is at r = p + R h and its specific
+    force is Rᵀ (r̈ − g), gravity g = (0, 0, g) pointing down: a tilted deck shows the pilot
+    gravity sideways, which is what tilt coordination uses.
+
+    Parameters
+    ----------
+    x, xd, xdd : ndarray, shape (N, 3)
+        Pose [z, φ, θ] and its first and second time derivatives.
+    head : ndarray, shape (3,)
+        Head position from p, deck axes, m.
+    gravity : float
+        g, m/s².
+
+    Returns
+    -------
+    f : ndarray, shape (N, 3)
+        Specific force at the head, deck axes, m/s² ((0, 0, −g) at rest, level).
+    omega : ndarray, shape (N, 3)
+        Angular velocity of the deck in deck axes, rad/s.
+    """
+    x, xd, xdd = (np.atleast_2d(np.asarray(a, dtype=np.float64)) for a in (x, xd, xdd))
+    h = np.asarray(head, dtype=np.float64)
+    Rx, Sx = _axis_rotation(0, x[:, 1])
+    Ry, Sy = _axis_rotation(1, x[:, 2])
+    phid, thetad = xd[:, 1, None, None], xd[:, 2, None, None]
+    phidd, thetadd = xdd[:, 1, None, None], xdd[:, 2, None, None]
+    # dR/dt of one axis is R S (rate); its second derivative R (S² rate² + S acceleration)
+    Rx_d, Ry_d = Rx @ Sx * phid, Ry @ Sy * thetad
+    Rx_dd = Rx @ (Sx @ Sx * phid**2 + Sx * phidd)
+    Ry_dd = Ry @ (Sy @ Sy * thetad**2 + Sy * thetadd)
+    R = Ry @ Rx
+    R_dd = Ry_dd @ Rx + 2 * Ry_d @ Rx_d + Ry @ Rx_dd
+    r_dd = R_dd @ h
+    r_dd[:, 2] += xdd[:, 0]
+    r_dd[:, 2] -= gravity  # specific force r̈ − g, g pointing down (+z)
+    f = np.einsum("nji,nj->ni", R, r_dd)
+    # ω in deck axes: φ̇ e_x + θ̇ Rxᵀ e_y
+    omega = np.column_stack([xd[:, 1], xd[:, 2] * np.cos(x[:, 1]), -xd[:, 2] * np.sin(x[:, 1])])
+    return f, omega

@@ -1,0 +1,346 @@
+"""Motion cueing: washout filters, perception, known answers in the closed loop, JSBSim flights, the CLI."""
+
+import json
+
+import numpy as np
+import pytest
+
+import motionbase as mb
+from motionbase import cueing, flight, perception
+from motionbase.cli import CSV_HEADER, main
+from motionbase.cue_cli import COMMANDS_HEADER, PERCEPTION_HEADER
+from motionbase.params import ParameterError
+
+G = 9.81
+RATE = 200.0  # Hz of the synthetic flights
+
+
+@pytest.fixture(scope="module")
+def realistic() -> mb.Params:
+    return mb.Params.preset("realistic")
+
+
+@pytest.fixture(scope="module")
+def takeoff() -> flight.Flight:
+    """JSBSim's c172x takeoff and climb (scripts/c1723.xml), the first 60 s."""
+    return flight.from_jsbsim("c172x", "scripts/c1723.xml", 60.0)
+
+
+def synthetic(name, duration, f, omega=None, rate=RATE, jitter=0.0, seed=0) -> flight.Flight:
+    """A flight from functions of time, sampled at ``rate`` (irregularly with ``jitter``)."""
+    t = np.arange(int(duration * rate) + 1) / rate
+    if jitter:
+        t[1:-1] += np.random.default_rng(seed).uniform(-jitter, jitter, len(t) - 2) / rate
+    forces = np.array([f(tk) for tk in t])
+    rates = np.zeros((len(t), 3)) if omega is None else np.array([omega(tk) for tk in t])
+    return flight.Flight(name, t, forces, rates)
+
+
+def smooth_step(t, start, rise):
+    """0 before ``start``, 1 after ``start + rise``, a C¹ cosine ramp between."""
+    s = np.clip((t - start) / rise, 0.0, 1.0)
+    return 0.5 - 0.5 * np.cos(np.pi * s)
+
+
+# -- filters and command ----------------------------------------------------------------------
+
+
+def test_soft_limit_is_smooth_and_bounded():
+    x = np.linspace(-3, 3, 60001)
+    low, high = np.full_like(x, -1.0), np.full_like(x, 2.0)
+    y, slope, curvature = cueing.soft_limit(x, low, high, 0.7)
+    assert np.all(y > -1.0) and np.all(y < 2.0)
+    inside = (x >= -0.7) & (x <= 1.4)
+    assert np.array_equal(y[inside], x[inside])
+    h = x[1] - x[0]
+    assert np.allclose(np.gradient(y, h)[1:-1], slope[1:-1], atol=1e-6)
+    # the curvature is continuous but its derivative jumps at the knees: there a central difference is O(h)
+    away = (np.abs(x + 0.7) > 2 * h) & (np.abs(x - 1.4) > 2 * h)
+    assert np.allclose(np.gradient(slope, h)[away][1:-1], curvature[away][1:-1], atol=1e-6)
+    assert np.max(np.abs(curvature[~away])) < 5 * h / 0.3**2  # s" = 2 d / w² a distance d past a knee: 0 at it
+
+
+def test_command_derivatives_are_exact(realistic):
+    """ẋ and ẍ from the filters' states agree with the pose's own derivatives, between grid points too."""
+    record = synthetic(
+        "wiggle",
+        6.0,
+        lambda t: [1.5 * np.sin(1.3 * t), -1.0 * np.sin(0.7 * t), -G + 2.0 * np.sin(2.1 * t)],
+        lambda t: [0.2 * np.sin(1.9 * t), 0.15 * np.cos(1.1 * t), 0.0],
+        jitter=0.3,
+    )
+    command = cueing.Washout.from_params(realistic).run(record)
+    h = 1e-5
+    t = np.linspace(1.0, 5.0, 37) + 0.37e-3  # off the filters' grid
+    rows = command.command(t)
+    ahead, behind = command.command(t + h), command.command(t - h)
+    assert np.allclose((ahead[:, :3] - behind[:, :3]) / (2 * h), rows[:, 3:6], rtol=1e-6, atol=1e-9)
+    assert np.allclose((ahead[:, 3:6] - behind[:, 3:6]) / (2 * h), rows[:, 6:9], rtol=1e-5, atol=1e-8)
+    # the grid's states are the exact solution: a propagation across many grid steps lands on them
+    k = 400
+    Phi, F1, F2 = cueing._hold_propagators(command.A, command.B, 1.0 / command.rate)
+    u = command.inputs
+    manual = Phi @ command.states[k - 1] + F1 @ u[k - 1] + F2 @ (u[k] - u[k - 1]) * command.rate
+    assert np.allclose(manual, command.states[k], rtol=1e-12, atol=1e-14)
+
+
+def test_command_starts_at_rest_and_is_continuous(realistic):
+    record = synthetic("onset", 3.0, lambda t: [1.0, 0.5, -G - 1.0], lambda t: [0.1, 0.1, 0.0])
+    command = cueing.Washout.from_params(realistic).run(record)
+    assert np.allclose(command.command(np.array([0.0, -1e-4])), 0.0, atol=1e-15)
+    t = np.arange(0, 30000) / 1e4
+    rows = command.command(t)
+    assert np.max(np.abs(np.diff(rows[:, 6:9], axis=0))) < 1e-2  # ẍ has no jumps on the control grid
+
+
+def test_irregular_input_rates_give_the_same_command(realistic):
+    """20 Hz, 1 kHz and irregular sampling of one smooth motion give nearly the same cue."""
+
+    def forces(t):
+        return [1.0 * smooth_step(t, 0.5, 2.0), 0.0, -G - 0.5 * np.sin(0.8 * t)]
+
+    washout = cueing.Washout.from_params(realistic)
+    t = np.linspace(0.5, 7.5, 71)
+    reference = washout.run(synthetic("1k", 8.0, forces, rate=1000.0)).command(t)
+    for rate, jitter in ((20.0, 0.0), (137.0, 0.4)):
+        other = washout.run(synthetic("other", 8.0, forces, rate=rate, jitter=jitter)).command(t)
+        assert np.max(np.abs(other[:, :3] - reference[:, :3])) < 2e-3 * np.max(np.abs(reference[:, :3]))
+
+
+def test_tilt_bound_rejects_a_fast_tilt(realistic):
+    rate, acceleration = cueing.tilt_bounds(realistic.cueing)
+    assert rate <= realistic.cueing.tilt_rate_threshold and acceleration <= realistic.cueing.tilt_acceleration_threshold
+    with pytest.raises(ParameterError, match="cueing.tilt_break"):
+        cueing.Washout.from_params(cueing._with_cueing(realistic, tilt_break=1.0))
+    with pytest.raises(ParameterError, match="cueing.rate_hz"):
+        cueing.Washout.from_params(cueing._with_cueing(realistic, rate_hz=300.0))
+
+
+def test_head_motion_at_rest_and_tilted():
+    x = np.array([[0.05, 0.1, -0.2]])
+    f, omega = perception.head_motion(x, np.zeros((1, 3)), np.zeros((1, 3)), np.array([0.3, 0.1, -1.2]), G)
+    R = _rotation(0.1, -0.2)
+    assert np.allclose(f[0], R.T @ [0, 0, -G], atol=1e-12) and np.allclose(omega, 0)
+    # against finite differences of the head's position r(t) = p + R h, for a moving deck
+    t0, h = 0.3, 1e-4
+
+    def pose(t):
+        return np.array([0.1 * np.sin(2 * t), 0.2 * np.sin(3 * t), 0.15 * np.cos(1.7 * t)])
+
+    def head(t):
+        z, phi, theta = pose(t)
+        return np.array([0, 0, z]) + _rotation(phi, theta) @ [0.3, 0.1, -1.2]
+
+    xd = (pose(t0 + h) - pose(t0 - h)) / (2 * h)
+    xdd = (pose(t0 + h) - 2 * pose(t0) + pose(t0 - h)) / h**2
+    f, omega = perception.head_motion(pose(t0)[None], xd[None], xdd[None], np.array([0.3, 0.1, -1.2]), G)
+    accel = (head(t0 + h) - 2 * head(t0) + head(t0 - h)) / h**2
+    R = _rotation(*pose(t0)[1:])
+    assert np.allclose(f[0], R.T @ (accel - [0, 0, G]), atol=1e-5)
+    Rd = (_rotation(*pose(t0 + h)[1:]) - _rotation(*pose(t0 - h)[1:])) / (2 * h)
+    skew = R.T @ Rd
+    assert np.allclose(omega[0], [skew[2, 1], skew[0, 2], skew[1, 0]], atol=1e-7)
+
+
+def _rotation(phi, theta):
+    c, s = np.cos(phi), np.sin(phi)
+    Rx = np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+    c, s = np.cos(theta), np.sin(theta)
+    Ry = np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+    return Ry @ Rx
+
+
+def test_perception_models_dc_and_thresholds():
+    """Otolith: steady gain K = 0.4; canals: no steady response to a constant rate."""
+    t = np.arange(0, 400.0, 0.01)
+    step = (t > 1.0).astype(float)
+    f = np.column_stack([step, 0 * t, -G + 0 * t])
+    omega = np.column_stack([0.1 * step, 0 * t, 0 * t])
+    f_hat, omega_hat = perception.perceive(f, omega, 100.0, G)
+    assert f_hat[-1, 0] == pytest.approx(perception.OTOLITH_GAIN, rel=1e-3)
+    assert abs(omega_hat[-1, 0]) < 1e-3 and omega_hat[np.searchsorted(t, 1.5), 0] > 0.09
+    assert np.allclose(f_hat[:, 2], 0.0, atol=1e-12)
+
+
+# -- known answers in the closed loop ---------------------------------------------------------
+
+
+def test_sustained_forward_acceleration_is_felt_by_tilt(realistic):
+    """1 m/s² forward for 20 s: gravity through the tilt supplies it, felt within 10 %, tilt rate under 3°/s.
+
+    The tilt delivers the specific force within 10 % 10 s after the onset; the perceived fx
+    takes longer to agree, since the vehicle's pilot felt the onset sooner and the otoliths
+    adapt with τ_L = 5.33 s: by the end of the 20 s the two agree within 10 %.
+    """
+    onset = 1.0
+    record = synthetic("surge", onset + 20.0, lambda t: [1.0 * (t >= onset), 0.0, -G])
+    run = mb.cue(realistic, record)
+    threshold = realistic.cueing.tilt_rate_threshold
+    assert np.max(np.abs(run.result.xd[:, 2])) <= threshold  # the closed loop's pitch rate: all tilt
+    assert np.max(np.abs(run.result.x[:, 1])) < 1e-4  # no roll
+    every = int(round(realistic.control.rate_hz / realistic.simulation.record_hz))
+    x, xd = run.result.x[::every], run.result.xd[::every]
+    xdd = mb.Plant(realistic).rhs(np.hstack([x, xd, run.result.i[::every]]), run.result.v[::every])[:, 3:6]
+    f, _ = perception.head_motion(x, xd, xdd, np.array(realistic.cueing.head_position), G)
+    tilted = run.t >= onset + 10.0
+    assert np.all(np.abs(f[tilted, 0] - 1.0) <= 0.1)
+    end = run.t >= onset + 19.5
+    felt, wanted = run.platform[0][end, 0], run.vehicle[0][end, 0]
+    assert np.all(np.abs(felt - wanted) <= 0.1 * np.abs(wanted))
+    assert np.all(run.platform[0][tilted, 0] > 0) and run.summary["tilt_rotation_above_threshold"]["pitch"] == 0.0
+
+
+def test_vertical_onset_right_sign_then_washes_out(realistic):
+    """2 m/s² upward onset: felt with the right sign for at least 0.5 s, back to neutral, inside the workspace."""
+    onset = 0.5
+    record = synthetic("heave", 14.0, lambda t: [0.0, 0.0, -G - 2.0 * (t >= onset)])
+    run = mb.cue(realistic, record)
+    perceived = run.platform[0][:, 2]  # the otoliths' Δfz: upward is negative
+    threshold = perception.FORCE_THRESHOLDS[2]
+    after = run.t > onset
+    right_sign = perceived[after] < 0
+    assert np.argmax(~right_sign) / realistic.simulation.record_hz >= 0.5  # from the onset on, for 0.5 s or more
+    assert perceived.min() < -threshold  # felt
+    assert perceived.max() < threshold  # the washout's return is not felt
+    w = realistic.workspace
+    assert w.heave[0] < run.result.x[:, 0].min() and run.result.x[:, 0].max() < w.heave[1]
+    g = realistic.geometry
+    assert g.leg_length_min < run.result.l.min() and run.result.l.max() < g.leg_length_max
+    assert abs(run.result.x[-1, 0]) < 1e-3 and abs(run.result.xd[-1, 0]) < 1e-3  # washed out to neutral
+    assert run.summary["drives"]["limited_periods"] == 0
+
+
+def test_coordinated_turn_has_no_felt_roll_after_its_onset(realistic):
+    """Roll into a 30° coordinated turn at 50 m/s in 3 s: after the roll-in no roll rate is felt."""
+    bank, speed, start, roll_in = np.radians(30.0), 50.0, 1.0, 3.0
+
+    def phi(t):
+        return bank * smooth_step(t, start, roll_in)
+
+    def phid(t):
+        s = np.clip((t - start) / roll_in, 0.0, 1.0)
+        return bank * 0.5 * np.pi / roll_in * np.sin(np.pi * s) if 0 < s < 1 else 0.0
+
+    def forces(t):  # coordinated: no side force; the load factor 1 / cos φ
+        return [0.0, 0.0, -G / np.cos(phi(t))]
+
+    def rates(t):
+        yaw_rate = G * np.tan(phi(t)) / speed
+        return [phid(t), yaw_rate * np.sin(phi(t)), yaw_rate * np.cos(phi(t))]
+
+    record = synthetic("turn", 40.0, forces, rates)
+    run = mb.cue(realistic, record)
+    after = run.t > start + roll_in + 0.2  # the roll-in, delayed by the pre-filter (64 ms) and the canals
+    assert np.max(np.abs(run.platform[1][after, 0])) < perception.RATE_THRESHOLDS[0]
+    assert np.max(np.abs(run.platform[1][~after, 0])) > perception.RATE_THRESHOLDS[0]  # the onset is felt
+
+
+# -- JSBSim flights ---------------------------------------------------------------------------
+
+
+def test_jsbsim_takeoff_inside_limits_and_better_than_a_fixed_base(realistic, takeoff):
+    assert takeoff.duration == pytest.approx(60.0, abs=0.01)
+    assert np.median(np.diff(takeoff.t)) == pytest.approx(1 / 120, rel=1e-3)
+    assert np.mean(takeoff.f[:200, 2]) == pytest.approx(-G, abs=0.05)  # at rest, brakes on
+    run = mb.cue(realistic, takeoff)
+    s = run.summary
+    w = realistic.workspace
+    for k, (low, high) in enumerate((w.heave, w.roll, w.pitch)):
+        assert low < run.result.x[:, k].min() and run.result.x[:, k].max() < high
+    assert all(leg["margin_to_stroke_ends"] > 0 for leg in s["legs"].values())
+    assert s["drives"]["limited_periods"] == 0 and s["fault"] is None
+    assert s["drives"]["peak_voltage"] < realistic.limits.voltage
+    for name in ("fx", "fy", "p", "q"):
+        ch = s["channels"][name]
+        assert ch["rms_error_platform"] < ch["rms_error_fixed_base"], name
+
+
+@pytest.mark.slow
+def test_tuned_takeoff_better_than_a_fixed_base_in_every_channel(realistic, takeoff):
+    run = mb.cue(realistic, takeoff, tune_washout=True, evaluations=150)
+    s = run.summary
+    assert s["tuning"]["objective_tuned"] < s["tuning"]["objective_default"]
+    for name in cueing.CUED_CHANNELS:
+        ch = s["channels"][name]
+        assert ch["rms_error_platform"] < ch["rms_error_fixed_base"], name
+    assert s["drives"]["limited_periods"] == 0 and s["fault"] is None
+
+
+def test_tuning_lowers_the_cost_on_a_short_flight(realistic, takeoff):
+    short = takeoff.until(30.0)
+    tuned, record = cueing.tune(realistic, short, evaluations=24)
+    assert record["objective_tuned"] <= record["objective_default"]
+    assert record["evaluations"] <= 26
+    cueing.Washout.from_params(tuned)  # the tuned table is valid
+    for name in cueing.TUNED:
+        ratio = getattr(tuned.cueing, name) / getattr(realistic.cueing, name)
+        assert 0.25 - 1e-9 <= ratio <= 4 + 1e-9
+        if name.endswith("_scale"):
+            assert getattr(tuned.cueing, name) <= 1.0
+
+
+def test_jsbsim_errors():
+    with pytest.raises(flight.FlightError, match="flies 'c172x', not 'c172r'"):
+        flight.from_jsbsim("c172r", "scripts/c1723.xml", 1.0)
+    with pytest.raises(flight.FlightError, match="no such script"):
+        flight.from_jsbsim("c172x", "scripts/nowhere.xml", 1.0)
+
+
+# -- files and the command line ---------------------------------------------------------------
+
+
+def test_csv_round_trip_and_errors(tmp_path):
+    record = synthetic("csv", 2.0, lambda t: [0.1 * t, 0.0, -G], jitter=0.3)
+    path = tmp_path / "flight.csv"
+    flight.write_csv(record, path)
+    again = flight.read_csv(path)
+    assert np.allclose(again.t, record.t) and np.allclose(again.f, record.f) and np.allclose(again.omega, 0)
+    bad = tmp_path / "bad.csv"
+    bad.write_text("t,fx,fy,fz,p,q\n0,0,0,-9.81,0,0\n")
+    with pytest.raises(flight.FlightError, match="bad.csv: the header must be"):
+        flight.read_csv(bad)
+    bad.write_text("t,fx,fy,fz,p,q,r\n0,0,0,-9.81,0,0,0\n0.2,0,0,-9.81,0,0,0\n")
+    with pytest.raises(flight.FlightError, match="bad.csv: a gap of 0.2 s"):
+        flight.read_csv(bad)
+    bad.write_text("t,fx,fy,fz,p,q,r\n0,0,0,-9.81,0,0,0\n0,0,0,-9.81,0,0,0\n")
+    with pytest.raises(flight.FlightError, match="times must increase"):
+        flight.read_csv(bad)
+
+
+def test_cue_cli_writes_the_run_folder(tmp_path, capsys):
+    record = synthetic("cli", 3.0, lambda t: [0.8 * (t > 0.5), 0.0, -G - 0.5 * (t > 1.0)], jitter=0.2)
+    source = tmp_path / "flight.csv"
+    flight.write_csv(record, source)
+    out = tmp_path / "run"
+    assert main(["cue", "--input", str(source), "--out", str(out)]) == 0
+    assert (out / "commands.csv").read_text().splitlines()[0] == COMMANDS_HEADER
+    assert (out / "timeseries.csv").read_text().splitlines()[0] == CSV_HEADER
+    assert (out / "perception.csv").read_text().splitlines()[0] == PERCEPTION_HEADER
+    commands = np.loadtxt(out / "commands.csv", delimiter=",", skiprows=1)
+    series = np.loadtxt(out / "timeseries.csv", delimiter=",", skiprows=1)
+    assert commands.shape == (3000, 10) and series.shape == (3000, 19)
+    assert np.allclose(commands[:, 1:4], series[:, 4:7])  # the command the closed loop followed
+    summary = json.loads((out / "summary.json").read_text())
+    assert set(summary["channels"]) == set(cueing.SCORE_CHANNELS) and summary["tuned"] is False
+    assert mb.Params.from_toml(out / "params.toml") == mb.Params.preset("realistic")
+    for name in ("cue_perception.png", "cue_workspace.png", "cue_legs.png"):
+        assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert not list(out.glob(".*partial"))
+    printed = capsys.readouterr().out
+    assert "fixed base" in printed and "workspace used" in printed
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["cue", "--out", "x"], "one of the arguments --input --jsbsim is required"),
+        (["cue", "--input", "nowhere.csv", "--out", "x"], "nowhere.csv: cannot read"),
+        (["cue", "--jsbsim", "c172x", "--script", "scripts/none.xml", "--out", "x"], "no such script"),
+        (["cue", "--jsbsim", "c172x", "--duration", "-3", "--out", "x"], "must be a positive number"),
+        (["cue", "--jsbsim", "c172x", "--evaluations", "0", "--tune", "--out", "x"], "--evaluations must be >= 1"),
+    ],
+)
+def test_cue_cli_bad_input_is_one_line(argv, message, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in err, err
