@@ -23,6 +23,7 @@ import shutil
 import subprocess
 import tempfile
 import time as time_module
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -814,7 +815,7 @@ def find_chromium() -> str | None:
 
 def screenshots(
     html: str | Path,
-    shots: list[tuple[float, str | Path]],
+    shots: Sequence[tuple[float, str | Path]],
     *,
     size: tuple[int, int] = (1600, 1000),
     chromium: str | None = None,
