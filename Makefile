@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 BUILT := $(VENV)/.built
 
-.PHONY: venv test lint codegen demo bench sanitize clean
+.PHONY: venv test test-fast lint codegen demo bench sanitize clean
 
 venv: $(BUILT)
 
@@ -23,6 +23,10 @@ $(BUILT): $(STAMP) src/motionbase/_kernels.c $(wildcard generated/*)
 
 test: venv
 	$(PY) -m pytest
+
+# the edit-test loop, under a minute: no slow tests, a tenth of the hypothesis cases
+test-fast: venv
+	HYPOTHESIS_PROFILE=dev $(PY) -m pytest -q -m "not slow"
 
 lint: venv
 	$(VENV)/bin/ruff check src model codegen tests benchmarks

@@ -2,13 +2,29 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, settings
 
 import motionbase as mb
 from motionbase import _kernels
 
 SEED = 20261213
+
+# hypothesis: "ci" (the default, `make test`) runs every case; "dev" (`make test-fast`) a tenth.
+# Both are seeded: a failure reproduces. Pick with HYPOTHESIS_PROFILE=dev.
+settings.register_profile(
+    "ci", derandomize=True, deadline=None, database=None, max_examples=100, suppress_health_check=list(HealthCheck)
+)
+settings.register_profile("dev", settings.get_profile("ci"), max_examples=10)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
+
+
+def hypothesis_scale() -> float:
+    """Share of the full number of cases the loaded profile runs (1 for ci)."""
+    return settings.default.max_examples / 100
 
 
 @pytest.fixture(scope="session")

@@ -23,6 +23,7 @@ def test_mass_matrix_symmetric_positive_definite(model, params, p, level):
     assert np.min(np.linalg.eigvalsh(M)) > 0
 
 
+@pytest.mark.slow  # SymPy derives and lambdifies each level: 2-15 s
 @pytest.mark.parametrize("level", LEVELS)
 def test_lagrange_equals_kane(model, params, p, level):
     """Two derivations from one geometry: SymPy's Lagrange equations and CasADi's Kane form."""

@@ -2,13 +2,15 @@
 
 Every call either returns finite arrays of the documented shape or raises ValueError or
 TypeError (WorkspaceError and ParameterError are ValueErrors) with a message; nothing else.
-The tally of cases and rejections by kind is printed at the end (``pytest -s``).
+The tally of cases and rejections by kind is printed at the end (``pytest -s``). Each test
+checks that its own cases ran; the hypothesis profile scales them (``dev``: a tenth).
 """
 
 from __future__ import annotations
 
 import collections
 import copy
+import functools
 import tempfile
 
 import numpy as np
@@ -20,14 +22,30 @@ from hypothesis.extra import numpy as hnp
 import motionbase as mb
 from motionbase.cli import main
 from motionbase.params import _all_keys
+from tests.conftest import hypothesis_scale
 
 TALLY: collections.Counter = collections.Counter()
+PLANNED: dict[str, int] = {}  # cases per test in the full (ci) profile
 BASE = settings(derandomize=True, deadline=None, database=None, suppress_health_check=list(HealthCheck))
 
 
-def fuzz(examples: int) -> settings:
-    """Seeded (derandomized) settings with ``examples`` cases."""
-    return settings(BASE, max_examples=examples)
+def fuzz(examples: int):
+    """Seeded (derandomized) settings with ``examples`` cases at full scale; the test checks they ran."""
+    runs = max(1, round(examples * hypothesis_scale()))
+
+    def decorate(test):
+        PLANNED[test.__name__] = examples
+        seeded = settings(BASE, max_examples=runs)(test)
+
+        @functools.wraps(seeded)
+        def counted(*args, **kwargs):
+            before = TALLY["cases"]
+            seeded(*args, **kwargs)
+            assert TALLY["cases"] - before >= runs, f"{test.__name__}: {TALLY['cases'] - before} of {runs} cases ran"
+
+        return counted
+
+    return decorate
 
 
 PARAMS = mb.Params.preset("paper")
@@ -138,6 +156,8 @@ def test_corrupted_parameter_files(key, mutation, value, factor):
         table[name + "x"] = table.pop(name)
     elif mutation == "replace":
         table[name] = value
+    elif isinstance(table[name], str):  # a word-valued key: scaling it means misspelling it
+        table[name] = table[name][::-1]
     else:
         with np.errstate(invalid="ignore"):  # inf limits times 0
             table[name] = (np.asarray(table[name], dtype=float) * factor).tolist()
@@ -241,6 +261,7 @@ def tally():
     assert TALLY["non-finite outputs"] == 0
 
 
-def test_tally_counts_at_least_ten_thousand_cases():
-    """Runs last in this module (pytest keeps file order)."""
-    assert TALLY["cases"] >= 10_000, TALLY
+def test_at_least_ten_thousand_cases_in_the_full_profile():
+    """The cases the tests plan at full scale; each test checks that its share ran, in any order or alone."""
+    assert sum(PLANNED.values()) >= 10_000, PLANNED
+    assert len(PLANNED) == 6

@@ -16,12 +16,13 @@ def _write(path, text):
     return path
 
 
-def test_extends_a_preset_gives_only_what_differs(params, tmp_path):
+def test_extends_a_preset_gives_only_what_differs(tmp_path):
     child = _write(tmp_path / "heavy.toml", 'extends = "paper"\n\n[payload]\nmass = 4200.0\n')
-    assert mb.Params.from_toml(child) == params.replace(**{"payload.mass": 4200.0})
+    assert mb.Params.from_toml(child) == mb.Params.preset("paper").replace(**{"payload.mass": 4200.0})
 
 
-def test_extends_a_relative_path_and_chains(params, tmp_path):
+def test_extends_a_relative_path_and_chains(tmp_path):
+    params = mb.Params.preset("paper")
     _write(tmp_path / "base" / "mid.toml", 'extends = "paper"\ngravity = 9.80665\n[motor]\nresistance = 0.6\n')
     child = _write(tmp_path / "child.toml", 'extends = "base/mid.toml"\n[motor]\ninductance = 0.0004\n')
     loaded = mb.Params.from_toml(child)

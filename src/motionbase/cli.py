@@ -13,6 +13,7 @@ from typing import Any, NoReturn
 
 import numpy as np
 
+from motionbase import __version__
 from motionbase.params import ParameterError, Params, preset_names
 from motionbase.platform import WorkspaceError
 
@@ -57,40 +58,83 @@ def _number(text: str) -> float:
 def build_parser() -> argparse.ArgumentParser:
     """The parser of ``motionbase``: one subcommand per task."""
     parser = _Parser(prog="motionbase", description="Model-based control of a 3-DoF motion platform.")
+    parser.add_argument("--version", action="version", version=f"motionbase {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     sim = sub.add_parser("simulate", help="simulate the closed loop; write time series, summary and figures")
     _platform_arguments(sim)
-    sim.add_argument("--scenario", default="paper", choices=["paper", "step", "ramp", "sine"])
-    sim.add_argument("--axis", default="z", choices=["z", "phi", "theta"], help="axis of step, ramp, sine")
-    sim.add_argument("--amplitude", type=_number, help="m or rad (step, ramp, sine)")
-    sim.add_argument("--frequency", type=_positive, default=1.0, help="rad/s (sine)")
-    sim.add_argument("--space", choices=["operational", "joint"], help="where the loop closes (Fig. 2)")
-    sim.add_argument("--controller", default="computed-torque", choices=["computed-torque", "pd"])
-    sim.add_argument("--filter-hz", type=_positive, help="derivative-filter break frequency (default: the preset's)")
-    sim.add_argument("--derivatives", default="filter", choices=["filter", "exact"])
-    sim.add_argument("--start", default="neutral", choices=["neutral", "on-trajectory"])
-    sim.add_argument("--duration", type=_positive, default=10.0, help="seconds (default 10)")
-    sim.add_argument("--rate-hz", type=_positive, help="controller rate (default: the preset's)")
-    sim.add_argument("--park", action="store_true", help="unpark from neutral first and park after (bounded moves)")
+    sim.add_argument(
+        "--scenario",
+        default="paper",
+        choices=["paper", "step", "ramp", "sine"],
+        help="the command: the paper's eq. 14, or a step, ramp or sine on --axis (default paper)",
+    )
+    sim.add_argument("--axis", default="z", choices=["z", "phi", "theta"], help="axis of step, ramp, sine (default z)")
+    sim.add_argument(
+        "--amplitude", type=_number, help="m for z, rad for phi, theta (step, ramp, sine; default 0.1 m, 10 deg)"
+    )
+    sim.add_argument("--frequency", type=_positive, default=1.0, help="rad/s (sine; default 1)")
+    sim.add_argument(
+        "--space",
+        choices=["operational", "joint"],
+        help="where the loop closes (Fig. 2; default operational, joint for pd)",
+    )
+    sim.add_argument(
+        "--controller",
+        default="computed-torque",
+        choices=["computed-torque", "pd"],
+        help="the model-based law of eq. 9-13, or the linear PD baseline (default computed-torque)",
+    )
+    sim.add_argument(
+        "--filter-hz", type=_positive, help="derivative-filter break frequency, Hz (default: the preset's, 100)"
+    )
+    sim.add_argument(
+        "--derivatives",
+        default="filter",
+        choices=["filter", "exact"],
+        help="the command's rates from the derivative filter (the paper), or exact (default filter)",
+    )
+    sim.add_argument(
+        "--start",
+        default="neutral",
+        choices=["neutral", "on-trajectory"],
+        help="at rest in the neutral pose (the paper's Fig. 4), or on the command (default neutral)",
+    )
+    sim.add_argument("--duration", type=_positive, default=10.0, help="s (default 10)")
+    sim.add_argument("--rate-hz", type=_positive, help="controller rate, Hz (default: the preset's, 10000)")
+    sim.add_argument(
+        "--park", action="store_true", help="unpark from neutral first and park after (bounded moves; default off)"
+    )
     sim.add_argument(
         "--sensor-fault",
         type=_sensor_fault,
         action="append",
         default=[],
         metavar="LEG,START,DURATION[,OFFSET]",
-        help="lose leg LEG's reading (or add OFFSET m) from START for DURATION s; repeatable",
+        help="lose leg LEG's reading (or add OFFSET m) from START s for DURATION s; repeatable (default none)",
     )
-    sim.add_argument("--no-stop", action="store_true", help="ride through faults instead of a controlled stop")
-    sim.add_argument("--out", type=Path, required=True, help="output folder")
+    sim.add_argument(
+        "--no-stop", action="store_true", help="ride through faults instead of a controlled stop (default: stop)"
+    )
+    sim.add_argument("--out", type=Path, required=True, help="output folder, created if missing (required)")
     sim.set_defaults(run=run_simulate)
 
     bode = sub.add_parser("bode", help="closed-loop frequency response and bandwidth (Fig. 5)")
     _platform_arguments(bode)
-    bode.add_argument("--filter-hz", type=_positive, nargs="+", default=[100.0, 200.0], help="filter break frequencies")
-    bode.add_argument("--at", type=_pose, default=(0.0, 0.0, 0.0), help="operating point z,phi,theta (m, rad)")
-    bode.add_argument("--workspace", action="store_true", help="also survey the workspace, computed torque vs PD")
-    bode.add_argument("--out", type=Path, required=True, help="output folder")
+    bode.add_argument(
+        "--filter-hz",
+        type=_positive,
+        nargs="+",
+        default=[100.0, 200.0],
+        help="derivative-filter break frequencies, Hz (default 100 200)",
+    )
+    bode.add_argument(
+        "--at", type=_pose, default=(0.0, 0.0, 0.0), help="operating point z,phi,theta in m, rad, rad (default 0,0,0)"
+    )
+    bode.add_argument(
+        "--workspace", action="store_true", help="also survey the workspace, computed torque vs PD (default off)"
+    )
+    bode.add_argument("--out", type=Path, required=True, help="output folder, created if missing (required)")
     bode.set_defaults(run=run_bode)
 
     batch = sub.add_parser("batch", help="the controller on many perturbed payloads: a case of sweep")
@@ -143,8 +187,12 @@ def _add_view_parser(sub: Any) -> None:
 
 def _platform_arguments(parser: argparse.ArgumentParser) -> None:
     source = parser.add_mutually_exclusive_group()
-    source.add_argument("--preset", default="paper", help=f"a shipped platform ({', '.join(preset_names())})")
-    source.add_argument("--params", type=Path, help="a platform TOML file")
+    source.add_argument(
+        "--preset", default="paper", help=f"a shipped platform: {', '.join(preset_names())} (default paper)"
+    )
+    source.add_argument(
+        "--params", type=Path, help="a platform TOML file; it may extend a preset (default: the --preset's)"
+    )
 
 
 def _sensor_fault(text: str):

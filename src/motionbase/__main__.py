@@ -1,0 +1,7 @@
+"""``python -m motionbase``: the ``motionbase`` command line."""
+
+import sys
+
+from motionbase.cli import main
+
+sys.exit(main())
