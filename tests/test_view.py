@@ -170,7 +170,10 @@ def test_page_renders_in_headless_chromium(paper_page, tmp_path):
     low, high = int(np.argmax(run.x[:, 0])), int(np.argmin(run.x[:, 0]))  # z down: p lowest, highest
     frames = [int(np.argmin(np.abs(np.array(times) - run.t[k]))) for k in (low, high)]
     pngs = [tmp_path / "low.png", tmp_path / "high.png"]
-    messages = view.screenshots(page, [(float(run.t[low]), pngs[0]), (float(run.t[high]), pngs[1])])
+    try:
+        messages = view.screenshots(page, [(float(run.t[low]), pngs[0]), (float(run.t[high]), pngs[1])])
+    except view.ChromiumUnavailable as error:
+        pytest.skip(f"chromium cannot run here: {error}")
     assert not view.page_errors(messages), messages
     ready = [m for m in messages if "MBVIEW-READY" in m]
     assert [int(m.split()[3]) for m in ready] == frames, messages  # each shot shows its own frame

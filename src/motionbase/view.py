@@ -847,15 +847,20 @@ def screenshots(
 
     Raises
     ------
+    ChromiumUnavailable
+        No Chromium, or it does not start here.
     RuntimeError
-        No Chromium, it failed, or the page showed no frame in time.
+        The browser failed with the page, or the page showed no frame in time.
     """
     browser = chromium or find_chromium()
     if browser is None:
-        raise RuntimeError("no chromium on PATH (Debian: apt-get install chromium)")
+        raise ChromiumUnavailable("no chromium on PATH (Debian: apt-get install chromium)")
     url = Path(html).resolve().as_uri()
     with tempfile.TemporaryDirectory(prefix="mbview-") as profile, _DevTools(browser, profile, size, timeout) as tools:
-        session = tools.page_session()
+        try:
+            session = tools.page_session()
+        except RuntimeError as error:  # before any page: the browser cannot run here
+            raise ChromiumUnavailable(f"{browser} does not run here: {error}") from None
         for method in ("Page.enable", "Runtime.enable", "Log.enable"):
             tools.call(method, session=session)
         tools.call(
@@ -879,6 +884,10 @@ def screenshots(
             partial.write_bytes(base64.b64decode(data))
             os.replace(partial, png)
         return list(tools.messages)
+
+
+class ChromiumUnavailable(RuntimeError):
+    """No Chromium, or one that does not start or answer here (the page was never loaded)."""
 
 
 class _DevTools:
@@ -905,7 +914,7 @@ class _DevTools:
                 command, close_fds=False, preexec_fn=plumb, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
             )
         except OSError as error:
-            raise RuntimeError(f"{browser} failed to start: {error}") from None
+            raise ChromiumUnavailable(f"{browser} failed to start: {error}") from None
         finally:
             for fd in (to_browser, from_browser, *high):
                 os.close(fd)
@@ -1066,6 +1075,7 @@ __all__ = [
     "screenshot",
     "screenshots",
     "page_errors",
+    "ChromiumUnavailable",
     "marks",
     "frame_indices",
     "deck_points",
