@@ -50,6 +50,7 @@ def test_bad_input_is_one_line_with_exit_2(argv, message, capsys):
     assert err.count("\n") == 1 and message in err, err
 
 
+@pytest.mark.slow  # a fresh interpreter
 def test_bad_parameter_file_at_the_console_script(tmp_path):
     path = tmp_path / "typo.toml"
     path.write_text("gravity = 9.81\n[payload]\nmas = 4000.0\n")

@@ -210,6 +210,7 @@ def test_vertical_onset_right_sign_then_washes_out(realistic):
     assert run.summary["drives"]["limited_periods"] == 0
 
 
+@pytest.mark.slow  # a cued flight, simulated
 def test_coordinated_turn_has_no_felt_roll_after_its_onset(realistic):
     """Roll into a 30° coordinated turn at 50 m/s in 3 s: after the roll-in no roll rate is felt."""
     bank, speed, start, roll_in = np.radians(30.0), 50.0, 1.0, 3.0
@@ -238,6 +239,7 @@ def test_coordinated_turn_has_no_felt_roll_after_its_onset(realistic):
 # -- JSBSim flights ---------------------------------------------------------------------------
 
 
+@pytest.mark.slow  # a JSBSim flight, cued and simulated
 def test_jsbsim_takeoff_inside_limits_and_better_than_a_fixed_base(realistic, takeoff):
     assert takeoff.duration == pytest.approx(60.0, abs=0.01)
     assert np.median(np.diff(takeoff.t)) == pytest.approx(1 / 120, rel=1e-3)
@@ -266,6 +268,7 @@ def test_tuned_takeoff_better_than_a_fixed_base_in_every_channel(realistic, take
     assert s["drives"]["limited_periods"] == 0 and s["fault"] is None
 
 
+@pytest.mark.slow  # Nelder-Mead over cued flights
 def test_tuning_lowers_the_cost_on_a_short_flight(realistic, takeoff):
     short = takeoff.until(30.0)
     tuned, record = cueing.tune(realistic, short, evaluations=24)

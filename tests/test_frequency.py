@@ -67,6 +67,7 @@ def test_bandwidth_interpolation():
     assert fr.bandwidth(omega, np.array([0.0, 0.0, 0.0])) == math.inf
 
 
+@pytest.mark.slow  # measures the nonlinear plant at two filters
 def test_bode_command(tmp_path, capsys):
     assert main(["bode", "--filter-hz", "100", "--out", str(tmp_path)]) == 0
     lines = (tmp_path / "bode.csv").read_text().splitlines()

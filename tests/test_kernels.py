@@ -53,6 +53,7 @@ def _close(a, b, tol=1e-12):
     return float(np.max(np.abs(a - b)) / scale)
 
 
+@pytest.mark.slow  # the SymPy reference: seconds to derive and lambdify
 @pytest.mark.parametrize("name", sorted(_kernels.SIGNATURES))
 def test_compiled_equals_casadi_equals_sympy(name, platform, params, p, model, reference, rng):
     compiled = getattr(platform._model, name)
@@ -101,6 +102,7 @@ def test_codegen_is_deterministic(tmp_path):
         assert b"Do not edit" in text and str(tmp_path).encode() not in text
 
 
+@pytest.mark.slow  # gcc on 370 kB of C
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
 def test_generated_c_compiles_strictly(tmp_path):
     obj = tmp_path / "mb_kernels.o"
@@ -123,6 +125,7 @@ def test_generated_c_compiles_strictly(tmp_path):
         assert f"mb_{name}" in symbols, f"mb_{name} not exported"
 
 
+@pytest.mark.slow  # a fresh interpreter imports the runtime
 def test_runtime_needs_neither_casadi_nor_sympy():
     code = """
 import sys
@@ -230,6 +233,7 @@ def realistic_reference():
     return realistic, SymPyReference(realistic.vector(_kernels.PARAM_LAYOUT), realistic)
 
 
+@pytest.mark.slow  # the SymPy reference of the realistic preset
 @pytest.mark.parametrize("name", ["controller_step", "controller_step_joint", "controller_step_pd"])
 def test_controller_kernels_clamp_and_limit_as_the_reference(name, model, rng, realistic_reference):
     """Commands outside the workspace and drives with limits: compiled = CasADi = SymPy."""

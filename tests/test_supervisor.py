@@ -77,6 +77,7 @@ def check_bounded(result: mb.Result, params: mb.Params) -> None:
     assert not np.any(status & _kernels.STATUS_GOVERNOR_INFEASIBLE)
 
 
+@pytest.mark.slow  # 24 closed-loop runs of random commands
 @settings(max_examples=24, deadline=None, suppress_health_check=[HealthCheck.too_slow], derandomize=True)
 @given(command=commands())
 def test_any_command_is_bounded_and_ends_parked(command):

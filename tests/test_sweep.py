@@ -175,6 +175,7 @@ def cluster():
         yield client
 
 
+@pytest.mark.slow  # starts a LocalCluster
 def test_a_dask_cluster_gives_the_same_tables_bit_for_bit(monte_carlo, reference, cluster, tmp_path):
     order = np.random.default_rng(2).permutation(monte_carlo.runs).tolist()
     outcome = sw.execute(monte_carlo, order, scheduler=cluster, chunk=2, progress=False)
@@ -188,6 +189,7 @@ def test_a_dask_cluster_gives_the_same_tables_bit_for_bit(monte_carlo, reference
     assert sw.read_table(tmp_path / "dask" / "runs.csv").equals(reference)  # the CSV keeps the bits
 
 
+@pytest.mark.slow  # starts a LocalCluster and kills a worker
 def test_a_worker_killed_mid_sweep_loses_and_duplicates_no_run(cluster):
     sweep = sw.from_dict({**MONTE_CARLO, "sweep": {**MONTE_CARLO["sweep"], "samples": 30}}, source="kill")
     expected = sw.table(sweep, sw.execute(sweep, progress=False).rows)
@@ -248,6 +250,7 @@ def test_the_command_writes_the_table_figure_and_provenance(tmp_path, capsys):
     assert main(["sweep", str(path), "--out", str(tmp_path / "out"), "--workers", "0"]) == 2
 
 
+@pytest.mark.slow  # runs a sweep twice
 def test_an_interrupted_sweep_resumes_from_its_partial_table(tmp_path):
     path = sweep_file(tmp_path, 40, duration=0.5)
     out = tmp_path / "out"
