@@ -7,8 +7,11 @@ differentiated from the geometry, with the exact angular-velocity map (erratum 1
     ω̇^m = J_ω ẍ + b_ω,  b_ω = [0, −φ̇ θ̇ sin φ, −φ̇ θ̇ cos φ]                     (A.3c)
     a_c = z̈ e_z + R (ω̇^m × d + ω^m × (ω^m × d))                                (A.3b, d)
 
-Newton's law for payload and synchronizer along z (A.2a, with m, not M_sync, on the
-payload's CoM acceleration), and Euler's law about p (A.1). The universal joint at p
+Newton's law for payload and synchronizer along z (A.2a, here in p's z, so that the
+coupling with the rotation comes with m on the payload's CoM acceleration; in the
+appendix's z, the CoM's height, it comes with M_sync: errata 8 and 12 of
+docs/conventions.md §4), with the legs' friction A.2a leaves out (erratum 16) and
+opposing the motion (erratum 15), and Euler's law about p (A.1). The universal joint at p
 transmits a moment normal to its two axes, the slider's y axis (pitch) and the deck's
 x axis (roll); so the moment equation is projected onto those axes, which removes the
 unknown reaction exactly. (A.1 keeps rows x and y of the moment equation, which holds
