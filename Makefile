@@ -16,8 +16,8 @@ $(STAMP): pyproject.toml setup.py
 	$(PY) -m pip install --quiet -e '.[test,dev]'
 	touch $(STAMP) $(BUILT)
 
-# the compiled kernels: generated/ and the binding, rebuilt when either changes
-$(BUILT): $(STAMP) src/motionbase/_kernels.c $(wildcard generated/*)
+# the compiled kernels: generated/, the C runtime and the binding, rebuilt when any changes
+$(BUILT): $(STAMP) src/motionbase/_kernels.c $(wildcard src/libmb/*) $(wildcard generated/*)
 	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
 	touch $(BUILT)
 
@@ -49,8 +49,10 @@ bench: venv
 	$(PY) benchmarks/bench_controller.py
 	$(PY) benchmarks/bench_scenario.py
 	$(PY) benchmarks/bench_batch.py
+	$(PY) benchmarks/bench_sweep.py
 
-# the kernels and the binding built with AddressSanitizer and UBSan, the kernel tests run on them
+# the kernels, libmb and the binding built with AddressSanitizer and UBSan, the kernel, safety and
+# fuzz tests run on them; and libmb's own C tests (tests/test_libmb.c) under both sanitizers
 SAN := build/sanitize
 SANFLAGS := -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer -g
 sanitize: $(STAMP)
@@ -60,8 +62,9 @@ sanitize: $(STAMP)
 	export PYTHONPATH=$(SAN) ASAN_OPTIONS=detect_leaks=0:verify_asan_link_order=0 UBSAN_OPTIONS=print_stacktrace=1 \
 	LD_PRELOAD="$$(gcc -print-file-name=libasan.so) $$(gcc -print-file-name=libubsan.so)"; \
 	$(PY) -c "import motionbase._kernels as k; assert '$(SAN)' in k.__file__, k.__file__" && \
-	$(PY) -m pytest -q -p no:cacheprovider tests/test_kernels.py tests/test_safety.py tests/test_fuzz.py \
+	$(PY) -m pytest -q -p no:cacheprovider tests/test_kernels.py tests/test_safety.py tests/test_fuzz.py tests/test_supervisor.py \
 		-k "not generated_code_is_current and not codegen_is_deterministic"  # CasADi's codegen dlopens with RTLD_DEEPBIND, which ASan refuses
+	SANITIZE_CFLAGS="$(SANFLAGS)" $(PY) -m pytest -q -p no:cacheprovider tests/test_libmb.py -k supervisor_paths
 
 clean:
 	rm -rf $(VENV) build src/*.egg-info src/motionbase/*.so

@@ -1,8 +1,9 @@
-"""The controller step per call: from Python (mb.Controller.step) and from a plain C loop.
+"""The supervised step per call: from Python (mb.Controller.step) and from a plain C loop.
 
-The C figure comes from benchmarks/bench_loop.c, compiled here with the extension's flags
-and run on the paper scenario's commands; it is the floor the Python path is measured
-against, and the closed loop's cost per control period without Python.
+The C figures come from benchmarks/bench_loop.c (libmb's streaming interface), compiled here
+with the extension's flags and run on the paper scenario's commands: the controller kernel
+alone, the supervised step (mb_loop_step: checks, governor, controller), and the whole period
+with the plant's RK4 step. They are the floor the Python path is measured against.
 """
 
 from __future__ import annotations
@@ -16,7 +17,6 @@ import numpy as np
 from common import ROOT, print_table, save, time_per_call
 
 import motionbase as mb
-from motionbase.controller import initial_state
 from motionbase.scenarios import paper
 
 FLAGS = ["-O3", "-std=c99", "-fno-math-errno"]  # as setup.py builds the extension
@@ -28,18 +28,18 @@ def c_loop(params: mb.Params) -> dict[str, float]:
     compiler = shutil.which("cc") or shutil.which("gcc")
     if compiler is None:
         return {}
-    platform, plant = mb.Platform(params), mb.Plant(params)
-    t = np.arange(PERIODS) / params.control.rate_hz
-    commands = paper(params).command(t)
+    plant = mb.Plant(params)
+    t = np.arange(-1, PERIODS) / params.control.rate_hz
+    commands = paper(params).command(t)  # the first row: the governed command's start, at -T
     state = plant.equilibrium(np.zeros(3))
-    cstate = initial_state(platform, "operational", state[:3], state[3:6], commands[0], on_trajectory=False)
+    p = params.vector(mb._kernels.PARAM_LAYOUT)
     with tempfile.TemporaryDirectory() as tmp:
         data = Path(tmp) / "input.txt"
-        numbers = np.concatenate([params.vector(mb._kernels.PARAM_LAYOUT), state, cstate, commands.ravel()])
-        np.savetxt(data, numbers, fmt="%.17g")
+        np.savetxt(data, np.concatenate([p, p, state, commands.ravel()]), fmt="%.17g")
         exe = Path(tmp) / "bench_loop"
-        sources = [str(ROOT / "benchmarks/bench_loop.c"), str(ROOT / "generated/mb_kernels.c")]
-        subprocess.run([compiler, *FLAGS, f"-I{ROOT / 'generated'}", *sources, "-lm", "-o", str(exe)], check=True)
+        sources = [ROOT / "benchmarks/bench_loop.c", ROOT / "src/libmb/mb_runtime.c", ROOT / "generated/mb_kernels.c"]
+        include = [f"-I{ROOT / 'generated'}", f"-I{ROOT / 'src/libmb'}"]
+        subprocess.run([compiler, *FLAGS, *include, *map(str, sources), "-lm", "-o", str(exe)], check=True)
         output = subprocess.run([str(exe), str(data), str(PERIODS)], check=True, capture_output=True, text=True).stdout
     values = dict(line.split() for line in output.splitlines())
     return {key: float(value) * 1e-9 for key, value in values.items() if key.endswith("_ns")}
@@ -50,24 +50,26 @@ def main() -> None:
     platform = mb.Platform(params)
     x = np.array([0.1, 0.15, -0.1])
     l, ld = platform.leg_lengths(x), platform.jacobian(x) @ np.array([0.2, -0.5, 0.4])
-    command = np.concatenate([x + 1e-4, [0.2, -0.5, 0.4], [3.0, -8.0, 6.0]])
-    controller = mb.Controller(params, l, ld, command, on_trajectory=True)
+    # a command at rest, 0.1 mm off: the governor passes it (the common case), the controller acts
+    command = np.concatenate([x + 1e-4, np.zeros(6)])
+    controller = mb.Controller(params, l, ld, command)  # the supervised loop
     v = np.empty(3)
     cstate, use_filter = controller.state, np.ones(1)
     candidates = {
         "mb.Controller.step(out=) from Python": lambda: controller.step(l, ld, command, out=v),
         "mb.Controller.step from Python": lambda: controller.step(l, ld, command),
-        "generic kernel call, state passed in": lambda: platform._model.controller_step(
+        "controller kernel alone, state passed in": lambda: platform._model.controller_step(
             l, ld, command, use_filter, cstate
         ),
     }
     times = time_per_call(candidates, calls=5000)
     loop = c_loop(params)
     if loop:
-        times["controller step from a C loop (bench_loop.c)"] = loop["controller_step_ns"]
-        times["whole period from C: sensors, controller, RK4"] = loop["period_ns"]
+        times["controller kernel from a C loop (bench_loop.c)"] = loop["controller_step_ns"]
+        times["supervised step from C (mb_loop_step)"] = loop["loop_step_ns"]
+        times["whole period from C: sensors, mb_loop_step, RK4"] = loop["period_ns"]
     rows = print_table("controller step, one call", times, reference="mb.Controller.step(out=) from Python")
-    print("targets: <= 1 µs from Python, <= 0.3 µs from C")
+    print("targets: <= 1 µs from Python, <= 0.3 µs for the controller kernel from C")
     save("controller", rows)
 
 

@@ -1,28 +1,24 @@
-/* The generated controller and plant called from a plain C loop, with no Python.
+/* The supervised loop (src/libmb/) driven from plain C, with no Python: the example of deploying
+ * it on a real-time target (docs/c-interface.md), and the benchmark of its cost per period.
  *
- * The floor the Python path is measured against, and the example of deploying the
- * generated controller on a real-time target (docs/c-interface.md): the kernels need only
- * generated/mb_kernels.c, the parameter vector p and two small work buffers.
+ *   cc -O3 -fno-math-errno -std=c99 -Igenerated -Isrc/libmb benchmarks/bench_loop.c \
+ *      src/libmb/mb_runtime.c generated/mb_kernels.c -lm
+ *   ./a.out INPUT PERIODS [TRACE]
  *
- *   cc -O3 -fno-math-errno -std=c99 -Igenerated benchmarks/bench_loop.c generated/mb_kernels.c -lm
- *   ./a.out INPUT [PERIODS]
- *
- * INPUT holds whitespace-separated numbers: p (MB_N_PARAMS), the plant state (9), the
- * controller state (MB_CONTROLLER_STATE_SIZE), then the command rows x_c, xd_c, xdd_c (9 each) of the run.
- * benchmarks/bench_controller.py writes it. Prints ns per controller step and per period.
+ * INPUT holds whitespace-separated numbers: the controller's p (MB_N_PARAMS), the plant's p
+ * (MB_N_PARAMS: it may differ, e.g. another payload), the plant's state (MB_STATE_SIZE), the
+ * governed command's start (9), then PERIODS command rows x_c, xd_c, xdd_c (9 each);
+ * benchmarks/bench_controller.py and tests/test_libmb.py write it. TRACE, if given, receives per
+ * period the plant state before it, the voltages and the status, as raw doubles. Prints ns per
+ * supervised period (mb_loop_step), per controller step alone, and per whole period with the
+ * plant's RK4 step.
  */
 #define _POSIX_C_SOURCE 199309L
 #include <stdio.h>
 #include <stdlib.h>
-#include <string.h>
 #include <time.h>
 
-#include "mb_kernels.h"
-#include "mb_layout.h"
-
-/* Argument and result slots per call: CasADi kernels use the slots past their own inputs and
- * outputs as scratch, up to what *_work reports as sz_arg and sz_res (checked below). */
-#define SLOTS 16
+#include "mb_runtime.h"
 
 static double now(void) {
     struct timespec t;
@@ -36,9 +32,12 @@ static int read_numbers(FILE *f, double *v, long n) {
     return 0;
 }
 
+static mb_loop loop; /* large (the kernels' scratch): static, not on the stack */
+static mb_plant plant;
+
 int main(int argc, char **argv) {
-    if (argc < 2) {
-        fprintf(stderr, "usage: %s INPUT [PERIODS]\n", argv[0]);
+    if (argc < 3) {
+        fprintf(stderr, "usage: %s INPUT PERIODS [TRACE]\n", argv[0]);
         return 2;
     }
     FILE *f = fopen(argv[1], "r");
@@ -46,72 +45,61 @@ int main(int argc, char **argv) {
         perror(argv[1]);
         return 2;
     }
-    long periods = argc > 2 ? atol(argv[2]) : 100000;
-    static double p[MB_N_PARAMS], state[MB_STATE_SIZE], cstate[MB_CONTROLLER_STATE_SIZE];
+    long periods = atol(argv[2]);
+    static double p[MB_N_PARAMS];
+    double start[9];
     double *commands = malloc(sizeof(double) * 9 * (size_t)periods);
-    if (commands == NULL || read_numbers(f, p, MB_N_PARAMS) || read_numbers(f, state, MB_STATE_SIZE) ||
-        read_numbers(f, cstate, MB_CONTROLLER_STATE_SIZE) || read_numbers(f, commands, 9 * periods)) {
-        fprintf(stderr, "%s: expected p, state, controller state and %ld command rows\n", argv[1], periods);
+    if (periods < 1 || commands == NULL || read_numbers(f, p, MB_N_PARAMS) || read_numbers(f, plant.p, MB_N_PARAMS) ||
+        read_numbers(f, plant.state, MB_STATE_SIZE) || read_numbers(f, start, 9) ||
+        read_numbers(f, commands, 9 * periods)) {
+        fprintf(stderr, "%s: expected two parameter vectors, a state, a start and %ld command rows\n", argv[1], periods);
         return 2;
     }
     fclose(f);
+    FILE *trace = argc > 3 ? fopen(argv[3], "wb") : NULL;
+    plant.substeps = 1;
 
-    /* work buffers, sized once: no allocation in the loop */
-    casadi_int sz_arg, sz_res, sz_iw, sz_w, n_iw = 0, n_w = 0;
-    int (*work[])(casadi_int *, casadi_int *, casadi_int *, casadi_int *) = {
-        mb_leg_sensors_work, mb_controller_step_work, mb_plant_step_work};
-    for (int k = 0; k < 3; ++k) {
-        work[k](&sz_arg, &sz_res, &sz_iw, &sz_w);
-        if (sz_arg > SLOTS || sz_res > SLOTS) {
-            fprintf(stderr, "a kernel needs more than %d argument slots\n", SLOTS);
-            return 2;
-        }
-        if (sz_iw > n_iw) n_iw = sz_iw;
-        if (sz_w > n_w) n_w = sz_w;
+    /* start from the sensors: forward kinematics inside mb_loop_init, never the plant's true state */
+    double l[3], ld[3], v[3];
+    mb_plant_sensors(&plant, l, ld);
+    if (mb_loop_init(&loop, p, MB_CONTROLLER_OPERATIONAL, 1, MB_STATUS_FAULTS, l, ld, start, 0) != MB_OK) {
+        fprintf(stderr, "mb_loop_init: the readings have no pose, or the start is not finite\n");
+        return 1;
     }
-    casadi_int *iw = calloc((size_t)n_iw + 1, sizeof *iw);
-    double *w = calloc((size_t)n_w + 1, sizeof *w);
+    const double period = 1.0 / p[MB_P_CONTROL_RATE_HZ];
 
-    const double use_filter = 1.0;
-    double l[3], ld[3], v[3], next[MB_CONTROLLER_STATE_SIZE], info[MB_INFO_SIZE], stepped[MB_STATE_SIZE], force[3];
-    double period = 0.0;
-    for (int k = 0, offset = 0; k < MB_N_PARAM_ENTRIES; offset += mb_param_layout[k].rows * mb_param_layout[k].cols, ++k)
-        if (strcmp(mb_param_layout[k].key, "control.rate_hz") == 0) period = 1.0 / p[offset];
-
-    /* the closed loop: sensors, controller, one RK4 step of the plant per period */
-    double max_error = 0.0, start = now();
+    /* the loop a target runs: read the sensors, one supervised period, apply the voltages */
+    double in_loop = 0.0, begin = now();
     for (long k = 0; k < periods; ++k) {
-        const double *sa[SLOTS] = {state, p};
-        double *sr[SLOTS] = {l, ld};
-        mb_leg_sensors(sa, sr, iw, w, 0);
-        const double *ca[SLOTS] = {l, ld, commands + 9 * k, &use_filter, cstate, p};
-        double *cr[SLOTS] = {v, next, info};
-        mb_controller_step(ca, cr, iw, w, 0);
-        memcpy(cstate, next, sizeof next);
-        const double *pa[SLOTS] = {state, v, &period, p};
-        double *pr[SLOTS] = {stepped, force};
-        mb_plant_step(pa, pr, iw, w, 0);
-        memcpy(state, stepped, sizeof stepped);
-        double e = commands[9 * k + 1] - state[1];
-        if (k > periods / 10 && (e > max_error || -e > max_error)) max_error = e > 0 ? e : -e;
+        mb_plant_sensors(&plant, l, ld); /* on a target: the encoders and tachometers */
+        if (trace != NULL) fwrite(plant.state, sizeof(double), MB_STATE_SIZE, trace);
+        double t0 = now();
+        int status = mb_loop_step(&loop, l, ld, commands + 9 * k, v);
+        in_loop += now() - t0;
+        if (trace != NULL) {
+            double record[4] = {v[0], v[1], v[2], (double)status};
+            fwrite(record, sizeof(double), 4, trace);
+        }
+        mb_plant_advance(&plant, v, period, NULL); /* on a target: the drives, held until the next period */
     }
-    double loop = (now() - start) / (double)periods;
+    double whole = (now() - begin) / (double)periods;
+    if (trace != NULL) fclose(trace);
 
-    /* the controller step alone, on the last period's sensors and command */
+    /* the controller kernel alone, on the last period's readings and command */
     const long repeats = 1000000;
-    double sink = 0.0;
-    start = now();
+    double next[MB_CONTROLLER_STATE_SIZE], info[MB_INFO_SIZE], sink = 0.0, command[9];
+    mb_loop_command(&loop, command);
+    const double use_filter = 1.0;
+    const double *arg[MB_MAX_SZ_ARG + 1] = {l, ld, command, &use_filter, loop.cstate, loop.p};
+    double *res[MB_MAX_SZ_RES + 1] = {v, next, info};
+    begin = now();
     for (long k = 0; k < repeats; ++k) {
-        const double *ca[SLOTS] = {l, ld, commands + 9 * (periods - 1), &use_filter, cstate, p};
-        double *cr[SLOTS] = {v, next, info};
-        mb_controller_step(ca, cr, iw, w, 0);
+        mb_controller_step(arg, res, loop.iw, loop.w, 0);
         sink += v[0];
     }
-    double controller = (now() - start) / (double)repeats;
-    printf("controller_step_ns %.1f\nperiod_ns %.1f\nroll_error_late %.3e\nsink %.3g\n", 1e9 * controller,
-           1e9 * loop, max_error, sink);
+    double controller = (now() - begin) / (double)repeats;
+    printf("controller_step_ns %.1f\nloop_step_ns %.1f\nperiod_ns %.1f\nstatus %d\nsink %.3g\n", 1e9 * controller,
+           1e9 * in_loop / (double)periods, 1e9 * whole, loop.status, sink);
     free(commands);
-    free(iw);
-    free(w);
     return 0;
 }

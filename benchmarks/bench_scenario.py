@@ -15,7 +15,6 @@ import numpy as np
 from common import machine, save
 
 import motionbase as mb
-from motionbase.controller import initial_state
 from motionbase.scenarios import paper
 
 PEER_HORIZON = 0.02  # s of simulated time for the slow peers
@@ -36,7 +35,8 @@ def loop_inputs(params):
     n = int(round(PEER_HORIZON * rate))
     commands = paper(params).command(np.arange(n) / rate)
     state = plant.equilibrium(np.zeros(3))
-    cstate = initial_state(platform, "operational", state[:3], state[3:6], commands[0], on_trajectory=False)
+    before = paper(params).command(np.array([-1 / rate]))[0]  # as simulate starts the governed command
+    cstate = mb.Controller(params, *plant._model.leg_sensors(state), before).state
     return commands, state, cstate
 
 

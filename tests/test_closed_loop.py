@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import motionbase as mb
+from motionbase.scenarios import Scenario
 from motionbase.simulate import simulate
 
 MASSLESS_LEGS = {"legs.cylinder_mass": 0.0, "legs.rod_mass": 0.0, "legs.cylinder_inertia": 0.0, "legs.rod_inertia": 0.0}
@@ -36,14 +37,16 @@ def test_ideal_plant_follows_the_critically_damped_error(params):
     """Legs massless (plant = controller model), exact derivatives: eq. 9 up to sampling.
 
     The platform starts at rest while the paper's command moves (ẋ_c(0) = [0, 0.60, 0.26]),
-    so ė(0) = ẋ_c(0); a step (ė(0) = 0) gives e0 (1 + ωt) e^(−ωt) itself.
+    so ė(0) = ẋ_c(0); a constant offset of the command (ė(0) = 0) gives e0 (1 + ωt) e^(−ωt)
+    itself. (A step in time is no such test: the governor turns it into a bounded move.)
     """
     ideal = params.replace(**MASSLESS_LEGS)
     deviation = {}
     for rate in (10e3, 20e3, 100e3):
         run = simulate(ideal, "paper", derivatives="exact", duration=0.3, rate_hz=rate)
         deviation[rate] = _deviation(run, initial_rate=run.scenario.command(run.t[:1])[0, 3:6])
-    step = simulate(ideal, "step", axis="phi", derivatives="exact", duration=0.3, rate_hz=100e3)
+    offset = Scenario(name="offset-phi", kind="sines", amplitude=(0.0, 0.0, 0.0), offset=(0.0, 0.1, 0.0))
+    step = simulate(ideal, offset, derivatives="exact", duration=0.3, rate_hz=100e3)
     k = 1
     step_deviation = np.max(np.abs(step.error[:, k] - _critical(step)[:, k])) / abs(step.error[0, k])
     shown = {f"{r / 1e3:g} kHz": f"{d:.2e}" for r, d in deviation.items()}
@@ -159,7 +162,8 @@ def test_single_axis_scenarios_track(params, scenario, axis):
     run = simulate(params, scenario, axis=axis, duration=1.0)
     k = ["z", "phi", "theta"].index(axis)
     amplitude = np.max(np.abs(run.x_cmd[:, k]))
-    late = run.t >= 0.3
+    governed = np.flatnonzero(np.any(run.x_cmd != run.x_raw, axis=1))  # a step's jump, a ramp's corners
+    late = run.t >= 0.3 + (run.t[governed[-1]] if governed.size else 0.0)
     assert np.max(np.abs(run.error[late])) < 1e-3 * amplitude
 
 

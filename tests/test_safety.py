@@ -1,5 +1,7 @@
 """Reliability and safety: faults end in a controlled stop, limits, park and unpark, determinism."""
 
+import copy
+
 import numpy as np
 import pytest
 
@@ -36,8 +38,8 @@ def test_sensor_fault_ends_at_rest_inside_the_workspace(params, name):
     assert run.fault is not None and expected in run.fault["status"]
     assert run.fault["time"] == pytest.approx(faults[0].start, abs=2e-4)
     assert _all_finite(run)
-    assert np.max(np.abs(run.xd[-1])) < 1e-6  # at rest
-    assert _inside(params, run.x[-1], margin=1e-3)
+    assert np.max(np.abs(run.xd[-1])) < 1e-3 and run.fault["parked"]  # verified at rest, parked
+    assert np.max(np.abs(run.x[-1] - np.array(params.safety.park_pose))) < 1e-3
     assert np.all(run.l >= params.geometry.leg_length_min) and np.all(run.l <= params.geometry.leg_length_max)
 
 
@@ -51,7 +53,8 @@ def test_saturation_fault_on_realistic_drives_ends_at_rest():
     assert run.fault is not None and "saturation_fault" in run.fault["status"]
     assert events["voltage_limited"]["time"] >= realistic.safety.saturation_time
     assert np.max(np.abs(run.v)) <= realistic.limits.voltage
-    assert np.max(np.abs(run.xd[-1])) < 1e-6 and _inside(realistic, run.x[-1], margin=1e-3)
+    assert run.fault["parked"] and run.fault["trusted_throughout"]
+    assert np.max(np.abs(run.xd[-1])) < 1e-3 and _inside(realistic, run.x[-1], margin=1e-3)
 
 
 def test_without_stop_the_loop_rides_through_a_glitch(params):
@@ -60,54 +63,68 @@ def test_without_stop_the_loop_rides_through_a_glitch(params):
     assert np.max(np.abs(run.error[run.t > 3.5])) < 1e-3
 
 
-def test_command_beyond_reach_is_limited_and_reported(params):
+def test_command_beyond_reach_is_governed_and_reported(params):
     run = simulate(params, "sine", axis="z", amplitude=0.35, frequency=2.0, duration=3.0, start="on-trajectory")
-    limited = run.summary()["events"]["command_limited"]
-    print(f"command limited from {limited['first']:.3f} s, for {limited['time']:.3f} s")
+    events = run.summary()["events"]
+    governed = events["command_governed"]
+    print(f"command governed from {governed['first']:.3f} s, for {governed['time']:.3f} s")
     assert run.fault is None  # limiting is the answer, not a fault
-    assert limited["time"] > 0.5 and limited["first"] < 0.5
-    # the clamp stops the command's rate at once; the critically damped loop then overshoots by
-    # at most Δv/(e ω): the peak of the error's response t e^(−ωt) to a rate step Δv
-    rate = np.max(np.abs(run.scenario.command(run.t)[:, 3]))
-    overshoot = rate / (np.e * params.control.natural_frequency)
-    assert np.max(np.abs(run.x[:, 0])) < params.workspace.heave[1] + overshoot
+    assert governed["time"] > 0.5 and governed["first"] < 0.5
+    assert events["command_limited"]["periods"] == 0  # the controller's own clamp is never reached
+    assert _inside(params, run.x_cmd) and np.all(np.abs(run.command[:, 3]) <= params.safety.velocity[0])
+    # the governed command is C2, so the platform follows it closely: no overshoot past the workspace
+    assert np.max(np.abs(run.x[:, 0])) < params.workspace.heave[1] + 1e-3
     assert np.all(run.l <= params.geometry.leg_length_max) and np.all(run.l >= params.geometry.leg_length_min)
 
 
-def test_controller_limits_voltage_and_current():
+def test_controller_kernel_limits_voltage_and_current():
     realistic = mb.Params.preset("realistic")
     platform = mb.Platform(realistic)
     x = np.array([0.0, 0.1, 0.0])
     l = platform.leg_lengths(x)
     far = np.concatenate([x + [0.1, 0.0, 0.0], np.zeros(6)])  # 0.1 m off: far beyond the drives
-    controller = mb.Controller(realistic, l, np.zeros(3), far)
-    v = controller.step(l, np.zeros(3), far)
-    status = int(controller._controller.info[10])
+    state = mb.Controller(realistic, l, np.zeros(3), np.concatenate([x, np.zeros(6)])).state
+    v, state, info = platform._model.controller_step(l, np.zeros(3), far, np.ones(1), state)
     assert np.all(np.abs(v) <= realistic.limits.voltage)
-    assert status & _kernels.STATUS_CURRENT_LIMITED
-    assert np.all(np.abs(controller._controller.state[15:18]) <= realistic.limits.current)
+    assert int(info[10]) & _kernels.STATUS_CURRENT_LIMITED
+    assert np.all(np.abs(state[15:18]) <= realistic.limits.current)
 
 
-def test_controller_flags_readings_no_pose_has(params, platform):
+def test_readings_no_pose_has_short_the_kernel_and_stop_the_loop(params, platform):
     l = platform.leg_lengths(np.zeros(3))
-    controller = mb.Controller(params, l, np.zeros(3), np.zeros(9))
-    v = controller.step(l + [0.9, -0.5, 0.0], np.zeros(3), np.zeros(9))
-    assert np.array_equal(v, np.zeros(3))  # untrusted: the motors shorted
-    assert int(controller._controller.info[10]) & _kernels.STATUS_FK_FAILED
-    assert controller.fk_residual > _kernels.FK_TOLERANCE
+    controller = mb.Controller(params, l, np.zeros(3))
+    wrong = l + [0.9, -0.5, 0.0]
+    v, _, info = platform._model.controller_step(wrong, np.zeros(3), np.zeros(9), np.ones(1), controller.state)
+    assert np.array_equal(v, np.zeros(3))  # the kernel alone: untrusted, the motors shorted
+    assert int(info[10]) & _kernels.STATUS_FK_FAILED and info[9] > _kernels.FK_TOLERANCE
+    v = controller.step(wrong, np.zeros(3), np.zeros(9))  # the loop: readings replaced, a stop
+    assert np.all(np.isfinite(v)) and controller.mode == "stopping"
+    assert controller.status & _kernels.STATUS_FK_FAILED and controller.status & _kernels.STATUS_SENSOR_FAULT
+
+
+def test_controller_object_is_the_simulated_loop(params):
+    """mb.Controller stepped from Python gives simulate's voltages, period by period."""
+    run = simulate(params, "paper", duration=0.05)
+    start = run.scenario.command(np.array([-1 / params.control.rate_hz]))[0]
+    controller = mb.Controller(params, run.l[0], run.ld[0], start)
+    commands = run.scenario.command(run.t)
+    v = np.array([controller.step(l, ld, c).copy() for l, ld, c in zip(run.l, run.ld, commands)])
+    assert np.array_equal(v, run.v)
+    with pytest.raises(TypeError, match="cannot be copied"):
+        copy.copy(controller._loop)
 
 
 def test_park_and_unpark_are_bounded(params):
     run = simulate(params, "paper", park=True, duration=2.0)
     T = run.t[1] - run.t[0]
-    commands = run.scenario.command(run.t)
-    rate, acc = commands[:, 3:6], commands[:, 6:9]
+    rate, acc = run.command[:, 3:6], run.command[:, 6:9]
     jerk = np.diff(acc, axis=0) / T
     s = params.safety
-    assert np.allclose(run.x[0], 0.0) and np.allclose(commands[0], 0.0)  # from rest at neutral
-    assert np.allclose(commands[-1], 0.0, atol=1e-12)  # back to rest at neutral
-    assert np.max(np.abs(run.x[-1])) < 1e-4 and np.max(np.abs(run.xd[-1])) < 1e-6
-    unpark = run.t < motion.plan(motion.at_rest(np.zeros(3)), commands[0].reshape(3, 3), params).duration
+    assert np.allclose(run.x[0], 0.0) and np.allclose(run.command[0], 0.0, atol=1e-9)  # from rest at neutral
+    assert np.array_equal(run.command[-1], np.zeros(9))  # back to rest at neutral, parked
+    assert run.settings["parked"] and run.status[-1].astype(int) & _kernels.STATUS_PARKED
+    assert np.max(np.abs(run.x[-1])) < 1e-4 and np.max(np.abs(run.xd[-1])) < 1e-4
+    unpark = run.t < motion.plan(motion.at_rest(np.zeros(3)), run.scenario.command(run.t[:1]).reshape(3, 3), params).duration
     for k in range(3):  # the moves keep to the limits (the trajectory itself peaks below them)
         assert np.max(np.abs(rate[:, k])) <= s.velocity[k] * (1 + 1e-6)
         assert np.max(np.abs(acc[:, k])) <= s.acceleration[k] * (1 + 1e-6)

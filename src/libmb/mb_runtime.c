@@ -16,7 +16,7 @@
 #define WORKSPACE_SHRINK 1e-7
 /* verifying that the platform is at rest: trusted readings for this long, |x_hat rate| below */
 #define SETTLE_TIME 0.1
-#define REST_RATE 1e-3
+#define REST_RATE 1e-4
 
 static const int WORKSPACE[3] = {MB_P_WORKSPACE_HEAVE, MB_P_WORKSPACE_ROLL, MB_P_WORKSPACE_PITCH};
 
@@ -40,6 +40,13 @@ static double clamp(double value, double low, double high) { return value < low 
 static int all_finite(const double *v, int n) {
     for (int k = 0; k < n; ++k)
         if (!isfinite(v[k])) return 0;
+    return 1;
+}
+
+/* Readings a leg can give: within its stroke, to the 10 mm the controller kernel allows too. */
+static int in_strokes(const double *p, const double l[3]) {
+    for (int k = 0; k < 3; ++k)
+        if (!(l[k] >= p[MB_P_GEOMETRY_LEG_LENGTH_MIN] - 0.01 && l[k] <= p[MB_P_GEOMETRY_LEG_LENGTH_MAX] + 0.01)) return 0;
     return 1;
 }
 
@@ -386,7 +393,7 @@ int mb_loop_init(mb_loop *L, const double *p, int controller, int use_filter, in
     L->use_filter = use_filter ? 1.0 : 0.0;
     L->stop_mask = stop_mask;
     L->hold_after_stop = 0;
-    if (!all_finite(l, 3) || !all_finite(ld, 3)) return MB_ERROR_READINGS;
+    if (!all_finite(l, 3) || !all_finite(ld, 3) || !in_strokes(p, l)) return MB_ERROR_READINGS;
 
     /* the estimate: forward kinematics from neutral (cold start), x_hat rate = J^-1 l rate (eq. 2) */
     static const double neutral[3] = {0, 0, 0};
@@ -527,7 +534,8 @@ int mb_loop_step(mb_loop *L, const double l_in[3], const double ld_in[3], const 
         const double *fk_arg[] = {l, guess, L->p};
         double *fk_res[] = {pose, &residual};
         call(mb_forward_kinematics, fk_arg, 3, fk_res, 2, L->iw, L->w);
-        if (!(status & MB_STATUS_SENSOR_FAULT) && residual <= MB_FK_TOLERANCE) { /* restart the estimate */
+        if (!(status & MB_STATUS_SENSOR_FAULT) && residual <= MB_FK_TOLERANCE && in_strokes(L->p, l)) {
+            /* found: restart the estimate there */
             for (int j = 0; j < 3; ++j) L->cstate[MB_CSTATE_X_HAT + j] = pose[j] - T * L->cstate[MB_CSTATE_XD_HAT + j];
         } else { /* readings no pose has: which leg is wrong is unknown; replace them all */
             for (int j = 0; j < 3; ++j) substitute(L, j, governed, l, ld);

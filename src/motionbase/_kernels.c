@@ -520,55 +520,68 @@ static PyTypeObject ModelType = {
 };
 
 
-/* -- a controller object: the fused controller step with its state kept in C -------------- */
+/* -- the supervised loop, one period at a time: libmb's mb_loop as a Python object ----------- */
 
 typedef struct {
     PyObject_HEAD
-    double p[MB_N_PARAMS];
-    double state[MB_CONTROLLER_STATE_SIZE];
-    double info[MB_INFO_SIZE];
-    double use_filter;
-    int kernel;
-    casadi_real *w;
-    casadi_int *iw;
-} ControllerObject;
+    mb_loop *loop;
+} LoopObject;
 
-static int controller_init(PyObject *self_obj, PyObject *args, PyObject *kwargs) {
-    ControllerObject *self = (ControllerObject *)self_obj;
-    static char *keywords[] = {"model", "controller", "state", "use_filter", NULL};
-    PyObject *model_obj, *state_obj;
+static int loop_init(PyObject *self_obj, PyObject *args, PyObject *kwargs) {
+    LoopObject *self = (LoopObject *)self_obj;
+    static char *keywords[] = {"model", "controller", "l", "ld", "command", "use_filter", "stop_mask",
+                               "on_trajectory", "hold_after_stop", NULL};
+    PyObject *model_obj, *l_obj, *ld_obj, *command_obj = Py_None;
     const char *name;
-    int use_filter;
-    if (!PyArg_ParseTupleAndKeywords(args, kwargs, "O!sOp:Controller", keywords, &ModelType, &model_obj, &name,
-                                     &state_obj, &use_filter))
+    int use_filter = 1, stop_mask = MB_STATUS_FAULTS, on_trajectory = 0, hold = 0;
+    if (!PyArg_ParseTupleAndKeywords(args, kwargs, "O!sOO|Opipp:Loop", keywords, &ModelType, &model_obj, &name,
+                                     &l_obj, &ld_obj, &command_obj, &use_filter, &stop_mask, &on_trajectory, &hold))
         return -1;
-    static const int kernels[] = {K_controller_step, K_controller_step_joint, K_controller_step_pd};
-    int kind = controller_kind(name, "Controller");
+    int kind = controller_kind(name, "Loop");
     if (kind < 0) return -1;
-    self->kernel = kernels[kind];
-    PyArrayObject *state = vector_argument(state_obj, MB_CONTROLLER_STATE_SIZE, "Controller", "state");
-    if (state == NULL) return -1;
-    memcpy(self->state, PyArray_DATA(state), sizeof self->state);
-    Py_DECREF(state);
-    memcpy(self->p, ((ModelObject *)model_obj)->p, sizeof self->p);
-    memset(self->info, 0, sizeof self->info);
-    self->use_filter = use_filter ? 1.0 : 0.0;
-    return work_buffers(&self->w, &self->iw);
+    PyArrayObject *l = NULL, *ld = NULL, *command = NULL;
+    int result = -1;
+    if ((l = vector_argument(l_obj, 3, "Loop", "l")) == NULL || (ld = vector_argument(ld_obj, 3, "Loop", "ld")) == NULL)
+        goto done;
+    if (command_obj != Py_None && (command = vector_argument(command_obj, 9, "Loop", "command")) == NULL) goto done;
+    if (self->loop == NULL && (self->loop = PyMem_Malloc(sizeof *self->loop)) == NULL) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    int error = mb_loop_init(self->loop, ((ModelObject *)model_obj)->p, kind, use_filter, stop_mask, PyArray_DATA(l),
+                             PyArray_DATA(ld), command == NULL ? NULL : PyArray_DATA(command), on_trajectory);
+    if (error != MB_OK) {
+        PyErr_Format(PyExc_ValueError, "Loop: %s", LOOP_ERRORS[-error]);
+        goto done;
+    }
+    self->loop->hold_after_stop = hold;
+    result = 0;
+done:
+    Py_XDECREF(l);
+    Py_XDECREF(ld);
+    Py_XDECREF(command);
+    return result;
 }
 
-static void controller_dealloc(PyObject *self_obj) {
-    ControllerObject *self = (ControllerObject *)self_obj;
-    PyMem_Free(self->w);
-    PyMem_Free(self->iw);
+static void loop_dealloc(PyObject *self_obj) {
+    PyMem_Free(((LoopObject *)self_obj)->loop);
     Py_TYPE(self_obj)->tp_free(self_obj);
 }
 
-/* step(l, ld, command, out=None) -> v: one control period. */
-static PyObject *controller_step(PyObject *self_obj, PyObject *const *args, Py_ssize_t nargs, PyObject *kwnames) {
-    ControllerObject *self = (ControllerObject *)self_obj;
+static int loop_ready(LoopObject *self) {
+    if (self->loop != NULL) return 0;
+    PyErr_SetString(PyExc_RuntimeError, "Loop: not initialised");
+    return -1;
+}
+
+/* step(l, ld, command, out=None) -> v: one supervised period; l, ld may hold NaN (a lost reading),
+ * the command anything */
+static PyObject *loop_step(PyObject *self_obj, PyObject *const *args, Py_ssize_t nargs, PyObject *kwnames) {
+    LoopObject *self = (LoopObject *)self_obj;
     static const char *const names[] = {"l", "ld", "command"};
     static const npy_intp sizes[] = {3, 3, 9};
     PyObject *out = NULL;
+    if (loop_ready(self) < 0) return NULL;
     if (kwnames != NULL) {
         for (Py_ssize_t j = 0; j < PyTuple_GET_SIZE(kwnames); ++j) {
             if (PyUnicode_CompareWithASCIIString(PyTuple_GET_ITEM(kwnames, j), "out") != 0) {
@@ -585,7 +598,11 @@ static PyObject *controller_step(PyObject *self_obj, PyObject *const *args, Py_s
     PyArrayObject *in[3] = {NULL, NULL, NULL}, *v = NULL;
     PyObject *result = NULL;
     for (int i = 0; i < 3; ++i) {
-        if ((in[i] = vector_argument(args[i], sizes[i], "step", names[i])) == NULL) goto done;
+        if ((in[i] = as_float64(args[i], "step", names[i])) == NULL) goto done;
+        if (PyArray_NDIM(in[i]) != 1 || PyArray_DIMS(in[i])[0] != sizes[i]) {
+            PyErr_Format(PyExc_ValueError, "step: %s must have shape (%zd,)", names[i], (Py_ssize_t)sizes[i]);
+            goto done;
+        }
     }
     if (out == NULL || out == Py_None) {
         npy_intp three = 3;
@@ -599,14 +616,7 @@ static PyObject *controller_step(PyObject *self_obj, PyObject *const *args, Py_s
         PyErr_SetString(PyExc_TypeError, "step: out must be a writeable C-contiguous float64 array of shape (3,)");
     }
     if (v == NULL) goto done;
-    double next[MB_CONTROLLER_STATE_SIZE];
-    const double *arg[] = {PyArray_DATA(in[0]), PyArray_DATA(in[1]), PyArray_DATA(in[2]), &self->use_filter,
-                           self->state, self->p};
-    double *res[] = {PyArray_DATA(v), next, self->info};
-    const double *arg_slots[MAX_IO] = {arg[0], arg[1], arg[2], arg[3], arg[4], arg[5]};
-    double *res_slots[MAX_IO] = {res[0], res[1], res[2]};
-    KERNELS[self->kernel].fn(arg_slots, res_slots, self->iw, self->w, 0);
-    memcpy(self->state, next, sizeof next);
+    mb_loop_step(self->loop, PyArray_DATA(in[0]), PyArray_DATA(in[1]), PyArray_DATA(in[2]), PyArray_DATA(v));
     result = (PyObject *)v;
     v = NULL;
 done:
@@ -615,38 +625,72 @@ done:
     return result;
 }
 
-static PyObject *controller_get_state(PyObject *self, void *closure) {
-    (void)closure;
-    return copy_vector(((ControllerObject *)self)->state, MB_CONTROLLER_STATE_SIZE);
+static PyObject *loop_park(PyObject *self_obj, PyObject *unused) {
+    (void)unused;
+    if (loop_ready((LoopObject *)self_obj) < 0) return NULL;
+    mb_loop_park(((LoopObject *)self_obj)->loop);
+    Py_RETURN_NONE;
 }
 
-static PyObject *controller_get_info(PyObject *self, void *closure) {
+#define LOOP_GETTER(name, expression)                                                              \
+    static PyObject *loop_get_##name(PyObject *self_obj, void *closure) {                          \
+        (void)closure;                                                                             \
+        if (loop_ready((LoopObject *)self_obj) < 0) return NULL;                                   \
+        const mb_loop *L = ((LoopObject *)self_obj)->loop;                                         \
+        return expression;                                                                         \
+    }
+LOOP_GETTER(state, copy_vector(L->cstate, MB_CONTROLLER_STATE_SIZE))
+LOOP_GETTER(info, copy_vector(L->info, MB_INFO_SIZE))
+LOOP_GETTER(status, PyLong_FromLong(L->status))
+LOOP_GETTER(mode, PyLong_FromLong(L->mode))
+LOOP_GETTER(fault, PyLong_FromLong(L->fault))
+LOOP_GETTER(stop_trusted, PyBool_FromLong(L->stop_trusted))
+static PyObject *loop_get_command(PyObject *self_obj, void *closure) {
     (void)closure;
-    return copy_vector(((ControllerObject *)self)->info, MB_INFO_SIZE);
+    if (loop_ready((LoopObject *)self_obj) < 0) return NULL;
+    double command[9];
+    mb_loop_command(((LoopObject *)self_obj)->loop, command);
+    return copy_vector(command, 9);
 }
 
-static PyMethodDef controller_methods[] = {
-    {"step", (PyCFunction)(void (*)(void))controller_step, METH_FASTCALL | METH_KEYWORDS,
-     "step(l, ld, command, out=None) -> v: one control period (sensors and command in, voltages out)"},
-    {NULL, NULL, 0, NULL},
-};
-
-static PyGetSetDef controller_getset[] = {
-    {"state", controller_get_state, NULL, "a copy of the controller state", NULL},
-    {"info", controller_get_info, NULL, "the last step's diagnostics [x_hat, xd_hat, i*, FK residual, status]", NULL},
+static PyGetSetDef loop_getset[] = {
+    {"state", loop_get_state, NULL, "a copy of the controller state", NULL},
+    {"info", loop_get_info, NULL, "the last step's [x_hat, xd_hat, i*, FK residual, status]", NULL},
+    {"command", loop_get_command, NULL, "the governed command [x, xd, xdd] of the last step", NULL},
+    {"status", loop_get_status, NULL, "the last step's status bits", NULL},
+    {"mode", loop_get_mode, NULL, "the supervisor's mode (an index into MODES)", NULL},
+    {"fault", loop_get_fault, NULL, "the status that started the stop (0: none or a requested park)", NULL},
+    {"stop_trusted", loop_get_stop_trusted, NULL, "every period of the stop on trusted readings", NULL},
     {NULL, NULL, NULL, NULL, NULL},
 };
 
-static PyTypeObject ControllerType = {
-    PyVarObject_HEAD_INIT(NULL, 0).tp_name = "motionbase._kernels.Controller",
-    .tp_basicsize = sizeof(ControllerObject),
+static PyObject *loop_copy(PyObject *self, PyObject *unused) {
+    (void)self, (void)unused;
+    PyErr_SetString(PyExc_TypeError, "Loop: a loop drives one platform and cannot be copied");
+    return NULL;
+}
+
+static PyMethodDef loop_methods[] = {
+    {"step", (PyCFunction)(void (*)(void))loop_step, METH_FASTCALL | METH_KEYWORDS,
+     "step(l, ld, command, out=None) -> v: one supervised period (mb_loop_step)"},
+    {"park", loop_park, METH_NOARGS, "park(): brake to rest and park (mb_loop_park)"},
+    {"__copy__", loop_copy, METH_NOARGS, NULL},
+    {"__deepcopy__", loop_copy, METH_O, NULL},
+    {"__reduce__", loop_copy, METH_NOARGS, NULL},
+    {NULL, NULL, 0, NULL},
+};
+
+static PyTypeObject LoopType = {
+    PyVarObject_HEAD_INIT(NULL, 0).tp_name = "motionbase._kernels.Loop",
+    .tp_basicsize = sizeof(LoopObject),
     .tp_flags = Py_TPFLAGS_DEFAULT,
-    .tp_doc = "Controller(model, controller, state, use_filter): a controller step with its state in C.",
+    .tp_doc = "Loop(model, controller, l, ld, command=None, use_filter=True, stop_mask=FAULTS, on_trajectory=False,\n"
+              "     hold_after_stop=False): libmb's supervised loop, started from the sensors l, ld.",
     .tp_new = PyType_GenericNew,
-    .tp_init = controller_init,
-    .tp_dealloc = controller_dealloc,
-    .tp_methods = controller_methods,
-    .tp_getset = controller_getset,
+    .tp_init = loop_init,
+    .tp_dealloc = loop_dealloc,
+    .tp_methods = loop_methods,
+    .tp_getset = loop_getset,
 };
 
 /* Kernel signatures for the tests: {name: ((input names and shapes), (output names and shapes))}. */
@@ -743,7 +787,7 @@ static struct PyModuleDef kernels_module = {
 
 PyMODINIT_FUNC PyInit__kernels(void) {
     import_array();
-    if (PyType_Ready(&ModelType) < 0 || PyType_Ready(&ControllerType) < 0) return NULL;
+    if (PyType_Ready(&ModelType) < 0 || PyType_Ready(&LoopType) < 0) return NULL;
     for (int k = 0; k < N_KERNELS; ++k) {
         casadi_int sz_arg, sz_res, sz_iw, sz_w;
         KERNELS[k].work(&sz_arg, &sz_res, &sz_iw, &sz_w);
@@ -755,9 +799,10 @@ PyMODINIT_FUNC PyInit__kernels(void) {
     PyObject *m = PyModule_Create(&kernels_module);
     if (m == NULL) return NULL;
     Py_INCREF(&ModelType);
-    Py_INCREF(&ControllerType);
+    Py_INCREF(&LoopType);
     if (PyModule_AddObject(m, "Model", (PyObject *)&ModelType) < 0 ||
-        PyModule_AddObject(m, "Controller", (PyObject *)&ControllerType) < 0 ||
+        PyModule_AddObject(m, "Loop", (PyObject *)&LoopType) < 0 ||
+        PyModule_AddIntConstant(m, "STATUS_FAULTS", MB_STATUS_FAULTS) < 0 ||
         PyModule_AddObject(m, "PARAM_LAYOUT", build_layout()) < 0 ||
         PyModule_AddObject(m, "SIGNATURES", build_signatures()) < 0 ||
         PyModule_AddIntConstant(m, "N_PARAMS", MB_N_PARAMS) < 0 ||

@@ -18,6 +18,7 @@ STATE_SIZE: int
 CONTROLLER_STATE_SIZE: int
 INFO_SIZE: int
 FK_TOLERANCE: float
+STATUS_FAULTS: int
 STATUS_COMMAND_LIMITED: int
 STATUS_FK_FAILED: int
 STATUS_VOLTAGE_LIMITED: int
@@ -53,7 +54,6 @@ class Model:
         self,
         controller: str,
         state: Any,
-        controller_state: Any,
         governor: Any,
         commands: Any,
         use_filter: bool,
@@ -63,10 +63,29 @@ class Model:
         stop_mask: int = 0,
         park_at: int = -1,
         extra: int = 0,
+        on_trajectory: bool = False,
+        hold_after_stop: bool = False,
     ) -> dict[str, Any]: ...
 
-class Controller:
+class Loop:
     state: np.ndarray
     info: np.ndarray
-    def __init__(self, model: Model, controller: str, state: Any, use_filter: bool) -> None: ...
+    command: np.ndarray
+    status: int
+    mode: int
+    fault: int
+    stop_trusted: bool
+    def __init__(
+        self,
+        model: Model,
+        controller: str,
+        l: Any,
+        ld: Any,
+        command: Any = None,
+        use_filter: bool = True,
+        stop_mask: int = ...,
+        on_trajectory: bool = False,
+        hold_after_stop: bool = False,
+    ) -> None: ...
     def step(self, l: Any, ld: Any, command: Any, out: np.ndarray | None = None) -> np.ndarray: ...
+    def park(self) -> None: ...

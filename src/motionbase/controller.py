@@ -1,10 +1,11 @@
-"""The model-based controller as an object: one call per control period, state kept in C.
+"""The supervised controller as an object: one call per control period, its state kept in C.
 
 ``Controller.step(l, ld, command)`` takes what the platform's sensors give (leg lengths
 and rates) and the command [x_c, ẋ_c, ẍ_c] (the derivatives are used only with
-``derivatives="exact"``), and returns the three motor voltages: forward kinematics
-warm-started from the last period, the derivative filter, the law of eq. 9-13 on the
-controller model with motors (eq. 8), and v = R_a i* + L_a di*/dt + K_b r l̇ (eq. 7).
+``derivatives="exact"``), and returns the three motor voltages: the supervisor's checks and
+governor, then forward kinematics warm-started from the last period, the derivative filter,
+the law of eq. 9-13 on the controller model with motors (eq. 8), and
+v = R_a i* + L_a di*/dt + K_b r l̇ (eq. 7).
 """
 
 from __future__ import annotations
@@ -39,43 +40,31 @@ def kernel_name(controller: str, space: str | None) -> str:
     return choose("space", space or "operational", SPACES)
 
 
-def initial_state(
-    platform: Platform, kind: str, x: np.ndarray, xd: np.ndarray, previous: np.ndarray, *, on_trajectory: bool
-) -> np.ndarray:
-    """[x̂, x̂̇, reference at k−1, filtered rate, filtered acceleration, i* at k−1] before the first period.
-
-    The derivative filters start in steady state: at rest on the first command for a start
-    off it (no kick, SPEC §8); for a start on it, on the command one period before t = 0 and
-    its exact derivatives there, which is the filters' state on a smooth command up to its lag.
-    """
-    x_c, xd_c, xdd_c = previous[:3], previous[3:6], previous[6:9]
-    if kind == "operational":
-        reference, rate, acc = x_c, xd_c, xdd_c
-    else:  # joint space: the command's leg lengths and their derivatives
-        J = platform.jacobian(x_c)
-        reference, rate, acc = platform.leg_lengths(x_c), J @ xd_c, J @ xdd_c + platform.jacobian_rate(x_c, xd_c)
-    if not on_trajectory:
-        rate, acc = np.zeros(3), np.zeros(3)
-    current, _ = platform.motor_inverse_dynamics(x, xd, xdd_c if on_trajectory else np.zeros(3))
-    return np.concatenate([x, xd, reference, rate, acc, current])
-
-
 class Controller:
-    """The controller of Fig. 2 for one platform, stepped once per control period.
+    """The supervised control loop of one platform (libmb's), stepped once per control period.
+
+    The same C code as :func:`motionbase.simulate` and a real-time target run: per period it
+    checks the readings (a lost one is replaced), bounds the command with the governor, runs
+    the controller of Fig. 2, times the drives' saturation, and on a fault brakes to rest and
+    parks (``docs/safety.md``).
 
     Parameters
     ----------
     params : Params
-        The platform; ``params.control`` sets gains, filter and rate.
+        The platform; ``params.control`` sets gains, filter and rate, ``params.safety`` the
+        governor, the stop and the park.
     l, ld : array_like
-        The sensors at start: leg lengths (m) and rates (m/s).
-    command : array_like
-        The first command [x_c, ẋ_c, ẍ_c] (9,).
+        The sensors at start: leg lengths (m) and rates (m/s). The estimate starts from their
+        forward kinematics.
+    command : array_like, optional
+        Where the governed command starts, [x_c, ẋ_c, ẍ_c] (9,) one period before the first
+        step (clipped into the workspace and [safety]); default: at rest at the estimate.
     controller, space, derivatives : str
         As in :func:`motionbase.simulate`.
     on_trajectory : bool
-        Start the filters on the command's derivatives (the platform is on the command)
-        instead of at rest on it.
+        Start the derivative filters on the command's derivatives (the platform is on it).
+    stop_on_fault : bool
+        On a fault, brake to rest and park (default), or ride through.
     """
 
     def __init__(
@@ -83,36 +72,57 @@ class Controller:
         params: Params,
         l,
         ld,
-        command,
+        command=None,
         *,
         controller: str = "computed-torque",
         space: str | None = None,
         derivatives: str = "filter",
         on_trajectory: bool = False,
+        stop_on_fault: bool = True,
     ):
         self.kind = kernel_name(controller, space)
         choose("derivatives", derivatives, DERIVATIVES)
-        platform = Platform(params)
-        x = platform.forward_kinematics(l)
-        xd = np.linalg.solve(platform.jacobian(x), np.asarray(ld, dtype=np.float64))
-        state = initial_state(
-            platform, self.kind, x, xd, np.asarray(command, dtype=np.float64), on_trajectory=on_trajectory
+        self._loop = _kernels.Loop(
+            Platform(params)._model,
+            self.kind,
+            l,
+            ld,
+            command,
+            use_filter=derivatives == "filter",
+            stop_mask=_kernels.STATUS_FAULTS if stop_on_fault else 0,
+            on_trajectory=on_trajectory,
+            hold_after_stop=params.safety.after_stop == "hold",
         )
-        self._controller = _kernels.Controller(platform._model, self.kind, state, derivatives == "filter")
-        self.step = self._controller.step  # the hot path: straight into C
+        self.step = self._loop.step  # the hot path: straight into C
+        self.park = self._loop.park
         self.params = params
 
     @property
     def state(self) -> np.ndarray:
-        """A copy of the controller's state (see ``initial_state``)."""
-        return self._controller.state
+        """A copy of the controller's state ([x̂, x̂̇, reference, filters, i*])."""
+        return self._loop.state
+
+    @property
+    def command(self) -> np.ndarray:
+        """The governed command [x_c, ẋ_c, ẍ_c] the controller received at the last step."""
+        return self._loop.command
+
+    @property
+    def status(self) -> int:
+        """The last step's status bits (``STATUS_BITS``)."""
+        return self._loop.status
+
+    @property
+    def mode(self) -> str:
+        """The supervisor's mode: run, stopping, parking or parked."""
+        return _kernels.MODES[self._loop.mode]
 
     @property
     def estimate(self) -> np.ndarray:
         """The last step's pose estimate x̂ from forward kinematics."""
-        return self._controller.info[:3]
+        return self._loop.info[:3]
 
     @property
     def fk_residual(self) -> float:
         """The last step's forward-kinematics residual max |l(x̂) − l| (m)."""
-        return float(self._controller.info[9])
+        return float(self._loop.info[9])
