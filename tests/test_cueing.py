@@ -188,6 +188,7 @@ def test_sustained_forward_acceleration_is_felt_by_tilt(realistic):
     felt, wanted = run.platform[0][end, 0], run.vehicle[0][end, 0]
     assert np.all(np.abs(felt - wanted) <= 0.1 * np.abs(wanted))
     assert np.all(run.platform[0][tilted, 0] > 0) and run.summary["tilt_rotation_above_threshold"]["pitch"] == 0.0
+    assert run.summary["governor"]["periods"] == 0  # the cue itself stays within [safety]
 
 
 def test_vertical_onset_right_sign_then_washes_out(realistic):
@@ -207,7 +208,7 @@ def test_vertical_onset_right_sign_then_washes_out(realistic):
     g = realistic.geometry
     assert g.leg_length_min < run.result.l.min() and run.result.l.max() < g.leg_length_max
     assert abs(run.result.x[-1, 0]) < 1e-3 and abs(run.result.xd[-1, 0]) < 1e-3  # washed out to neutral
-    assert run.summary["drives"]["limited_periods"] == 0
+    assert run.summary["drives"]["limited_periods"] == 0 and run.summary["governor"]["periods"] == 0
 
 
 @pytest.mark.slow  # a cued flight, simulated
@@ -234,6 +235,7 @@ def test_coordinated_turn_has_no_felt_roll_after_its_onset(realistic):
     after = run.t > start + roll_in + 0.2  # the roll-in, delayed by the pre-filter (64 ms) and the canals
     assert np.max(np.abs(run.platform[1][after, 0])) < perception.RATE_THRESHOLDS[0]
     assert np.max(np.abs(run.platform[1][~after, 0])) > perception.RATE_THRESHOLDS[0]  # the onset is felt
+    assert run.summary["governor"]["periods"] == 0
 
 
 # -- JSBSim flights ---------------------------------------------------------------------------
@@ -250,7 +252,7 @@ def test_jsbsim_takeoff_inside_limits_and_better_than_a_fixed_base(realistic, ta
     for k, (low, high) in enumerate((w.heave, w.roll, w.pitch)):
         assert low < run.result.x[:, k].min() and run.result.x[:, k].max() < high
     assert all(leg["margin_to_stroke_ends"] > 0 for leg in s["legs"].values())
-    assert s["drives"]["limited_periods"] == 0 and s["fault"] is None
+    assert s["drives"]["limited_periods"] == 0 and s["fault"] is None and s["governor"]["periods"] == 0
     assert s["drives"]["peak_voltage"] < realistic.limits.voltage
     for name in ("fx", "fy", "p", "q"):
         ch = s["channels"][name]
@@ -265,7 +267,7 @@ def test_tuned_takeoff_better_than_a_fixed_base_in_every_channel(realistic, take
     for name in cueing.CUED_CHANNELS:
         ch = s["channels"][name]
         assert ch["rms_error_platform"] < ch["rms_error_fixed_base"], name
-    assert s["drives"]["limited_periods"] == 0 and s["fault"] is None
+    assert s["drives"]["limited_periods"] == 0 and s["fault"] is None and s["governor"]["periods"] == 0
 
 
 @pytest.mark.slow  # Nelder-Mead over cued flights

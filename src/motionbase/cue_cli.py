@@ -137,6 +137,7 @@ def format_scores(summary: dict[str, Any]) -> str:
             f"{d['current_limit']:g}; limited {d['limited_periods']} periods; legs' stroke used "
             + ", ".join(f"{100 * leg['stroke_used']:.0f} %" for leg in summary["legs"].values())
         )
+        lines.append(f"governor (the runtime's backstop) active {100 * summary['governor']['share']:.1f} % of the time")
     tilt = summary["tilt_rotation_above_threshold"]
     lines.append(
         f"tilt: peak rate {np.degrees(max(tilt['peak_tilt_rate_roll'], tilt['peak_tilt_rate_pitch'])):.2f} deg/s "

@@ -39,9 +39,19 @@ from motionbase.simulate import Result, simulate
 CHANNELS = ("heave", "roll", "pitch", "tilt_pitch", "tilt_roll")  # the linear SISO channels, their order in u
 SCORE_CHANNELS = ("fx", "fy", "fz", "p", "q", "r")  # perceived specific force and rotation per head axis
 CUED_CHANNELS = ("fx", "fy", "fz", "p", "q")  # what a heave-roll-pitch platform can cue (not yaw)
-TUNED = ("heave_scale", "heave_break", "roll_scale", "roll_break", "pitch_scale", "pitch_break", "tilt_scale")
+TUNED = (
+    "heave_scale",
+    "heave_limit",
+    "heave_break",
+    "roll_scale",
+    "roll_break",
+    "pitch_scale",
+    "pitch_break",
+    "tilt_scale",
+)
 SEARCH_RATE_HZ = 200.0  # the tuner's grid for the filters (the result is filtered at [cueing] rate_hz)
 DRIVE_MARGIN = 0.8  # the tuner keeps the inverse-dynamics voltage and current under 80 % of the limits
+SAFETY_MARGIN = 0.9  # and the command's rate, acceleration and jerk under 90 % of [safety]
 
 
 # -- the smooth limiter -------------------------------------------------------------------------
@@ -423,11 +433,15 @@ def evaluate_command(
         vehicle = vehicle_perception(params, flight, t, rate)
     scores = score(vehicle, platform_perception(params, x, xd, xdd, rate), rate)
     i, v = Platform(params).motor_inverse_dynamics(x, xd, xdd)
+    jerk = np.diff(xdd, axis=0) * rate  # only to compare with [safety] jerk, not part of the command
+    bounds = np.array([params.safety.velocity, params.safety.acceleration, params.safety.jerk])
+    peaks = np.array([np.max(np.abs(xd), axis=0), np.max(np.abs(xdd), axis=0), np.max(np.abs(jerk), axis=0)])
     return {
         "channels": scores,
         "peak_voltage": float(np.max(np.abs(v))),
         "peak_current": float(np.max(np.abs(i))),
         "limited_share": float(np.mean(limited)),
+        "safety_use": (peaks / bounds).max(axis=1).tolist(),  # velocity, acceleration, jerk: largest over axes
     }
 
 
@@ -435,9 +449,12 @@ def objective(evaluation: dict[str, Any], params: Params) -> float:
     """The tuner's cost: Σ (perceived error / fixed base's)² over the cued channels, plus penalties.
 
     The penalties grow with the drives' peak voltage and current beyond 80 % of their limits
-    (inverse dynamics of the command) and with the share of time the workspace limiter acts.
+    (inverse dynamics of the command), with the command's rate, acceleration and jerk beyond
+    90 % of ``[safety]`` (where the runtime's governor would take over) and with the share of time the
+    workspace limiter acts.
     """
-    cost = 0.0
+    # the governor's bounds, with a margin: it starts bounding a command that approaches them
+    cost = 100.0 * sum(max(0.0, use / SAFETY_MARGIN - 1.0) ** 2 for use in evaluation["safety_use"])
     for name in CUED_CHANNELS:
         ch = evaluation["channels"][name]
         cost += (ch["rms_error_platform"] / max(ch["rms_error_fixed_base"], 0.1 * ch["threshold"])) ** 2
@@ -476,11 +493,11 @@ def tune(params: Params, flight: Flight, *, evaluations: int = 150) -> tuple[Par
     # the search filters on a coarser grid; the input pre-filter (5 Hz) leaves nothing above it
     search_rate = min(params.cueing.rate_hz, SEARCH_RATE_HZ)
     every = int(round(params.cueing.rate_hz / search_rate))
-    fine = np.arange(int(np.ceil(flight.duration * params.cueing.rate_hz - 1e-9)) + 1) / params.cueing.rate_hz
+    steps = int(np.ceil(flight.duration * search_rate - 1e-9)) + 1  # the search grid's points
+    fine = np.arange(every * (steps - 1) + 1) / params.cueing.rate_hz
     # the vehicle's perception from the input at the full rate, sampled on the search grid
     f_hat, omega_hat = vehicle_perception(params, flight, fine, params.cueing.rate_hz)
-    steps = int(np.ceil(flight.duration * search_rate - 1e-9)) + 1
-    vehicle = (f_hat[::every][:steps], omega_hat[::every][:steps])
+    vehicle = (f_hat[::every], omega_hat[::every])
 
     def cost(z: np.ndarray) -> float:
         try:
@@ -604,6 +621,8 @@ def cue(
             "limited_periods": run["events"]["voltage_limited"]["periods"]
             + run["events"]["current_limited"]["periods"],
         }
+        governed = run["events"].get("command_governed", {"periods": 0})["periods"]
+        summary["governor"] = {"periods": governed, "share": governed / len(result.t)}
         summary["max_tracking_error"] = np.abs(result.error).max(axis=0).tolist()
     return CueResult(flight, params, command, result, t, vehicle, platform, summary)
 
