@@ -30,7 +30,7 @@ def wall(fn, repeats: int = 5) -> float:
 
 
 def loop_inputs(params):
-    platform, plant = mb.Platform(params), mb.Plant(params)
+    plant = mb.Plant(params)
     rate = params.control.rate_hz
     n = int(round(PEER_HORIZON * rate))
     commands = paper(params).command(np.arange(n) / rate)

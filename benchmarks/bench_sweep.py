@@ -12,10 +12,13 @@ of the task size: 1 run per task against the default chunks.
 
 from __future__ import annotations
 
+import json
 import os
+import re
+import sys
 import time
 
-from common import machine, save
+from common import RESULTS, ROOT, machine, save
 
 from motionbase import sweep as sw
 
@@ -70,12 +73,53 @@ def show(title: str, rows: list[dict[str, float]]) -> None:
         )
 
 
+def markdown(results: dict) -> str:
+    """The benchmark as the Markdown table of docs/sweeps.md."""
+    lines = [
+        f"Runs of {results['duration_per_run_s']:g} s of the paper scenario (2000 control periods), "
+        f"{1e3 * results['serial_s_per_run']:.1f} ms each on one thread; load average "
+        f"{results['load_average'][0]:.1f} at the start and {results['load_average'][1]:.1f} at the end "
+        f"(other work shared the 2 cores). Dask's LocalCluster started in {results['dask_startup_s']:.1f} s.",
+        "",
+        "| runs | threads: runs/s | overhead | vs serial | Dask: runs/s | tasks × chunk | overhead | vs serial |",
+        "|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for local, dask in zip(results["local_threads"], results["dask_local_cluster"]):
+        lines.append(
+            f"| {local['runs']} | {local['runs_per_s']:.0f} | {100 * local['overhead']:.1f} % "
+            f"| {100 * local['vs_serial']:.0f} % | {dask['runs_per_s']:.0f} | {dask['tasks']} × {dask['chunk']} "
+            f"| {100 * dask['overhead']:.1f} % | {100 * dask['vs_serial']:.0f} % |"
+        )
+    lines += ["", "| Dask, 1000 runs | runs/s | tasks | overhead |", "|---|---:|---:|---:|"]
+    for row in results["dask_by_chunk"]:
+        lines.append(
+            f"| {row['chunk']} run(s) per task | {row['runs_per_s']:.0f} | {row['tasks']} "
+            f"| {100 * row['overhead']:.1f} % |"
+        )
+    return "\n".join(lines)
+
+
+def write_docs() -> None:
+    """Rewrite the benchmark block of docs/sweeps.md from benchmarks/results.json."""
+    doc = ROOT / "docs" / "sweeps.md"
+    results = json.loads(RESULTS.read_text())["sweep"]["results"]
+    pattern = re.compile(r"(<!-- results:bench -->\n).*?(<!-- /results:bench -->)", re.S)
+    text = doc.read_text()
+    if not pattern.search(text):
+        raise SystemExit(f"{doc}: no results:bench markers")
+    doc.write_text(pattern.sub(lambda m: m.group(1) + markdown(results) + "\n" + m.group(2), text))
+
+
 def main() -> None:
+    if "--docs-only" in sys.argv:
+        write_docs()
+        return
     from distributed import Client, LocalCluster
 
     cores = os.cpu_count() or 1
     per_run = serial_seconds_per_run(monte_carlo(200))
-    print(f"\nsweep throughput, runs of {DURATION:g} s ({machine()})")
+    load = os.getloadavg()[0]
+    print(f"\nsweep throughput, runs of {DURATION:g} s ({machine()}; load average {load:.1f} at the start)")
     print(f"  one run on one thread: {per_run * 1e3:.2f} ms (set-up, closed loop, summary)")
     local = [measure(monte_carlo(n), per_run, workers=cores) for n in COUNTS]
     show(f"local threads ({cores})", local)
@@ -89,6 +133,7 @@ def main() -> None:
             chunks = [measure(monte_carlo(1000), per_run, scheduler=client, chunk=c) for c in (1, 5)]
             chunks.append(next(r for r in dask if r["runs"] == 1000))
             show("Dask, 1000 runs, by task size", chunks)
+    print(f"  load average {os.getloadavg()[0]:.1f} at the end (other processes share the cores)")
     save(
         "sweep",
         {
@@ -98,8 +143,10 @@ def main() -> None:
             "dask_local_cluster": dask,
             "dask_startup_s": startup,
             "dask_by_chunk": chunks,
+            "load_average": [load, os.getloadavg()[0]],
         },
     )
+    write_docs()
 
 
 if __name__ == "__main__":

@@ -65,10 +65,7 @@ def layout_header(kernels: list[ca.Function]) -> str:
         "",
         "/* the kernels in generated/mb_kernels.c: X(name, checks_outputs) (0: it reports failure itself) */",
         "#define MB_KERNELS(X) \\",
-        *(
-            f"    X({f.name()[3:]}, {0 if f.name()[3:] in contract.REPORTS_OWN_FAILURE else 1}) \\"
-            for f in kernels
-        ),
+        *(f"    X({f.name()[3:]}, {0 if f.name()[3:] in contract.REPORTS_OWN_FAILURE else 1}) \\" for f in kernels),
         "",
         "/* offsets of the named parts of the controller state and of the step's info */",
         *(f"#define MB_CSTATE_{n.upper()} {o}" for n, o, _ in contract.CONTROLLER_STATE_OFFSETS),

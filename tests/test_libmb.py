@@ -61,7 +61,13 @@ def test_c_example_equals_the_binding_bit_for_bit(tmp_path, params):
     commands = command.command(np.arange(n) / rate)
     start = command.command(np.array([-1 / rate]))[0]
     state = mb.Plant(heavy).equilibrium(np.zeros(3))
-    numbers = [params.vector(_kernels.PARAM_LAYOUT), heavy.vector(_kernels.PARAM_LAYOUT), state, start, commands.ravel()]
+    numbers = [
+        params.vector(_kernels.PARAM_LAYOUT),
+        heavy.vector(_kernels.PARAM_LAYOUT),
+        state,
+        start,
+        commands.ravel(),
+    ]
     data = tmp_path / "input.txt"
     np.savetxt(data, np.concatenate(numbers), fmt="%.17g")
     exe = build(tmp_path, ROOT / "benchmarks/bench_loop.c")

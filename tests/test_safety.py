@@ -124,7 +124,9 @@ def test_park_and_unpark_are_bounded(params):
     assert np.array_equal(run.command[-1], np.zeros(9))  # back to rest at neutral, parked
     assert run.settings["parked"] and run.status[-1].astype(int) & _kernels.STATUS_PARKED
     assert np.max(np.abs(run.x[-1])) < 1e-4 and np.max(np.abs(run.xd[-1])) < 1e-4
-    unpark = run.t < motion.plan(motion.at_rest(np.zeros(3)), run.scenario.command(run.t[:1]).reshape(3, 3), params).duration
+    unpark = (
+        run.t < motion.plan(motion.at_rest(np.zeros(3)), run.scenario.command(run.t[:1]).reshape(3, 3), params).duration
+    )
     for k in range(3):  # the moves keep to the limits (the trajectory itself peaks below them)
         assert np.max(np.abs(rate[:, k])) <= s.velocity[k] * (1 + 1e-6)
         assert np.max(np.abs(acc[:, k])) <= s.acceleration[k] * (1 + 1e-6)

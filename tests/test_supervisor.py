@@ -35,7 +35,11 @@ def _segment(kind: str, t: np.ndarray, scale: np.ndarray, rng: np.random.Generat
     elif kind == "sine":
         w = rng.uniform(0.5, 60, 3)
         arg = w * t[:, None] + rng.uniform(0, 2 * np.pi, 3)
-        rows[:, :3], rows[:, 3:6], rows[:, 6:9] = amplitude * np.sin(arg), amplitude * w * np.cos(arg), -amplitude * w**2 * np.sin(arg)
+        rows[:, :3], rows[:, 3:6], rows[:, 6:9] = (
+            amplitude * np.sin(arg),
+            amplitude * w * np.cos(arg),
+            -amplitude * w**2 * np.sin(arg),
+        )
     else:  # random jumps, held, with random (inconsistent) derivatives
         edges = np.sort(rng.uniform(0, DURATION, 6))
         values = np.tile(scale, 3) * rng.uniform(-1, 1, (7, 9))
@@ -86,7 +90,9 @@ def test_any_command_is_bounded_and_ends_parked(command):
     assert result.settings["parked"], f"{command.name}: did not end parked"
     g = REALISTIC.geometry
     FIGURES["cases"] += 1
-    FIGURES["leg_margin"] = min(FIGURES["leg_margin"], result.l.min() - g.leg_length_min, g.leg_length_max - result.l.max())
+    FIGURES["leg_margin"] = min(
+        FIGURES["leg_margin"], result.l.min() - g.leg_length_min, g.leg_length_max - result.l.max()
+    )
     FIGURES["voltage"] = max(FIGURES["voltage"], np.abs(result.v).max())
     FIGURES["current"] = max(FIGURES["current"], np.abs(result.i).max())
 

@@ -1,6 +1,8 @@
 """The ``motionbase`` command line (docs/conventions.md §7).
 
-Exit 0 on success; exit 2 with one line on stderr, and no traceback, on bad input.
+Exit 0 on success; exit 2 with one line on stderr, and no traceback, on bad input; exit 3 when
+a run that had to end parked (after a fault, or with ``--park``) was not seen parked: the stop
+is unverified (docs/safety.md).
 """
 
 from __future__ import annotations
@@ -18,6 +20,9 @@ from motionbase.params import ParameterError, Params, preset_names
 from motionbase.platform import WorkspaceError
 
 CSV_HEADER = "t,z,phi,theta,z_cmd,phi_cmd,theta_cmd,l1,l2,l3,F1,F2,F3,i1,i2,i3,v1,v2,v3"
+
+
+EXIT_UNVERIFIED = 3  # a stop or park the loop could not verify
 
 
 class UsageError(Exception):
@@ -239,7 +244,7 @@ def write_timeseries(result: Any, path: Path) -> None:
     np.savetxt(path, table, delimiter=",", header=CSV_HEADER, comments="", fmt="%.10g")
 
 
-def run_simulate(args: argparse.Namespace) -> None:
+def run_simulate(args: argparse.Namespace) -> int:
     """``motionbase simulate``: write timeseries.csv, summary.json and the figures; print the summary."""
     from motionbase import plots
     from motionbase.simulate import simulate
@@ -272,6 +277,10 @@ def run_simulate(args: argparse.Namespace) -> None:
     plots.error_figure(result, out / "fig4_error.png")
     print(format_summary(summary))
     print(f"wrote {out}/timeseries.csv, summary.json, params.toml, fig3_response.png, fig4_error.png")
+    if stop_unverified(summary):
+        print("motionbase: the platform was not verified parked (exit 3; docs/safety.md)", file=sys.stderr)
+        return EXIT_UNVERIFIED
+    return 0
 
 
 def format_summary(summary: dict[str, Any]) -> str:
@@ -305,10 +314,20 @@ def format_summary(summary: dict[str, Any]) -> str:
             lines.append(f"{name.replace('_', ' ')}: from {event['first']:.4f} s, {event['time']:.4f} s in all")
     if summary["fault"]:
         f = summary["fault"]
-        lines.append(
-            f"fault at {f['time']:.4f} s ({', '.join(f['status'])}): controlled stop in {f['stop_duration']:.3f} s"
-        )
+        if f["parked"]:
+            stop = f"at rest and parked at {f['parked_at']:.4f} s, {f['stop_duration']:.3f} s after it"
+        else:
+            stop = "UNVERIFIED: not seen at rest on trusted readings by the end of the run"
+        trust = "" if f["trusted_throughout"] else " (readings were replaced during the stop)"
+        lines.append(f"fault at {f['time']:.4f} s ({', '.join(f['status'])}): controlled stop, {stop}{trust}")
+    elif summary.get("park"):
+        lines.append("parked at the end" if summary["parked"] else "park UNVERIFIED: not at rest by the end of the run")
     return "\n".join(lines)
+
+
+def stop_unverified(summary: dict[str, Any]) -> bool:
+    """A run that had to end parked (after a fault, or asked to) and was not seen parked."""
+    return bool((summary["fault"] or summary.get("park")) and not summary["parked"])
 
 
 def run_bode(args: argparse.Namespace) -> None:
@@ -393,11 +412,11 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
-        args.run(args)
+        status = args.run(args)
     except (UsageError, ParameterError, WorkspaceError, ValueError, TypeError, OSError) as error:
         print(f"motionbase: error: {error}", file=sys.stderr)
         return 2
-    return 0
+    return status or 0
 
 
 if __name__ == "__main__":

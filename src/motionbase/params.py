@@ -258,7 +258,7 @@ class Safety(_Section):
     acceleration: Vector = param("a_max", "m/s^2, rad/s^2", "chosen: per axis", "positive_vector")
     jerk: Vector = param("j_max", "m/s^3, rad/s^3", "chosen: per axis, no step reaches the legs", "positive_vector")
     saturation_time: float = param("t_sat", "s", "chosen: continuous drive saturation that counts as a fault")
-    park_pose: Vector = param("x_park", "m, rad", "chosen: where the platform rests after a stop or at the end", "vector")
+    park_pose: Vector = param("x_park", "m, rad", "chosen: where the platform rests after a stop, at the end", "vector")
     after_stop: str = param("-", "-", "chosen: after a controlled stop, return to park_pose or hold", "stop_action")
 
 
