@@ -189,6 +189,16 @@ def test_a_dask_cluster_gives_the_same_tables_bit_for_bit(monte_carlo, reference
     assert sw.read_table(tmp_path / "dask" / "runs.csv").equals(reference)  # the CSV keeps the bits
 
 
+def test_the_command_on_a_scheduler_writes_the_same_table(cluster, tmp_path):
+    path = sweep_file(tmp_path, 4)
+    assert main(["sweep", str(path), "--out", str(tmp_path / "local"), "--no-progress"]) == 0
+    address = cluster.scheduler.address
+    assert main(["sweep", str(path), "--out", str(tmp_path / "dask"), "--scheduler", address, "--no-progress"]) == 0
+    for name in ("runs.parquet", "runs.csv"):
+        assert (tmp_path / "local" / name).read_bytes() == (tmp_path / "dask" / name).read_bytes(), name
+    assert '"engine": "dask"' in (tmp_path / "dask" / "sweep.json").read_text()
+
+
 @pytest.mark.slow  # starts a LocalCluster and kills a worker
 def test_a_worker_killed_mid_sweep_loses_and_duplicates_no_run(cluster):
     sweep = sw.from_dict({**MONTE_CARLO, "sweep": {**MONTE_CARLO["sweep"], "samples": 30}}, source="kill")

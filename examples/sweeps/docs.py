@@ -49,7 +49,7 @@ def filter_table(frame, step) -> str:
             f"| {r['control.filter_hz']:.0f} Hz | {MM * r['z.rms_error_after_0.3s']:.4f} mm "
             f"| {DEG * r['phi.rms_error_after_0.3s']:.5f}° | {DEG * r['theta.rms_error_after_0.3s']:.5f}° "
             f"| {r['legs.peak_voltage']:.1f} V | {r['legs.peak_current']:.2f} A "
-            f"| {MM * s['z.error_at_0.1s']:.4f} mm | {s['legs.peak_voltage']:.0f} V | {s['legs.peak_current']:.0f} A |"
+            f"| {MM * s['z.error_at_0.1s']:.4f} mm | {s['legs.peak_voltage']:.1f} V | {s['legs.peak_current']:.1f} A |"
         )
     return "\n".join(lines)
 
@@ -79,6 +79,13 @@ def payload_table(grid, monte_carlo) -> str:
             f"| {scale * np.median(values):{fmt}} {unit} | {scale * np.quantile(values, 0.95):{fmt}} {unit} "
             f"| {scale * values.max():{fmt}} {unit} | {max(values.max(), worst[key]) / nominal[key]:.1f}× |"
         )
+    best = grid.loc[grid["z.rms_error_after_0.3s"].idxmin()]
+    lines += [
+        "",
+        f"The heave error is smallest not at the nominal payload but at {best['plant.payload.mass']:.0f} kg "
+        f"(CoM x {best['plant.payload.com_offset[0]']:+.3f} m): {MM * best['z.rms_error_after_0.3s']:.4f} mm rms, "
+        f"against {MM * nominal['z.rms_error_after_0.3s']:.4f} mm at 4000 kg.",
+    ]
     return "\n".join(lines)
 
 
@@ -97,10 +104,10 @@ def correlation_table(monte_carlo) -> str:
 
 def replace(text: str, name: str, block: str) -> str:
     """Replace the text between the ``results:NAME`` markers."""
-    pattern = re.compile(rf"(<!-- results:{name} -->\n).*?(\n<!-- /results:{name} -->)", re.S)
+    pattern = re.compile(rf"(<!-- results:{name} -->\n).*?(<!-- /results:{name} -->)", re.S)
     if not pattern.search(text):
         raise SystemExit(f"{DOC}: no results:{name} markers")
-    return pattern.sub(lambda m: m.group(1) + block + m.group(2), text)
+    return pattern.sub(lambda m: m.group(1) + block + "\n" + m.group(2), text)
 
 
 def main() -> None:

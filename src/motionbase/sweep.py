@@ -595,11 +595,14 @@ def execute(
         size = chunk or max(1, min(32, math.ceil(len(todo) / (8 * slots))))
         chunks = [todo[k : k + size] for k in range(0, len(todo), size)]
         outcome = Outcome(rows={}, slots=slots, tasks=len(chunks), chunk=size, engine="threads")
-        with ThreadPoolExecutor(max_workers=slots) as pool:
+        pool = ThreadPoolExecutor(max_workers=slots)
+        try:
             start = time.perf_counter()
             futures = [pool.submit(run_chunk, sweep, c) for c in chunks]
             _collect(as_completed(futures), outcome, len(todo), progress, on_chunk)
             outcome.wall = time.perf_counter() - start
+        finally:  # on Ctrl-C: finish the chunks in flight (their rows are saved), start no other
+            pool.shutdown(wait=True, cancel_futures=True)
         return outcome
     return _execute_dask(sweep, todo, scheduler, chunk, progress, on_chunk)
 
@@ -888,15 +891,13 @@ def figure(frame: Any, sweep: Sweep, path: Path) -> Path:
     import matplotlib.pyplot as plt
     from matplotlib.ticker import MaxNLocator
 
-    metrics = list(sweep.plot) or list(sweep.metric_names[:4])
     ok = frame[frame["error"] == ""]
+    metrics = (list(sweep.plot) or list(sweep.metric_names[:4])) if len(ok) else []
     grid = [a.column for a in sweep.grid]
     draws = [a.column for a in sweep.random][:4] if len(grid) == 0 else []
-    rows, cols = len(metrics), max(1, len(draws))
-    if len(grid) == 1:
-        rows, cols = math.ceil(len(metrics) / 2), min(2, len(metrics))
-    elif len(grid) >= 2:
-        rows, cols = math.ceil(len(metrics) / 2), min(2, len(metrics))
+    rows, cols = max(1, len(metrics)), max(1, len(draws))
+    if grid:
+        rows, cols = max(1, math.ceil(len(metrics) / 2)), max(1, min(2, len(metrics)))
     fig, axes = plt.subplots(rows, cols, figsize=(5.2 * cols, 3.6 * rows), squeeze=False)
     flat = list(axes.flat)
     for ax in flat[len(metrics) * max(1, len(draws)) :]:
