@@ -50,7 +50,6 @@ bench: venv
 	$(PY) benchmarks/bench_scenario.py
 	$(PY) benchmarks/bench_batch.py
 	$(PY) benchmarks/bench_sweep.py
-	$(PY) benchmarks/bench_sweep.py
 
 # the kernels, libmb and the binding built with AddressSanitizer and UBSan, the kernel, safety and
 # fuzz tests run on them; and libmb's own C tests (tests/test_libmb.c) under both sanitizers
