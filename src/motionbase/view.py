@@ -5,7 +5,7 @@
 JavaScript embedded, so it opens without a network. ``Result.view()`` returns the same
 figure for a notebook. See ``docs/view.md``.
 
-The project's frames have z down (docs/model.md); the view draws with z up for the eye, by
+The project's frames have z down (docs/conventions.md); the view draws with z up for the eye, by
 the half turn about x: drawn (X, Y, Z) = (x, −y, −z), i.e. forward, left, up. It is a
 rotation, so the view is not mirrored.
 """
