@@ -113,11 +113,14 @@ def test_events_from_the_summary_and_from_a_status_column(paper_run, params):
     status[(run.t >= 1.0) & (run.t < 1.5)] |= STATUS_BITS["current_limited"]
     status[(run.t >= 1.51) & (run.t < 1.6)] |= STATUS_BITS["current_limited"]
     status[run.t >= 8.0] |= STATUS_BITS["stopping"]
-    run.status, run.events, run.fault = status, {}, None
+    run.status = status
+    run.fault = None
+    run.events = {"sensor_fault": {"first": 4.0004, "periods": 3, "time": 0.0003}}  # between two samples
     found = view.marks(run, min_gap=1 / 30)
-    assert [(m.name, round(m.start, 3), round(m.end or 0, 3)) for m in found] == [
+    assert [(m.name, round(m.start, 4), m.end and round(m.end, 3)) for m in found] == [
         ("current_limited", 1.0, 1.599),
         ("stopping", 8.0, round(run.t[-1], 3)),
+        ("sensor_fault", 4.0004, None),
     ]
 
 

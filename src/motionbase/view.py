@@ -257,10 +257,11 @@ def marks(run: Run, min_gap: float = 0.0) -> list[Mark]:
     """Faults, limits and stops of a run, for the time axes.
 
     From the ``status`` column when there is one: every interval a bit was set (intervals
-    closer than ``min_gap`` merged). Else from the summary's events: the stop phases (stopping,
-    parking, ...) are contiguous, so each is the interval from its first time for its total
-    time; any other event is marked at its first time. The summary's ``fault`` is marked at
-    its time, with its controlled stop when the summary gives its duration.
+    closer than ``min_gap`` merged). Then the summary's events the column does not show (it
+    has none, or its samples missed a short one): the stop phases (stopping, parking, ...) are
+    contiguous, so each is the interval from its first time for its total time; any other
+    event is marked at its first time. The summary's ``fault`` is marked at its time, with its
+    controlled stop when the summary gives its duration.
     """
     out: list[Mark] = []
     if run.status is not None:
@@ -271,17 +272,18 @@ def marks(run: Run, min_gap: float = 0.0) -> list[Mark]:
             for start, end in _intervals(run.t, on, min_gap):
                 label = name.replace("_", " ")
                 out.append(Mark(name, start, end, kind_of(name), f"{label} {start:.3f}–{end:.3f} s"))
-    else:
-        for name, event in run.events.items():
-            if not event.get("periods") or event.get("first") is None:
-                continue
-            first, total = float(event["first"]), float(event.get("time") or 0.0)
-            label = name.replace("_", " ")
-            if kind_of(name) == "stop":
-                out.append(Mark(name, first, first + total, "stop", f"{label} {first:.3f}–{first + total:.3f} s"))
-            else:
-                text = f"{label}: from {first:.3f} s, {total:.4g} s in all"
-                out.append(Mark(name, first, None, kind_of(name), text))
+    # the summary counts every control period; a recorded column may have missed a short event
+    seen = {m.name for m in out}
+    for name, event in run.events.items():
+        if name in seen or not event.get("periods") or event.get("first") is None:
+            continue
+        first, total = float(event["first"]), float(event.get("time") or 0.0)
+        label = name.replace("_", " ")
+        if kind_of(name) == "stop":
+            out.append(Mark(name, first, first + total, "stop", f"{label} {first:.3f}–{first + total:.3f} s"))
+        else:
+            text = f"{label}: from {first:.3f} s, {total:.4g} s in all"
+            out.append(Mark(name, first, None, kind_of(name), text))
     if run.fault and run.fault.get("time") is not None:
         time, stop = float(run.fault["time"]), run.fault.get("stop_duration")
         status = ", ".join(run.fault.get("status") or [])
