@@ -106,6 +106,7 @@ def stub(kernels: list[tuple[str, list[str], list[str]]]) -> str:
         "        extra: int = 0,",
         "        on_trajectory: bool = False,",
         "        hold_after_stop: bool = False,",
+        "        ungoverned: bool = False,",
         "    ) -> dict[str, Any]: ...",
         "",
         "class Loop:",

@@ -181,6 +181,12 @@ static stop_extent brake(double x, double v, double a, double A, double J) {
  * the position and speed limits widened by `dx` and `dv` (narrowed where they are negative). */
 static int within(double x, double v, double a, const axis_limits *lim, double dx, double dv) {
     if (!(fabs(a) <= lim->a * (1 + 1e-12) && x >= lim->low - dx && x <= lim->high + dx)) return 0;
+    /* far from every limit, a bound of the stop is enough (the common case, and cheap): its speed
+     * never exceeds |v| + a^2/2J; it travels at most that speed for (|a| + A)/J while the
+     * acceleration turns, that speed squared over 2A while it is held, and A^3/2J^2 at the end */
+    const double A = lim->a, J = lim->j, speed = fabs(v) + a * a / (2 * J);
+    const double reach = speed * (fabs(a) + A) / J + speed * speed / (2 * A) + A * A * A / (2 * J * J);
+    if (speed <= lim->v + dv && x - reach >= lim->low - dx && x + reach <= lim->high + dx) return 1;
     stop_extent s = brake(x, v, a, lim->a, lim->j);
     return s.low >= lim->low - dx && s.high <= lim->high + dx && s.speed <= lim->v + dv;
 }
@@ -349,6 +355,10 @@ static int govern(mb_loop *L, const double command[9], double T) {
     int status = 0;
     switch (L->mode) {
     case MB_MODE_RUN:
+        if (L->ungoverned && all_finite(command, 9)) {
+            for (int k = 0; k < 3; ++k) g->x[k] = command[k], g->xd[k] = command[3 + k], g->xdd[k] = command[6 + k];
+            break;
+        }
         status |= target_of(L, command, xt, vt, at);
         if (g->locked && !(status & MB_STATUS_COMMAND_GOVERNED) && continues(g, xt, vt, at, L->p, T)) {
             for (int k = 0; k < 3; ++k) g->x[k] = xt[k], g->xd[k] = vt[k], g->xdd[k] = at[k];

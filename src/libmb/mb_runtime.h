@@ -50,6 +50,8 @@ typedef struct {
     double use_filter;   /* 1: the paper's derivative filter; 0: the command's derivatives */
     int stop_mask;       /* statuses that start a controlled stop (MB_STATUS_FAULTS), 0 to ride through */
     int hold_after_stop; /* safety.after_stop = "hold" */
+    int ungoverned;      /* 1: the raw command reaches the controller as it is: for identifying the
+                          * closed loop in simulation (motionbase bode), never with a person on it */
     /* state */
     double cstate[MB_CONTROLLER_STATE_SIZE];
     double info[MB_INFO_SIZE]; /* the last step's: x_hat, xd_hat, i*, FK residual, status */

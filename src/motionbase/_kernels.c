@@ -383,14 +383,15 @@ static const char *const LOOP_ERRORS[] = {"", "an unknown controller or a NaN pa
 static PyObject *model_simulate(PyObject *self_obj, PyObject *args, PyObject *kwargs) {
     static char *keywords[] = {"controller", "state", "governor", "commands", "use_filter", "substeps", "plant",
                                "sensor_faults", "stop_mask", "park_at", "extra", "on_trajectory",
-                               "hold_after_stop", NULL};
+                               "hold_after_stop", "ungoverned", NULL};
     const char *controller_name;
     PyObject *state_obj, *governor_obj, *commands_obj, *plant_obj = NULL, *faults_obj = Py_None;
-    int use_filter, substeps, stop_mask = 0, on_trajectory = 0, hold = 0;
+    int use_filter, substeps, stop_mask = 0, on_trajectory = 0, hold = 0, ungoverned = 0;
     Py_ssize_t park_at = -1, extra = 0;
-    if (!PyArg_ParseTupleAndKeywords(args, kwargs, "sOOOpi|O!Oinnpp:simulate", keywords, &controller_name, &state_obj,
-                                     &governor_obj, &commands_obj, &use_filter, &substeps, &ModelType, &plant_obj,
-                                     &faults_obj, &stop_mask, &park_at, &extra, &on_trajectory, &hold))
+    if (!PyArg_ParseTupleAndKeywords(args, kwargs, "sOOOpi|O!Oinnppp:simulate", keywords, &controller_name,
+                                     &state_obj, &governor_obj, &commands_obj, &use_filter, &substeps, &ModelType,
+                                     &plant_obj, &faults_obj, &stop_mask, &park_at, &extra, &on_trajectory, &hold,
+                                     &ungoverned))
         return NULL;
     int controller = controller_kind(controller_name, "simulate");
     if (controller < 0) return NULL;
@@ -437,6 +438,7 @@ static PyObject *model_simulate(PyObject *self_obj, PyObject *args, PyObject *kw
         goto done;
     }
     loop->hold_after_stop = hold;
+    loop->ungoverned = ungoverned;
     mb_trace trace = {PyArray_DATA(arrays[0]), PyArray_DATA(arrays[1]), PyArray_DATA(arrays[2]),
                       PyArray_DATA(arrays[3]), PyArray_DATA(arrays[4]), PyArray_DATA(arrays[5]),
                       PyArray_DATA(arrays[6])};
@@ -494,7 +496,7 @@ static PyMethodDef model_methods[] = {
     DOC(controller_step_pd, "controller_step_pd(...): the PD baseline designed at neutral"),
     {"simulate", (PyCFunction)(void (*)(void))model_simulate, METH_VARARGS | METH_KEYWORDS,
      "simulate(controller, state, governor, commands, use_filter, substeps, plant=None, sensor_faults=None,\n"
-     "         stop_mask=0, park_at=-1, extra=0, on_trajectory=False, hold_after_stop=False) -> dict\n"
+     "         stop_mask=0, park_at=-1, extra=0, on_trajectory=False, hold_after_stop=False, ungoverned=False)\n"
      "libmb's supervised loop (mb_run) on the simulated plant, without the GIL: per control period,\n"
      "the plant's sensors, mb_loop_step ('operational', 'joint' or 'pd'), then `substeps` RK4 steps of\n"
      "the plant, voltage held. `governor`: the governed command's start (9,) or None (the estimate at\n"

@@ -65,6 +65,7 @@ class Model:
         extra: int = 0,
         on_trajectory: bool = False,
         hold_after_stop: bool = False,
+        ungoverned: bool = False,
     ) -> dict[str, Any]: ...
 
 class Loop:

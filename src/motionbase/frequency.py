@@ -159,7 +159,11 @@ def measure(
     rates[:, k] = a * (omega * np.cos(arg)).sum(axis=1)
     accelerations[:, k] = -a * (omega**2 * np.sin(arg)).sum(axis=1)
     scenario = Tabulated("multisine", np.hstack([command, rates, accelerations]), rate)
-    run = simulate(params, scenario, controller=controller, start="on-trajectory", duration=len(t) / rate)
+    # the closed loop alone: a multisine to 3000 rad/s is far beyond [safety], which the governor
+    # would (rightly) smooth away on a platform carrying a person
+    run = simulate(
+        params, scenario, controller=controller, start="on-trajectory", duration=len(t) / rate, governed=False
+    )
     window = slice(settle, settle + samples)
     bins = np.round(omega * MEASURE_PERIOD / (2 * math.pi)).astype(int)
     response_x = np.fft.rfft(run.x[window, k])[bins]

@@ -159,6 +159,7 @@ def simulate(
     park: bool = False,
     sensor_faults: list[SensorFault] | None = None,
     stop_on_fault: bool = True,
+    governed: bool = True,
     **scenario_options: Any,
 ) -> Result:
     """Simulate the closed loop and return its arrays.
@@ -192,6 +193,10 @@ def simulate(
     stop_on_fault : bool
         On a fault (a lost sensor, forward kinematics that fails, the drives saturated for
         longer than ``safety.saturation_time``) switch the command to a controlled stop.
+    governed : bool
+        The command through libmb's governor (inside the workspace and ``[safety]``), as on the
+        platform. ``False`` hands it to the controller as it is, for identifying the closed loop
+        alone (``frequency.measure``): a simulation-only experiment, never a ride.
     """
     kind = kernel_name(controller, space)
     choose("derivatives", derivatives, DERIVATIVES)
@@ -241,6 +246,7 @@ def simulate(
         extra=int(round(MAX_STOP_TIME * rate)) if stop_on_fault or park else 0,
         on_trajectory=start == "on-trajectory",
         hold_after_stop=params.safety.after_stop == "hold",
+        ungoverned=not governed,
     )
     arrays, periods = run["arrays"], run["periods"]
     t = np.arange(periods) / rate
