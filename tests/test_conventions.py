@@ -10,8 +10,6 @@ import motionbase as mb
 
 ROOT = Path(__file__).resolve().parent.parent
 CONVENTIONS = ROOT / "docs" / "conventions.md"
-# files being rewritten by others when the citations moved; each still cites SPEC once (see the commit message)
-NOT_YET_MOVED = {"src/motionbase/controller.py"}
 
 
 def _tracked_text_files() -> dict[str, str]:
@@ -41,7 +39,7 @@ def _errata() -> set[int]:
 
 def test_no_citation_of_a_file_outside_the_repository():
     citing = {name for name, text in _tracked_text_files().items() if re.search(r"SPEC(\.md)? ?§|SPEC\.md", text)}
-    assert citing <= NOT_YET_MOVED, sorted(citing - NOT_YET_MOVED)
+    assert not citing, sorted(citing)
 
 
 def test_citations_of_the_conventions_name_existing_sections():
