@@ -80,7 +80,7 @@ MALFORMED = {
     "missing key": (_delete("motor", "resistance"), "motor.resistance: missing"),
     "missing section": (_delete(None, "legs"), "legs: missing"),
     "section as a value": (_set(None, "payload", 3.0), "payload: must be a table"),
-    "string for a number": (_set("motor", "resistance", "0.51"), "motor.resistance: must be > 0"),
+    "string for a number": (_set("motor", "resistance", "0.51"), "motor.resistance: must be a number"),
     "boolean for a number": (_set("control", "damping_ratio", True), "control.damping_ratio: must be"),
     "vector of wrong length": (_set("payload", "com_offset", [0.0, -0.61]), "payload.com_offset: must be shape (3,)"),
     "matrix of wrong shape": (

@@ -12,6 +12,9 @@ import dataclasses
 import difflib
 import itertools
 import math
+import os
+import reprlib
+import stat
 import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
@@ -91,43 +94,94 @@ def _check_value(key: str, value: Any, kind: str) -> Any:
     """Validate one value against its kind; return it as floats and tuples."""
     _known_kind(kind)
     shape = _shape_of(kind)
+    if isinstance(value, np.ndarray):  # from the API: checked as the lists a file would hold
+        value = value.tolist()
     if kind == "stop_action":
-        if value not in STOP_ACTIONS:
-            raise ParameterError(f"{key}: must be {KINDS[kind]}, got {value!r}")
+        if not isinstance(value, str) or value not in STOP_ACTIONS:
+            raise ParameterError(f"{key}: must be {KINDS[kind]}, got {_short(value)}")
         return value
     if kind == "count":
         if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-            raise ParameterError(f"{key}: must be an integer >= 1, got {value!r}")
+            raise ParameterError(f"{key}: must be an integer >= 1, got {_short(value)}")
+        if value > MAX_COUNT:
+            raise ParameterError(f"{key}: must be at most {MAX_COUNT}, got {_short(value)}")
         return value
+    if _depth(value) > len(shape):
+        raise ParameterError(f"{key}: must be {_wanted(shape)}, got lists nested deeper: {_short(value)}")
+    if _has_non_number(value):
+        raise ParameterError(f"{key}: must be {'a number' if shape == () else 'numbers'}, got {_short(value)}")
     try:
         array = np.asarray(value, dtype=np.float64)
+    except OverflowError:
+        raise ParameterError(f"{key}: an integer too large for a float: {_short(value)}") from None
     except (TypeError, ValueError):
-        raise ParameterError(f"{key}: must be {KINDS[kind]}, got {value!r}") from None
-    if _has_non_number(value):
-        raise ParameterError(f"{key}: must be {KINDS[kind]}, got {value!r}")
+        raise ParameterError(f"{key}: must be {KINDS[kind]}, got {_short(value)}") from None
     if array.shape != shape:
-        want = "a number" if shape == () else f"shape {shape}"
-        raise ParameterError(f"{key}: must be {want}, got shape {array.shape}: {value!r}")
+        raise ParameterError(f"{key}: must be {_wanted(shape)}, got shape {array.shape}: {_short(value)}")
     if np.isnan(array).any() or (kind != "limit" and np.isinf(array).any()):
-        raise ParameterError(f"{key}: must be finite, got {value!r}")
+        raise ParameterError(f"{key}: must be finite, got {_short(value)}")
     if kind in ("positive", "positive_vector") and not np.all(array > 0):
-        raise ParameterError(f"{key}: must be > 0, got {value!r}")
+        raise ParameterError(f"{key}: must be > 0, got {_short(value)}")
     if kind == "nonnegative" and not array >= 0:
-        raise ParameterError(f"{key}: must be >= 0, got {value!r}")
+        raise ParameterError(f"{key}: must be >= 0, got {_short(value)}")
     if kind == "limit" and not array > 0:
-        raise ParameterError(f"{key}: must be > 0 (inf for no limit), got {value!r}")
+        raise ParameterError(f"{key}: must be > 0 (inf for no limit), got {_short(value)}")
+    finite = array[np.isfinite(array)]
+    if np.any(np.abs(finite) > MAX_MAGNITUDE):
+        raise ParameterError(f"{key}: must be at most {MAX_MAGNITUDE:g} in magnitude (SI units), got {_short(value)}")
+    if kind in ("positive", "positive_vector") and np.any(array < MIN_POSITIVE):
+        raise ParameterError(f"{key}: must be at least {MIN_POSITIVE:g} (SI units), got {_short(value)}")
     if kind == "range" and not array[0] < 0 < array[1]:
-        raise ParameterError(f"{key}: must be [low, high] with low < 0 < high, got {value!r}")
+        raise ParameterError(f"{key}: must be [low, high] with low < 0 < high, got {_short(value)}")
     if kind == "spd":
         if not np.allclose(array, array.T, rtol=1e-12, atol=0):
-            raise ParameterError(f"{key}: must be symmetric, got {value!r}")
+            raise ParameterError(f"{key}: must be symmetric, got {_short(value)}")
         if np.linalg.eigvalsh(array).min() <= 0:
-            raise ParameterError(f"{key}: must be positive definite, got {value!r}")
+            raise ParameterError(f"{key}: must be positive definite, got {_short(value)}")
     if shape == ():
         return float(array)
     if len(shape) == 1:
         return tuple(float(v) for v in array)
     return tuple(tuple(float(v) for v in row) for row in array)
+
+
+# bounds every value of a platform lies in (SI units): beyond them a value is a typo or an attack,
+# and the kernels overflow (a 1e200 rad/s natural frequency, a 1e308 kg payload)
+MAX_MAGNITUDE = 1e9
+MIN_POSITIVE = 1e-9
+MAX_COUNT = 10_000  # RK4 substeps per control period: 1 is the paper's, 10,000 is 1 MHz at 100 Hz
+MAX_NESTING = 8  # a TOML value nested deeper is not a platform's (and recursion must not blow up)
+MAX_REPR = 80  # characters of a bad value quoted in an error message
+
+
+def _wanted(shape: tuple[int, ...]) -> str:
+    return "a number" if shape == () else f"shape {shape}"
+
+
+def _short(value: Any) -> str:
+    """A bad value for an error message: its repr, cut to ``MAX_REPR`` characters."""
+    if isinstance(value, int) and not isinstance(value, bool) and value.bit_length() > 200:
+        return f"an integer of {len(str(abs(value)))} digits"
+    shortened = reprlib.Repr()
+    shortened.maxlevel, shortened.maxlist, shortened.maxtuple = 3, 6, 6
+    shortened.maxstring = shortened.maxother = shortened.maxlong = 40
+    try:
+        text = shortened.repr(value)
+    except (RecursionError, ValueError):
+        text = f"<{type(value).__name__}>"
+    return text if len(text) <= MAX_REPR else text[: MAX_REPR - 3] + "..."
+
+
+def _depth(value: Any) -> int:
+    """How deep lists and tuples nest in ``value`` (0 for a scalar), without recursion."""
+    depth, level = 0, [value]
+    while depth <= MAX_NESTING:
+        nested = [item for item in level if isinstance(item, (list, tuple))]
+        if not nested:
+            break
+        depth += 1
+        level = [v for item in nested for v in item]
+    return depth
 
 
 def _has_non_number(value: Any) -> bool:
@@ -355,6 +409,11 @@ class Params:
                 raise ParameterError(
                     f"safety.park_pose: {axis} = {value} is outside the declared workspace [{low}, {high}]"
                 )
+        if not self.control.natural_frequency < math.pi * self.control.rate_hz / 10:
+            raise ParameterError(
+                f"control.natural_frequency: {self.control.natural_frequency:g} rad/s must be below a tenth of "
+                f"the control rate's Nyquist frequency ({math.pi * self.control.rate_hz / 10:g} rad/s)"
+            )
         if not self.control.filter_hz < self.control.rate_hz / 2:
             raise ParameterError(
                 f"control.filter_hz: {self.control.filter_hz} Hz must be below half of control.rate_hz "
@@ -510,15 +569,16 @@ class Params:
     def replace(self, **changes: Any) -> Params:
         """A copy with dotted keys changed, e.g. ``params.replace(**{"payload.mass": 4200.0})``."""
         data = self.to_dict()
+        keys = _all_keys()
         for key, value in changes.items():
+            if key not in keys:  # also a key one level too deep ("payload.mass.x") or a section
+                raise ParameterError(f"{key}: unknown key{_nearest(key, keys)}")
             *sections, name = key.split(".")
             table = data
             for part in sections:
                 table = table[part]
-            if name not in table:
-                raise ParameterError(f"{key}: unknown key{_nearest(key, _all_keys())}")
             table[name] = value
-        return Params.from_dict(data, source="<replace>")
+        return Params._from_dict(data)  # errors name the key: the caller knows where the change came from
 
     def vector(self, layout: tuple[tuple[str, int, int], ...]) -> np.ndarray:
         """The flat kernel parameter vector in ``layout`` order (matrices row by row)."""
@@ -575,15 +635,58 @@ def _check_missing(section: str, table: dict[str, Any], allowed: set[str]) -> No
         raise ParameterError(f"{prefix}{key}: missing")
 
 
+MAX_FILE_BYTES = 1 << 20  # a platform file is a few kB; a larger one is not one (or is /dev/zero)
+
+
 def _read_toml(path: Path) -> dict[str, Any]:
-    try:
-        text = path.read_text(encoding="utf-8")
+    """A platform file's tables: a regular UTF-8 file of at most ``MAX_FILE_BYTES``, else ParameterError."""
+    try:  # non-blocking: a FIFO without a writer must not hang the open
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
     except OSError as error:
         raise ParameterError(f"{path}: cannot read: {error.strerror}") from None
+    if not stat.S_ISREG(os.fstat(fd).st_mode):
+        os.close(fd)
+        raise ParameterError(f"{path}: cannot read: not a regular file (a folder, FIFO or device)")
+    with os.fdopen(fd, "rb") as file:
+        try:
+            raw = file.read(MAX_FILE_BYTES + 1)
+        except OSError as error:
+            raise ParameterError(f"{path}: cannot read: {error.strerror}") from None
+    if len(raw) > MAX_FILE_BYTES:
+        raise ParameterError(f"{path}: larger than {MAX_FILE_BYTES} bytes: not a platform file")
     try:
-        return tomllib.loads(text)
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as error:
+        line = raw[: error.start].count(b"\n") + 1
+        raise ParameterError(
+            f"{path}: not UTF-8: byte 0x{raw[error.start]:02x} at line {line} (offset {error.start})"
+        ) from None
+    try:
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:
         raise ParameterError(f"{path}: not valid TOML: {error}") from None
+    except RecursionError:
+        raise ParameterError(f"{path}: not valid TOML: arrays or tables nested too deep") from None
+    deep = _deep_key(data)
+    if deep is not None:
+        raise ParameterError(f"{path}: {deep}: nested deeper than {MAX_NESTING} levels")
+    return data
+
+
+def _deep_key(data: dict[str, Any]) -> str | None:
+    """The first key whose tables and lists nest deeper than ``MAX_NESTING``, if any (no recursion)."""
+    level: list[tuple[str, Any]] = list(data.items())
+    for _ in range(MAX_NESTING):
+        inner: list[tuple[str, Any]] = []
+        for key, value in level:
+            if isinstance(value, dict):
+                inner += [(f"{key}.{k}", v) for k, v in value.items()]
+            elif isinstance(value, list):
+                inner += [(key, v) for v in value]
+        if not inner:
+            return None
+        level = inner
+    return level[0][0]
 
 
 def _read_extending(path: Path, chain: tuple[Path, ...]) -> tuple[dict[str, Any], dict[str, Path]]:
