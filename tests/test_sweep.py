@@ -73,6 +73,25 @@ def test_runs_are_the_grid_times_the_samples_last_key_fastest():
         sweep.values(sweep.runs)
 
 
+def test_one_element_of_a_matrix_can_vary():
+    sweep = sw.from_dict(
+        {
+            "scenario": {"duration": SHORT},
+            "grid": {"geometry.platform_joints[1][0]": {"values": [-0.01, 0.01], "mode": "offset"}},
+        }
+    )
+    base = np.array(sweep.base.geometry.platform_joints)
+    params, plant = sweep.platforms(sweep.values(1))
+    changed = np.array(params.geometry.platform_joints)
+    assert plant is None and changed[1, 0] == base[1, 0] + 0.01
+    changed[1, 0] = base[1, 0]
+    assert np.array_equal(changed, base)
+    with pytest.raises(
+        sw.SweepError, match=r"payload\.inertia is a matrix: vary one element, e\.g\. 'payload\.inertia\[0\]\[0\]'"
+    ):
+        sw.from_dict({"grid": {"payload.inertia[0]": [1.0]}})
+
+
 def test_plant_only_changes_leave_the_controller_its_model(monte_carlo):
     values = monte_carlo.values(3)
     params, plant = monte_carlo.platforms(values)
@@ -94,7 +113,7 @@ def test_plant_only_changes_leave_the_controller_its_model(monte_carlo):
     ("text", "message"),
     [
         ('[grid]\n"payload.mas" = [1, 2]\n', r"grid\.'payload\.mas': unknown parameter key .*'payload\.mass'"),
-        ('[grid]\n"payload.com_offset" = [1, 2]\n', r"is a vector: vary one component"),
+        ('[grid]\n"payload.com_offset" = [1, 2]\n', r"is a vector: vary one element"),
         ('[grid]\n"payload.com_offset[3]" = [1, 2]\n', r"has 3 components, no \[3\]"),
         ('[grid]\n"payload.mass" = []\n', r"non-empty list"),
         ('[grid]\n"payload.mass" = {start = 1, stop = 2}\n', r"\.num: missing"),
@@ -121,7 +140,7 @@ def test_bad_sweep_files_are_rejected_naming_the_file_and_key(tmp_path, text, me
 
 def test_the_base_may_be_a_file_relative_to_the_sweep_file(tmp_path):
     params = mb.Params.preset("paper").replace(**{"payload.mass": 3000.0})
-    write(tmp_path / "light.toml", params.to_toml())
+    write(tmp_path / "light.toml", 'extends = "paper"\n[payload]\nmass = 3000.0\n')
     sweep = sw.load(write(tmp_path / "s.toml", "[sweep]\nbase = 'light.toml'\n[scenario]\nduration = 0.1\n"))
     assert sweep.base == params
 

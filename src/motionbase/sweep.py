@@ -56,7 +56,7 @@ SCENARIO_KEYS = {
 }
 SWEEP_KEYS = {"base", "seed", "samples", "metrics", "plot"}
 TOP_KEYS = {"sweep", "scenario", "grid", "random", "plant"}
-_COMPONENT = re.compile(r"^(?P<key>[a-z_.]+)\[(?P<index>\d+)\]$")
+_COMPONENT = re.compile(r"^(?P<key>[a-z_.]+)(?P<index>(\[\d+\]){1,2})$")
 
 
 class SweepError(ValueError):
@@ -160,7 +160,7 @@ class Sweep:
         if axis.mode == "absolute":
             return value
         key, index = _split(axis.key)
-        reference = self.base.get(key) if index is None else self.base.get(key)[index]
+        reference = _element(self.base.get(key), index)
         return reference * value if axis.mode == "relative" else reference + value
 
     def platforms(self, values: dict[str, float]) -> tuple[Params, Params | None]:
@@ -241,17 +241,32 @@ def _apply(params: Params, changes: list[tuple[Axis, float]]) -> Params:
     updates: dict[str, Any] = {}
     for axis, value in changes:
         key, index = _split(axis.key)
-        if index is None:
+        if not index:
             updates[key] = value
-        else:
-            vector = updates.setdefault(key, list(params.get(key)))
-            vector[index] = value
+            continue
+        array = updates.setdefault(key, _plain(params.get(key)))
+        for k in index[:-1]:
+            array = array[k]
+        array[index[-1]] = value
     return params.replace(**updates)
 
 
-def _split(key: str) -> tuple[str, int | None]:
+def _split(key: str) -> tuple[str, tuple[int, ...]]:
+    """``payload.com_offset[2]`` -> ("payload.com_offset", (2,)); ``a.b[0][1]`` -> ("a.b", (0, 1))."""
     match = _COMPONENT.match(key)
-    return (match["key"], int(match["index"])) if match else (key, None)
+    if not match:
+        return key, ()
+    return match["key"], tuple(int(k) for k in re.findall(r"\d+", match["index"]))
+
+
+def _element(value: Any, index: tuple[int, ...]) -> float:
+    for k in index:
+        value = value[k]
+    return float(value)
+
+
+def _plain(value: Any) -> Any:
+    return [_plain(v) for v in value] if isinstance(value, tuple) else value
 
 
 def figures_of_merit(summary: dict[str, Any]) -> dict[str, float]:
@@ -434,13 +449,15 @@ def _axis(section: str, key: Any, spec: Any, base: Params, plant: bool) -> Axis:
         match = difflib.get_close_matches(name, keys, n=1, cutoff=0.6)
         hint = f" (did you mean {match[0]!r}?)" if match else ""
         raise SweepError(f"{where}: unknown parameter key {name!r}{hint}") from None
-    if isinstance(value, tuple):
-        if index is None or isinstance(value[0], tuple):
-            raise SweepError(f"{where}: {name} is a vector: vary one component, e.g. '{name}[0]'")
-        if index >= len(value):
-            raise SweepError(f"{where}: {name} has {len(value)} components, no [{index}]")
-    elif index is not None:
-        raise SweepError(f"{where}: {name} is a number, not a vector")
+    shape = np.shape(value)
+    if len(index) != len(shape):
+        what = {0: "a number", 1: "a vector", 2: "a matrix"}[len(shape)]
+        example = name + "[0]" * len(shape)
+        hint = f": vary one element, e.g. '{example}'" if shape else ""
+        raise SweepError(f"{where}: {name} is {what}{hint}")
+    for k, size in zip(index, shape):
+        if k >= size:
+            raise SweepError(f"{where}: {name} has {size} components, no [{k}]")
     if isinstance(spec, list):
         spec = {"values": spec}
     if not isinstance(spec, dict):
