@@ -610,31 +610,36 @@ static void record(double *rows, long k, const double *values, int width) {
     if (rows != NULL) memcpy(rows + (size_t)k * (size_t)width, values, sizeof(double) * (size_t)width);
 }
 
-long mb_run(mb_loop *L, mb_plant *plant, long n, const double *commands, const double *sensor_faults, long park_at,
-            long extra, mb_trace out, volatile const int *interrupt) {
+long mb_run(mb_loop *L, mb_plant *plant, long n, const double *commands, long rows, const double *sensor_faults,
+            long park_at, int until_settled, long every, mb_trace out, long *recorded, volatile const int *interrupt) {
     const double T = 1.0 / L->p[MB_P_CONTROL_RATE_HZ];
     double l[3], ld[3], v[3], force[3], governed[9];
-    for (long k = 0; k < n + extra; ++k) {
+    for (long k = 0; k < n; ++k) {
         if (k == park_at) mb_loop_park(L);
-        if (k >= n && (L->mode == MB_MODE_RUN || L->mode == MB_MODE_PARKED)) return k;
+        if (until_settled && (L->mode == MB_MODE_RUN || L->mode == MB_MODE_PARKED)) return k;
         if (interrupt != NULL && *interrupt) return k;
         mb_plant_sensors(plant, l, ld);
-        if (sensor_faults != NULL && k < n)
+        if (sensor_faults != NULL)
             for (int j = 0; j < 3; ++j) {
                 l[j] += sensor_faults[6 * k + j];
                 ld[j] += sensor_faults[6 * k + 3 + j];
             }
-        record(out.state, k, plant->state, MB_STATE_SIZE);
-        mb_loop_step(L, l, ld, commands + 9 * (k < n ? k : n - 1), v);
-        mb_loop_command(L, governed);
-        record(out.voltage, k, v, 3);
-        record(out.lengths, k, L->last_l, 3);
-        record(out.rates, k, L->last_ld, 3);
-        record(out.info, k, L->info, MB_INFO_SIZE);
-        record(out.command, k, governed, 9);
-        mb_plant_advance(plant, v, T, force);
-        record(out.force, k, force, 3);
+        const int keep = every <= 1 || L->period % every == 0;
+        const long row = *recorded;
+        if (keep) record(out.state, row, plant->state, MB_STATE_SIZE);
+        mb_loop_step(L, l, ld, commands + 9 * (k < rows ? k : rows - 1), v);
+        mb_plant_advance(plant, v, T, keep ? force : NULL);
+        if (keep) {
+            mb_loop_command(L, governed);
+            record(out.voltage, row, v, 3);
+            record(out.lengths, row, L->last_l, 3);
+            record(out.rates, row, L->last_ld, 3);
+            record(out.info, row, L->info, MB_INFO_SIZE);
+            record(out.command, row, governed, 9);
+            record(out.force, row, force, 3);
+            *recorded = row + 1;
+        }
         if (!all_finite(plant->state, MB_STATE_SIZE)) return -1 - k;
     }
-    return n + extra;
+    return n;
 }

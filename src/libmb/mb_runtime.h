@@ -118,12 +118,16 @@ typedef struct {
     double *command; /* 9: the governed command */
 } mb_trace;
 
-/* Run `n` periods of `commands` (9 per row), with `sensor_faults` (6 per row: added to l, ld;
- * may be NULL); at period `park_at` (-1: never) request a park; past n, go on for up to `extra`
- * periods while a stop or park is under way. `interrupt` (may be NULL) is polled every
- * period: when it becomes non-zero the run returns. Returns the periods run, or -1 - k when
- * the plant's state went non-finite at period k. */
-long mb_run(mb_loop *loop, mb_plant *plant, long n, const double *commands, const double *sensor_faults,
-            long park_at, long extra, mb_trace trace, volatile const int *interrupt);
+/* Run up to `n` periods; period k's raw command is row min(k, rows - 1) of `commands` (9 each),
+ * `sensor_faults` (6 per row, added to l, ld; NaN is a lost reading; may be NULL) row k. At
+ * period `park_at` (-1: never) request a park. With `until_settled`, return before the first
+ * period at which the loop runs normally or is parked (a stop or park is no longer under way).
+ * Every period whose global index (loop->period) is a multiple of `every` is recorded in the
+ * next row of `trace`, *recorded counts the rows. `interrupt` (may be NULL) is polled every
+ * period: when it becomes non-zero the run returns. Returns the periods run, or -1 - k when the
+ * plant's state went non-finite at period k. */
+long mb_run(mb_loop *loop, mb_plant *plant, long n, const double *commands, long rows, const double *sensor_faults,
+            long park_at, int until_settled, long every, mb_trace trace, long *recorded,
+            volatile const int *interrupt);
 
 #endif /* MB_RUNTIME_H */

@@ -380,102 +380,195 @@ static const char *const LOOP_ERRORS[] = {"", "an unknown controller or a NaN pa
                                           "the initial sensor readings have no pose",
                                           "the governor's start is not finite, or outside the workspace on a start on it"};
 
-static PyObject *model_simulate(PyObject *self_obj, PyObject *args, PyObject *kwargs) {
-    static char *keywords[] = {"controller", "state", "governor", "commands", "use_filter", "substeps", "plant",
-                               "sensor_faults", "stop_mask", "park_at", "extra", "on_trajectory",
-                               "hold_after_stop", "ungoverned", NULL};
+/* A run of the closed loop: libmb's loop and the simulated plant, advanced chunk by chunk (the
+ * caller evaluates each chunk's commands, and Ctrl-C is honoured between chunks). */
+typedef struct {
+    PyObject_HEAD
+    mb_loop *loop;
+    mb_plant *plant;
+} RunObject;
+
+static int run_init(PyObject *self_obj, PyObject *args, PyObject *kwargs) {
+    RunObject *self = (RunObject *)self_obj;
+    static char *keywords[] = {"model", "controller", "state", "governor", "use_filter", "substeps", "plant",
+                               "stop_mask", "on_trajectory", "hold_after_stop", "ungoverned", NULL};
+    PyObject *model_obj, *state_obj, *governor_obj, *plant_obj = NULL;
     const char *controller_name;
-    PyObject *state_obj, *governor_obj, *commands_obj, *plant_obj = NULL, *faults_obj = Py_None;
     int use_filter, substeps, stop_mask = 0, on_trajectory = 0, hold = 0, ungoverned = 0;
-    Py_ssize_t park_at = -1, extra = 0;
-    if (!PyArg_ParseTupleAndKeywords(args, kwargs, "sOOOpi|O!Oinnppp:simulate", keywords, &controller_name,
-                                     &state_obj, &governor_obj, &commands_obj, &use_filter, &substeps, &ModelType,
-                                     &plant_obj, &faults_obj, &stop_mask, &park_at, &extra, &on_trajectory, &hold,
-                                     &ungoverned))
-        return NULL;
-    int controller = controller_kind(controller_name, "simulate");
-    if (controller < 0) return NULL;
-    if (substeps < 1 || extra < 0) {
-        PyErr_SetString(PyExc_ValueError, "simulate: substeps must be >= 1 and extra >= 0");
-        return NULL;
+    if (!PyArg_ParseTupleAndKeywords(args, kwargs, "O!sOOpi|O!ippp:Run", keywords, &ModelType, &model_obj,
+                                     &controller_name, &state_obj, &governor_obj, &use_filter, &substeps, &ModelType,
+                                     &plant_obj, &stop_mask, &on_trajectory, &hold, &ungoverned))
+        return -1;
+    int controller = controller_kind(controller_name, "Run");
+    if (controller < 0) return -1;
+    if (substeps < 1) {
+        PyErr_SetString(PyExc_ValueError, "Run: substeps must be >= 1");
+        return -1;
     }
-    PyArrayObject *state0 = NULL, *governor = NULL, *commands = NULL, *faults = NULL, *arrays[7] = {NULL};
-    PyObject *result = NULL;
-    mb_loop *loop = PyMem_RawMalloc(sizeof *loop); /* own buffers: runs may share a Model across threads */
-    mb_plant *plant = PyMem_RawMalloc(sizeof *plant);
-    npy_intp n = -1;
-    if (loop == NULL || plant == NULL) {
+    PyArrayObject *state0 = NULL, *governor = NULL;
+    int result = -1;
+    if ((state0 = vector_argument(state_obj, MB_STATE_SIZE, "Run", "state")) == NULL) goto done;
+    if (governor_obj != Py_None && (governor = vector_argument(governor_obj, 9, "Run", "governor")) == NULL) goto done;
+    if (self->loop == NULL) self->loop = PyMem_RawMalloc(sizeof *self->loop);
+    if (self->plant == NULL) self->plant = PyMem_RawMalloc(sizeof *self->plant);
+    if (self->loop == NULL || self->plant == NULL) {
         PyErr_NoMemory();
         goto done;
     }
-    if ((state0 = vector_argument(state_obj, MB_STATE_SIZE, "simulate", "state")) == NULL) goto done;
-    if (governor_obj != Py_None &&
-        (governor = vector_argument(governor_obj, 9, "simulate", "governor")) == NULL)
-        goto done;
-    if ((commands = rows_argument(commands_obj, 9, "commands", &n)) == NULL) goto done;
-    if (n < 1) {
-        PyErr_SetString(PyExc_ValueError, "simulate: commands must have at least one row");
-        goto done;
-    }
-    /* sensor faults: offsets added to l, ld per period; NaN is a lost reading */
-    if (faults_obj != Py_None && (faults = rows_argument(faults_obj, 6, "sensor_faults", &n)) == NULL) goto done;
-    static const char *const names[] = {"state", "voltage", "force", "lengths", "rates", "info", "command"};
-    static const npy_intp widths[] = {MB_STATE_SIZE, 3, 3, 3, 3, MB_INFO_SIZE, 9};
-    for (int k = 0; k < 7; ++k) {
-        npy_intp dims[2] = {n + extra, widths[k]};
-        if ((arrays[k] = (PyArrayObject *)PyArray_SimpleNew(2, dims, NPY_DOUBLE)) == NULL) goto done;
-    }
-    const double *p = ((ModelObject *)self_obj)->p;
+    const double *p = ((ModelObject *)model_obj)->p;
+    mb_plant *plant = self->plant;
     memcpy(plant->p, plant_obj == NULL ? p : ((ModelObject *)plant_obj)->p, sizeof plant->p); /* may differ */
     memcpy(plant->state, PyArray_DATA(state0), sizeof plant->state);
     plant->substeps = substeps;
     double l[3], ld[3];
     mb_plant_sensors(plant, l, ld);
-    int error = mb_loop_init(loop, p, controller, use_filter, stop_mask, l, ld,
+    int error = mb_loop_init(self->loop, p, controller, use_filter, stop_mask, l, ld,
                              governor == NULL ? NULL : PyArray_DATA(governor), on_trajectory);
     if (error != MB_OK) {
         PyErr_Format(PyExc_ValueError, "simulate: %s", LOOP_ERRORS[-error]);
         goto done;
     }
-    loop->hold_after_stop = hold;
-    loop->ungoverned = ungoverned;
+    self->loop->hold_after_stop = hold;
+    self->loop->ungoverned = ungoverned;
+    result = 0;
+done:
+    Py_XDECREF(state0);
+    Py_XDECREF(governor);
+    return result;
+}
+
+static void run_dealloc(PyObject *self_obj) {
+    RunObject *self = (RunObject *)self_obj;
+    PyMem_RawFree(self->loop);
+    PyMem_RawFree(self->plant);
+    Py_TYPE(self_obj)->tp_free(self_obj);
+}
+
+/* advance(commands, periods=None, sensor_faults=None, park_at=-1, every=1, until_settled=False) -> dict */
+static PyObject *run_advance(PyObject *self_obj, PyObject *args, PyObject *kwargs) {
+    RunObject *self = (RunObject *)self_obj;
+    static char *keywords[] = {"commands", "periods", "sensor_faults", "park_at", "every", "until_settled", NULL};
+    PyObject *commands_obj, *periods_obj = Py_None, *faults_obj = Py_None;
+    Py_ssize_t park_at = -1, every = 1;
+    int until_settled = 0;
+    if (!PyArg_ParseTupleAndKeywords(args, kwargs, "O|OOnnp:advance", keywords, &commands_obj, &periods_obj,
+                                     &faults_obj, &park_at, &every, &until_settled))
+        return NULL;
+    if (self->loop == NULL) {
+        PyErr_SetString(PyExc_RuntimeError, "Run: not initialised");
+        return NULL;
+    }
+    if (every < 1) {
+        PyErr_SetString(PyExc_ValueError, "advance: every must be >= 1");
+        return NULL;
+    }
+    PyArrayObject *commands = NULL, *faults = NULL, *arrays[7] = {NULL};
+    PyObject *result = NULL, *recorded_dict = NULL;
+    npy_intp rows = -1, n;
+    if ((commands = rows_argument(commands_obj, 9, "commands", &rows)) == NULL) goto done;
+    if (rows < 1) {
+        PyErr_SetString(PyExc_ValueError, "advance: commands must have at least one row");
+        goto done;
+    }
+    n = rows;
+    if (periods_obj != Py_None) {
+        n = PyLong_AsSsize_t(periods_obj);
+        if (n < 0) {
+            if (!PyErr_Occurred()) PyErr_SetString(PyExc_ValueError, "advance: periods must be >= 0");
+            goto done;
+        }
+    }
+    if (faults_obj != Py_None) { /* offsets added to l, ld per period; NaN is a lost reading */
+        npy_intp fault_rows = n;
+        if ((faults = rows_argument(faults_obj, 6, "sensor_faults", &fault_rows)) == NULL) goto done;
+    }
+    static const char *const names[] = {"state", "voltage", "force", "lengths", "rates", "info", "command"};
+    static const npy_intp widths[] = {MB_STATE_SIZE, 3, 3, 3, 3, MB_INFO_SIZE, 9};
+    const npy_intp capacity = n / every + 1;
+    for (int k = 0; k < 7; ++k) {
+        npy_intp dims[2] = {capacity, widths[k]};
+        if ((arrays[k] = (PyArrayObject *)PyArray_SimpleNew(2, dims, NPY_DOUBLE)) == NULL) goto done;
+    }
     mb_trace trace = {PyArray_DATA(arrays[0]), PyArray_DATA(arrays[1]), PyArray_DATA(arrays[2]),
                       PyArray_DATA(arrays[3]), PyArray_DATA(arrays[4]), PyArray_DATA(arrays[5]),
                       PyArray_DATA(arrays[6])};
-    long reached;
+    long ran, recorded = 0, first = self->loop->period;
     const double *cmd = PyArray_DATA(commands), *sf = faults == NULL ? NULL : PyArray_DATA(faults);
     Py_BEGIN_ALLOW_THREADS
-    reached = mb_run(loop, plant, (long)n, cmd, sf, (long)park_at, (long)extra, trace, NULL);
+    ran = mb_run(self->loop, self->plant, (long)n, cmd, (long)rows, sf, (long)park_at, until_settled, (long)every,
+                 trace, &recorded, NULL);
     Py_END_ALLOW_THREADS
-    if (reached < 0) {
+    if (ran < 0) {
         PyErr_Format(PyExc_FloatingPointError, "simulate: the closed loop diverged (non-finite state) at period %ld",
-                     -1 - reached);
+                     first - 1 - ran);
         goto done;
     }
-    PyObject *trimmed = PyDict_New();
-    if (trimmed == NULL) goto done;
-    for (int k = 0; k < 7; ++k) { /* the rows run: a view of the first `reached` */
-        PyObject *view = PySequence_GetSlice((PyObject *)arrays[k], 0, reached);
-        if (view == NULL || PyDict_SetItemString(trimmed, names[k], view) < 0) {
+    if ((recorded_dict = PyDict_New()) == NULL) goto done;
+    for (int k = 0; k < 7; ++k) { /* the rows recorded: a view of the first `recorded` */
+        PyObject *view = PySequence_GetSlice((PyObject *)arrays[k], 0, recorded);
+        if (view == NULL || PyDict_SetItemString(recorded_dict, names[k], view) < 0) {
             Py_XDECREF(view);
-            Py_DECREF(trimmed);
             goto done;
         }
         Py_DECREF(view);
     }
-    result = Py_BuildValue("{sNsnsisnsisisi}", "arrays", trimmed, "periods", (Py_ssize_t)reached, "fault",
-                           loop->fault, "fault_period", (Py_ssize_t)(loop->mode == MB_MODE_RUN ? -1 : loop->fault_period),
-                           "mode", loop->mode, "stop_trusted", loop->stop_trusted, "status", loop->status);
+    result = Py_BuildValue("{sOsn}", "arrays", recorded_dict, "periods", (Py_ssize_t)ran);
 done:
-    PyMem_RawFree(loop);
-    PyMem_RawFree(plant);
-    Py_XDECREF(state0);
-    Py_XDECREF(governor);
+    Py_XDECREF(recorded_dict);
     Py_XDECREF(commands);
     Py_XDECREF(faults);
     for (int k = 0; k < 7; ++k) Py_XDECREF(arrays[k]);
     return result;
 }
+
+#define RUN_GETTER(name, expression)                                                               \
+    static PyObject *run_get_##name(PyObject *self_obj, void *closure) {                           \
+        (void)closure;                                                                             \
+        const mb_loop *L = ((RunObject *)self_obj)->loop;                                          \
+        if (L == NULL) {                                                                           \
+            PyErr_SetString(PyExc_RuntimeError, "Run: not initialised");                            \
+            return NULL;                                                                           \
+        }                                                                                          \
+        return expression;                                                                         \
+    }
+RUN_GETTER(period, PyLong_FromLong(L->period))
+RUN_GETTER(mode, PyLong_FromLong(L->mode))
+RUN_GETTER(status, PyLong_FromLong(L->status))
+RUN_GETTER(fault, PyLong_FromLong(L->fault))
+RUN_GETTER(fault_period, PyLong_FromLong(L->mode == MB_MODE_RUN && L->fault == 0 ? -1 : L->fault_period))
+RUN_GETTER(stop_trusted, PyBool_FromLong(L->stop_trusted))
+
+static PyMethodDef run_methods[] = {
+    {"advance", (PyCFunction)(void (*)(void))run_advance, METH_VARARGS | METH_KEYWORDS,
+     "advance(commands, periods=None, sensor_faults=None, park_at=-1, every=1, until_settled=False) -> dict\n"
+     "Run `periods` (default: the commands' rows; the last row repeats) without the GIL (mb_run); every\n"
+     "`every`-th period recorded. park_at: the period of this call at which to park."},
+    {NULL, NULL, 0, NULL},
+};
+
+static PyGetSetDef run_getset[] = {
+    {"period", run_get_period, NULL, "periods run so far", NULL},
+    {"mode", run_get_mode, NULL, "the supervisor's mode (an index into MODES)", NULL},
+    {"status", run_get_status, NULL, "the last period's status bits", NULL},
+    {"fault", run_get_fault, NULL, "the status that started a stop (0: none, or a requested park)", NULL},
+    {"fault_period", run_get_fault_period, NULL, "the period a stop started (-1: none)", NULL},
+    {"stop_trusted", run_get_stop_trusted, NULL, "every period of the stop on trusted readings", NULL},
+    {NULL, NULL, NULL, NULL, NULL},
+};
+
+static PyTypeObject RunType = {
+    PyVarObject_HEAD_INIT(NULL, 0).tp_name = "motionbase._kernels.Run",
+    .tp_basicsize = sizeof(RunObject),
+    .tp_flags = Py_TPFLAGS_DEFAULT,
+    .tp_doc = "Run(model, controller, state, governor, use_filter, substeps, plant=None, stop_mask=0,\n"
+              "    on_trajectory=False, hold_after_stop=False, ungoverned=False): libmb's loop on the plant,\n"
+              "started from the plant's sensors at `state`; `governor`: the governed command's start or None.",
+    .tp_new = PyType_GenericNew,
+    .tp_init = run_init,
+    .tp_dealloc = run_dealloc,
+    .tp_methods = run_methods,
+    .tp_getset = run_getset,
+};
 
 #define DOC(name, text) {#name, (PyCFunction)(void (*)(void))model_##name, METH_FASTCALL | METH_KEYWORDS, text}
 static PyMethodDef model_methods[] = {
@@ -494,13 +587,6 @@ static PyMethodDef model_methods[] = {
     DOC(controller_step, "controller_step(l, ld, command, use_filter, controller_state) -> (v, state, info)"),
     DOC(controller_step_joint, "controller_step_joint(...): the joint-space variant (Fig. 2b)"),
     DOC(controller_step_pd, "controller_step_pd(...): the PD baseline designed at neutral"),
-    {"simulate", (PyCFunction)(void (*)(void))model_simulate, METH_VARARGS | METH_KEYWORDS,
-     "simulate(controller, state, governor, commands, use_filter, substeps, plant=None, sensor_faults=None,\n"
-     "         stop_mask=0, park_at=-1, extra=0, on_trajectory=False, hold_after_stop=False, ungoverned=False)\n"
-     "libmb's supervised loop (mb_run) on the simulated plant, without the GIL: per control period,\n"
-     "the plant's sensors, mb_loop_step ('operational', 'joint' or 'pd'), then `substeps` RK4 steps of\n"
-     "the plant, voltage held. `governor`: the governed command's start (9,) or None (the estimate at\n"
-     "rest). `plant` (a Model) simulates a plant whose parameters differ from the controller's."},
     {NULL, NULL, 0, NULL},
 };
 
@@ -789,7 +875,7 @@ static struct PyModuleDef kernels_module = {
 
 PyMODINIT_FUNC PyInit__kernels(void) {
     import_array();
-    if (PyType_Ready(&ModelType) < 0 || PyType_Ready(&LoopType) < 0) return NULL;
+    if (PyType_Ready(&ModelType) < 0 || PyType_Ready(&LoopType) < 0 || PyType_Ready(&RunType) < 0) return NULL;
     for (int k = 0; k < N_KERNELS; ++k) {
         casadi_int sz_arg, sz_res, sz_iw, sz_w;
         KERNELS[k].work(&sz_arg, &sz_res, &sz_iw, &sz_w);
@@ -802,8 +888,10 @@ PyMODINIT_FUNC PyInit__kernels(void) {
     if (m == NULL) return NULL;
     Py_INCREF(&ModelType);
     Py_INCREF(&LoopType);
+    Py_INCREF(&RunType);
     if (PyModule_AddObject(m, "Model", (PyObject *)&ModelType) < 0 ||
         PyModule_AddObject(m, "Loop", (PyObject *)&LoopType) < 0 ||
+        PyModule_AddObject(m, "Run", (PyObject *)&RunType) < 0 ||
         PyModule_AddIntConstant(m, "STATUS_FAULTS", MB_STATUS_FAULTS) < 0 ||
         PyModule_AddObject(m, "PARAM_LAYOUT", build_layout()) < 0 ||
         PyModule_AddObject(m, "SIGNATURES", build_signatures()) < 0 ||

@@ -50,22 +50,36 @@ class Model:
     def controller_step(self, l: Any, ld: Any, command: Any, use_filter: Any, controller_state: Any, out: Any = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
     def controller_step_joint(self, l: Any, ld: Any, command: Any, use_filter: Any, controller_state: Any, out: Any = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
     def controller_step_pd(self, l: Any, ld: Any, command: Any, use_filter: Any, controller_state: Any, out: Any = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
-    def simulate(
+
+class Run:
+    period: int
+    mode: int
+    status: int
+    fault: int
+    fault_period: int
+    stop_trusted: bool
+    def __init__(
         self,
+        model: Model,
         controller: str,
         state: Any,
         governor: Any,
-        commands: Any,
         use_filter: bool,
         substeps: int,
         plant: Model | None = None,
-        sensor_faults: Any = None,
         stop_mask: int = 0,
-        park_at: int = -1,
-        extra: int = 0,
         on_trajectory: bool = False,
         hold_after_stop: bool = False,
         ungoverned: bool = False,
+    ) -> None: ...
+    def advance(
+        self,
+        commands: Any,
+        periods: int | None = None,
+        sensor_faults: Any = None,
+        park_at: int = -1,
+        every: int = 1,
+        until_settled: bool = False,
     ) -> dict[str, Any]: ...
 
 class Loop:

@@ -140,7 +140,7 @@ class SensorFault:
 
 FAULTS = _kernels.STATUS_SENSOR_FAULT | _kernels.STATUS_FK_FAILED | _kernels.STATUS_SATURATION_FAULT
 MAX_STOP_TIME = 10.0  # s the loop may run past a run's end to finish a stop and park
-PARKED = _kernels.MODES.index("parked")
+RUNNING, PARKED = _kernels.MODES.index("run"), _kernels.MODES.index("parked")
 
 
 def simulate(
@@ -160,6 +160,7 @@ def simulate(
     sensor_faults: list[SensorFault] | None = None,
     stop_on_fault: bool = True,
     governed: bool = True,
+    record_hz: float | None = None,
     **scenario_options: Any,
 ) -> Result:
     """Simulate the closed loop and return its arrays.
@@ -197,6 +198,10 @@ def simulate(
         The command through libmb's governor (inside the workspace and ``[safety]``), as on the
         platform. ``False`` hands it to the controller as it is, for identifying the closed loop
         alone (``frequency.measure``): a simulation-only experiment, never a ride.
+    record_hz : float, optional
+        Rate of the returned arrays: every control period for runs up to a minute (default),
+        ``params.simulation.record_hz`` beyond. Memory grows with the recorded rows only: the
+        commands are evaluated chunk by chunk as the loop advances.
     """
     kind = kernel_name(controller, space)
     choose("derivatives", derivatives, DERIVATIVES)
@@ -210,52 +215,57 @@ def simulate(
         params = params.replace(**changes)
     command = make(scenario, params, **scenario_options) if isinstance(scenario, str) else scenario
     rate = params.control.rate_hz
-    park_at = -1
     if park:
         command, park_time = _unparked(command, params)
-        park_at = int(round((park_time + duration) * rate))
         duration += park_time
         start = "neutral"
 
     n = int(round(duration * rate))
-    t = np.arange(n) / rate
-    commands = command.command(t)
+    if n < 1:
+        raise ValueError(f"duration: {duration} s is shorter than one control period ({1 / rate:g} s)")
+    every = _record_every(params, duration, record_hz)
     platform, plant = Platform(params), Plant(params if plant_params is None else plant_params)
+    first = command.command(np.zeros(1))[0]
     before = command.command(np.array([-1 / rate]))[0]  # the governed command starts one period before t = 0
     if start == "neutral":
         state = plant.equilibrium(np.zeros(3))
     else:
-        _check_inside(commands[0, :3], params)
-        state = plant.state_for(commands[0, :3], commands[0, 3:6], commands[0, 6:9])
-    faults = None
-    if sensor_faults:
-        faults = np.zeros((n, 6))
-        for fault in sensor_faults:
-            fault.add_to(faults, rate)
-    run = platform._model.simulate(
+        _check_inside(first[:3], params)
+        state = plant.state_for(first[:3], first[3:6], first[6:9])
+    faults = _fault_rows(sensor_faults, n, rate)
+    run = _kernels.Run(
+        platform._model,
         kind,
         state,
         None if park else before,
-        commands,
         derivatives == "filter",
         params.simulation.substeps,
         plant=plant._model,
-        sensor_faults=faults,
         stop_mask=FAULTS if stop_on_fault else 0,
-        park_at=park_at,
-        extra=int(round(MAX_STOP_TIME * rate)) if stop_on_fault or park else 0,
         on_trajectory=start == "on-trajectory",
         hold_after_stop=params.safety.after_stop == "hold",
         ungoverned=not governed,
     )
-    arrays, periods = run["arrays"], run["periods"]
-    t = np.arange(periods) / rate
-    raw = commands[np.minimum(np.arange(periods), n - 1), :3]
-    fault_record = None
-    if run["fault_period"] >= 0 and run["fault"]:  # a fault started a controlled stop
-        fault_record = _stop_record(run, arrays, rate)
-    elif run["fault_period"] >= 0:  # the park at the end
-        fault_record = None
+    extra = int(round(MAX_STOP_TIME * rate)) if stop_on_fault or park else 0
+    recorder = _Recorder((n + extra) // every + 2)
+    for k0 in range(0, n, CHUNK):  # the commands of each chunk as the loop reaches it
+        commands = command.command(np.arange(k0, min(n, k0 + CHUNK)) / rate)
+        rows = None if faults is None else faults[k0 : k0 + len(commands)]
+        recorder.keep(run.advance(commands, sensor_faults=rows, every=every), commands[-k0 % every :: every, :3])
+    last = command.command(np.array([(n - 1) / rate]))
+    park_now = park  # the park at the end of a parked run
+    while extra > 0 and (park_now or run.mode not in (RUNNING, PARKED)):  # a stop or park under way
+        periods = min(CHUNK, extra)
+        chunk = run.advance(last, periods=periods, park_at=0 if park_now else -1, every=every, until_settled=True)
+        recorder.keep(chunk, np.repeat(last[:, :3], len(chunk["arrays"]["state"]), axis=0))
+        extra -= chunk["periods"]
+        park_now = False
+        if chunk["periods"] == 0:
+            break
+    arrays, raw = recorder.arrays()
+    recorded = np.arange(0, run.period, every)
+    t = recorded / rate
+    fault_record = _stop_record(run, arrays, recorded, rate) if run.fault_period >= 0 and run.fault else None
     s, info = arrays["state"], arrays["info"]
     return Result(
         t=t,
@@ -281,11 +291,59 @@ def simulate(
             "park": park,
             "filter_hz": params.control.filter_hz,
             "rate_hz": rate,
+            "record_hz": rate / every,
             "substeps": params.simulation.substeps,
-            "parked": run["mode"] == PARKED,
+            "parked": run.mode == PARKED,
         },
         fault=fault_record,
     )
+
+
+CHUNK = 1 << 14  # control periods per call into C: about 50 ms, so Ctrl-C is honoured at once
+
+
+class _Recorder:
+    """The recorded rows of a run, filled chunk by chunk into arrays allocated once."""
+
+    def __init__(self, capacity: int):
+        self.capacity, self.rows = capacity, 0
+        self.store: dict[str, np.ndarray] = {}
+        self.raw = np.empty((capacity, 3))
+
+    def keep(self, chunk: dict[str, Any], raw: np.ndarray) -> None:
+        recorded = chunk["arrays"]
+        count = len(recorded["state"])
+        end = self.rows + count
+        for name, rows in recorded.items():
+            if name not in self.store:
+                self.store[name] = np.empty((self.capacity, rows.shape[1]))
+            self.store[name][self.rows : end] = rows
+        self.raw[self.rows : end] = raw[:count]
+        self.rows = end
+
+    def arrays(self) -> tuple[dict[str, np.ndarray], np.ndarray]:
+        return {name: rows[: self.rows] for name, rows in self.store.items()}, self.raw[: self.rows]
+LONG_RUN = 60.0  # s: longer runs are recorded at params.simulation.record_hz by default
+
+
+def _record_every(params: Params, duration: float, record_hz: float | None) -> int:
+    """Periods per recorded row."""
+    rate = params.control.rate_hz
+    if record_hz is None:
+        record_hz = rate if duration <= LONG_RUN else params.simulation.record_hz
+    if not (np.isfinite(record_hz) and 0 < record_hz):
+        raise ValueError(f"record_hz must be a positive number of Hz, got {record_hz}")
+    return max(1, int(round(rate / min(record_hz, rate))))
+
+
+def _fault_rows(sensor_faults: list[SensorFault] | None, n: int, rate: float) -> np.ndarray | None:
+    """The (n, 6) sensor offsets of the faults, or None."""
+    if not sensor_faults:
+        return None
+    faults = np.zeros((n, 6))
+    for fault in sensor_faults:
+        fault.add_to(faults, rate)
+    return faults
 
 
 def _check_inside(x: np.ndarray, params: Params) -> None:
@@ -299,18 +357,19 @@ def _check_inside(x: np.ndarray, params: Params) -> None:
             )
 
 
-def _stop_record(run: dict[str, Any], arrays: dict[str, np.ndarray], rate: float) -> dict[str, Any]:
+def _stop_record(run: Any, arrays: dict[str, np.ndarray], recorded: np.ndarray, rate: float) -> dict[str, Any]:
     """What the controlled stop after a fault did: when, why, and whether it is verified parked."""
     status = arrays["info"][:, 10].astype(np.int64)
     parked = np.flatnonzero(status & _kernels.STATUS_PARKED)
-    k = run["fault_period"]
+    k = run.fault_period
+    parked_at = float(recorded[parked[0]] / rate) if parked.size else None
     return {
         "time": float(k / rate),
-        "status": decode(int(run["fault"])),
-        "parked": bool(run["mode"] == PARKED),
-        "parked_at": float(parked[0] / rate) if parked.size else None,
-        "stop_duration": float((parked[0] - k) / rate) if parked.size else None,
-        "trusted_throughout": bool(run["stop_trusted"]),
+        "status": decode(int(run.fault)),
+        "parked": bool(run.mode == PARKED),
+        "parked_at": parked_at,
+        "stop_duration": parked_at - k / rate if parked_at is not None else None,
+        "trusted_throughout": bool(run.stop_trusted),
     }
 
 
