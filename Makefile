@@ -49,6 +49,7 @@ bench: venv
 	$(PY) benchmarks/bench_controller.py
 	$(PY) benchmarks/bench_scenario.py
 	$(PY) benchmarks/bench_batch.py
+	$(PY) benchmarks/bench_memory.py
 	$(PY) benchmarks/bench_sweep.py
 
 # the kernels, libmb and the binding built with AddressSanitizer and UBSan, the kernel, safety and

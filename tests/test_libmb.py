@@ -50,6 +50,7 @@ def test_supervisor_paths_in_c(tmp_path):
     assert run.stdout.strip().splitlines()[-1].endswith(" 0 failed")
 
 
+@pytest.mark.slow
 def test_c_example_equals_the_binding_bit_for_bit(tmp_path, params):
     """The plant 10 % heavier than the controller's model: the C example, started from the same
     sensors and fed the same commands, gives the same states, voltages and statuses as simulate."""
