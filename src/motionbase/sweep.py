@@ -553,7 +553,7 @@ class Outcome:
     def overhead(self) -> float:
         """The share of the slots' wall time not spent running chunks: scheduling, transfer, idling."""
         available = self.wall * self.slots
-        return 1.0 - self.busy / available if available > 0 else 0.0
+        return 1.0 - self.busy / available if self.tasks and available > 0 else 0.0
 
 
 def run_chunk(sweep: Sweep, runs: Sequence[int]) -> tuple[list[dict[str, Any]], float]:
@@ -906,7 +906,7 @@ def figure(frame: Any, sweep: Sweep, path: Path) -> Path:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib.ticker import MaxNLocator
+    from matplotlib.ticker import FormatStrFormatter, MaxNLocator, NullFormatter
 
     ok = frame[frame["error"] == ""]
     metrics = (list(sweep.plot) or list(sweep.metric_names[:4])) if len(ok) else []
@@ -933,6 +933,15 @@ def figure(frame: Any, sweep: Sweep, path: Path) -> Path:
                     xscale * values, scale * groups.min().to_numpy(), scale * groups.max().to_numpy(), alpha=0.2
                 )
             ax.plot(xscale * values, scale * groups.median().to_numpy(), "o-", color="C0", ms=3)
+            if (
+                len(values) > 2
+                and np.all(values > 0)
+                and np.allclose(np.diff(np.log(values)), np.log(values[1] / values[0]))
+            ):
+                ax.set_xscale("log")  # a log grid
+                ax.set_xticks(xscale * values[:: max(1, len(values) // 6)], minor=False)
+                ax.xaxis.set_major_formatter(FormatStrFormatter("%.3g"))
+                ax.xaxis.set_minor_formatter(NullFormatter())
             ax.set_xlabel(_label(x))
             ax.set_ylabel(_label(metric))
             ax.grid(alpha=0.3)
