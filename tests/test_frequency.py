@@ -81,4 +81,4 @@ def test_bode_command(tmp_path, capsys):
 
 def test_bode_rejects_an_unreachable_operating_point(tmp_path, capsys):
     assert main(["bode", "--at", "0.9,0,0", "--out", str(tmp_path)]) == 2
-    assert "outside the stroke" in capsys.readouterr().err
+    assert "--at: z = 0.9 is outside the declared workspace" in capsys.readouterr().err

@@ -8,21 +8,26 @@ is unverified (docs/safety.md).
 from __future__ import annotations
 
 import argparse
-import json
+import contextlib
+import os
+import shutil
 import sys
+import tempfile
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any, NoReturn
 
 import numpy as np
 
-from motionbase import __version__
+from motionbase import __version__, guards, tables
 from motionbase.params import ParameterError, Params, preset_names
 from motionbase.platform import WorkspaceError
 
-CSV_HEADER = "t,z,phi,theta,z_cmd,phi_cmd,theta_cmd,l1,l2,l3,F1,F2,F3,i1,i2,i3,v1,v2,v3"
+CSV_HEADER = tables.CSV_HEADER  # t [s],z [m],...: pose, command, legs, pose rates, status bits
 
 
 EXIT_UNVERIFIED = 3  # a stop or park the loop could not verify
+EXIT_INTERRUPTED = 130  # Ctrl-C: 128 + SIGINT, as a shell reports it
 
 
 class UsageError(Exception):
@@ -32,6 +37,19 @@ class UsageError(Exception):
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> NoReturn:  # argparse's own errors: one line, exit 2
         raise UsageError(message)
+
+    def _parse_optional(self, arg_string: str) -> Any:
+        # "-0.01", "-1e-3", "-0.1,0,0" are values, not options: no option of motionbase starts with a digit
+        if guards.NEGATIVE_NUMBER.match(arg_string):
+            return None
+        return super()._parse_optional(arg_string)  # type: ignore[misc]
+
+
+def _folder(text: str) -> Path:
+    """An output folder: a name, not the empty string (``Path("")`` would be the current folder)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("must name a folder, got ''")
+    return Path(text)
 
 
 def _params(args: argparse.Namespace) -> Params:
@@ -74,11 +92,11 @@ def build_parser() -> argparse.ArgumentParser:
         choices=["paper", "step", "ramp", "sine"],
         help="the command: the paper's eq. 14, or a step, ramp or sine on --axis (default paper)",
     )
-    sim.add_argument("--axis", default="z", choices=["z", "phi", "theta"], help="axis of step, ramp, sine (default z)")
+    sim.add_argument("--axis", choices=["z", "phi", "theta"], help="axis of step, ramp, sine (default z)")
     sim.add_argument(
         "--amplitude", type=_number, help="m for z, rad for phi, theta (step, ramp, sine; default 0.1 m, 10 deg)"
     )
-    sim.add_argument("--frequency", type=_positive, default=1.0, help="rad/s (sine; default 1)")
+    sim.add_argument("--frequency", type=_positive, help="rad/s (sine; default 1)")
     sim.add_argument(
         "--space",
         choices=["operational", "joint"],
@@ -156,6 +174,11 @@ def build_parser() -> argparse.ArgumentParser:
     _add_sweep_parser(sub)
     _add_view_parser(sub)
     _add_cue_parser(sub)
+    _add_live_parser(sub)
+    for command in sub.choices.values():  # every --out of every command: '' is an error
+        for action in command._actions:
+            if action.dest == "out" and action.type is Path:
+                action.type = _folder
     return parser
 
 
@@ -171,17 +194,16 @@ def _add_sweep_parser(sub: Any) -> None:
     sweep.set_defaults(run=run_sweep)
 
 
-def run_sweep(args: argparse.Namespace) -> None:
-    """``motionbase sweep``: runs.parquet, runs.csv, sweep.png and sweep.json in --out."""
-    from motionbase import sweep
-
-    sweep.command(args)
-
-
 def _add_cue_parser(sub: Any) -> None:
     from motionbase import cue_cli
 
     cue_cli.add_parser(sub, _platform_arguments, _positive)
+
+
+def _add_live_parser(sub: Any) -> None:
+    from motionbase import live
+
+    live.add_parser(sub, _platform_arguments, _positive)
 
 
 def _add_view_parser(sub: Any) -> None:
@@ -209,8 +231,13 @@ def _sensor_fault(text: str):
     if parts[0] not in ("1", "2", "3"):
         raise argparse.ArgumentTypeError(f"LEG must be 1, 2 or 3, got {parts[0]!r}")
     start, duration = _number(parts[1]), _positive(parts[2])
+    if not 0 <= start <= MAX_SECONDS or duration > MAX_SECONDS:
+        raise argparse.ArgumentTypeError(f"START must be 0 to {MAX_SECONDS:g} s, DURATION at most that, got {text!r}")
     value = _number(parts[3]) if len(parts) == 4 else float("nan")
     return SensorFault(leg=int(parts[0]), start=start, duration=duration, value=value)
+
+
+MAX_SECONDS = 1e9  # s: no run is longer (and 1e308 s overflows the period count)
 
 
 def _pose(text: str) -> tuple[float, float, float]:
@@ -221,6 +248,7 @@ def _pose(text: str) -> tuple[float, float, float]:
 
 
 def _output_folder(out: Path) -> Path:
+    """``out``, created if missing (commands that write their outputs directly: prefer :func:`staged`)."""
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as error:
@@ -230,18 +258,88 @@ def _output_folder(out: Path) -> Path:
 
 def _write_atomic(path: Path, text: str) -> None:
     """Write ``text`` to ``path`` through a temporary file in the same folder."""
-    import os
-
     partial = path.with_name(f".{path.name}.partial")
-    partial.write_text(text, encoding="utf-8")
-    os.replace(partial, path)
+    try:
+        partial.write_text(text, encoding="utf-8")
+        os.replace(partial, path)
+    except OSError as error:
+        partial.unlink(missing_ok=True)
+        raise UsageError(f"{path}: cannot write: {error.strerror or error}") from None
+
+
+class Outputs:
+    """The outputs of one command, written into a temporary folder beside ``out`` (see :func:`staged`)."""
+
+    def __init__(self, stage: Path, out: Path):
+        self.stage, self.out = stage, out
+
+    def __truediv__(self, name: str) -> Path:
+        """Where to write the output ``name`` now (in the temporary folder)."""
+        return self.stage / name
+
+    def write(self, name: str, write: Callable[[Path], object]) -> None:
+        """``write(path)`` the output ``name``; a full disk or a size limit names ``out/name``."""
+        try:
+            write(self.stage / name)
+        except OSError as error:
+            raise UsageError(f"{self.out / name}: cannot write: {error.strerror or error}") from None
+
+
+@contextlib.contextmanager
+def staged(out: Path, *, carry: tuple[str, ...] = (), keep: tuple[str, ...] = ()) -> Iterator[Outputs]:
+    """A command's outputs appear in ``out`` together, or not at all.
+
+    They are written into a temporary folder in ``out``'s parent and moved into ``out`` when the
+    block ends without an error: a new ``out`` by one rename of the folder, an existing one
+    file by file (renames only: nothing left to fail on a full disk). On an error or Ctrl-C
+    the temporary folder is removed and ``out``, with an earlier run's outputs, is untouched;
+    only the files named in ``keep`` (a sweep's log of finished runs, for ``--resume``) are
+    moved there. The files named in ``carry`` are copied from ``out`` first (what a resumed
+    sweep reads).
+    """
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"{out}: exists and is not a folder")
+    parent = out.absolute().parent
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+        stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=parent))
+    except OSError as error:
+        raise UsageError(f"cannot create {out}: {error.strerror or error}") from None
+    try:
+        for name in carry:
+            if (out / name).is_file():
+                shutil.copy2(out / name, stage / name)
+        try:
+            yield Outputs(stage, out)
+        except OSError as error:  # written by a module's own code: name the output, not the temporary folder
+            where = Path(error.filename).name if error.filename else ""
+            raise UsageError(f"{out / where if where else out}: cannot write: {error.strerror or error}") from None
+        _move_into(stage, out)
+    except BaseException:
+        for name in keep:
+            if (stage / name).is_file():
+                out.mkdir(parents=True, exist_ok=True)
+                os.replace(stage / name, out / name)
+        raise
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+
+
+def _move_into(stage: Path, out: Path) -> None:
+    try:
+        if not out.exists():
+            os.rename(stage, out)
+            return
+        for path in sorted(stage.iterdir()):
+            os.replace(path, out / path.name)
+    except OSError as error:
+        raise UsageError(f"cannot move the outputs into {out}: {error.strerror or error}") from None
 
 
 def write_timeseries(result: Any, path: Path) -> None:
     """The closed-loop run's ``timeseries.csv`` (``CSV_HEADER``), at ``[simulation] record_hz``."""
-    every = max(1, int(round(result.params.control.rate_hz / result.params.simulation.record_hz)))
-    table = np.column_stack([result.t, result.x, result.x_cmd, result.l, result.F_a, result.i, result.v])[::every]
-    np.savetxt(path, table, delimiter=",", header=CSV_HEADER, comments="", fmt="%.10g")
+    tables.write_timeseries(result, path)
 
 
 def run_simulate(args: argparse.Namespace) -> int:
@@ -249,38 +347,92 @@ def run_simulate(args: argparse.Namespace) -> int:
     from motionbase import plots
     from motionbase.simulate import simulate
 
-    params = _params(args)
-    options: dict[str, Any] = {}
-    if args.scenario != "paper":
-        options = {"axis": args.axis, "amplitude": args.amplitude, "frequency": args.frequency}
-    result = simulate(
-        params,
-        args.scenario,
-        space=args.space,
-        controller=args.controller,
-        filter_hz=args.filter_hz,
-        derivatives=args.derivatives,
-        start=args.start,
-        duration=args.duration,
-        rate_hz=args.rate_hz,
-        park=args.park,
-        sensor_faults=args.sensor_fault,
-        stop_on_fault=not args.no_stop,
-        **options,
-    )
-    out = _output_folder(args.out)
-    write_timeseries(result, out / "timeseries.csv")
+    params = _with_options(_params(args), {"--filter-hz": args.filter_hz, "--rate-hz": args.rate_hz})
+    options = _scenario_options(args)
+    _check_run(args, params)
+    try:
+        result = simulate(
+            params,
+            args.scenario,
+            space=args.space,
+            controller=args.controller,
+            derivatives=args.derivatives,
+            start=args.start,
+            duration=args.duration,
+            park=args.park,
+            sensor_faults=args.sensor_fault,
+            stop_on_fault=not args.no_stop,
+            **options,
+        )
+    except ValueError as error:
+        if str(error).startswith("SensorFault"):
+            raise UsageError(f"--sensor-fault: {error}") from None
+        raise
     summary = result.summary()
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    _write_atomic(out / "params.toml", result.params.to_toml())  # the run's platform: `view` reads it
-    plots.response_figure(result, out / "fig3_response.png")
-    plots.error_figure(result, out / "fig4_error.png")
-    print(format_summary(summary))
-    print(f"wrote {out}/timeseries.csv, summary.json, params.toml, fig3_response.png, fig4_error.png")
+    if (step := tables.step_metrics(result)) is not None:
+        summary["step_response"] = step
+    with staged(args.out) as out:
+        out.write("timeseries.csv", lambda path: write_timeseries(result, path))
+        out.write("summary.json", lambda path: path.write_text(guards.strict_json(summary)))
+        out.write("params.toml", lambda path: path.write_text(result.params.to_toml()))  # `view` reads it
+        out.write("fig3_response.png", lambda path: plots.response_figure(result, path))
+        out.write("fig4_error.png", lambda path: plots.error_figure(result, path))
+        table = format_summary(summary)
+    print(table)
+    print(f"wrote {args.out}/timeseries.csv, summary.json, params.toml, fig3_response.png, fig4_error.png")
     if stop_unverified(summary):
         print("motionbase: the platform was not verified parked (exit 3; docs/safety.md)", file=sys.stderr)
         return EXIT_UNVERIFIED
     return 0
+
+
+OPTION_KEYS = {"--filter-hz": "control.filter_hz", "--rate-hz": "control.rate_hz"}
+
+
+def _with_options(params: Params, options: dict[str, float | None]) -> Params:
+    """``params`` with the options that override a key; an error names the option."""
+    for option, value in options.items():
+        if value is not None:
+            try:
+                params = params.replace(**{OPTION_KEYS[option]: value})
+            except ParameterError as error:
+                raise UsageError(f"{option} {value:g}: {error}") from None
+    return params
+
+
+def _scenario_options(args: argparse.Namespace) -> dict[str, Any]:
+    """--axis, --amplitude, --frequency for the scenarios that use them; given to one that does not, an error."""
+    given = {"--axis": args.axis, "--amplitude": args.amplitude, "--frequency": args.frequency}
+    used = {"paper": (), "step": ("--axis", "--amplitude"), "ramp": ("--axis", "--amplitude")}.get(args.scenario)
+    unused = [name for name, value in given.items() if value is not None and used is not None and name not in used]
+    if unused:
+        raise UsageError(
+            f"{', '.join(unused)}: not used by --scenario {args.scenario} "
+            f"({'its command is [trajectory] of the platform' if args.scenario == 'paper' else 'only sine'})"
+        )
+    if args.scenario == "paper":
+        return {}
+    return {
+        "axis": args.axis or "z",
+        "amplitude": args.amplitude,
+        "frequency": 1.0 if args.frequency is None else args.frequency,
+    }
+
+
+def _check_run(args: argparse.Namespace, params: Params) -> None:
+    """The run's length against the control rate, and the sensor faults against the run: errors name the option."""
+    rate = params.control.rate_hz
+    periods = args.duration * rate
+    if periods < 1:
+        raise UsageError(f"--duration {args.duration:g}: shorter than one control period ({1 / rate:g} s)")
+    if not periods < guards.MAX_PERIODS:
+        raise UsageError(f"--duration {args.duration:g}: {periods:.3g} control periods at {rate:g} Hz is too many")
+    for fault in args.sensor_fault:
+        if not args.park and fault.start >= args.duration:
+            raise UsageError(
+                f"--sensor-fault {fault.leg},{fault.start:g},{fault.duration:g}: starts at {fault.start:g} s, "
+                f"after the end of the run (--duration {args.duration:g} s)"
+            )
 
 
 def format_summary(summary: dict[str, Any]) -> str:
@@ -336,57 +488,88 @@ def run_bode(args: argparse.Namespace) -> None:
     from motionbase.platform import Platform
 
     params = _params(args)
+    for f in args.filter_hz:
+        _with_options(params, {"--filter-hz": f})
+    try:
+        frequency.check_pose(params, args.at, "--at")  # outside the workspace a bandwidth is not one
+    except ValueError as error:
+        raise UsageError(str(error)) from None
     Platform(params).forward_kinematics(Platform(params).leg_lengths(np.array(args.at)))  # reachable?
-    out = _output_folder(args.out)
     rows, curves = frequency.bode(params, args.filter_hz, at=args.at)
-    with open(out / "bode.csv", "w") as csv:
-        csv.write("filter_hz,axis,source,omega,mag_db,phase_deg\n")
-        for (f, axis, source), (w, mag, phase) in curves.items():
-            if source == "sampled":
-                continue  # bode.csv holds the closed form and the measurement (docs/conventions.md §7)
-            for values in zip(w, mag, phase):
-                csv.write(f"{f:g},{axis},{source},{values[0]:.10g},{values[1]:.10g},{values[2]:.10g}\n")
-    plots.bode_figure(curves, args.filter_hz, out / "bode.png")
-    print(f"operating point z, φ, θ = {args.at}")
-    print(
-        f"{'filter':>8} {'axis':>6} {'model BW':>10} {'sampled BW':>11} {'measured BW':>12} {'model peak':>11}"
-        f" {'measured peak':>14}"
-    )
-    for r in rows:
-        print(
-            f"{r.filter_hz:>6g} Hz {r.axis:>6} {r.model_bandwidth:>6.0f} r/s {r.sampled_bandwidth:>7.0f} r/s "
-            f"{r.measured_bandwidth:>8.0f} r/s {r.model_peak_db:>8.2f} dB {r.measured_peak_db:>11.2f} dB"
-        )
-    written = ["bode.csv", "bode.png"]
-    if args.workspace:
+    survey = []
+    if args.workspace:  # at poses inside the file's [workspace]
         survey = frequency.workspace_survey(params.replace(**{"control.filter_hz": args.filter_hz[0]}))
-        with open(out / "workspace.csv", "w") as csv:
+
+    def bode_csv(path: Path) -> None:
+        with open(path, "w") as csv:
+            csv.write("filter_hz,axis,source,omega,mag_db,phase_deg\n")
+            for (f, axis, source), (w, mag, phase) in curves.items():
+                if source == "sampled":
+                    continue  # bode.csv holds the closed form and the measurement (docs/conventions.md §7)
+                for values in zip(w, mag, phase):
+                    csv.write(f"{f:g},{axis},{source},{values[0]:.10g},{values[1]:.10g},{values[2]:.10g}\n")
+
+    def workspace_csv(path: Path) -> None:
+        with open(path, "w") as csv:
             csv.write("controller,point,axis,bandwidth,peak_db\n")
             for row in survey:
                 csv.write(
                     f"{row['controller']},{row['point']},{row['axis']},{row['bandwidth']:.6g},{row['peak_db']:.6g}\n"
                 )
-        plots.workspace_figure(survey, out / "workspace.png")
-        print(f"across the workspace ({len(frequency.WORKSPACE_POINTS)} points, filter {args.filter_hz[0]:g} Hz):")
-        for controller in dict.fromkeys(row["controller"] for row in survey):
-            bw = [row["bandwidth"] for row in survey if row["controller"] == controller]
-            peak = [row["peak_db"] for row in survey if row["controller"] == controller]
-            print(
-                f"  {controller:<16} bandwidth {min(bw):.0f}-{max(bw):.0f} rad/s "
-                f"(spread {100 * (max(bw) / min(bw) - 1):.1f} %), "
-                f"peak gain {min(peak):.2f} to {max(peak):.2f} dB"
-            )
-        written += ["workspace.csv", "workspace.png"]
-    print(f"wrote {', '.join(f'{out}/{name}' for name in written)}")
+
+    lines = [
+        f"operating point z, φ, θ = {args.at}",
+        f"{'filter':>8} {'axis':>6} {'model BW':>10} {'sampled BW':>11} {'measured BW':>12} {'model peak':>11}"
+        f" {'measured peak':>14}",
+    ]
+    for r in rows:
+        lines.append(
+            f"{r.filter_hz:>6g} Hz {r.axis:>6} {r.model_bandwidth:>6.0f} r/s {r.sampled_bandwidth:>7.0f} r/s "
+            f"{r.measured_bandwidth:>8.0f} r/s {r.model_peak_db:>8.2f} dB {r.measured_peak_db:>11.2f} dB"
+        )
+    written = ["bode.csv", "bode.png"]
+    with staged(args.out) as out:
+        out.write("bode.csv", bode_csv)
+        out.write("bode.png", lambda path: plots.bode_figure(curves, args.filter_hz, path))
+        if args.workspace:
+            out.write("workspace.csv", workspace_csv)
+            out.write("workspace.png", lambda path: plots.workspace_figure(survey, path))
+            points = len({row["point"] for row in survey})
+            lines.append(f"across the workspace ({points} points, filter {args.filter_hz[0]:g} Hz):")
+            for controller in dict.fromkeys(row["controller"] for row in survey):
+                bw = [row["bandwidth"] for row in survey if row["controller"] == controller]
+                peak = [row["peak_db"] for row in survey if row["controller"] == controller]
+                lines.append(
+                    f"  {controller:<16} bandwidth {min(bw):.0f}-{max(bw):.0f} rad/s "
+                    f"(spread {100 * (max(bw) / min(bw) - 1):.1f} %), "
+                    f"peak gain {min(peak):.2f} to {max(peak):.2f} dB"
+                )
+            written += ["workspace.csv", "workspace.png"]
+    print("\n".join(lines))
+    print(f"wrote {', '.join(f'{args.out}/{name}' for name in written)}")
 
 
 def run_batch(args: argparse.Namespace) -> None:
     """``motionbase batch``: the sweep ``sweep.payload_batch``; runs.parquet, runs.csv, sweep.png in --out."""
+    import math
+
     from motionbase import sweep
 
     params = _params(args)
     if args.workers is not None and args.workers < 1:
         raise UsageError(f"--workers must be >= 1, got {args.workers}")
+    if not 1 <= args.runs <= MAX_RUNS:
+        raise UsageError(f"--runs must be 1 to {MAX_RUNS:,}, got {args.runs}")
+    for option, spread in (("--mass-spread", args.mass_spread), ("--com-spread", args.com_spread)):
+        if not (math.isfinite(spread) and spread >= 0):
+            raise UsageError(f"{option} must be a finite number >= 0, got {spread:g}")
+    clipped = math.erfc(0.5 / (args.mass_spread * math.sqrt(2))) if args.mass_spread > 0 else 0.0
+    if clipped > 0.01:  # the mass factor N(1, spread) is clipped to 0.5-1.5 (sweep.payload_batch)
+        print(
+            f"motionbase: warning: --mass-spread {args.mass_spread:g}: the mass factor is clipped to 0.5-1.5, "
+            f"about {100 * clipped:.0f} % of the runs get 0.5 or 1.5 times the mass",
+            file=sys.stderr,
+        )
     batch = sweep.payload_batch(
         params,
         args.runs,
@@ -396,27 +579,64 @@ def run_batch(args: argparse.Namespace) -> None:
         start=args.start,
         seed=args.seed,
     )
-    frame, outcome, written = sweep.run_into(batch, _output_folder(args.out), workers=args.workers)
-    print(
-        f"{len(frame)} runs of {args.duration:g} s, payload mass ±{100 * args.mass_spread:g} %, "
-        f"CoM ±{args.com_spread:g} m:"
-    )
-    for axis, unit, scale in (("z", "mm", 1e3), ("phi", "deg", np.degrees(1.0)), ("theta", "deg", np.degrees(1.0))):
-        peaks = scale * frame[f"{axis}.peak_error_after_0.1s"].to_numpy()
-        print(f"  peak |e| after 0.1 s, {axis:<5}: median {np.nanmedian(peaks):.4g}, max {np.nanmax(peaks):.4g} {unit}")
-    print(f"wrote {', '.join(str(p) for p in written)}")
+    with staged(args.out) as out:
+        frame, outcome, written = sweep.run_into(batch, out.stage, workers=args.workers)
+        lines = [
+            f"{len(frame)} runs of {args.duration:g} s, payload mass ±{100 * args.mass_spread:g} %, "
+            f"CoM ±{args.com_spread:g} m:"
+        ]
+        for axis, unit, scale in (("z", "mm", 1e3), ("phi", "deg", np.degrees(1.0)), ("theta", "deg", np.degrees(1.0))):
+            peaks = scale * frame[f"{axis}.peak_error_after_0.1s"].to_numpy(dtype=float, na_value=np.nan)
+            if np.isfinite(peaks).any():
+                lines.append(
+                    f"  peak |e| after 0.1 s, {axis:<5}: median {np.nanmedian(peaks):.4g}, "
+                    f"max {np.nanmax(peaks):.4g} {unit}"
+                )
+            else:
+                lines.append(f"  peak |e| after 0.1 s, {axis:<5}: - (no run reached 0.1 s, or every run failed)")
+    print("\n".join(lines))
+    print(f"wrote {', '.join(str(args.out / p.name) for p in written)}")
+
+
+MAX_RUNS = 1_000_000  # runs of one batch: more is a sweep on a cluster (motionbase sweep --scheduler)
+
+
+def run_sweep(args: argparse.Namespace) -> None:
+    """``motionbase sweep``: runs.parquet, runs.csv, sweep.png and sweep.json in --out.
+
+    Not staged (:func:`staged`): the log of finished runs must be in --out as they finish, for
+    ``--resume`` after a kill; each output replaces its predecessor atomically.
+    """
+    from motionbase import sweep
+
+    sweep.command(args)
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the console script."""
-    parser = build_parser()
+    """Entry point of the console script.
+
+    Every failure ends here: one line on stderr and exit 2 (an error the commands raise on
+    purpose gives its message; any other kind is prefixed with the command line, which names
+    the inputs), or exit 130 for Ctrl-C; an interrupted or failed command leaves its output
+    folder as it was (:func:`staged`).
+    """
+    from motionbase.sweep import SweepError
+
+    argv = sys.argv[1:] if argv is None else list(argv)
     try:
-        args = parser.parse_args(argv)
+        args = build_parser().parse_args(argv)
         status = args.run(args)
-    except (UsageError, ParameterError, WorkspaceError, ValueError, TypeError, OSError) as error:
-        print(f"motionbase: error: {error}", file=sys.stderr)
-        return 2
-    return status or 0
+    except KeyboardInterrupt:
+        print("motionbase: interrupted; no outputs written", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except (UsageError, ParameterError, WorkspaceError, SweepError) as error:  # their messages name the input
+        message = str(error)
+    except (ValueError, TypeError, ArithmeticError, LookupError, MemoryError, RecursionError, OSError) as error:
+        message = guards.describe(error, guards.one_line(" ".join(["motionbase", *argv]))[:120])
+    else:
+        return status or 0
+    print(f"motionbase: error: {guards.one_line(message)}", file=sys.stderr)
+    return 2
 
 
 if __name__ == "__main__":

@@ -10,13 +10,14 @@ from __future__ import annotations
 
 import argparse
 import functools
-import json
 import os
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from motionbase import guards
 
 COMMANDS_HEADER = "t,z,phi,theta,zd,phid,thetad,zdd,phidd,thetadd"
 PERCEPTION_HEADER = ",".join(
@@ -54,7 +55,7 @@ def add_parser(sub: Any, platform_arguments: Callable[[argparse.ArgumentParser],
 def run_cue(args: argparse.Namespace) -> None:
     """``motionbase cue``: write the run folder and print the scores."""
     from motionbase import cueing, flight
-    from motionbase.cli import UsageError, _output_folder, _params
+    from motionbase.cli import UsageError, _params, staged
 
     params = _params(args)
     if args.evaluations < 1:
@@ -67,8 +68,9 @@ def run_cue(args: argparse.Namespace) -> None:
         record = flight.from_jsbsim(args.jsbsim, args.script, args.duration or DEFAULT_DURATION)
     cueing.Washout.from_params(params)  # a bad [cueing] table fails before any work
     result = cueing.cue(params, record, tune_washout=args.tune, evaluations=args.evaluations)
-    out = _output_folder(args.out)
-    written = write_outputs(result, out)
+    with staged(args.out) as stage:  # all the outputs, or none: an earlier run's stay whole
+        written = write_outputs(result, stage.stage)
+    out = args.out
     print(format_scores(result.summary))
     print(f"wrote {', '.join(f'{out}/{name}' for name in written)}")
 
@@ -96,7 +98,7 @@ def write_outputs(result: Any, out: Path) -> list[str]:
     _atomic(out / "timeseries.csv", lambda p: write_timeseries(run, p))
     perceived = np.column_stack([result.t, *result.vehicle, *result.platform])
     _atomic(out / "perception.csv", table(perceived, PERCEPTION_HEADER))
-    _atomic(out / "summary.json", lambda p: p.write_text(json.dumps(result.summary, indent=2) + "\n"))
+    _atomic(out / "summary.json", lambda p: p.write_text(guards.strict_json(result.summary)))
     _atomic(out / "params.toml", lambda p: p.write_text(result.params.to_toml()))
     _atomic(out / "flight.csv", lambda p: flight.write_csv(result.flight, p))
     figures = {

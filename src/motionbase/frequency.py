@@ -142,6 +142,7 @@ def measure(
     """
     if axis not in AXES:
         raise ValueError(f"axis must be one of {', '.join(AXES)}, got {axis!r}")
+    check_pose(params, at)
     omega = measurement_frequencies() if omega is None else np.asarray(omega, dtype=float)
     k = AXES.index(axis)
     n = len(omega)
@@ -179,15 +180,39 @@ def measure_all(params: Params, jobs: list[dict], workers: int = 2) -> list[Meas
         return list(pool.map(lambda job: measure(params, **job), jobs))
 
 
-WORKSPACE_POINTS = {
-    "neutral": (0.0, 0.0, 0.0),
-    "heave +0.15 m": (0.15, 0.0, 0.0),
-    "heave -0.15 m": (-0.15, 0.0, 0.0),
-    "roll +15°": (0.0, math.radians(15.0), 0.0),
-    "roll -15°": (0.0, -math.radians(15.0), 0.0),
-    "pitch +12°": (0.0, 0.0, math.radians(12.0)),
-    "pitch -12°": (0.0, 0.0, -math.radians(12.0)),
-}
+SURVEY_SHARE = 0.7  # the survey's poses: this share of the declared workspace's bounds, each axis alone
+
+
+def check_pose(params: Params, at, name: str = "at") -> None:
+    """An operating point must lie in the declared ``[workspace]``: outside it no result is a result.
+
+    Raises
+    ------
+    ValueError
+        Naming ``name``, the axis and the workspace's range.
+    """
+    pose = np.asarray(at, dtype=np.float64)
+    if pose.shape != (3,) or not np.all(np.isfinite(pose)):
+        raise ValueError(f"{name}: must be three finite numbers z, phi, theta, got {at!r}")
+    w = params.workspace
+    for axis, value, (low, high) in zip(AXES, pose, (w.heave, w.roll, w.pitch)):
+        if not low <= value <= high:
+            raise ValueError(
+                f"{name}: {axis} = {value:g} is outside the declared workspace [{low:g}, {high:g}] ([workspace])"
+            )
+
+
+def survey_points(params: Params, share: float = SURVEY_SHARE) -> dict[str, tuple[float, float, float]]:
+    """Neutral and ``share`` of each bound of the file's ``[workspace]``, one axis at a time."""
+    w = params.workspace
+    points = {"neutral": (0.0, 0.0, 0.0)}
+    for k, (axis, bounds) in enumerate(zip(("heave", "roll", "pitch"), (w.heave, w.roll, w.pitch))):
+        for bound in reversed(bounds):
+            pose = [0.0, 0.0, 0.0]
+            pose[k] = share * bound
+            shown = f"{pose[k]:+.3g} m" if k == 0 else f"{math.degrees(pose[k]):+.3g}°"
+            points[f"{axis} {shown}"] = (pose[0], pose[1], pose[2])
+    return points
 
 
 @dataclass(frozen=True)
@@ -245,14 +270,10 @@ def bode(params: Params, filters: list[float], *, at=(0.0, 0.0, 0.0), workers: i
 
 
 def workspace_survey(params: Params, controllers=("computed-torque", "pd"), workers: int = 2) -> list[dict]:
-    """Measured bandwidth and peak gain at the operating points of ``WORKSPACE_POINTS``."""
-    jobs = [
-        {"axis": axis, "at": at, "controller": c}
-        for c in controllers
-        for at in WORKSPACE_POINTS.values()
-        for axis in AXES
-    ]
-    labels = [(c, name) for c in controllers for name in WORKSPACE_POINTS for _ in AXES]
+    """Measured bandwidth and peak gain at the operating points of :func:`survey_points` (the file's workspace)."""
+    points = survey_points(params)
+    jobs = [{"axis": axis, "at": at, "controller": c} for c in controllers for at in points.values() for axis in AXES]
+    labels = [(c, name) for c in controllers for name in points for _ in AXES]
     results = measure_all(params, jobs, workers)
     return [
         {"controller": c, "point": name, "axis": m.axis, "bandwidth": m.bandwidth, "peak_db": m.peak_db}
