@@ -8,7 +8,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -279,23 +278,34 @@ def test_the_command_writes_the_table_figure_and_provenance(tmp_path, capsys):
     assert main(["sweep", str(path), "--out", str(tmp_path / "out"), "--workers", "0"]) == 2
 
 
+# the command line in a process that kills itself (SIGKILL, nothing flushed or cleaned up) as its
+# 13th chunk of runs starts: an interruption at a known point, whatever the machine's speed
+KILLED_AT_CHUNK_13 = """
+import os, signal, sys
+from motionbase import cli, sweep
+chunks, original = [], sweep.run_chunk
+def run_chunk(s, runs):
+    chunks.append(runs)
+    if len(chunks) == 13:
+        os.kill(os.getpid(), signal.SIGKILL)
+    return original(s, runs)
+sweep.run_chunk = run_chunk
+sys.exit(cli.main(sys.argv[1:]))
+"""
+
+
 @pytest.mark.slow  # runs a sweep twice
 def test_an_interrupted_sweep_resumes_from_its_partial_table(tmp_path):
-    path = sweep_file(tmp_path, 40, duration=0.5)
+    path = sweep_file(tmp_path, 20)
     out = tmp_path / "out"
-    command = [sys.executable, "-m", "motionbase.cli", "sweep", str(path), "--out", str(out), "--workers", "1"]
-    process = subprocess.Popen([*command, "--chunk", "1", "--no-progress"], stdout=subprocess.DEVNULL)
-    partial = out / sw.PARTIAL
-    deadline = time.monotonic() + 30
-    while time.monotonic() < deadline and process.poll() is None:
-        if partial.exists() and len(partial.read_text().splitlines()) > 10:
-            break
-        time.sleep(0.01)
-    process.send_signal(signal.SIGKILL)
-    process.wait()
-    assert not (out / "runs.parquet").exists(), "the sweep finished before it was interrupted"
-    done = len(partial.read_text().splitlines()) - 1
-    assert 10 <= done < 80
+    argv = ["sweep", str(path), "--out", str(out), "--workers", "1", "--chunk", "1", "--no-progress"]
+    killed = subprocess.run(
+        [sys.executable, "-c", KILLED_AT_CHUNK_13, *argv], capture_output=True, text=True, timeout=120
+    )
+    assert killed.returncode == -signal.SIGKILL, killed.stderr
+    assert not (out / "runs.parquet").exists()
+    done = len((out / sw.PARTIAL).read_text().splitlines()) - 1
+    assert 1 <= done <= 12  # the rows of the chunks finished before the kill, not more
     sweep = sw.load(path)
     frame, outcome, _ = sw.run_into(sweep, out, resume=True, progress=False, figures=False)
     assert len(outcome.rows) == sweep.runs - done  # only the missing runs ran
