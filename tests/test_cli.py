@@ -16,7 +16,7 @@ def test_simulate_writes_outputs(tmp_path, capsys):
     lines = (out / "timeseries.csv").read_text().splitlines()
     assert lines[0] == CSV_HEADER
     table = np.loadtxt(out / "timeseries.csv", delimiter=",", skiprows=1)
-    assert table.shape == (500, 19)
+    assert table.shape == (500, len(CSV_HEADER.split(",")))
     assert np.allclose(table[0, 1:4], 0.0) and table[0, 4] == pytest.approx(0.2)
     summary = json.loads((out / "summary.json").read_text())
     assert set(summary["axes"]) == {"z", "phi", "theta"}

@@ -323,7 +323,7 @@ def test_cue_cli_writes_the_run_folder(tmp_path, capsys):
     assert (out / "perception.csv").read_text().splitlines()[0] == PERCEPTION_HEADER
     commands = np.loadtxt(out / "commands.csv", delimiter=",", skiprows=1)
     series = np.loadtxt(out / "timeseries.csv", delimiter=",", skiprows=1)
-    assert commands.shape == (3000, 10) and series.shape == (3000, 19)
+    assert commands.shape == (3000, 10) and series.shape == (3000, len(CSV_HEADER.split(",")))
     assert np.allclose(commands[:, 1:4], series[:, 4:7])  # the command the closed loop followed
     summary = json.loads((out / "summary.json").read_text())
     assert set(summary["channels"]) == set(cueing.SCORE_CHANNELS) and summary["tuned"] is False

@@ -52,6 +52,12 @@ class Result:
         """Tracking error e = x_c − x."""
         return self.x_cmd - self.x
 
+    def to_dataframe(self, unit_labels: bool = False) -> Any:
+        """The run as a pandas DataFrame indexed by time, units in ``attrs`` (``motionbase.tables``)."""
+        from motionbase import tables
+
+        return tables.to_dataframe(self, unit_labels)
+
     def view(self, **options: Any) -> Any:
         """The interactive 3D view of this run: a plotly figure (``motionbase.view.figure``'s options)."""
         from motionbase import view
