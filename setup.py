@@ -32,6 +32,13 @@ setup(
             sources=["src/motionbase/_kernels.c", "src/libmb/mb_runtime.c", "generated/mb_kernels.c"],
             include_dirs=["generated", "src/libmb", numpy.get_include()],
             extra_compile_args=["-O3", "-std=c99", "-fno-math-errno", "-fvisibility=hidden"],  # portable: no -march=native
-        )
+        ),
+        Extension(  # the live runner (docs/live.md): a real-time thread over libmb
+            "motionbase._live",
+            sources=["src/motionbase/_live.c", "src/libmb/mb_live.c", "src/libmb/mb_runtime.c", "generated/mb_kernels.c"],
+            include_dirs=["generated", "src/libmb"],
+            extra_compile_args=["-O3", "-std=c99", "-fno-math-errno", "-fvisibility=hidden", "-pthread"],
+            extra_link_args=["-pthread"],
+        ),
     ],
 )

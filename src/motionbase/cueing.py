@@ -212,7 +212,17 @@ class Washout:
         steps = int(np.ceil(flight.duration * rate - 1e-9))
         grid = np.arange(steps + 1) / rate
         f, omega = flight.at(grid)
-        u = self.inputs(f, omega)
+        return self.run_inputs(self.inputs(f, omega), f"cued {flight.name}")
+
+    def run_inputs(self, u: np.ndarray, name: str) -> CuedCommand:
+        """Filter the channels' inputs ``u`` (K + 1, 5) on the grid (from rest at neutral at t = 0).
+
+        The input is linear between grid points; :meth:`run` is this on :meth:`inputs` of a
+        flight, and a live session (``motionbase.live``) feeds its packets' inputs here offline.
+        """
+        rate = self.cueing.rate_hz
+        u = np.asarray(u, dtype=np.float64)
+        steps = len(u) - 1
         h = 1.0 / rate
         Phi, F1, F2 = _hold_propagators(self.A, self.B, h)
         drive = u[:-1] @ F1.T + (u[1:] - u[:-1]) @ F2.T / h
@@ -224,7 +234,7 @@ class Washout:
         w = self.params.workspace
         usable = 1.0 - self.cueing.margin
         return CuedCommand(
-            name=f"cued {flight.name}",
+            name=name,
             rate=rate,
             states=states,
             inputs=u,

@@ -1,0 +1,349 @@
+/* mb_live: the live runner (mb_live.h). */
+#define _GNU_SOURCE
+#include "mb_live.h"
+
+#include <errno.h>
+#include <math.h>
+#include <sched.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/prctl.h>
+#include <time.h>
+
+#define LOAD(x) __atomic_load_n(&(x), __ATOMIC_ACQUIRE)
+#define STORE(x, v) __atomic_store_n(&(x), (v), __ATOMIC_RELEASE)
+
+static long long now_ns(void) {
+    struct timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return (long long)t.tv_sec * 1000000000LL + t.tv_nsec;
+}
+
+/* -- set up ------------------------------------------------------------------------------------- */
+
+int mb_live_init(mb_live *L, const mb_live_config *cfg) {
+    memset(L, 0, sizeof *L);
+    L->cfg = *cfg;
+    const int n = cfg->n, m = MB_LIVE_INPUTS, every = cfg->every;
+    if (n < 1 || n > MB_LIVE_MAX_STATES || every < 1 || !(cfg->h > 0) || cfg->decimate < 1 || cfg->substeps < 1)
+        return MB_ERROR_ARGUMENT;
+    size_t sizes[7] = {(size_t)n * n, (size_t)n * m, (size_t)n * m, (size_t)every * n * n, (size_t)every * n * m,
+                       (size_t)every * n * m, (size_t)3 * m * n};
+    const double *sources[7] = {cfg->phi, cfg->f1, cfg->f2, cfg->phi_j, cfg->f1_j, cfg->f2_j, cfg->outputs};
+    size_t total = 0;
+    for (int k = 0; k < 7; ++k) total += sizes[k];
+    L->matrices = malloc(total * sizeof(double));
+    L->rows = malloc((size_t)MB_LIVE_RING * MB_LIVE_ROW_WIDTH * sizeof(double));
+    if (L->matrices == NULL || L->rows == NULL) {
+        mb_live_free(L);
+        return MB_ERROR_ARGUMENT;
+    }
+    double *at = L->matrices;
+    const double **targets[7] = {&L->cfg.phi, &L->cfg.f1, &L->cfg.f2, &L->cfg.phi_j, &L->cfg.f1_j, &L->cfg.f2_j,
+                                 &L->cfg.outputs};
+    for (int k = 0; k < 7; ++k) {
+        memcpy(at, sources[k], sizes[k] * sizeof(double));
+        *targets[k] = at;
+        at += sizes[k];
+    }
+
+    memcpy(L->plant.p, cfg->plant_p, sizeof L->plant.p);
+    memcpy(L->plant.state, cfg->plant_state, sizeof L->plant.state);
+    L->plant.substeps = cfg->substeps;
+    double l[3], ld[3];
+    mb_plant_sensors(&L->plant, l, ld);
+    int error = mb_loop_init(&L->loop, cfg->p, cfg->controller, cfg->use_filter, cfg->stop_mask, l, ld, NULL, 0);
+    if (error != MB_OK) {
+        mb_live_free(L);
+        return error;
+    }
+    L->loop.hold_after_stop = cfg->hold_after_stop;
+    L->park_at = -1;
+    L->end_at = -1;
+    L->period_s = 1.0 / cfg->p[MB_P_CONTROL_RATE_HZ];
+    return MB_OK;
+}
+
+void mb_live_free(mb_live *L) {
+    free(L->matrices);
+    free(L->rows);
+    L->matrices = NULL;
+    L->rows = NULL;
+}
+
+/* -- the rings ---------------------------------------------------------------------------------- */
+
+int mb_live_push(mb_live *L, const mb_live_event *event) {
+    long head = L->queue_head, tail = LOAD(L->queue_tail);
+    if (head - tail >= MB_LIVE_QUEUE) return -1;
+    L->queue[head & (MB_LIVE_QUEUE - 1)] = *event;
+    STORE(L->queue_head, head + 1);
+    return 0;
+}
+
+long mb_live_drain_rows(mb_live *L, double *out, long max) {
+    long tail = L->rows_tail, head = LOAD(L->rows_head), k = 0;
+    for (; tail < head && k < max; ++tail, ++k)
+        memcpy(out + k * MB_LIVE_ROW_WIDTH, L->rows + (tail & (MB_LIVE_RING - 1)) * MB_LIVE_ROW_WIDTH,
+               MB_LIVE_ROW_WIDTH * sizeof(double));
+    STORE(L->rows_tail, tail);
+    return k;
+}
+
+long mb_live_drain_applied(mb_live *L, long *out, long max) {
+    long tail = L->applied_tail, head = LOAD(L->applied_head), k = 0;
+    for (; tail < head && k < max; ++tail, ++k) {
+        out[2 * k] = L->applied[tail & (MB_LIVE_RING - 1)][0];
+        out[2 * k + 1] = L->applied[tail & (MB_LIVE_RING - 1)][1];
+    }
+    STORE(L->applied_tail, tail);
+    return k;
+}
+
+/* -- one period --------------------------------------------------------------------------------- */
+
+static void apply(mb_live *L, const mb_live_event *e) {
+    const long p = L->period;
+    switch (e->kind) {
+    case MB_LIVE_INPUT:
+        if (L->ending) break;
+        if (L->lost) { /* the stream is back: resume once the platform may move again */
+            L->lost = 0;
+            L->resume_pending = 1;
+        }
+        memcpy(L->resume_pending ? L->u_pending : L->u_latest, e->u, sizeof e->u);
+        break;
+    case MB_LIVE_LOSS: /* wash out to neutral, then park */
+        if (L->ending || L->lost) break;
+        L->lost = 1;
+        L->resume_pending = 0;
+        memset(L->u_latest, 0, sizeof L->u_latest);
+        L->park_at = p + L->cfg.washout_periods;
+        break;
+    case MB_LIVE_END:
+        if (L->ending) break;
+        L->ending = 1;
+        L->end_at = p;
+        memset(L->u_latest, 0, sizeof L->u_latest);
+        mb_loop_park(&L->loop);
+        break;
+    default:
+        break;
+    }
+    long head = L->applied_head;
+    if (head - LOAD(L->applied_tail) < MB_LIVE_RING) {
+        L->applied[head & (MB_LIVE_RING - 1)][0] = e->seq;
+        L->applied[head & (MB_LIVE_RING - 1)][1] = p;
+        STORE(L->applied_head, head + 1);
+    }
+}
+
+/* the events due: all queued ones live, those of this period or before in virtual time */
+static void take_events(mb_live *L, int virtual_time) {
+    long tail = L->queue_tail, head = LOAD(L->queue_head);
+    for (; tail < head; ++tail) {
+        const mb_live_event *e = &L->queue[tail & (MB_LIVE_QUEUE - 1)];
+        if (virtual_time && e->period > L->period) break;
+        apply(L, e);
+    }
+    STORE(L->queue_tail, tail);
+}
+
+/* the smooth ramp 3 s^2 - 2 s^3 of the input after a start or a resume */
+static double ramp_at(const mb_live *L, long period) {
+    if (L->cfg.ramp_periods <= 0) return 1.0;
+    double s = (double)(period - L->ramp_start) / (double)L->cfg.ramp_periods;
+    if (s <= 0) return 0.0;
+    if (s >= 1) return 1.0;
+    return s * s * (3 - 2 * s);
+}
+
+/* y = M x (+=) for a rows x cols row-major M */
+static void gemv(const double *M, const double *x, double *y, int rows, int cols, int add) {
+    for (int r = 0; r < rows; ++r) {
+        double s = add ? y[r] : 0.0;
+        for (int c = 0; c < cols; ++c) s += M[r * cols + c] * x[c];
+        y[r] = s;
+    }
+}
+
+/* the smooth limiter of motionbase.cueing.soft_limit, with its derivatives */
+static void soft_limit(double x, double low, double high, double knee, double *y, double *slope, double *curvature) {
+    double limit = x >= 0 ? high : -low, start = knee * limit, width = (1.0 - knee) * limit;
+    double over = fmax(fabs(x) - start, 0.0) / width, t = tanh(over);
+    double sign = x > 0 ? 1.0 : (x < 0 ? -1.0 : 0.0);
+    *y = over > 0 ? sign * (start + width * t) : x;
+    *slope = 1.0 - t * t;
+    *curvature = -2.0 * sign * t * *slope / width;
+}
+
+/* the cued command of this period (9: x, xd, xdd) */
+static void cue(mb_live *L, double command[9]) {
+    const int n = L->cfg.n, m = MB_LIVE_INPUTS, every = L->cfg.every;
+    const int j = (int)(L->period % every);
+    double slope_u[MB_LIVE_INPUTS], state[MB_LIVE_MAX_STATES], y[3 * MB_LIVE_INPUTS];
+    if (j == 0) { /* a grid point: the washout steps over the last grid interval */
+        if (L->period > 0) {
+            double w[MB_LIVE_MAX_STATES];
+            for (int c = 0; c < m; ++c) slope_u[c] = (L->u_next[c] - L->u_now[c]) / L->cfg.h;
+            gemv(L->cfg.phi, L->w, w, n, n, 0);
+            gemv(L->cfg.f1, L->u_now, w, n, m, 1);
+            gemv(L->cfg.f2, slope_u, w, n, m, 1);
+            memcpy(L->w, w, sizeof(double) * (size_t)n);
+            memcpy(L->u_now, L->u_next, sizeof L->u_now);
+        }
+        L->ramp = ramp_at(L, L->period + every);
+        for (int c = 0; c < m; ++c) L->u_next[c] = L->ramp * L->u_latest[c];
+        memcpy(state, L->w, sizeof(double) * (size_t)n);
+    } else {
+        for (int c = 0; c < m; ++c) slope_u[c] = (L->u_next[c] - L->u_now[c]) / L->cfg.h;
+        gemv(L->cfg.phi_j + (size_t)j * n * n, L->w, state, n, n, 0);
+        gemv(L->cfg.f1_j + (size_t)j * n * m, L->u_now, state, n, m, 1);
+        gemv(L->cfg.f2_j + (size_t)j * n * m, slope_u, state, n, m, 1);
+    }
+    gemv(L->cfg.outputs, state, y, 3 * m, n, 0);
+    /* axes: heave; roll + roll tilt; pitch + pitch tilt (cueing.CuedCommand.command_and_limited) */
+    for (int d = 0; d < 3; ++d) {
+        const double *row = y + d * m;
+        command[3 * d + 0] = row[0];
+        command[3 * d + 1] = row[1] + row[4];
+        command[3 * d + 2] = row[2] + row[3];
+    }
+    for (int k = 0; k < 3; ++k) {
+        double x = command[k], xd = command[3 + k], xdd = command[6 + k], s, slope, curvature;
+        soft_limit(x, L->cfg.low[k], L->cfg.high[k], L->cfg.knee, &s, &slope, &curvature);
+        command[k] = s;
+        command[3 + k] = slope * xd;
+        command[6 + k] = curvature * xd * xd + slope * xdd;
+    }
+}
+
+static void step(mb_live *L, int virtual_time) {
+    take_events(L, virtual_time);
+    const long p = L->period;
+    if (L->lost && p == L->park_at && L->loop.mode == MB_MODE_RUN) mb_loop_park(&L->loop);
+    if (L->resume_pending && !L->ending) {
+        int resume = 0;
+        if (L->loop.mode == MB_MODE_RUN) { /* lost and back before the park: go on */
+            resume = 1;
+        } else if (L->loop.mode == MB_MODE_PARKED) { /* start the loop again from its sensors */
+            double l[3], ld[3];
+            mb_plant_sensors(&L->plant, l, ld);
+            long periods = L->loop.period;
+            if (mb_loop_init(&L->loop, L->cfg.p, L->cfg.controller, L->cfg.use_filter, L->cfg.stop_mask, l, ld, NULL,
+                             0) == MB_OK) {
+                L->loop.hold_after_stop = L->cfg.hold_after_stop;
+                L->loop.period = periods;
+                resume = 1;
+            }
+        }
+        if (resume) {
+            L->resume_pending = 0;
+            L->park_at = -1;
+            L->ramp_start = p;
+            memcpy(L->u_latest, L->u_pending, sizeof L->u_latest);
+        }
+    }
+    double command[9], l[3], ld[3], v[3], force[3], governed[9];
+    cue(L, command);
+    double *row = NULL;
+    if (p % L->cfg.decimate == 0) {
+        long head = L->rows_head;
+        if (head - LOAD(L->rows_tail) < MB_LIVE_RING)
+            row = L->rows + (head & (MB_LIVE_RING - 1)) * MB_LIVE_ROW_WIDTH;
+        else
+            L->stats.overflow_rows += 1;
+    }
+    if (row != NULL) memcpy(row + MB_LIVE_ROW_STATE, L->plant.state, sizeof L->plant.state);
+    mb_plant_sensors(&L->plant, l, ld);
+    int status = mb_loop_step(&L->loop, l, ld, command, v);
+    mb_plant_advance(&L->plant, v, L->period_s, force);
+    if (row != NULL) {
+        mb_loop_command(&L->loop, governed);
+        row[MB_LIVE_ROW_PERIOD] = (double)p;
+        row[MB_LIVE_ROW_STATUS] = (double)status;
+        row[MB_LIVE_ROW_FLAGS] = (double)(L->lost | (L->resume_pending << 1) | (L->ending << 2));
+        row[MB_LIVE_ROW_RAMP] = L->ramp;
+        memcpy(row + MB_LIVE_ROW_RAW, command, sizeof command);
+        memcpy(row + MB_LIVE_ROW_GOVERNED, governed, sizeof governed);
+        memcpy(row + MB_LIVE_ROW_VOLTAGE, v, sizeof v);
+        memcpy(row + MB_LIVE_ROW_LENGTHS, L->loop.last_l, sizeof L->loop.last_l);
+        memcpy(row + MB_LIVE_ROW_FORCE, force, sizeof force);
+        STORE(L->rows_head, L->rows_head + 1);
+    }
+    for (int k = 0; k < MB_STATE_SIZE; ++k)
+        if (!isfinite(L->plant.state[k])) L->failed = 1;
+    L->period = p + 1;
+    if (L->ending && (L->loop.mode == MB_MODE_PARKED || L->period - L->end_at > L->cfg.end_periods)) L->done = 1;
+    if (L->failed) L->done = 1;
+}
+
+long mb_live_run_until(mb_live *L, long period) {
+    long start = L->period;
+    while (L->period < period && !L->done) step(L, 1);
+    return L->period - start;
+}
+
+/* -- real time ---------------------------------------------------------------------------------- */
+
+static void record(long *histogram, double seconds) {
+    long bin = (long)(seconds * 1e6);
+    if (bin < 0) bin = 0;
+    if (bin >= MB_LIVE_BINS) bin = MB_LIVE_BINS - 1;
+    histogram[bin] += 1;
+}
+
+static void *run_thread(void *arg) {
+    mb_live *L = arg;
+    /* wake at the deadline, not 50 us after it (the default timer slack) */
+    prctl(PR_SET_TIMERSLACK, 1UL, 0, 0, 0);
+    struct sched_param sp = {.sched_priority = sched_get_priority_min(SCHED_FIFO) + 10};
+    L->realtime_policy = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp) == 0;
+    const long long period_ns = (long long)llround(L->period_s * 1e9);
+    long long deadline = now_ns() + 1000000LL; /* 1 ms to settle */
+    L->start_ns = deadline;
+    while (!LOAD(L->stop_requested) && !L->done) {
+        struct timespec t = {(time_t)(deadline / 1000000000LL), (long)(deadline % 1000000000LL)};
+        while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &t, NULL) == EINTR) {
+        }
+        long long woke = now_ns();
+        step(L, 0);
+        long long finished = now_ns();
+        double lateness = (double)(woke - deadline) * 1e-9, compute = (double)(finished - woke) * 1e-9;
+        mb_live_stats *s = &L->stats;
+        s->periods += 1;
+        if (finished > deadline + period_ns) s->late += 1;
+        if (lateness > s->worst_lateness) s->worst_lateness = lateness;
+        if (compute > s->worst_compute) s->worst_compute = compute;
+        s->sum_compute += compute;
+        record(s->lateness, lateness);
+        record(s->compute, compute);
+        deadline += period_ns; /* absolute: a late period does not delay the next deadlines */
+    }
+    STORE(L->running, 0);
+    return NULL;
+}
+
+int mb_live_start(mb_live *L) {
+    STORE(L->running, 1);
+    int error = pthread_create(&L->thread, NULL, run_thread, L);
+    if (error != 0) STORE(L->running, 0);
+    return error;
+}
+
+void mb_live_stop(mb_live *L) {
+    STORE(L->stop_requested, 1);
+    pthread_join(L->thread, NULL);
+}
+
+double mb_live_percentile(const long *histogram, double share) {
+    long total = 0;
+    for (int k = 0; k < MB_LIVE_BINS; ++k) total += histogram[k];
+    if (total == 0) return 0.0;
+    long target = (long)ceil(share * (double)total), seen = 0;
+    for (int k = 0; k < MB_LIVE_BINS; ++k) {
+        seen += histogram[k];
+        if (seen >= target) return (k + 1) * 1e-6;
+    }
+    return MB_LIVE_BINS * 1e-6;
+}

@@ -1,0 +1,130 @@
+/* mb_live: the live runner of motionbase, plain C over libmb (docs/live.md).
+ *
+ * One control period at a time, on absolute real-time deadlines (a POSIX thread sleeping with
+ * clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME)) or in virtual time (no sleeping, for replay):
+ *
+ *   events   -> inputs of the washout from the stream, stream loss, the end of the session
+ *   washout  -> the cueing filters (motionbase.cueing) advanced exactly per period: an input held
+ *               at grid points, linear between them, so the command is continuous to its
+ *               acceleration whatever the packets' timing
+ *   loop     -> mb_loop_step (governor, controller, supervisor) against the simulated plant
+ *   records  -> deadline statistics (a fixed histogram), a decimated trace in a ring buffer
+ *
+ * The producer of events (Python's receive loop) and the consumer of the trace each own one end
+ * of a single-producer single-consumer ring; nothing allocates or locks per period.
+ */
+#ifndef MB_LIVE_H
+#define MB_LIVE_H
+
+#include <pthread.h>
+
+#include "mb_runtime.h"
+
+#define MB_LIVE_INPUTS 5      /* the washout's channels: heave, roll, pitch, tilt pitch, tilt roll */
+#define MB_LIVE_MAX_STATES 64 /* washout states at most */
+#define MB_LIVE_QUEUE 4096    /* events in flight (a power of two) */
+#define MB_LIVE_RING 65536    /* trace rows and applied-event records buffered (a power of two) */
+#define MB_LIVE_BINS 20000    /* lateness and compute-time histograms: 1 us bins, the last one open */
+
+/* the kinds of events */
+enum { MB_LIVE_INPUT = 1, MB_LIVE_LOSS = 2, MB_LIVE_END = 3 };
+
+typedef struct {
+    long period; /* virtual time: the period at which it applies; live: ignored (applied at once) */
+    int kind;
+    long seq;
+    double u[MB_LIVE_INPUTS];
+} mb_live_event;
+
+/* one trace row */
+enum {
+    MB_LIVE_ROW_PERIOD = 0,
+    MB_LIVE_ROW_STATUS = 1,
+    MB_LIVE_ROW_FLAGS = 2,     /* bit 0: stream lost, 1: resume pending, 2: ending */
+    MB_LIVE_ROW_RAMP = 3,      /* the resume ramp's factor */
+    MB_LIVE_ROW_RAW = 4,       /* 9: the cued (raw) command x, xd, xdd */
+    MB_LIVE_ROW_GOVERNED = 13, /* 9: the governed command */
+    MB_LIVE_ROW_STATE = 22,    /* MB_STATE_SIZE: the plant before the period */
+    MB_LIVE_ROW_VOLTAGE = 31,  /* 3 */
+    MB_LIVE_ROW_LENGTHS = 34,  /* 3: what the controller was given */
+    MB_LIVE_ROW_FORCE = 37,    /* 3: F_a at the period's start */
+    MB_LIVE_ROW_WIDTH = 40
+};
+
+typedef struct {
+    /* the loop */
+    double p[MB_N_PARAMS], plant_p[MB_N_PARAMS];
+    double plant_state[MB_STATE_SIZE]; /* the plant at the start */
+    int substeps, controller, use_filter, stop_mask, hold_after_stop;
+    /* the washout: n states, `every` control periods per grid step h; propagators over h and
+     * over j control periods (j = 0 .. every - 1; row-major, j-th block at offset j * n * n or
+     * j * n * MB_LIVE_INPUTS); outputs [C; C A; C A^2] (3 * MB_LIVE_INPUTS rows) */
+    int n, every;
+    double h;
+    const double *phi, *f1, *f2, *phi_j, *f1_j, *f2_j, *outputs;
+    double low[3], high[3], knee; /* the smooth limiter of the pose */
+    long washout_periods;         /* after a stream loss: the washout to neutral before the park */
+    long ramp_periods;            /* the ramp of the input at the start and on resume */
+    long end_periods;             /* after the end: the longest wait for a verified park */
+    int decimate;                 /* a trace row every `decimate` periods */
+} mb_live_config;
+
+typedef struct {
+    long periods, late, overflow_rows;
+    double worst_lateness, worst_compute; /* s */
+    double sum_compute;                   /* s */
+    long lateness[MB_LIVE_BINS], compute[MB_LIVE_BINS];
+} mb_live_stats;
+
+typedef struct {
+    mb_live_config cfg;
+    double *matrices; /* owned copies of the propagators and outputs */
+    mb_loop loop;
+    mb_plant plant;
+    /* the washout */
+    double w[MB_LIVE_MAX_STATES];
+    double u_now[MB_LIVE_INPUTS], u_next[MB_LIVE_INPUTS]; /* at the grid points either side */
+    double u_latest[MB_LIVE_INPUTS], u_pending[MB_LIVE_INPUTS];
+    double ramp; /* the factor of the last grid input */
+    /* the session */
+    long period;
+    int lost, resume_pending, ending, done, failed;
+    long park_at, ramp_start, end_at;
+    /* single-producer single-consumer rings (indices only grow; __atomic loads and stores) */
+    mb_live_event queue[MB_LIVE_QUEUE];
+    long queue_head, queue_tail;
+    double *rows; /* MB_LIVE_RING * MB_LIVE_ROW_WIDTH */
+    long rows_head, rows_tail;
+    long applied[MB_LIVE_RING][2]; /* seq, period */
+    long applied_head, applied_tail;
+    /* real time */
+    mb_live_stats stats;
+    int stop_requested, running, realtime_policy;
+    long long start_ns; /* CLOCK_MONOTONIC of period 0's deadline */
+    double period_s;
+    pthread_t thread;
+} mb_live;
+
+/* Set up a session (allocates; mb_live_free releases). Returns MB_OK or an mb_loop_init error,
+ * or MB_ERROR_ARGUMENT on a bad configuration. */
+int mb_live_init(mb_live *live, const mb_live_config *cfg);
+void mb_live_free(mb_live *live);
+
+/* Python's side: queue an event (0, or -1 when the queue is full: counted by the caller). */
+int mb_live_push(mb_live *live, const mb_live_event *event);
+/* Trace rows and applied events ready to read: copy up to `max` of them out, return how many. */
+long mb_live_drain_rows(mb_live *live, double *out, long max);
+long mb_live_drain_applied(mb_live *live, long *out, long max);
+
+/* Virtual time: run periods until `period` (exclusive), the end, or a failure; events apply at
+ * their own periods. Returns the periods run. */
+long mb_live_run_until(mb_live *live, long period);
+
+/* Real time: start the thread (0, or an errno); stop it (after the end, or at once). */
+int mb_live_start(mb_live *live);
+void mb_live_stop(mb_live *live);
+
+/* A percentile of a histogram, in s (the upper edge of its bin). */
+double mb_live_percentile(const long *histogram, double share);
+
+#endif /* MB_LIVE_H */

@@ -1,0 +1,996 @@
+"""Live: a flight simulator's motion over UDP, cued, drives the platform in real time (docs/live.md).
+
+``motionbase live`` receives packets (FlightGear's native FDM, X-Plane's ``DATA``, or a JSON/CSV
+line protocol), checks them (sender, rate, size, version, finite values, plausible jumps),
+turns each accepted one into the washout's inputs (:meth:`motionbase.cueing.Washout.inputs`) and
+pushes it to the C runner (``motionbase._live``, ``src/libmb/mb_live.c``), which runs the
+washout, the supervised loop and the simulated plant every control period on absolute
+deadlines. No Python runs per control period. The stream's loss washes out to neutral and
+parks; its return resumes with a ramp. Everything the runner is told is recorded with the
+period at which it applied, so ``motionbase replay DIR`` re-runs the session in virtual time,
+bit for bit.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import os
+import signal
+import socket
+import struct
+import sys
+import time
+from collections import deque
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+
+from motionbase.params import Params
+
+FEET = 0.3048  # m per ft
+G0 = 9.80665  # m/s² per g: X-Plane's g-loads
+PROTOCOLS = ("flightgear", "xplane", "line")
+FG_SIZES = {408: 24, 552: 25}  # net_fdm.hxx: FGNetFDM1 (304 B) + FGNetFDM2 (144 B, v25 only) + FGNetFDM3 (104 B)
+FG_CUR_TIME = {24: 304 + 52, 25: 448 + 52}  # FGNetFDM3.cur_time (uint32) and warp (int32) follow
+XPLANE_RECORD = 36  # int32 group index + 8 float32
+XPLANE_GROUPS = {"g_load": 4, "angular_velocities": 16, "attitude": 17}  # X-Plane 11/12 Data Output rows
+LINE_FIELDS = ("fx", "fy", "fz", "p", "q", "r")  # motionbase cue's input, t optional
+MAX_DATAGRAM = 4096  # bytes read per datagram: anything longer is "size"
+TRACE_COLUMNS = (
+    "t,z,phi,theta,z_cmd,phi_cmd,theta_cmd,l1,l2,l3,F1,F2,F3,i1,i2,i3,v1,v2,v3,status,"
+    "z_raw,phi_raw,theta_raw,zd_raw,phid_raw,thetad_raw,zdd_raw,phidd_raw,thetadd_raw,ramp,stream_lost"
+)
+VERDICTS = (
+    "ok",
+    "duplicate",
+    "out_of_order",
+    "size",
+    "version",
+    "format",
+    "non_finite",
+    "range",
+    "jump",
+    "foreign",
+    "rate_limited",
+    "queue_full",
+)
+
+
+class LiveError(ValueError):
+    """A live session or recording that cannot be set up or read; the message names the option or file."""
+
+
+@dataclass(frozen=True)
+class Settings:
+    """How a session judges the stream and reacts to its faults (recorded in ``live.json``)."""
+
+    protocol: str = "flightgear"
+    stream_timeout: float = 1.0  # s without an accepted packet: the stream is lost
+    washout_time: float = 1.0  # s of washout to neutral after a loss, before the park
+    resume_ramp: float = 2.0  # s of the input's ramp from neutral at the start and on resume
+    max_jump_force: float = 3.0 * G0  # m/s²: a larger change of specific force between packets is implausible
+    max_angular_acceleration: float = math.radians(4000.0)  # rad/s²: likewise for the rates
+    max_force: float = 10.0 * G0  # m/s²: no simulator's pilot feels more (|f| beyond is "range")
+    max_rate: float = 10.0  # rad/s: likewise |ω|
+    max_packet_rate: float = 250.0  # packets/s sustained from the sender (a token bucket); beyond: rate_limited
+    burst: int = 25  # packets the bucket holds
+    allow: str | None = None  # the only sender accepted ("HOST" or "HOST:PORT"); default the first one heard
+    record_hz: float = 100.0  # rows per second of the recorded time series
+    end_time: float = 30.0  # s after the end at most, waiting for a verified park
+
+    def check(self) -> None:
+        """Raise :class:`LiveError` naming the first bad setting."""
+        if self.protocol not in PROTOCOLS:
+            raise LiveError(f"--protocol: expected one of {', '.join(PROTOCOLS)}, got {self.protocol!r}")
+        for name in ("stream_timeout", "max_jump_force", "max_angular_acceleration", "max_force", "max_rate"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise LiveError(f"--{name.replace('_', '-')}: must be a positive number, got {value}")
+        for name in ("washout_time", "resume_ramp", "end_time"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise LiveError(f"--{name.replace('_', '-')}: must be a number >= 0, got {value}")
+        if not (math.isfinite(self.max_packet_rate) and self.max_packet_rate > 0) or self.burst < 1:
+            raise LiveError("--max-packet-rate and its burst must be positive")
+        if not (math.isfinite(self.record_hz) and self.record_hz > 0):
+            raise LiveError(f"--record-hz: must be a positive number, got {self.record_hz}")
+
+
+# -- packets -------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Sample:
+    """One packet's motion at the pilot: specific force (m/s², body axes, z down) and body rates (rad/s)."""
+
+    f: tuple[float, float, float]
+    omega: tuple[float, float, float]
+    order: float | None = None  # the sender's own time or counter, when the protocol has one
+
+
+class Rejected(Exception):
+    """A packet that is not a sample: ``verdict`` names why (one of ``VERDICTS``)."""
+
+    def __init__(self, verdict: str, detail: str = ""):
+        super().__init__(detail or verdict)
+        self.verdict = verdict
+
+
+def body_rates(phi: float, theta: float, phidot: float, thetadot: float, psidot: float) -> tuple[float, float, float]:
+    """Body rates p, q, r from the Euler angles' rates (FlightGear sends φ̇, θ̇, ψ̇)."""
+    sp, cp, st, ct = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta)
+    return (phidot - psidot * st, thetadot * cp + psidot * sp * ct, -thetadot * sp + psidot * cp * ct)
+
+
+def parse_flightgear(data: bytes) -> Sample:
+    """FlightGear's native FDM packet, versions 24 (408 bytes) and 25 (552 bytes), big-endian.
+
+    ``A_{X,Y,Z}_pilot`` (ft/s², body axes: the specific force at the pilot) and the Euler
+    rates, turned into body rates with the packet's roll and pitch; ``cur_time`` orders packets.
+    """
+    version = FG_SIZES.get(len(data))
+    if version is None:
+        raise Rejected("size", f"{len(data)} bytes, not 408 (v24) or 552 (v25)")
+    (sent,) = struct.unpack_from(">I", data, 0)
+    if sent != version:
+        raise Rejected("version", f"version {sent} in a packet of {len(data)} bytes")
+    phi, theta = struct.unpack_from(">2f", data, 36)
+    phidot, thetadot, psidot = struct.unpack_from(">3f", data, 56)
+    ax, ay, az = struct.unpack_from(">3f", data, 100)
+    cur_time, warp = struct.unpack_from(">Ii", data, FG_CUR_TIME[version])
+    values = (phi, theta, phidot, thetadot, psidot, ax, ay, az)
+    if not all(math.isfinite(v) for v in values):
+        raise Rejected("non_finite")
+    return Sample((ax * FEET, ay * FEET, az * FEET), body_rates(phi, theta, phidot, thetadot, psidot), cur_time + warp)
+
+
+def parse_xplane(data: bytes) -> Sample:
+    """X-Plane's UDP ``DATA`` packet: ``DATA`` + 1 byte, then 36-byte records, little-endian.
+
+    Rows 4 (g-loads normal, axial, side at items 4-6), 16 (angular velocities Q, P, R, rad/s)
+    and 17 (pitch, roll: only checked to be present in no row needed) are read; 4 and 16 must
+    be there. The specific force is f = g₀ (axial, side, −normal).
+    """
+    if len(data) < 5 + XPLANE_RECORD or (len(data) - 5) % XPLANE_RECORD != 0:
+        raise Rejected("size", f"{len(data)} bytes: not 5 + 36 n")
+    if data[:4] != b"DATA":
+        raise Rejected("format", "no DATA header")
+    rows = {}
+    for offset in range(5, len(data), XPLANE_RECORD):
+        index, *values = struct.unpack_from("<i8f", data, offset)
+        rows[index] = values
+    g_load, rates = rows.get(XPLANE_GROUPS["g_load"]), rows.get(XPLANE_GROUPS["angular_velocities"])
+    if g_load is None or rates is None:
+        raise Rejected("format", "rows 4 (g-load) and 16 (angular velocities) are needed")
+    values = [g_load[4], g_load[5], g_load[6], rates[0], rates[1], rates[2]]
+    if not all(math.isfinite(v) for v in values):
+        raise Rejected("non_finite")
+    normal, axial, side, q, p, r = values
+    return Sample((G0 * axial, G0 * side, -G0 * normal), (p, q, r))
+
+
+def parse_line(data: bytes) -> Sample:
+    """One JSON object ``{"t":..,"fx":..,...,"r":..}`` or CSV line ``t,fx,fy,fz,p,q,r`` (SI units)."""
+    try:
+        text = data.decode("utf-8").strip()
+    except UnicodeDecodeError:
+        raise Rejected("format", "not UTF-8") from None
+    if text.startswith("{"):
+        try:
+            record = json.loads(text)
+            values = [float(record[name]) for name in LINE_FIELDS]
+            order = float(record["t"]) if "t" in record else None
+        except (json.JSONDecodeError, KeyError, TypeError, ValueError) as error:
+            raise Rejected("format", f"JSON: {error}") from None
+    else:
+        parts = text.split(",")
+        if len(parts) != 1 + len(LINE_FIELDS):
+            raise Rejected("format", f"{len(parts)} CSV fields, expected t,fx,fy,fz,p,q,r")
+        try:
+            numbers = [float(part) for part in parts]
+        except ValueError:
+            raise Rejected("format", "a CSV field is not a number") from None
+        order, values = numbers[0], numbers[1:]
+    if not all(math.isfinite(v) for v in values) or (order is not None and not math.isfinite(order)):
+        raise Rejected("non_finite")
+    return Sample((values[0], values[1], values[2]), (values[3], values[4], values[5]), order)
+
+
+PARSERS: dict[str, Callable[[bytes], Sample]] = {
+    "flightgear": parse_flightgear,
+    "xplane": parse_xplane,
+    "line": parse_line,
+}
+
+
+def _address(host: str, port: int) -> str:
+    return f"{host}:{port}"
+
+
+class Judge:
+    """The stream's checks, in arrival order: a pure function of (arrival time, sender, bytes) and its past.
+
+    ``motionbase live`` and ``motionbase replay`` both judge every packet with it, so a replay
+    reaches the same verdicts from the recording.
+    """
+
+    def __init__(self, settings: Settings):
+        self.settings = settings
+        self.parse = PARSERS[settings.protocol]
+        self.sender: str | None = settings.allow
+        self.tokens = float(settings.burst)
+        self.last_arrival: float | None = None
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the last accepted sample (after a stream loss the next one is judged afresh)."""
+        self.last: Sample | None = None
+        self.last_time = 0.0
+        self.last_bytes = b""
+
+    def _from_sender(self, sender: str) -> bool:
+        if self.sender is None:
+            self.sender = sender  # the first sender heard is the simulator
+        if ":" in self.sender:
+            return sender == self.sender
+        return sender.rsplit(":", 1)[0] == self.sender
+
+    def judge(self, arrival: float, sender: str, data: bytes) -> tuple[str, Sample | None]:
+        """The verdict on one packet, and its sample when the verdict is ``ok`` (or ``duplicate``)."""
+        s = self.settings
+        if not self._from_sender(sender):
+            return "foreign", None
+        if self.last_arrival is not None:  # the token bucket
+            self.tokens = min(float(s.burst), self.tokens + (arrival - self.last_arrival) * s.max_packet_rate)
+        self.last_arrival = arrival
+        if self.tokens < 1.0:
+            return "rate_limited", None
+        self.tokens -= 1.0
+        try:
+            sample = self.parse(data)
+        except Rejected as rejected:
+            return rejected.verdict, None
+        if math.hypot(*sample.f) > s.max_force or math.hypot(*sample.omega) > s.max_rate:
+            return "range", None
+        last = self.last
+        if last is not None:
+            if data == self.last_bytes:
+                return "duplicate", sample
+            if sample.order is not None and last.order is not None and sample.order < last.order:
+                return "out_of_order", None
+            dt = max(arrival - self.last_time, 1.0 / s.max_packet_rate)
+            jump = math.dist(sample.f, last.f)
+            spin = math.dist(sample.omega, last.omega) / dt
+            if jump > s.max_jump_force or spin > s.max_angular_acceleration:
+                return "jump", None
+        self.last, self.last_time, self.last_bytes = sample, arrival, data
+        return "ok", sample
+
+
+# -- the runner ----------------------------------------------------------------------------------
+
+
+def runner_config(params: Params, settings: Settings) -> dict[str, Any]:
+    """The C runner's configuration: the loop, the plant at rest at neutral, the washout's propagators."""
+    from motionbase import _kernels, cueing
+    from motionbase.platform import Plant
+    from motionbase.simulate import FAULTS
+
+    washout = cueing.Washout.from_params(params)
+    rate, grid = params.control.rate_hz, params.cueing.rate_hz
+    every = int(round(rate / grid))
+    h = 1.0 / grid
+    phi, f1, f2 = cueing._hold_propagators(washout.A, washout.B, h)
+    blocks = [cueing._hold_propagators(washout.A, washout.B, j / rate) for j in range(every)]
+    w = params.workspace
+    usable = 1.0 - params.cueing.margin
+    p = params.vector(_kernels.PARAM_LAYOUT)
+    decimate = max(1, int(round(rate / settings.record_hz)))
+
+    def flat(a: Any) -> bytes:
+        return np.ascontiguousarray(a, dtype=np.float64).tobytes()
+
+    return {
+        "p": flat(p),
+        "plant_p": flat(p),
+        "plant_state": flat(Plant(params).equilibrium(np.zeros(3))),
+        "substeps": int(params.simulation.substeps),
+        "controller": 0,  # computed torque in operational space (the paper's)
+        "use_filter": 1,
+        "stop_mask": int(FAULTS),
+        "hold_after_stop": int(params.safety.after_stop == "hold"),
+        "n": int(washout.A.shape[0]),
+        "every": every,
+        "phi": flat(phi),
+        "f1": flat(f1),
+        "f2": flat(f2),
+        "phi_j": flat(np.stack([b[0] for b in blocks])),
+        "f1_j": flat(np.stack([b[1] for b in blocks])),
+        "f2_j": flat(np.stack([b[2] for b in blocks])),
+        "outputs": flat(np.vstack([washout.C, washout.C @ washout.A, washout.C @ washout.A @ washout.A])),
+        "low": flat(usable * np.array([w.heave[0], w.roll[0], w.pitch[0]])),
+        "high": flat(usable * np.array([w.heave[1], w.roll[1], w.pitch[1]])),
+        "scalars": flat([h, params.cueing.soft_knee]),
+        "washout_periods": int(round(settings.washout_time * rate)),
+        "ramp_periods": int(round(settings.resume_ramp * rate)),
+        "end_periods": int(round(settings.end_time * rate)),
+        "decimate": decimate,
+    }
+
+
+def make_runner(params: Params, settings: Settings) -> Any:
+    """A ``motionbase._live.Runner`` for this platform and these settings."""
+    from motionbase import _live
+
+    return _live.Runner(runner_config(params, settings))
+
+
+def _rows(data: bytes) -> np.ndarray:
+    from motionbase import _live
+
+    return np.frombuffer(data, dtype=np.float64).reshape(-1, _live.ROW_WIDTH)
+
+
+# -- the recording -------------------------------------------------------------------------------
+
+
+class Recorder:
+    """Writes a session's folder while it runs, in constant memory.
+
+    ``packets.jsonl``: one line per packet (arrival time s since period 0, sender, verdict, the
+    period at which it applied, raw bytes in hex) and per event (loss, end); ``trace.f64``: the
+    runner's rows as float64, exact; ``timeseries.csv``: the rows for ``motionbase view``;
+    ``params.toml``, ``live.json`` (the settings) at once and ``summary.json`` at the end.
+    """
+
+    def __init__(self, out: Path, params: Params, settings: Settings, record_packets: bool = True):
+        self.out = out
+        out.mkdir(parents=True, exist_ok=True)
+        self.rate = params.control.rate_hz
+        self.lmin, self.lmax = params.geometry.leg_length_min, params.geometry.leg_length_max
+        _write_atomic(out / "params.toml", params.to_toml())
+        _write_atomic(out / "live.json", json.dumps(dataclasses.asdict(settings), indent=2) + "\n")
+        self.packets: IO[str] | None = open(out / "packets.jsonl", "w", encoding="utf-8") if record_packets else None
+        self.trace = open(out / "trace.f64", "wb")
+        self.csv = open(out / "timeseries.csv", "w", encoding="utf-8")
+        self.csv.write(TRACE_COLUMNS + "\n")
+        self.events = _Events(self.rate)
+        self.peak = np.zeros(3)
+        self.low = np.full(3, np.inf)
+        self.high = np.full(3, -np.inf)
+        self.finite = True
+        self.last: np.ndarray | None = None
+        self.rows = 0
+
+    def write_rows(self, rows: np.ndarray) -> None:
+        """Append trace rows."""
+        if len(rows) == 0:
+            return
+        self.trace.write(rows.tobytes())
+        t = rows[:, 0] / self.rate
+        state = rows[:, 22:31]
+        table = np.column_stack(
+            [t, state[:, :3], rows[:, 13:16], rows[:, 34:37], rows[:, 37:40], state[:, 6:9], rows[:, 31:34]]
+            + [rows[:, 1], rows[:, 4:13], rows[:, 3], rows[:, 2].astype(np.int64) & 1]
+        )
+        np.savetxt(self.csv, table, delimiter=",", fmt="%.10g")
+        self.finite &= bool(np.all(np.isfinite(rows)))
+        self.low = np.minimum(self.low, state[:, :3].min(axis=0))
+        self.high = np.maximum(self.high, state[:, :3].max(axis=0))
+        self.events.add(rows[:, 0], rows[:, 1].astype(np.int64))
+        self.last = rows[-1]
+        self.rows += len(rows)
+
+    def write_packet(self, record: dict[str, Any]) -> None:
+        """Append one packet's or event's line."""
+        if self.packets is not None:
+            self.packets.write(json.dumps(record, separators=(",", ":")) + "\n")
+
+    def legs_use(self) -> float:
+        """The largest share of a leg's stroke in use at the last row, from its middle (0 to 1)."""
+        if self.last is None:
+            return 0.0
+        middle, half = (self.lmin + self.lmax) / 2, (self.lmax - self.lmin) / 2
+        return float(np.max(np.abs(self.last[34:37] - middle)) / half)
+
+    def close(self, summary: dict[str, Any]) -> None:
+        """Close the streams and write ``summary.json``."""
+        for stream in (self.packets, self.trace, self.csv):
+            if stream is not None:
+                stream.close()
+        _write_atomic(self.out / "summary.json", json.dumps(summary, indent=2, default=_plain) + "\n")
+
+
+class _Events:
+    """Per status bit: the first time it was set, and for how many recorded rows (``summary.json``'s ``events``)."""
+
+    def __init__(self, rate: float):
+        from motionbase.simulate import STATUS_BITS
+
+        self.rate = rate
+        self.bits = dict(STATUS_BITS)
+        self.first: dict[str, float] = {}
+        self.count: dict[str, int] = {}
+        self.step = 0.0
+
+    def add(self, periods: np.ndarray, status: np.ndarray) -> None:
+        if len(periods) > 1:
+            self.step = float(periods[1] - periods[0]) / self.rate
+        for name, bit in self.bits.items():
+            hit = (status & bit) != 0
+            if hit.any():
+                self.first.setdefault(name, float(periods[np.argmax(hit)] / self.rate))
+                self.count[name] = self.count.get(name, 0) + int(hit.sum())
+
+    def summary(self) -> dict[str, dict[str, float]]:
+        return {
+            name: {"first": self.first[name], "periods": self.count[name], "time": self.count[name] * self.step}
+            for name in self.first
+        }
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    raise TypeError(f"not JSON: {type(value).__name__}")
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    partial = path.with_name(f".{path.name}.partial")
+    partial.write_text(text, encoding="utf-8")
+    os.replace(partial, path)
+
+
+def deadline_summary(stats: dict[str, Any]) -> dict[str, Any]:
+    """The deadline statistics of a real-time run (s), without the histograms."""
+    period = stats["period_s"]
+    return {
+        "periods": stats["periods"],
+        "late_periods": stats["late"],
+        "period": period,
+        "worst_lateness": stats["worst_lateness"],
+        "p999_lateness": stats["p999_lateness"],
+        "median_lateness": stats["p50_lateness"],
+        "mean_compute": stats["mean_compute"],
+        "p999_compute": stats["p999_compute"],
+        "worst_compute": stats["worst_compute"],
+        "headroom": 1.0 - stats["mean_compute"] / period if period > 0 else 0.0,
+        "realtime_policy": bool(stats["realtime_policy"]),
+        "overflow_rows": stats["overflow_rows"],
+    }
+
+
+# -- a live session ------------------------------------------------------------------------------
+
+
+@dataclass
+class Counters:
+    """Packets by verdict, and the stream's events."""
+
+    verdicts: dict[str, int] = dataclasses.field(default_factory=lambda: dict.fromkeys(VERDICTS, 0))
+    losses: list[dict[str, Any]] = dataclasses.field(default_factory=list)
+    resumes: list[dict[str, Any]] = dataclasses.field(default_factory=list)
+
+    @property
+    def received(self) -> int:
+        """Packets received."""
+        return sum(self.verdicts.values())
+
+    @property
+    def dropped(self) -> int:
+        """Packets received and not applied."""
+        return self.received - self.verdicts["ok"]
+
+
+def _parse_address(text: str, option: str) -> tuple[str, int]:
+    host, _, port = text.rpartition(":")
+    try:
+        number = int(port)
+    except ValueError:
+        raise LiveError(f"{option}: expected HOST:PORT, got {text!r}") from None
+    if not host or not 0 <= number < 65536:
+        raise LiveError(f"{option}: expected HOST:PORT, got {text!r}")
+    return host, number
+
+
+class Session:
+    """One live session: the socket, the judge, the runner, the recorder (``run`` drives it).
+
+    Parameters
+    ----------
+    params : Params
+        The platform, with its ``[cueing]`` table.
+    settings : Settings
+        Protocol and stream handling.
+    out : Path
+        The session's folder.
+    listen : str
+        ``HOST:PORT`` to bind (``127.0.0.1:5500`` by default; port 0 picks a free one).
+    duration : float, optional
+        Seconds of the session before it parks and ends (default: until Ctrl-C).
+    status : file, optional
+        Where the status line goes once a second (default: none).
+    """
+
+    def __init__(
+        self,
+        params: Params,
+        settings: Settings,
+        out: Path,
+        listen: str = "127.0.0.1:5500",
+        duration: float | None = None,
+        status: IO[str] | None = None,
+    ):
+        settings.check()
+        self.params, self.settings, self.duration, self.status = params, settings, duration, status
+        host, port = _parse_address(listen, "--listen")
+        self.socket = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            self.socket.bind((host, port))
+        except OSError as error:
+            self.socket.close()
+            raise LiveError(f"--listen {listen}: cannot bind: {error.strerror}") from None
+        self.socket.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
+        self.address = self.socket.getsockname()
+        self.judge = Judge(settings)
+        self.counters = Counters()
+        self.runner = make_runner(params, settings)
+        self.recorder = Recorder(out, params, settings)
+        self.pending: deque[dict[str, Any]] = deque()  # records waiting for their applied period
+        self.waiting: dict[int, dict[str, Any]] = {}
+        self.seq = 0
+        self.streaming = False  # an accepted packet within stream_timeout
+        self.lost = False
+        self.last_alive = 0.0
+        self.ended = False
+        self.t0 = 0.0
+        self._received_now = 0
+
+    def now(self) -> float:
+        """Seconds since period 0's deadline (CLOCK_MONOTONIC, as the runner's)."""
+        return time.monotonic() - self.t0
+
+    def _push(self, kind: int, u: tuple[float, ...], record: dict[str, Any]) -> bool:
+        self.seq += 1
+        record["seq"] = self.seq
+        if not self.runner.push(kind, self.seq, -1, *u):
+            del record["seq"]
+            return False
+        self.waiting[self.seq] = record
+        self.pending.append(record)
+        return True
+
+    def receive(self, data: bytes, sender: tuple[str, int], arrival: float) -> str:
+        """Judge one packet and hand an accepted one to the runner; returns the verdict."""
+        from motionbase import _live
+
+        verdict, sample = self.judge.judge(arrival, _address(*sender), data)
+        record: dict[str, Any] = {"t": arrival, "from": _address(*sender), "verdict": verdict, "hex": data.hex()}
+        if verdict in ("ok", "duplicate"):
+            self.last_alive = arrival
+        if verdict == "ok" and sample is not None:
+            u = self.washout_inputs(sample)
+            if self._push(_live.INPUT, u, record):
+                if self.lost:
+                    self.counters.resumes.append({"t": arrival, "seq": self.seq})
+                self.lost = False
+                self.streaming = True
+            else:
+                verdict = record["verdict"] = "queue_full"
+                self.pending.append(record)
+        else:
+            self.pending.append(record)
+        self.counters.verdicts[verdict] += 1
+        return verdict
+
+    def washout_inputs(self, sample: Sample) -> tuple[float, ...]:
+        """The washout's five inputs for one sample."""
+        if not hasattr(self, "_washout"):
+            from motionbase import cueing
+
+            self._washout = cueing.Washout.from_params(self.params)
+        return washout_inputs(self._washout, sample)
+
+    def check_stream(self, now: float) -> None:
+        """Declare the stream lost after ``stream_timeout`` without an accepted packet."""
+        from motionbase import _live
+
+        if self.streaming and not self.lost and now - self.last_alive > self.settings.stream_timeout:
+            self.lost = True
+            self.judge.reset()
+            record = {"event": "loss", "t": now}
+            self._push(_live.LOSS, (0.0,) * 5, record)
+            self.counters.losses.append({"t": now, "seq": self.seq})
+
+    def end(self, reason: str) -> None:
+        """Park and end the session."""
+        from motionbase import _live
+
+        if not self.ended:
+            self.ended = True
+            self._push(_live.END, (0.0,) * 5, {"event": "end", "t": self.now(), "reason": reason})
+
+    def drain(self) -> None:
+        """Move the runner's rows to disk, and packet records whose period is known."""
+        rows, applied = self.runner.drain()
+        self.recorder.write_rows(_rows(rows))
+        for seq, period in np.frombuffer(applied, dtype=np.int64).reshape(-1, 2):
+            record = self.waiting.pop(int(seq), None)
+            if record is not None:
+                record["period"] = int(period)
+        while self.pending and ("seq" not in self.pending[0] or "period" in self.pending[0]):
+            self.recorder.write_packet(self.pending.popleft())
+
+    def status_line(self, now: float, packets: int) -> str:
+        """Packet rate, late periods, status bits, legs' use."""
+        from motionbase.simulate import decode
+
+        stats = self.runner.stats()
+        last = self.recorder.last
+        status = int(last[1]) if last is not None else 0
+        state = "lost" if self.lost else ("streaming" if self.streaming else "waiting")
+        return (
+            f"t {now:7.1f} s  {packets:4d} pkt/s  {state:9s}  late {stats['late']}/{stats['periods']}  "
+            f"legs {100 * self.recorder.legs_use():3.0f} %  [{' '.join(decode(status)) or 'ok'}]"
+        )
+
+    def run(self, stop: Callable[[], bool] | None = None) -> dict[str, Any]:
+        """Run until ``duration``, Ctrl-C or ``stop()``; park; write the summary and return it."""
+        self.runner.start()
+        while self.runner.start_ns == 0:
+            time.sleep(0.0005)
+        self.t0 = self.runner.start_ns * 1e-9
+        self.socket.settimeout(0.005)
+        next_status, packets_this_second, interrupted = 1.0, 0, False
+        try:
+            while not self.runner.done:
+                try:
+                    self._receive_some()
+                    now = self.now()
+                    packets_this_second += self._received_now
+                    self.check_stream(now)
+                    if not self.ended and (
+                        (self.duration is not None and now >= self.duration) or (stop is not None and stop())
+                    ):
+                        self.end("duration" if self.duration is not None and now >= self.duration else "stopped")
+                    self.drain()
+                    if now >= next_status:
+                        if self.status is not None:
+                            print(self.status_line(now, packets_this_second), file=self.status, flush=True)
+                        next_status += 1.0
+                        packets_this_second = 0
+                except KeyboardInterrupt:
+                    if interrupted:
+                        raise
+                    interrupted = True
+                    self.end("interrupted")  # park first; a second Ctrl-C stops at once
+        finally:
+            self.runner.stop()
+            self.socket.close()
+            self.drain()
+            while self.pending:  # records whose event the runner never reached
+                self.recorder.write_packet(self.pending.popleft())
+            summary = self.summary()
+            self.recorder.close(summary)
+        return summary
+
+    def _receive_some(self) -> None:
+        """Read what the socket holds (at most a few hundred datagrams per call)."""
+        self._received_now = 0
+        for _ in range(512):
+            try:
+                data, sender = self.socket.recvfrom(MAX_DATAGRAM + 1)
+            except TimeoutError:
+                return
+            except BlockingIOError:
+                return
+            self.receive(data, sender[:2], self.now())
+            self._received_now += 1
+            self.socket.settimeout(0.0)
+        self.socket.settimeout(0.005)
+
+    def summary(self) -> dict[str, Any]:
+        """The session's summary (``summary.json``)."""
+        stats = self.runner.stats()
+        rec = self.recorder
+        w = self.params.workspace
+        inside = bool(
+            rec.low[0] >= w.heave[0]
+            and rec.high[0] <= w.heave[1]
+            and rec.low[1] >= w.roll[0]
+            and rec.high[1] <= w.roll[1]
+            and rec.low[2] >= w.pitch[0]
+            and rec.high[2] <= w.pitch[1]
+        )
+        from motionbase._kernels import MODES
+
+        c = self.counters
+        return {
+            "scenario": f"live {self.settings.protocol}",
+            "controller": "computed-torque (operational space)",
+            "listen": _address(*self.address[:2]),
+            "periods": int(self.runner.period),
+            "duration": self.runner.period / self.params.control.rate_hz,
+            "deadlines": deadline_summary(stats),
+            "packets": {
+                "received": c.received,
+                "applied": c.verdicts["ok"],
+                "dropped": c.dropped,
+                "out_of_order": c.verdicts["out_of_order"],
+                "duplicated": c.verdicts["duplicate"],
+                "by_verdict": c.verdicts,
+            },
+            "stream": {"losses": c.losses, "resumes": c.resumes},
+            "final_mode": MODES[self.runner.mode],
+            "parked": MODES[self.runner.mode] == "parked",
+            "failed": bool(self.runner.failed),
+            "finite": rec.finite,
+            "inside_workspace": inside,
+            "pose_range": {"low": rec.low.tolist(), "high": rec.high.tolist()},
+            "events": rec.events.summary(),
+            "rows": rec.rows,
+        }
+
+
+def washout_inputs(washout: Any, sample: Sample) -> tuple[float, ...]:
+    """The washout's five channel inputs for one sample (:meth:`motionbase.cueing.Washout.inputs`)."""
+    u = washout.inputs(np.array([sample.f]), np.array([sample.omega]))[0]
+    return tuple(float(v) for v in u)
+
+
+# -- replay --------------------------------------------------------------------------------------
+
+
+def read_packets(path: Path) -> Iterator[dict[str, Any]]:
+    """The records of a ``packets.jsonl``, one at a time."""
+    try:
+        handle = open(path, encoding="utf-8")
+    except OSError as error:
+        raise LiveError(f"{path}: cannot read: {error.strerror}") from None
+    with handle:
+        for number, line in enumerate(handle, 1):
+            try:
+                record = json.loads(line)
+            except json.JSONDecodeError as error:
+                raise LiveError(f"{path}: line {number}: not JSON: {error}") from None
+            if not isinstance(record, dict):
+                raise LiveError(f"{path}: line {number}: expected a JSON object")
+            yield record
+
+
+def read_session(folder: Path) -> tuple[Params, Settings, dict[str, Any]]:
+    """A recorded session's parameters, settings and summary."""
+    if not folder.is_dir():
+        raise LiveError(f"{folder}: not a live session folder (no such directory)")
+    for name in ("params.toml", "live.json", "packets.jsonl", "summary.json"):
+        if not (folder / name).is_file():
+            raise LiveError(f"{folder / name}: missing (not a finished live session)")
+    params = Params.from_toml(folder / "params.toml")
+    try:
+        raw = json.loads((folder / "live.json").read_text(encoding="utf-8"))
+        settings = Settings(**raw)
+        summary = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, TypeError) as error:
+        raise LiveError(f"{folder}: live.json or summary.json: {error}") from None
+    return params, settings, summary
+
+
+def replay(folder: Path, out: Path) -> dict[str, Any]:
+    """Re-run a recorded session in virtual time from its packets and their applied periods.
+
+    Every packet is judged again (the verdicts must agree with the recording), accepted ones
+    become the same inputs, and the runner applies them, and the loss and end events, at the
+    periods recorded. Writes the replay's ``trace.f64``, ``timeseries.csv``, ``summary.json``
+    and ``params.toml`` into ``out`` and compares the trace with the session's, bit for bit.
+    """
+    from motionbase import _live, cueing
+
+    params, settings, recorded = read_session(folder)
+    washout = cueing.Washout.from_params(params)
+    runner = make_runner(params, settings)
+    judge = Judge(settings)
+    recorder = Recorder(out, params, settings, record_packets=False)
+    disagreements = 0
+    kinds = {"loss": _live.LOSS, "end": _live.END}
+    chunk = (1 << 15) * runner_config(params, settings)["decimate"]
+
+    def run_to(period: int) -> None:
+        while runner.period < period and not runner.done:
+            runner.run_until(min(period, runner.period + chunk))
+            recorder.write_rows(_rows(runner.drain()[0]))
+
+    for record in read_packets(folder / "packets.jsonl"):
+        if "event" in record:
+            if record["event"] == "loss":
+                judge.reset()
+            if record["event"] in kinds and "period" in record:
+                run_to(int(record["period"]))
+                runner.push(kinds[record["event"]], int(record["seq"]), int(record["period"]), *(0.0,) * 5)
+            continue
+        try:
+            data = bytes.fromhex(record["hex"])
+            verdict, sample = judge.judge(float(record["t"]), str(record["from"]), data)
+        except (KeyError, ValueError, TypeError) as error:
+            raise LiveError(f"{folder / 'packets.jsonl'}: a packet record without t, from or hex: {error}") from None
+        expected = record.get("verdict")
+        if expected == "queue_full" and verdict == "ok":
+            continue  # never applied live
+        if verdict != expected:
+            disagreements += 1
+        if verdict == "ok" and sample is not None and "period" in record:
+            run_to(int(record["period"]))
+            runner.push(_live.INPUT, int(record["seq"]), int(record["period"]), *washout_inputs(washout, sample))
+    run_to(int(recorded["periods"]))
+    recorder.write_rows(_rows(runner.drain()[0]))
+    recorder.trace.flush()
+    same = _same_bytes(folder / "trace.f64", out / "trace.f64")
+    summary = {
+        "replay_of": str(folder),
+        "periods": int(runner.period),
+        "rows": recorder.rows,
+        "verdict_disagreements": disagreements,
+        "bit_identical": same,
+        "events": recorder.events.summary(),
+        "finite": recorder.finite,
+    }
+    recorder.close(summary)
+    return summary
+
+
+def _same_bytes(a: Path, b: Path) -> bool:
+    with open(a, "rb") as left, open(b, "rb") as right:
+        while True:
+            x, y = left.read(1 << 20), right.read(1 << 20)
+            if x != y:
+                return False
+            if not x:
+                return True
+
+
+def offline_command(folder: Path) -> tuple[np.ndarray, np.ndarray]:
+    """The cue of a session's packets offline: (periods, command rows (N, 9)) at the recorded rows.
+
+    The packets' inputs are held on the cueing grid from the grid point after the one their
+    applied period reaches (as the runner does), ramped at the start, and filtered by
+    :meth:`motionbase.cueing.Washout.run_inputs`: the same washout as ``motionbase cue``.
+    Covers the rows before the first stream loss or the end.
+    """
+    from motionbase import cueing
+
+    params, settings, _ = read_session(folder)
+    washout = cueing.Washout.from_params(params)
+    rate = params.control.rate_hz
+    every = int(round(rate / params.cueing.rate_hz))
+    ramp_periods = int(round(settings.resume_ramp * rate))
+    judge = Judge(settings)
+    changes: list[tuple[int, tuple[float, ...]]] = []
+    stop = None
+    for record in read_packets(folder / "packets.jsonl"):
+        if "event" in record:
+            stop = int(record["period"])
+            break
+        verdict, sample = judge.judge(float(record["t"]), str(record["from"]), bytes.fromhex(record["hex"]))
+        if verdict == "ok" and sample is not None and "period" in record:
+            changes.append((int(record["period"]), washout_inputs(washout, sample)))
+    trace = np.fromfile(folder / "trace.f64", dtype=np.float64)
+    from motionbase import _live
+
+    rows = trace.reshape(-1, _live.ROW_WIDTH)
+    periods = rows[:, 0].astype(np.int64)
+    if stop is not None:
+        periods = periods[periods < stop]
+    last_grid = int(periods[-1] // every) + 1
+    u = np.zeros((last_grid + 1, 5))
+    latest = np.zeros(5)
+    k = 0
+    for g in range(1, last_grid + 1):
+        at = (g - 1) * every  # the input of grid point g is taken at the grid point before
+        while k < len(changes) and changes[k][0] <= at:
+            latest = np.array(changes[k][1])
+            k += 1
+        s = min(max((g * every) / ramp_periods, 0.0), 1.0) if ramp_periods > 0 else 1.0
+        u[g] = s * s * (3 - 2 * s) * latest
+    command = washout.run_inputs(u, "offline cue")
+    return periods, command.command(periods / rate)
+
+
+# -- the command line ----------------------------------------------------------------------------
+
+
+def add_parser(sub: Any, platform_arguments: Callable[[argparse.ArgumentParser], None], positive: Any) -> None:
+    """Register ``motionbase live`` and ``motionbase replay`` on the subcommands ``sub``."""
+    d = Settings()
+    live = sub.add_parser("live", help="drive the platform in real time from a flight simulator's UDP stream")
+    platform_arguments(live)
+    live.set_defaults(preset="realistic")
+    live.add_argument("--listen", default="127.0.0.1:5500", metavar="HOST:PORT", help="UDP address to bind")
+    live.add_argument("--protocol", default=d.protocol, choices=PROTOCOLS, help="packet format (default flightgear)")
+    live.add_argument("--out", type=Path, required=True, help="output folder")
+    live.add_argument("--duration", type=positive, help="s before the session parks and ends (default: Ctrl-C)")
+    live.add_argument("--allow", metavar="HOST[:PORT]", help="the only sender accepted (default: the first heard)")
+    live.add_argument("--stream-timeout", type=positive, default=d.stream_timeout, help="s without packets: lost (1)")
+    live.add_argument("--washout-time", type=float, default=d.washout_time, help="s washing out before parking (1)")
+    live.add_argument("--resume-ramp", type=float, default=d.resume_ramp, help="s of the ramp on (re)start (2)")
+    live.add_argument(
+        "--max-jump-g", type=positive, default=d.max_jump_force / G0, help="largest specific-force change, g (3)"
+    )
+    live.add_argument(
+        "--max-angular-acceleration",
+        type=positive,
+        default=math.degrees(d.max_angular_acceleration),
+        help="largest angular acceleration between packets, deg/s² (4000)",
+    )
+    live.add_argument(
+        "--max-packet-rate", type=positive, default=d.max_packet_rate, help="packets/s accepted at most (250)"
+    )
+    live.add_argument("--record-hz", type=positive, default=d.record_hz, help="rows/s of the time series (100)")
+    live.add_argument("--quiet", action="store_true", help="no status line")
+    live.set_defaults(run=run_live)
+    rep = sub.add_parser("replay", help="re-run a recorded live session offline, bit for bit")
+    rep.add_argument("folder", type=Path, metavar="DIR", help="the live session's folder")
+    rep.add_argument("--out", type=Path, help="output folder (default DIR/replay)")
+    rep.set_defaults(run=run_replay)
+
+
+def run_live(args: argparse.Namespace) -> int:
+    """``motionbase live``: run a session, print its summary."""
+    from motionbase.cli import EXIT_UNVERIFIED, _params
+
+    params = _params(args)
+    settings = Settings(
+        protocol=args.protocol,
+        stream_timeout=args.stream_timeout,
+        washout_time=args.washout_time,
+        resume_ramp=args.resume_ramp,
+        max_jump_force=args.max_jump_g * G0,
+        max_angular_acceleration=math.radians(args.max_angular_acceleration),
+        max_packet_rate=args.max_packet_rate,
+        allow=args.allow,
+        record_hz=args.record_hz,
+    )
+    session = Session(params, settings, args.out, args.listen, args.duration, None if args.quiet else sys.stderr)
+    print(f"listening on {_address(*session.address[:2])} ({settings.protocol}); Ctrl-C parks and ends")
+    previous = signal.getsignal(signal.SIGTERM)
+    signal.signal(signal.SIGTERM, signal.default_int_handler)  # a kill parks too
+    try:
+        summary = session.run()
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    print(format_summary(summary))
+    return 0 if summary["parked"] else EXIT_UNVERIFIED
+
+
+def run_replay(args: argparse.Namespace) -> int:
+    """``motionbase replay``: re-run a session, report whether it is bit-identical."""
+    out = args.out if args.out is not None else args.folder / "replay"
+    summary = replay(args.folder, out)
+    print(
+        f"replayed {summary['periods']} periods, {summary['rows']} rows: "
+        f"{'bit-identical' if summary['bit_identical'] else 'DIFFERENT'} to {args.folder / 'trace.f64'}; "
+        f"verdicts that differ: {summary['verdict_disagreements']}; wrote {out}"
+    )
+    return 0 if summary["bit_identical"] and summary["verdict_disagreements"] == 0 else 1
+
+
+def format_summary(summary: dict[str, Any]) -> str:
+    """A few lines of a session's summary."""
+    d, p = summary["deadlines"], summary["packets"]
+    return "\n".join(
+        [
+            f"{d['periods']} periods of {1e6 * d['period']:.0f} us: {d['late_periods']} late, lateness worst "
+            f"{1e6 * d['worst_lateness']:.0f} us, 99.9 % {1e6 * d['p999_lateness']:.0f} us; compute mean "
+            f"{1e6 * d['mean_compute']:.1f} us (headroom {100 * d['headroom']:.0f} %)",
+            f"packets: {p['received']} received, {p['applied']} applied, {p['dropped']} dropped "
+            f"({p['out_of_order']} out of order, {p['duplicated']} duplicated)",
+            f"stream losses {len(summary['stream']['losses'])}, resumes {len(summary['stream']['resumes'])}; "
+            f"ended {summary['final_mode']}, inside the workspace: {summary['inside_workspace']}",
+        ]
+    )
