@@ -348,3 +348,19 @@ def test_a_cued_flight_is_a_scenario(tmp_path):
     bad = write(tmp_path / "bad.toml", '[scenario]\nflight = "nowhere.csv"\n')
     with pytest.raises(sw.SweepError, match=r"scenario\.flight: .*nowhere\.csv"):
         sw.load(bad)
+
+
+def test_a_two_dimensional_grid_is_drawn_as_heat_maps(tmp_path):
+    sweep = sw.from_dict(
+        {
+            "sweep": {"metrics": ["z.peak_error_after_0.1s"]},
+            "scenario": {"duration": SHORT, "start": "on-trajectory"},
+            "grid": {"control.filter_hz": {"start": 50, "stop": 400, "num": 3, "spacing": "log"}},
+            "plant": {"grid": {"payload.mass": {"values": [0.9, 1.1], "mode": "relative"}}},
+        }
+    )
+    frame, _, written = sw.run_into(sweep, tmp_path, progress=False)
+    assert tmp_path / "sweep.png" in written and (tmp_path / "sweep.png").stat().st_size > 0
+    # the heat map's cells are the runs: filter down the rows, mass across
+    cells = frame.pivot(index="control.filter_hz", columns="plant.payload.mass", values="z.peak_error_after_0.1s")
+    assert cells.shape == (3, 2) and np.isfinite(cells.to_numpy()).all()
