@@ -92,8 +92,9 @@ static int all_finite(const double *v, npy_intp n) {
     return 1;
 }
 
-/* A C-contiguous float64 view of `obj`, converting lists and other real dtypes; NULL with a
- * TypeError naming the argument when it cannot be read as real numbers. */
+/* A C-contiguous native-endian float64 view of `obj`, converting lists, other byte orders and
+ * other real dtypes exactly; NULL with a TypeError naming the argument when it cannot be read as
+ * real numbers, or not without loss (float128). */
 static PyArrayObject *as_float64(PyObject *obj, const char *kernel, const char *arg) {
     if (obj == Py_None) {
         PyErr_Format(PyExc_TypeError, "%s: %s must be an array of real numbers, got None", kernel, arg);
@@ -101,7 +102,9 @@ static PyArrayObject *as_float64(PyObject *obj, const char *kernel, const char *
     }
     PyArrayObject *a = (PyArrayObject *)obj;
     if (PyArray_Check(obj)) {
-        if (PyArray_TYPE(a) == NPY_DOUBLE && PyArray_IS_C_CONTIGUOUS(a) && PyArray_ISALIGNED(a)) {
+        /* a big-endian '>f8' is NPY_DOUBLE too: read as it lies in memory it would be garbage */
+        if (PyArray_TYPE(a) == NPY_DOUBLE && PyArray_ISNOTSWAPPED(a) && PyArray_IS_C_CONTIGUOUS(a) &&
+            PyArray_ISALIGNED(a)) {
             Py_INCREF(obj);
             return a;
         }
@@ -120,6 +123,17 @@ static PyArrayObject *as_float64(PyObject *obj, const char *kernel, const char *
     }
     if (PyArray_ISCOMPLEX(a)) {
         PyErr_Format(PyExc_TypeError, "%s: %s must be real numbers, got complex values", kernel, arg);
+        Py_DECREF(a);
+        return NULL;
+    }
+    PyArray_Descr *native = PyArray_DescrFromType(NPY_DOUBLE);
+    int exact = PyArray_CanCastTypeTo(PyArray_DESCR(a), native, NPY_SAFE_CASTING);
+    Py_DECREF(native);
+    if (!exact) {
+        PyErr_Format(PyExc_TypeError,
+                     "%s: %s must be float64 or a dtype that converts to it exactly, got %R "
+                     "(convert it with .astype(numpy.float64) if the precision may be lost)",
+                     kernel, arg, (PyObject *)PyArray_DESCR(a));
         Py_DECREF(a);
         return NULL;
     }
@@ -154,6 +168,22 @@ static int check_finite(PyArrayObject *a, const char *kernel, const char *arg) {
     return -1;
 }
 
+/* An array the kernels may write doubles into as they lie in memory: a '>f8' one would get garbage. */
+static int writable_float64(PyObject *obj) {
+    if (!PyArray_Check(obj)) return 0;
+    PyArrayObject *a = (PyArrayObject *)obj;
+    return PyArray_TYPE(a) == NPY_DOUBLE && PyArray_ISNOTSWAPPED(a) && PyArray_ISALIGNED(a) &&
+           PyArray_IS_C_CONTIGUOUS(a) && PyArray_ISWRITEABLE(a);
+}
+
+/* Whether two C-contiguous arrays share bytes: an output written while another output or an input
+ * is still read gives wrong numbers without an error. */
+static int overlap(PyArrayObject *a, PyArrayObject *b) {
+    const char *a0 = PyArray_BYTES(a), *b0 = PyArray_BYTES(b);
+    return PyArray_NBYTES(a) > 0 && PyArray_NBYTES(b) > 0 && a0 < b0 + PyArray_NBYTES(b) &&
+           b0 < a0 + PyArray_NBYTES(a);
+}
+
 /* The output array k of a kernel: given in `out` (checked) or newly allocated. */
 static PyArrayObject *output_array(PyObject *given, const kernel_def *kd, casadi_int k, npy_intp batch) {
     npy_intp rows, cols, dims[3];
@@ -168,10 +198,10 @@ static PyArrayObject *output_array(PyObject *given, const kernel_def *kd, casadi
     }
     if (given == NULL || given == Py_None) return (PyArrayObject *)PyArray_SimpleNew(nd, dims, NPY_DOUBLE);
     const char *name = kd->name_out(k);
-    if (!PyArray_Check(given) || PyArray_TYPE((PyArrayObject *)given) != NPY_DOUBLE ||
-        !PyArray_IS_C_CONTIGUOUS((PyArrayObject *)given) || !PyArray_ISWRITEABLE((PyArrayObject *)given)) {
-        PyErr_Format(PyExc_TypeError, "%s: out (%s) must be a writeable C-contiguous float64 array", kd->name,
-                     name);
+    if (!writable_float64(given)) {
+        PyErr_Format(PyExc_TypeError,
+                     "%s: out (%s) must be a writeable, aligned, C-contiguous float64 array in native byte order",
+                     kd->name, name);
         return NULL;
     }
     PyArrayObject *a = (PyArrayObject *)given;
@@ -239,6 +269,18 @@ static PyObject *call_kernel(ModelObject *self, int k, PyObject *const *args, Py
         out_size[j] = rows * cols;
         PyObject *given = (out == NULL || out == Py_None) ? NULL : (n_out > 1 ? PyTuple_GET_ITEM(out, j) : out);
         if ((res[j] = output_array(given, kd, j, batch)) == NULL) goto done;
+        for (casadi_int m = 0; m < j; ++m)
+            if (overlap(res[j], res[m])) {
+                PyErr_Format(PyExc_ValueError, "%s: out (%s) shares memory with out (%s): give each its own array",
+                             kd->name, kd->name_out(j), kd->name_out(m));
+                goto done;
+            }
+        for (casadi_int i = 0; i < n_in; ++i)
+            if (overlap(res[j], in[i])) {
+                PyErr_Format(PyExc_ValueError, "%s: out (%s) shares memory with the input %s", kd->name,
+                             kd->name_out(j), kd->name_in(i));
+                goto done;
+            }
     }
 
     const npy_intp rows = batch < 0 ? 1 : batch;
@@ -695,13 +737,14 @@ static PyObject *loop_step(PyObject *self_obj, PyObject *const *args, Py_ssize_t
     if (out == NULL || out == Py_None) {
         npy_intp three = 3;
         v = (PyArrayObject *)PyArray_SimpleNew(1, &three, NPY_DOUBLE);
-    } else if (PyArray_Check(out) && PyArray_TYPE((PyArrayObject *)out) == NPY_DOUBLE &&
-               PyArray_IS_C_CONTIGUOUS((PyArrayObject *)out) && PyArray_ISWRITEABLE((PyArrayObject *)out) &&
-               PyArray_SIZE((PyArrayObject *)out) == 3 && PyArray_NDIM((PyArrayObject *)out) == 1) {
+    } else if (writable_float64(out) && PyArray_SIZE((PyArrayObject *)out) == 3 &&
+               PyArray_NDIM((PyArrayObject *)out) == 1 && !overlap((PyArrayObject *)out, in[0]) &&
+               !overlap((PyArrayObject *)out, in[1]) && !overlap((PyArrayObject *)out, in[2])) {
         Py_INCREF(out);
         v = (PyArrayObject *)out;
     } else {
-        PyErr_SetString(PyExc_TypeError, "step: out must be a writeable C-contiguous float64 array of shape (3,)");
+        PyErr_SetString(PyExc_TypeError, "step: out must be a writeable, aligned, C-contiguous native float64 array "
+                                         "of shape (3,), sharing no memory with l, ld or command");
     }
     if (v == NULL) goto done;
     mb_loop_step(self->loop, PyArray_DATA(in[0]), PyArray_DATA(in[1]), PyArray_DATA(in[2]), PyArray_DATA(v));
