@@ -97,6 +97,14 @@ class Controller:
         self.park = self._loop.park
         self.params = params
 
+    def __copy__(self) -> Controller:
+        """Refused: a copy would share the loop's C state with this controller (make a new Controller)."""
+        raise TypeError("Controller: its loop state lives in C and drives one platform; make a new Controller")
+
+    def __deepcopy__(self, memo: dict) -> Controller:
+        """Refused, as :meth:`__copy__`."""
+        return self.__copy__()
+
     @property
     def state(self) -> np.ndarray:
         """A copy of the controller's state ([x̂, x̂̇, reference, filters, i*])."""

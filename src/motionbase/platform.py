@@ -7,6 +7,8 @@ Every method takes one vector (3,) or a batch (N, 3) and accepts ``out=``.
 
 from __future__ import annotations
 
+import numbers
+
 import numpy as np
 
 from motionbase import _kernels
@@ -105,6 +107,8 @@ class Plant(_Compiled):
 
     def step(self, state, v, h):
         """The state after one classical Runge-Kutta step of ``h`` seconds, ``v`` held."""
+        if isinstance(h, (bool, np.bool_)) or not isinstance(h, (numbers.Real, np.floating, np.integer)):
+            raise TypeError(f"plant_step: h must be a number of seconds, got {type(h).__name__} {h!r:.40}")
         return self._model.plant_step(state, v, np.full(1, h, dtype=np.float64))[0]
 
     def outputs(self, state, v, out=None):
