@@ -1,0 +1,333 @@
+"""motionbase live and replay: packets, the stream's checks, JSBSim over loopback, stream faults, fuzz."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import socket
+import struct
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from motionbase import _live, cli, live
+from motionbase.params import Params
+from motionbase.simulate import STATUS_BITS
+
+SEED = 20261214
+FT = live.FEET
+
+
+@pytest.fixture(scope="module")
+def realistic() -> Params:
+    return Params.preset("realistic")
+
+
+def fg_packet(
+    version: int = 24,
+    accel: tuple[float, float, float] = (0.0, 0.0, -32.174),
+    euler: tuple[float, float] = (0.0, 0.0),
+    euler_rates: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    cur_time: int = 0,
+) -> bytes:
+    """A FlightGear native FDM packet laid out as net_fdm.hxx (FGNetFDM1, [FGNetFDM2], FGNetFDM3), big-endian."""
+    size = {24: 408, 25: 552}[version]
+    data = bytearray(size)
+    struct.pack_into(">II", data, 0, version, 0)
+    struct.pack_into(">2f", data, 36, *euler)  # phi, theta after agl (32)
+    struct.pack_into(">3f", data, 56, *euler_rates)  # phidot, thetadot, psidot
+    struct.pack_into(">3f", data, 100, *accel)  # A_X/Y/Z_pilot
+    struct.pack_into(">I", data, (304 if version == 24 else 448) + 52, cur_time)  # FGNetFDM3.cur_time
+    return bytes(data)
+
+
+def xplane_packet(g_normal: float, g_axial: float, g_side: float, q: float, p: float, r: float) -> bytes:
+    rows = [(4, [0.2, 0, 500, 0, g_normal, g_axial, g_side, 0]), (16, [q, p, r, 0, 0, 0, 0, 0])]
+    rows.append((17, [1.0, 2.0, 90.0, 91.0, 0, 0, 0, 0]))
+    return b"DATA*" + b"".join(struct.pack("<i8f", index, *values) for index, values in rows)
+
+
+# -- packets -------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("version", [24, 25])
+def test_flightgear_packet_fields(version):
+    data = fg_packet(version, accel=(3.0, -2.0, -30.0), euler=(0.1, 0.2), euler_rates=(0.3, -0.1, 0.05), cur_time=7)
+    sample = live.parse_flightgear(data)
+    assert sample.f == pytest.approx((3.0 * FT, -2.0 * FT, -30.0 * FT), rel=1e-6)
+    phi, theta, (phid, thetad, psid) = 0.1, 0.2, (0.3, -0.1, 0.05)
+    p = phid - psid * math.sin(theta)
+    q = thetad * math.cos(phi) + psid * math.sin(phi) * math.cos(theta)
+    r = -thetad * math.sin(phi) + psid * math.cos(phi) * math.cos(theta)
+    assert sample.omega == pytest.approx((p, q, r), rel=1e-6)
+    assert sample.order == 7
+
+
+def test_flightgear_rejects_size_version_and_nan():
+    good = fg_packet(24)
+    with pytest.raises(live.Rejected) as size:
+        live.parse_flightgear(good[:-1])
+    assert size.value.verdict == "size"
+    with pytest.raises(live.Rejected) as version:
+        live.parse_flightgear(fg_packet(25)[:408])  # 408 bytes claiming v25
+    assert version.value.verdict == "version"
+    bad = bytearray(good)
+    struct.pack_into(">f", bad, 104, float("nan"))
+    with pytest.raises(live.Rejected) as nan:
+        live.parse_flightgear(bytes(bad))
+    assert nan.value.verdict == "non_finite"
+
+
+def test_xplane_and_line_protocols():
+    sample = live.parse_xplane(xplane_packet(1.2, 0.1, -0.05, 0.02, 0.03, 0.04))
+    assert sample.f == pytest.approx((0.1 * live.G0, -0.05 * live.G0, -1.2 * live.G0), rel=1e-6)
+    assert sample.omega == pytest.approx((0.03, 0.02, 0.04), rel=1e-6)
+    with pytest.raises(live.Rejected):
+        live.parse_xplane(xplane_packet(1, 0, 0, 0, 0, 0)[:-3])
+    as_json = live.parse_line(b'{"t": 1.5, "fx": 1, "fy": 2, "fz": -9.8, "p": 0.1, "q": 0.2, "r": 0.3}')
+    as_csv = live.parse_line(b"1.5,1,2,-9.8,0.1,0.2,0.3\n")
+    assert as_json == as_csv == live.Sample((1.0, 2.0, -9.8), (0.1, 0.2, 0.3), 1.5)
+    for junk in (b"1,2,3", b'{"fx": 1}', b"\xff\xfe", b"1,2,3,4,5,6,nan"):
+        with pytest.raises(live.Rejected):
+            live.parse_line(junk)
+
+
+def test_judge_jumps_order_duplicates_senders_and_flood():
+    judge = live.Judge(live.Settings(protocol="line", max_packet_rate=100.0, burst=5))
+    sim, other = "127.0.0.1:5000", "127.0.0.1:5001"
+
+    def line(t, fz=-9.81, p=0.0):
+        return f"{t},0,0,{fz},{p},0,0".encode()
+
+    assert judge.judge(0.00, sim, line(0.00))[0] == "ok"
+    assert judge.judge(0.01, other, line(0.01))[0] == "foreign"
+    assert judge.judge(0.02, sim, line(0.02))[0] == "ok"
+    assert judge.judge(0.03, sim, line(0.02))[0] == "duplicate"
+    assert judge.judge(0.04, sim, line(0.01))[0] == "out_of_order"
+    assert judge.judge(0.05, sim, line(0.05, fz=-9.81 - 3.5 * live.G0))[0] == "jump"  # 3.5 g in one packet
+    assert judge.judge(0.06, sim, line(0.06, p=3.0))[0] == "jump"  # 3 rad/s in 40 ms: 4300 deg/s²
+    assert judge.judge(0.07, sim, line(0.07, p=0.05))[0] == "ok"  # 0.05 rad/s in 50 ms: 57 deg/s²
+    assert judge.judge(0.08, sim, line(0.08, fz=-200.0))[0] == "range"
+    verdicts = [judge.judge(0.1 + 1e-5 * k, sim, line(0.1 + 1e-5 * k))[0] for k in range(50)]  # a flood
+    assert verdicts.count("rate_limited") >= 44 and verdicts.count("ok") <= 6
+
+
+# -- live sessions -------------------------------------------------------------------------------
+
+
+def fly_jsbsim(port: int, seconds: float, version: int = 24) -> None:
+    """JSBSim flies its c1723 script in real time and sends FlightGear FDM packets at 60 Hz to ``port``."""
+    import jsbsim
+
+    from motionbase.flight import _inside, _quiet
+
+    root = jsbsim.get_default_root_dir()
+    with tempfile.TemporaryDirectory() as folder, _inside(folder), _quiet():
+        directive = Path(folder) / "flightgear.xml"
+        directive.write_text(
+            f'<?xml version="1.0"?>\n<output name="127.0.0.1" type="FLIGHTGEAR" port="{port}" protocol="UDP" '
+            f'rate="60" version="{version}"><time type="simulation" resolution="0.001"/></output>\n'
+        )
+        fdm = jsbsim.FGFDMExec(root)
+        fdm.set_debug_level(0)
+        fdm.load_script(os.path.join(root, "scripts/c1723.xml"))
+        assert fdm.set_output_directive(str(directive))
+        fdm.run_ic()
+        start = time.monotonic()
+        while fdm.get_sim_time() < seconds:
+            fdm.run()
+            ahead = fdm.get_sim_time() - (time.monotonic() - start)
+            if ahead > 0:
+                time.sleep(ahead)
+
+
+def test_jsbsim_flies_the_platform_over_loopback(realistic, tmp_path):
+    """JSBSim -> FlightGear FDM over UDP -> live: real time, the offline cue exactly, parked; replay bit for bit."""
+    out = tmp_path / "session"
+    session = live.Session(realistic, live.Settings(), out, "127.0.0.1:0", duration=5.6)
+    sender = threading.Thread(target=fly_jsbsim, args=(session.address[1], 3.0, 25))
+    sender.start()
+    started = time.monotonic()
+    summary = session.run()
+    wall = time.monotonic() - started
+    sender.join()
+    rate = realistic.control.rate_hz
+
+    d = summary["deadlines"]  # real time: a period every 100 us, on absolute deadlines
+    assert summary["periods"] == d["periods"]
+    assert abs(d["periods"] / rate - wall) < 0.1
+    assert d["late_periods"] < 0.02 * d["periods"]
+    assert d["mean_compute"] < 0.5 * d["period"]
+    p = summary["packets"]  # 60 Hz for 3 s, all applied
+    assert 170 <= p["received"] <= 185 and p["applied"] == p["received"]
+    assert len(summary["stream"]["losses"]) == 1  # the stream ended: washed out and parked
+    assert summary["parked"] and summary["final_mode"] == "parked"
+    assert summary["inside_workspace"] and summary["finite"]
+    loss = summary["stream"]["losses"][0]["t"]
+    assert summary["events"]["stopping"]["first"] == pytest.approx(loss + 1.0, abs=0.02)  # after washout_time
+
+    # the commands the runner cued equal an offline cue of the same packets (cueing.Washout.run_inputs)
+    periods, offline = live.offline_command(out)
+    rows = np.fromfile(out / "trace.f64").reshape(-1, _live.ROW_WIDTH)
+    assert len(periods) > 300  # the rows before the loss, at 100 Hz
+    recorded = rows[: len(periods), 4:13]
+    assert np.all(np.abs(offline[:, :3]).max(axis=0) > [1e-4, 1e-4, 1e-4])  # it moved on every axis
+    np.testing.assert_allclose(recorded, offline, rtol=0, atol=1e-12 * np.abs(offline).max())
+
+    replayed = live.replay(out, tmp_path / "replay")
+    assert replayed["bit_identical"] and replayed["verdict_disagreements"] == 0
+    assert (tmp_path / "replay" / "trace.f64").read_bytes() == (out / "trace.f64").read_bytes()
+    assert json.loads((out / "summary.json").read_text())["packets"]["applied"] == p["applied"]
+    header = (out / "timeseries.csv").read_text().splitlines()[0].split(",")
+    assert header[:4] == ["t", "z", "phi", "theta"] and (out / "params.toml").is_file()
+
+
+def _virtual_session(params: Params, settings: live.Settings, events: list[tuple[int, int, tuple]], end: int):
+    runner = live.make_runner(params, settings)
+    chunks = []
+    for seq, (period, kind, u) in enumerate(events, 1):
+        runner.run_until(period)
+        chunks.append(live._rows(runner.drain()[0]))
+        assert runner.push(kind, seq, period, *u)
+    runner.run_until(end)
+    chunks.append(live._rows(runner.drain()[0]))
+    return runner, np.concatenate(chunks)
+
+
+def test_stream_loss_washes_out_parks_and_resumes_with_a_ramp(realistic):
+    """Virtual time: 60 Hz inputs, a loss (the session's LOSS event), the stream back, the end."""
+    settings = live.Settings(record_hz=1000.0)
+    rate = realistic.control.rate_hz
+    from motionbase import cueing
+
+    washout = cueing.Washout.from_params(realistic)
+
+    def inputs(t):  # a braking and a turn: sustained fx, a pitch and roll rate
+        f = (2.0 * math.sin(0.8 * t), 1.0 * math.sin(0.5 * t), -9.81 + 1.5 * math.sin(2.0 * t))
+        omega = (0.2 * math.sin(1.3 * t), 0.15 * math.cos(0.9 * t), 0.0)
+        return live.washout_inputs(washout, live.Sample(f, omega))
+
+    every = int(rate / 60)
+    events = [(k * every, _live.INPUT, inputs(k / 60)) for k in range(int(3 * 60))]  # 0..3 s
+    events.append((int(4.0 * rate), _live.LOSS, (0.0,) * 5))  # declared lost at 4 s
+    events += [(int(7.0 * rate) + k * every, _live.INPUT, inputs(7 + k / 60)) for k in range(int(3 * 60))]  # 7..10 s
+    events.append((int(10.0 * rate), _live.END, (0.0,) * 5))
+    runner, rows = _virtual_session(realistic, settings, events, int(20 * rate))
+    t = rows[:, 0] / rate
+    status = rows[:, 1].astype(np.int64)
+    governed = rows[:, 13:22]
+    assert np.all(np.isfinite(rows))
+
+    stopping = status & STATUS_BITS["stopping"] != 0
+    parked = status & STATUS_BITS["parked"] != 0
+    assert t[np.argmax(stopping)] == pytest.approx(5.0, abs=2e-3)  # the park starts after washout_time
+    first_parked = t[np.argmax(parked)]
+    assert first_parked < 7.0  # parked before the stream returns
+    back = (t >= 7.0) & (t < 10.0)
+    assert not np.any(parked[back & (t > 7.01)])  # resumed at once from parked
+    ramp = rows[:, 3]
+    assert ramp[np.argmax(t >= 7.0)] < 1e-5 and ramp[np.argmax(t >= 9.5)] > 0.99  # a 2 s ramp
+    # never a jump: the governed command's acceleration changes within [safety] jerk
+    jerk = np.abs(np.diff(governed[:, 6:9], axis=0)) / np.diff(t)[:, None]
+    assert np.all(jerk <= np.array(realistic.safety.jerk) * 1.001)
+    rate_after = np.abs(governed[back, 3:6]).max(axis=0)
+    assert np.all(rate_after > 1e-4)  # it moves again
+    assert runner.done and runner.mode == 3  # parked at the end (MODES: run, stopping, parking, parked)
+
+
+def test_fuzz_stream(realistic, tmp_path):
+    """>= 10,000 malformed, truncated, oversized, reordered, duplicated, foreign and flooded packets."""
+    rng = np.random.default_rng(SEED)
+    settings = live.Settings(max_packet_rate=20000.0, burst=200)
+    out = tmp_path / "fuzz"
+    session = live.Session(realistic, settings, out, "127.0.0.1:0", duration=3.5)
+    target = session.address
+    sent = {"count": 0}
+
+    def send() -> None:
+        sim = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        foreign = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        last, k, start = b"", 0, time.monotonic()
+        while (now := time.monotonic() - start) < 2.6:
+            a = (4.0 * math.sin(3 * now), 2.0 * math.cos(2 * now), -32.2 + 3.0 * math.sin(5 * now))
+            good = fg_packet(24, a, (0.1 * math.sin(now), 0.05), (0.2 * math.sin(2 * now), 0.1, 0.0), 1000 + k)
+            sim.sendto(good, target)
+            batch = []
+            for kind in rng.integers(0, 10, size=60):
+                if kind == 0:  # random bytes, any length
+                    batch.append(rng.bytes(int(rng.integers(0, 1500))))
+                elif kind == 1:  # truncated
+                    batch.append(good[: int(rng.integers(0, len(good)))])
+                elif kind == 2:  # oversized: a tail, or beyond what is read
+                    batch.append(good + rng.bytes(int(rng.choice([1, 144, 5000]))))
+                elif kind == 3:  # wrong version
+                    batch.append(struct.pack(">I", int(rng.integers(0, 100))) + good[4:])
+                elif kind == 4:  # a field NaN, inf or huge
+                    bad = bytearray(good)
+                    struct.pack_into(
+                        ">f", bad, int(rng.choice([36, 56, 60, 100, 104, 108])), rng.choice([np.nan, np.inf, 1e30])
+                    )
+                    batch.append(bytes(bad))
+                elif kind == 5:  # an implausible jump: 4 g more
+                    batch.append(fg_packet(24, (a[0], a[1], a[2] - 4 * 32.2), cur_time=1000 + k))
+                elif kind == 6:  # reordered: an older packet
+                    batch.append(fg_packet(24, a, cur_time=1000 + k - int(rng.integers(1, 50))))
+                elif kind == 7:  # duplicated
+                    batch.append(good)
+                elif kind == 8:  # random bytes the size of a packet, its version in front
+                    batch.append(struct.pack(">II", 24, 0) + rng.bytes(400))
+                else:
+                    batch.append(b"")
+            for data in batch:
+                sim.sendto(data, target)
+                sent["count"] += 1
+            if 20 <= k < 25:  # a flood: thousands at once from the simulator's address
+                for _ in range(800):
+                    sim.sendto(good, target)
+                    sent["count"] += 1
+            for _ in range(5):
+                foreign.sendto(good, target)
+                sent["count"] += 1
+            last = good
+            k += 1
+            time.sleep(1 / 60)
+        del last
+        sim.close()
+        foreign.close()
+
+    sender = threading.Thread(target=send)
+    sender.start()
+    summary = session.run()
+    sender.join()
+    v = summary["packets"]["by_verdict"]
+    assert sent["count"] >= 10000 and summary["packets"]["received"] >= 10000
+    for verdict in ("ok", "size", "version", "non_finite", "jump", "out_of_order", "duplicate", "foreign"):
+        assert v[verdict] > 0, verdict
+    assert v["rate_limited"] > 0  # the flood
+    assert summary["finite"] and not summary["failed"]
+    assert summary["inside_workspace"] and summary["parked"]
+    d = summary["deadlines"]
+    assert d["late_periods"] < 0.05 * d["periods"]  # the flood never starved the loop
+    rows = np.fromfile(out / "trace.f64").reshape(-1, _live.ROW_WIDTH)
+    assert np.all(np.isfinite(rows))
+    w = realistic.workspace
+    x = rows[:, 22:25]
+    assert np.all((x >= [w.heave[0], w.roll[0], w.pitch[0]]) & (x <= [w.heave[1], w.roll[1], w.pitch[1]]))
+    replayed = live.replay(out, tmp_path / "replay")
+    assert replayed["bit_identical"] and replayed["verdict_disagreements"] == 0
+
+
+# -- the command line ----------------------------------------------------------------------------
+
+
+def test_cli_errors_are_one_line(tmp_path, capsys):
+    assert cli.main(["live", "--listen", "nowhere", "--out", str(tmp_path / "a"), "--duration", "1"]) == 2
+    assert cli.main(["replay", str(tmp_path / "missing")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 2 and all(line.startswith("motionbase: error: ") for line in err)
+    assert "--listen" in err[0] and "missing" in err[1]
