@@ -157,6 +157,9 @@ def build_parser() -> argparse.ArgumentParser:
     bode.add_argument(
         "--workspace", action="store_true", help="also survey the workspace, computed torque vs PD (default off)"
     )
+    bode.add_argument(
+        "--hz", action="store_true", help="frequencies in Hz in bode.csv, the figure and the table (default rad/s)"
+    )
     bode.add_argument("--out", type=Path, required=True, help="output folder, created if missing (required)")
     bode.set_defaults(run=run_bode)
 
@@ -377,9 +380,12 @@ def run_simulate(args: argparse.Namespace) -> int:
         out.write("params.toml", lambda path: path.write_text(result.params.to_toml()))  # `view` reads it
         out.write("fig3_response.png", lambda path: plots.response_figure(result, path))
         out.write("fig4_error.png", lambda path: plots.error_figure(result, path))
+        out.write("actuators.png", lambda path: plots.actuator_figure(result, path))
         table = format_summary(summary)
     print(table)
-    print(f"wrote {args.out}/timeseries.csv, summary.json, params.toml, fig3_response.png, fig4_error.png")
+    print(
+        f"wrote {args.out}/timeseries.csv, summary.json, params.toml, fig3_response.png, fig4_error.png, actuators.png"
+    )
     if stop_unverified(summary):
         print("motionbase: the platform was not verified parked (exit 3; docs/safety.md)", file=sys.stderr)
         return EXIT_UNVERIFIED
@@ -495,18 +501,17 @@ def run_bode(args: argparse.Namespace) -> None:
     except ValueError as error:
         raise UsageError(str(error)) from None
     Platform(params).forward_kinematics(Platform(params).leg_lengths(np.array(args.at)))  # reachable?
-    rows, curves = frequency.bode(params, args.filter_hz, at=args.at)
+    rows, curves = frequency.bode(params, args.filter_hz, at=args.at, progress=True)
     survey = []
     if args.workspace:  # at poses inside the file's [workspace]
-        survey = frequency.workspace_survey(params.replace(**{"control.filter_hz": args.filter_hz[0]}))
+        survey = frequency.workspace_survey(params.replace(**{"control.filter_hz": args.filter_hz[0]}), progress=True)
+    per, unit = (1 / (2 * np.pi), "Hz") if args.hz else (1.0, "r/s")  # --hz: frequencies in Hz
 
     def bode_csv(path: Path) -> None:
         with open(path, "w") as csv:
-            csv.write("filter_hz,axis,source,omega,mag_db,phase_deg\n")
-            for (f, axis, source), (w, mag, phase) in curves.items():
-                if source == "sampled":
-                    continue  # bode.csv holds the closed form and the measurement (docs/conventions.md §7)
-                for values in zip(w, mag, phase):
+            csv.write(f"filter_hz,axis,source,{'frequency_hz' if args.hz else 'omega'},mag_db,phase_deg\n")
+            for (f, axis, source), (w, mag, phase) in curves.items():  # every curve of bode.png
+                for values in zip(w * per, mag, phase):
                     csv.write(f"{f:g},{axis},{source},{values[0]:.10g},{values[1]:.10g},{values[2]:.10g}\n")
 
     def workspace_csv(path: Path) -> None:
@@ -524,13 +529,14 @@ def run_bode(args: argparse.Namespace) -> None:
     ]
     for r in rows:
         lines.append(
-            f"{r.filter_hz:>6g} Hz {r.axis:>6} {r.model_bandwidth:>6.0f} r/s {r.sampled_bandwidth:>7.0f} r/s "
-            f"{r.measured_bandwidth:>8.0f} r/s {r.model_peak_db:>8.2f} dB {r.measured_peak_db:>11.2f} dB"
+            f"{r.filter_hz:>6g} Hz {r.axis:>6} {r.model_bandwidth * per:>6.0f} {unit} "
+            f"{r.sampled_bandwidth * per:>7.0f} {unit} {r.measured_bandwidth * per:>8.0f} {unit} "
+            f"{r.model_peak_db:>8.2f} dB {r.measured_peak_db:>11.2f} dB"
         )
     written = ["bode.csv", "bode.png"]
     with staged(args.out) as out:
         out.write("bode.csv", bode_csv)
-        out.write("bode.png", lambda path: plots.bode_figure(curves, args.filter_hz, path))
+        out.write("bode.png", lambda path: plots.bode_figure(curves, args.filter_hz, path, hz=args.hz))
         if args.workspace:
             out.write("workspace.csv", workspace_csv)
             out.write("workspace.png", lambda path: plots.workspace_figure(survey, path))
@@ -632,7 +638,7 @@ def main(argv: list[str] | None = None) -> int:
     except (UsageError, ParameterError, WorkspaceError, SweepError) as error:  # their messages name the input
         message = str(error)
     except (ValueError, TypeError, ArithmeticError, LookupError, MemoryError, RecursionError, OSError) as error:
-        message = guards.describe(error, guards.one_line(" ".join(["motionbase", *argv]))[:120])
+        message = guards.describe(error, guards.one_line(" ".join(["motionbase", *argv]))[:160])
     else:
         return status or 0
     print(f"motionbase: error: {guards.one_line(message)}", file=sys.stderr)

@@ -18,7 +18,7 @@ from typing import Any
 from motionbase.params import Params, _short
 from motionbase.scenarios import SCENARIOS
 
-MAX_MESSAGE = 300  # characters of one error line
+MAX_MESSAGE = 400  # characters of one error line
 MAX_PERIODS = 2**53  # control periods a run may have: beyond, times are no longer exact in float64
 
 # a token that is a negative number (or a list of numbers starting with one), not an option:
@@ -93,12 +93,13 @@ def _real(name: str, value: Any, *, positive: bool = False, optional: bool = Fal
 
 def check_simulate_arguments(
     params: Any,
-    scenario: Any,
+    scenario: Any = "paper",
     *,
     duration: Any = 10.0,
     rate_hz: Any = None,
     filter_hz: Any = None,
     substeps: Any = None,
+    record_hz: Any = None,
     sensor_faults: Any = None,
     park: bool = False,
 ) -> None:
@@ -110,8 +111,8 @@ def check_simulate_arguments(
         Must be a ``Params`` (a preset's name is not).
     scenario : str or Command
         A name of ``scenarios.SCENARIOS`` or an object with ``name`` and ``command(t)``.
-    duration, rate_hz, filter_hz : float
-        Finite numbers > 0 (``rate_hz`` and ``filter_hz`` may be None).
+    duration, rate_hz, filter_hz, record_hz : float
+        Finite numbers > 0 (all but ``duration`` may be None).
     substeps : int, optional
         An integer >= 1.
     sensor_faults : list of SensorFault, optional
@@ -143,6 +144,7 @@ def check_simulate_arguments(
     _real("duration", duration, positive=True)
     _real("rate_hz", rate_hz, positive=True, optional=True)
     _real("filter_hz", filter_hz, positive=True, optional=True)
+    _real("record_hz", record_hz, positive=True, optional=True)
     if substeps is not None and (isinstance(substeps, bool) or not isinstance(substeps, numbers.Integral)):
         raise TypeError(f"simulate: substeps must be an integer, got {type(substeps).__name__} {_short(substeps)}")
     rate = params.control.rate_hz if rate_hz is None else float(rate_hz)
