@@ -59,6 +59,12 @@ def c_name(key: str) -> str:
     return key.replace(".", "_").upper()
 
 
+def signature(name: str, inputs: list[str], outputs: list[str]) -> str:
+    """A kernel method's one-line documentation: ``leg_lengths(x, out=None) -> l``."""
+    result = outputs[0] if len(outputs) == 1 else f"({', '.join(outputs)})"
+    return f"{name}({', '.join(inputs)}, out=None) -> {result}"
+
+
 def stub(kernels: list[tuple[str, list[str], list[str]]]) -> str:
     """The binding's type stubs: ``kernels`` lists (name, input names, output names)."""
     lines = [

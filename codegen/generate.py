@@ -63,9 +63,14 @@ def layout_header(kernels: list[ca.Function]) -> str:
         "/* the supervisor's modes: X(NAME, name) */",
         "#define MB_MODES(X) " + " ".join(f"X({m.upper()}, {m})" for m in contract.MODES),
         "",
-        "/* the kernels in generated/mb_kernels.c: X(name, checks_outputs) (0: it reports failure itself) */",
+        "/* the kernels in generated/mb_kernels.c: X(name, checks_outputs, signature); checks_outputs 0:",
+        " * the kernel reports failure itself */",
         "#define MB_KERNELS(X) \\",
-        *(f"    X({f.name()[3:]}, {0 if f.name()[3:] in contract.REPORTS_OWN_FAILURE else 1}) \\" for f in kernels),
+        *(
+            f"    X({f.name()[3:]}, {0 if f.name()[3:] in contract.REPORTS_OWN_FAILURE else 1}, "
+            f'"{contract.signature(f.name()[3:], _inputs(f), _outputs(f))}") \\'
+            for f in kernels
+        ),
         "",
         "/* offsets of the named parts of the controller state and of the step's info */",
         *(f"#define MB_CSTATE_{n.upper()} {o}" for n, o, _ in contract.CONTROLLER_STATE_OFFSETS),
@@ -87,13 +92,17 @@ def layout_header(kernels: list[ca.Function]) -> str:
     return "\n".join(lines)
 
 
+def _inputs(f: ca.Function) -> list[str]:
+    return [f.name_in(i) for i in range(f.n_in() - 1)]  # p is the model's
+
+
+def _outputs(f: ca.Function) -> list[str]:
+    return [f.name_out(i) for i in range(f.n_out())]
+
+
 def kernel_stub(kernels: list[ca.Function]) -> str:
     """The binding's ``.pyi``: one method per kernel with its named inputs (p is the model's)."""
-    table = [
-        (f.name()[3:], [f.name_in(i) for i in range(f.n_in() - 1)], [f.name_out(i) for i in range(f.n_out())])
-        for f in kernels
-    ]
-    return contract.stub(table)
+    return contract.stub([(f.name()[3:], _inputs(f), _outputs(f)) for f in kernels])
 
 
 # where each generated file lives in the repository

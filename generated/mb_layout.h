@@ -48,23 +48,24 @@
 /* the supervisor's modes: X(NAME, name) */
 #define MB_MODES(X) X(RUN, run) X(STOPPING, stopping) X(PARKING, parking) X(PARKED, parked)
 
-/* the kernels in generated/mb_kernels.c: X(name, checks_outputs) (0: it reports failure itself) */
+/* the kernels in generated/mb_kernels.c: X(name, checks_outputs, signature); checks_outputs 0:
+ * the kernel reports failure itself */
 #define MB_KERNELS(X) \
-    X(leg_lengths, 1) \
-    X(jacobian, 1) \
-    X(jacobian_rate, 1) \
-    X(forward_kinematics, 0) \
-    X(mass_matrix, 1) \
-    X(bias, 1) \
-    X(leg_forces, 1) \
-    X(motor_inverse_dynamics, 1) \
-    X(plant_rhs, 1) \
-    X(plant_step, 1) \
-    X(plant_outputs, 1) \
-    X(leg_sensors, 1) \
-    X(controller_step, 1) \
-    X(controller_step_joint, 1) \
-    X(controller_step_pd, 1) \
+    X(leg_lengths, 1, "leg_lengths(x, out=None) -> l") \
+    X(jacobian, 1, "jacobian(x, out=None) -> J") \
+    X(jacobian_rate, 1, "jacobian_rate(x, xd, out=None) -> jdot_xd") \
+    X(forward_kinematics, 0, "forward_kinematics(l, guess, out=None) -> (x, residual)") \
+    X(mass_matrix, 1, "mass_matrix(x, out=None) -> M") \
+    X(bias, 1, "bias(x, xd, out=None) -> bias") \
+    X(leg_forces, 1, "leg_forces(x, xd, xdd, out=None) -> F_a") \
+    X(motor_inverse_dynamics, 1, "motor_inverse_dynamics(x, xd, xdd, out=None) -> (i, v)") \
+    X(plant_rhs, 1, "plant_rhs(state, v, out=None) -> state_dot") \
+    X(plant_step, 1, "plant_step(state, v, h, out=None) -> (state_next, F_a)") \
+    X(plant_outputs, 1, "plant_outputs(state, v, out=None) -> (l, ld, F_a)") \
+    X(leg_sensors, 1, "leg_sensors(state, out=None) -> (l, ld)") \
+    X(controller_step, 1, "controller_step(l, ld, command, use_filter, controller_state, out=None) -> (v, controller_state_next, info)") \
+    X(controller_step_joint, 1, "controller_step_joint(l, ld, command, use_filter, controller_state, out=None) -> (v, controller_state_next, info)") \
+    X(controller_step_pd, 1, "controller_step_pd(l, ld, command, use_filter, controller_state, out=None) -> (v, controller_state_next, info)") \
 
 /* offsets of the named parts of the controller state and of the step's info */
 #define MB_CSTATE_X_HAT 0

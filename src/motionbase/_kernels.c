@@ -38,10 +38,10 @@ typedef struct {
     int check_outputs; /* 0 where an output reports failure itself (forward kinematics) */
 } kernel_def;
 
-#define KERNEL_DEF(n, check)                                                                    \
+#define KERNEL_DEF(n, check, signature)                                                         \
     {#n, mb_##n, mb_##n##_work, mb_##n##_sparsity_in, mb_##n##_sparsity_out, mb_##n##_n_in,     \
      mb_##n##_n_out, mb_##n##_name_in, mb_##n##_name_out, check},
-#define KERNEL_INDEX(n, check) K_##n,
+#define KERNEL_INDEX(n, check, signature) K_##n,
 
 enum { MB_KERNELS(KERNEL_INDEX) N_KERNELS };
 
@@ -325,7 +325,7 @@ done:
     return result;
 }
 
-#define METHOD(name, check)                                                                         \
+#define METHOD(name, check, signature)                                                              \
     static PyObject *model_##name(PyObject *self, PyObject *const *args, Py_ssize_t nargs,          \
                                   PyObject *kwnames) {                                             \
         return call_kernel((ModelObject *)self, K_##name, args, nargs, kwnames);                    \
@@ -612,23 +612,10 @@ static PyTypeObject RunType = {
     .tp_getset = run_getset,
 };
 
-#define DOC(name, text) {#name, (PyCFunction)(void (*)(void))model_##name, METH_FASTCALL | METH_KEYWORDS, text}
+#define METHOD_DEF(name, check, signature)                                                        \
+    {#name, (PyCFunction)(void (*)(void))model_##name, METH_FASTCALL | METH_KEYWORDS, signature},
 static PyMethodDef model_methods[] = {
-    DOC(leg_lengths, "leg_lengths(x, out=None) -> l"),
-    DOC(jacobian, "jacobian(x, out=None) -> J = dl/dx, row-major"),
-    DOC(jacobian_rate, "jacobian_rate(x, xd, out=None) -> Jdot xd"),
-    DOC(forward_kinematics, "forward_kinematics(l, guess, out=None) -> (x, residual); residual unchecked"),
-    DOC(mass_matrix, "mass_matrix(x, out=None) -> M (controller model, no motors)"),
-    DOC(bias, "bias(x, xd, out=None) -> V + G + F_fr (controller model, no motors)"),
-    DOC(leg_forces, "leg_forces(x, xd, xdd, out=None) -> F_a"),
-    DOC(motor_inverse_dynamics, "motor_inverse_dynamics(x, xd, xdd, out=None) -> (i, v)"),
-    DOC(plant_rhs, "plant_rhs(state, v, out=None) -> d(state)/dt of the complete plant"),
-    DOC(plant_step, "plant_step(state, v, h, out=None) -> (state after one RK4 step of length h, F_a at the start)"),
-    DOC(plant_outputs, "plant_outputs(state, v, out=None) -> (l, ld, F_a)"),
-    DOC(leg_sensors, "leg_sensors(state, out=None) -> (l, ld)"),
-    DOC(controller_step, "controller_step(l, ld, command, use_filter, controller_state) -> (v, state, info)"),
-    DOC(controller_step_joint, "controller_step_joint(...): the joint-space variant (Fig. 2b)"),
-    DOC(controller_step_pd, "controller_step_pd(...): the PD baseline designed at neutral"),
+    MB_KERNELS(METHOD_DEF)
     {NULL, NULL, 0, NULL},
 };
 

@@ -329,6 +329,8 @@ class _Recorder:
 
     def arrays(self) -> tuple[dict[str, np.ndarray], np.ndarray]:
         return {name: rows[: self.rows] for name, rows in self.store.items()}, self.raw[: self.rows]
+
+
 LONG_RUN = 60.0  # s: longer runs are recorded at params.simulation.record_hz by default
 
 
