@@ -642,3 +642,15 @@ def test_plots_are_real_figures(tmp_path, one_result):
     with cli.staged(tmp_path / "o") as out:
         out.write("fig3_response.png", lambda path: plots.response_figure(one_result, path))
     assert (tmp_path / "o" / "fig3_response.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_view_is_staged(good_run, tmp_path, monkeypatch, capsys):
+    out, before = good_run
+    page = tmp_path / "page.html"
+    assert main(["view", str(out), "--out", str(page)]) == 0
+    assert page.read_bytes().startswith(b"<html") or b"<html" in page.read_bytes()[:200]
+    written = page.read_bytes()
+    _fail_at(monkeypatch, "motionbase.view.screenshots", KeyboardInterrupt())
+    assert main(["view", str(out), "--out", str(page), "--screenshot", "0.05"]) == 130
+    assert page.read_bytes() == written and [p.name for p in tmp_path.iterdir()] == ["page.html"]
+    assert _snapshot(out) == before

@@ -48,7 +48,7 @@ class _Parser(argparse.ArgumentParser):
 def _folder(text: str) -> Path:
     """An output folder: a name, not the empty string (``Path("")`` would be the current folder)."""
     if not text.strip():
-        raise argparse.ArgumentTypeError("must name a folder, got ''")
+        raise argparse.ArgumentTypeError("must name a folder or file, got ''")
     return Path(text)
 
 
@@ -303,10 +303,10 @@ def staged(out: Path, *, carry: tuple[str, ...] = (), keep: tuple[str, ...] = ()
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise UsageError(f"{out}: exists and is not a folder")
-    parent = out.absolute().parent
+    folder = out.absolute()  # "." has no name: its absolute path has
     try:
-        parent.mkdir(parents=True, exist_ok=True)
-        stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=parent))
+        folder.parent.mkdir(parents=True, exist_ok=True)
+        stage = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", suffix=".partial", dir=folder.parent))
     except OSError as error:
         raise UsageError(f"cannot create {out}: {error.strerror or error}") from None
     try:

@@ -1048,23 +1048,35 @@ def add_parser(sub: Any, positive: Any) -> None:
 
 
 def run_view(args: Any) -> None:
-    """``motionbase view DIR``: write the HTML page (and screenshots); print what was written."""
+    """``motionbase view DIR``: write the HTML page (and screenshots); print what was written.
+
+    The page and its screenshots appear together or not at all (``cli.staged``).
+    """
+    from motionbase.cli import staged
+
     params = Params.from_toml(args.params) if args.params is not None else None
     run = load_run(args.folder, params)
     fig = figure(run, fps=args.fps, slow=args.slow, head=args.head)
-    path = write_html(fig, args.out if args.out is not None else args.folder / "view.html")
-    size = path.stat().st_size
-    print(f"wrote {path} ({size / 1e6:.2f} MB, {len(fig.frames)} frames of {run.t[-1] - run.t[0]:.3g} s)")
-    if args.screenshot:
-        shots = [(time, path.with_name(f"view_t{time:g}.png")) for time in args.screenshot]
+    target = Path(args.out) if args.out is not None else args.folder / "view.html"
+    lines = []
+    with staged(target.parent) as stage:
         try:
-            messages = screenshots(path, shots)
-        except RuntimeError as error:
-            raise ViewError(f"--screenshot: {error}") from None
-        errors = page_errors(messages)
-        if errors:
-            raise ViewError(f"{path}: JavaScript errors in the page: {errors[0]}")
-        print("wrote " + ", ".join(str(png) for _, png in shots))
+            path = write_html(fig, stage / target.name)
+        except ViewError as error:  # name the page, not the temporary folder
+            raise ViewError(str(error).replace(str(stage.stage), str(target.parent))) from None
+        size = path.stat().st_size
+        lines.append(f"wrote {target} ({size / 1e6:.2f} MB, {len(fig.frames)} frames of {run.t[-1] - run.t[0]:.3g} s)")
+        if args.screenshot:
+            shots = [(time, path.with_name(f"view_t{time:g}.png")) for time in args.screenshot]
+            try:
+                messages = screenshots(path, shots)
+            except RuntimeError as error:
+                raise ViewError(f"--screenshot: {error}") from None
+            errors = page_errors(messages)
+            if errors:
+                raise ViewError(f"{target}: JavaScript errors in the page: {errors[0]}")
+            lines.append("wrote " + ", ".join(str(target.with_name(png.name)) for _, png in shots))
+    print("\n".join(lines))
 
 
 __all__ = [
