@@ -654,3 +654,24 @@ def test_view_is_staged(good_run, tmp_path, monkeypatch, capsys):
     assert main(["view", str(out), "--out", str(page), "--screenshot", "0.05"]) == 130
     assert page.read_bytes() == written and [p.name for p in tmp_path.iterdir()] == ["page.html"]
     assert _snapshot(out) == before
+
+
+@pytest.mark.slow  # a fresh interpreter, interrupted
+def test_ctrl_c_during_a_long_run(tmp_path):
+    """SIGINT 6 s into a 300 s run: exit 130 soon, one line, no output folder (the loop polls for it).
+
+    6 s: past the interpreter's imports on a loaded machine, inside the loop.
+    """
+    import signal
+    import time
+
+    out = tmp_path / "o"
+    argv = [sys.executable, "-m", "motionbase", "simulate", "--duration", "300", "--out", str(out)]
+    process = subprocess.Popen(argv, stderr=subprocess.PIPE, text=True)
+    time.sleep(6.0)
+    sent = time.monotonic()
+    process.send_signal(signal.SIGINT)
+    err = process.communicate(timeout=60)[1]
+    assert process.returncode == 130 and time.monotonic() - sent < 5.0
+    assert err == "motionbase: interrupted; no outputs written\n"
+    assert list(tmp_path.iterdir()) == []

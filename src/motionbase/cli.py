@@ -632,8 +632,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
         status = args.run(args)
-    except KeyboardInterrupt:
-        print("motionbase: interrupted; no outputs written", file=sys.stderr)
+    except KeyboardInterrupt:  # the loop polls for Ctrl-C; the staged outputs are removed
+        kept = "the finished runs are kept for --resume" if argv[:1] == ["sweep"] else "no outputs written"
+        print(f"motionbase: interrupted; {kept}", file=sys.stderr)
         return EXIT_INTERRUPTED
     except (UsageError, ParameterError, WorkspaceError, SweepError) as error:  # their messages name the input
         message = str(error)
