@@ -74,7 +74,7 @@ def test_bode_command(tmp_path, capsys):
     assert lines[0] == "filter_hz,axis,source,omega,mag_db,phase_deg"
     sources = {line.split(",")[2] for line in lines[1:]}
     axes = {line.split(",")[1] for line in lines[1:]}
-    assert sources == {"model", "simulation"} and axes == {"z", "phi", "theta"}
+    assert sources == {"model", "sampled", "simulation"} and axes == {"z", "phi", "theta"}  # every curve drawn
     assert (tmp_path / "bode.png").read_bytes()[:4] == b"\x89PNG"
     assert "measured BW" in capsys.readouterr().out
 

@@ -9,13 +9,20 @@ as a ``control.TransferFunction``; and its sampled-data twin: the Tustin filter 
 plant's acceleration held over each control period (a double integrator under zero-order
 hold). The measurement: the nonlinear complete plant driven by a small multisine on one
 axis around an operating point; gain and phase from the DFT over whole periods.
+
+``bode`` returns each curve as a python-control ``FrequencyResponseData`` (``Response``) with
+named input and output (``phi_cmd`` → ``phi``), so ``control.bode_plot``,
+``control.stability_margins`` and ``control.bandwidth`` take them as they are.
 """
 
 from __future__ import annotations
 
 import math
+import os
+from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from typing import Any
 
 import control
 import numpy as np
@@ -174,10 +181,27 @@ def measure(
     return Measured(axis, pose, omega, 20 * np.log10(np.abs(h)), np.degrees(np.unwrap(np.angle(h))))
 
 
-def measure_all(params: Params, jobs: list[dict], workers: int = 2) -> list[Measured]:
-    """Several measurements in parallel threads (the closed loop runs without the GIL)."""
-    with ThreadPoolExecutor(max_workers=workers) as pool:
-        return list(pool.map(lambda job: measure(params, **job), jobs))
+def cores() -> int:
+    """The cores this process may run on (its CPU affinity), at least 1."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def _parallel(function: Any, jobs: list, workers: int | None, progress: bool, what: str) -> list:
+    """``function`` over ``jobs`` in threads (the closed loop runs without the GIL), results in order."""
+    from tqdm import tqdm
+
+    with ThreadPoolExecutor(max_workers=workers or cores()) as pool:
+        results = pool.map(function, jobs)
+        # disable=None: a bar on a terminal only (stderr), never in a log or a test's capture
+        return list(tqdm(results, total=len(jobs), desc=what, unit="run", disable=None if progress else True))
+
+
+def measure_all(params: Params, jobs: list[dict], workers: int | None = None, progress: bool = False) -> list[Measured]:
+    """Several measurements in parallel threads, on ``workers`` threads (default: every core)."""
+    return _parallel(lambda job: measure(params, **job), jobs, workers, progress, "measuring")
 
 
 SURVEY_SHARE = 0.7  # the survey's poses: this share of the declared workspace's bounds, each axis alone
@@ -233,11 +257,95 @@ def model_grid(low: float = 1.0, high: float = 3000.0, count: int = 400) -> np.n
     return np.geomspace(low, high, count)
 
 
-def bode(params: Params, filters: list[float], *, at=(0.0, 0.0, 0.0), workers: int = 2):
-    """Model and measured curves per filter and axis; returns (rows, curves).
+SOURCES = ("model", "sampled", "simulation")
 
-    ``curves`` maps (filter_hz, axis, source) to (omega, mag_db, phase_deg) with source
-    ``model`` (continuous T(s)), ``sampled`` (sampled-data model) or ``simulation``.
+
+class Response(control.FrequencyResponseData):
+    """A closed loop's frequency response x/x_c of one axis, as python-control's FRD.
+
+    Its DC gain is the closed loop's exact T(0) = 1 (the law holds x = x_c at rest, for both
+    controllers and the sampled loop), so ``control.bandwidth`` (the first frequency the gain
+    falls ``dbdrop`` below it) works on measured data too; between the data's frequencies it
+    interpolates the gain in dB on a log frequency axis, as :func:`bandwidth`.
+    """
+
+    def dcgain(self, warn_infinite: bool = False) -> float:
+        """T(0) = 1: the closed loop follows a constant command exactly."""
+        return 1.0
+
+    def bandwidth(self, dbdrop: float = -3) -> float:
+        """The first frequency (rad/s) where the gain falls ``dbdrop`` dB below the DC gain."""
+        if not self.issiso():
+            raise TypeError("system should be a SISO system")
+        if not isinstance(dbdrop, int | float | np.number) or not float(dbdrop) < 0:
+            raise ValueError("expecting dbdrop be a negative scalar in dB")
+        mag_db = 20 * np.log10(np.abs(self.complex.ravel()))
+        return bandwidth(np.asarray(self.omega), mag_db - 20 * np.log10(self.dcgain()), float(dbdrop))
+
+
+def response_data(omega: np.ndarray, h: np.ndarray, axis: str, name: str) -> Response:
+    """The FRD of ``h`` at ``omega`` (rad/s), input ``<axis>_cmd``, output ``<axis>``."""
+    return Response(
+        np.asarray(h, dtype=complex), np.asarray(omega, dtype=float), inputs=f"{axis}_cmd", outputs=axis, name=name
+    )
+
+
+def curve(system: control.FrequencyResponseData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(omega rad/s, gain dB, phase degrees unwrapped) of a SISO FRD, as the figure and bode.csv show it."""
+    h = system.complex.ravel()
+    return np.asarray(system.omega), 20 * np.log10(np.abs(h)), np.degrees(np.unwrap(np.angle(h)))
+
+
+@dataclass(frozen=True)
+class Bode:
+    """What :func:`bode` returns; unpacks as ``rows, curves`` too.
+
+    ``responses`` maps (filter_hz, axis, source) to a :class:`Response` (python-control FRD)
+    named ``"<source>, <filter> Hz, <axis>"``; source ``model`` (continuous T(s)), ``sampled``
+    (the sampled-data model) or ``simulation`` (the nonlinear plant, measured).
+    """
+
+    rows: list[BodeRow]
+    responses: dict[tuple[float, str, str], Response]
+
+    @property
+    def curves(self) -> dict[tuple[float, str, str], tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """(omega, mag_db, phase_deg) per (filter_hz, axis, source): every curve the figure shows."""
+        return {key: curve(system) for key, system in self.responses.items()}
+
+    def __iter__(self) -> Iterator[Any]:
+        return iter((self.rows, self.curves))
+
+
+def bode(
+    params: Params,
+    filters: list[float],
+    *,
+    at=(0.0, 0.0, 0.0),
+    workers: int | None = None,
+    progress: bool = False,
+) -> Bode:
+    """Model, sampled-model and measured responses per filter and axis.
+
+    Parameters
+    ----------
+    params : Params
+        The platform.
+    filters : list of float
+        Derivative-filter break frequencies, Hz.
+    at : tuple of float
+        The operating point z, φ, θ (m, rad, rad), inside ``[workspace]``.
+    workers : int, optional
+        Threads measuring the nonlinear plant; default: every core.
+    progress : bool
+        A progress bar on a terminal (stderr).
+
+    Returns
+    -------
+    Bode
+        ``rows`` (the bandwidth table) and ``responses`` (python-control FRDs); unpacks as
+        ``rows, curves`` with ``curves`` mapping (filter_hz, axis, source) to
+        (omega, mag_db, phase_deg).
     """
     jobs, variants = [], []
     for f in filters:
@@ -245,16 +353,25 @@ def bode(params: Params, filters: list[float], *, at=(0.0, 0.0, 0.0), workers: i
         for axis in AXES:
             jobs.append((p, {"axis": axis, "at": tuple(at)}))
             variants.append((f, axis, p))
-    with ThreadPoolExecutor(max_workers=workers) as pool:
-        measured = list(pool.map(lambda job: measure(job[0], **job[1]), jobs))
-    rows, curves = [], {}
+    measured = _parallel(lambda job: measure(job[0], **job[1]), jobs, workers, progress, "bode")
+    rows, responses = [], {}
     grid = model_grid()
-    models = {f: (response(model_tf(p), grid), response(sampled_tf(p), grid)) for f, _, p in variants}  # same per axis
+    models = {}
+    for f, _, p in variants:  # the same per axis
+        models[f] = tuple(
+            np.asarray(control.frequency_response(tf, grid).complex).ravel() for tf in (model_tf(p), sampled_tf(p))
+        )
     for (f, axis, _), m in zip(variants, measured):
-        (model_db, model_phase), (sampled_db, sampled_phase) = models[f]
-        curves[(f, axis, "model")] = (grid, model_db, model_phase)
-        curves[(f, axis, "sampled")] = (grid, sampled_db, sampled_phase)
-        curves[(f, axis, "simulation")] = (m.omega, m.mag_db, m.phase_deg)
+        h_model, h_sampled = models[f]
+        h_measured = 10 ** (m.mag_db / 20) * np.exp(1j * np.radians(m.phase_deg))
+        for source, omega, h in (
+            ("model", grid, h_model),
+            ("sampled", grid, h_sampled),
+            ("simulation", m.omega, h_measured),
+        ):
+            responses[(f, axis, source)] = response_data(omega, h, axis, f"{source}, {f:g} Hz, {axis}")
+        _, model_db, _ = curve(responses[(f, axis, "model")])
+        _, sampled_db, _ = curve(responses[(f, axis, "sampled")])
         rows.append(
             BodeRow(
                 filter_hz=f,
@@ -266,15 +383,17 @@ def bode(params: Params, filters: list[float], *, at=(0.0, 0.0, 0.0), workers: i
                 measured_peak_db=m.peak_db,
             )
         )
-    return rows, curves
+    return Bode(rows, responses)
 
 
-def workspace_survey(params: Params, controllers=("computed-torque", "pd"), workers: int = 2) -> list[dict]:
+def workspace_survey(
+    params: Params, controllers=("computed-torque", "pd"), workers: int | None = None, progress: bool = False
+) -> list[dict]:
     """Measured bandwidth and peak gain at the operating points of :func:`survey_points` (the file's workspace)."""
     points = survey_points(params)
     jobs = [{"axis": axis, "at": at, "controller": c} for c in controllers for at in points.values() for axis in AXES]
     labels = [(c, name) for c in controllers for name in points for _ in AXES]
-    results = measure_all(params, jobs, workers)
+    results = measure_all(params, jobs, workers, progress)
     return [
         {"controller": c, "point": name, "axis": m.axis, "bandwidth": m.bandwidth, "peak_db": m.peak_db}
         for (c, name), m in zip(labels, results)

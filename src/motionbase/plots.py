@@ -1,105 +1,408 @@
-"""Figures: the response over the command (Fig. 3) and the errors on a log scale (Fig. 4)."""
+"""Figures: the response (Fig. 3), the errors (Fig. 4), the actuators, the frequency response (Fig. 5).
+
+Every function draws on ``matplotlib.figure.Figure`` objects, never through pyplot's global
+state, so importing this module leaves the user's backend alone and the figures can be drawn
+in a notebook or a GUI as well as saved. Each takes ``ax=`` (the axes to draw on; by default
+a new figure) and ``path=`` (optional: where to save it) and returns the figure.
+
+The time plots mark the run's events, the status bits of ``motionbase._kernels.STATUS_BITS``
+as shaded intervals (limits, the governor, faults, stops, parks), and the fault that started a
+controlled stop as a vertical line. A step run's time axis is zoomed to the move; an axis
+whose curves move less than ``QUIET_SPAN`` is drawn at that span instead of autoscaled onto
+its noise; legends sit outside the data.
+"""
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
-import matplotlib
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from motionbase.simulate import Result  # noqa: E402
+from motionbase import _kernels
+from motionbase.simulate import Result
 
 LABELS = (
     ("z", "heave z [mm]", 1e3),
     ("phi", "roll φ [deg]", np.degrees(1.0)),
     ("theta", "pitch θ [deg]", np.degrees(1.0)),
 )
+QUIET_SPAN = (1.0, 0.1, 0.1)  # mm, deg, deg: an axis moving less is drawn at this span
+# the status bits by kind of event: the colour of their shading and the name in the legend
+EVENT_KINDS = (
+    ("limit", "tab:orange", ("command_limited", "voltage_limited", "current_limited")),
+    ("governed", "tab:cyan", ("command_governed",)),
+    ("fault", "tab:red", ("sensor_fault", "fk_failed", "saturation_fault", "command_invalid", "governor_infeasible")),
+    ("stop", "tab:purple", ("stopping",)),
+    ("park", "tab:green", ("parking", "parked")),
+)
+DRIVE_LIMIT = "drive limit: i_max, v_max, K_a r i_max, v_max i_max"
+MAX_SPANS = 60  # shaded intervals per kind at most: closer ones merge (a chattering limit)
+DPI = 120
 
 
-def response_figure(result: Result, path: Path) -> None:
-    """Each axis: the command (dashed) and the platform's response, as the paper's Fig. 3."""
-    fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
-    for k, (ax, (_, label, scale)) in enumerate(zip(axes, LABELS)):
-        ax.plot(result.t, scale * result.x_cmd[:, k], "k--", lw=1.2, label="command")
-        ax.plot(result.t, scale * result.x[:, k], lw=1.0, label="response")
-        ax.set_ylabel(label)
-        ax.grid(alpha=0.3)
-    axes[0].legend(loc="upper right")
-    axes[0].set_title(f"{result.scenario.name}: {result.controller}")
+def _axes(ax: Any, shape: tuple[int, int], figsize: tuple[float, float], **subplots: Any) -> tuple[Figure, np.ndarray]:
+    """The given axes as an array of ``shape``, or a new figure's."""
+    if ax is None:
+        fig = Figure(figsize=figsize, layout="constrained")
+        return fig, np.asarray(fig.subplots(*shape, squeeze=False, **subplots))
+    axes = np.asarray(ax, dtype=object).reshape(-1)
+    if axes.size != shape[0] * shape[1] or not all(isinstance(a, Axes) for a in axes):
+        raise ValueError(f"ax: expected {shape[0] * shape[1]} matplotlib Axes ({shape[0]} x {shape[1]}), got {ax!r}")
+    figure = axes[0].figure
+    figure = getattr(figure, "figure", figure)  # a subfigure's root figure
+    return figure, axes.reshape(shape)
+
+
+def _done(fig: Figure, path: str | Path | None) -> Figure:
+    if path is not None:
+        fig.savefig(path, dpi=DPI)
+    return fig
+
+
+def intervals(t: np.ndarray, on: np.ndarray, max_spans: int = MAX_SPANS) -> list[tuple[float, float]]:
+    """The time intervals where ``on`` holds, as (start, end); at most ``max_spans``, the closest merged.
+
+    Parameters
+    ----------
+    t : ndarray
+        Times, s, increasing (the end of an interval is the next sample's time).
+    on : ndarray of bool
+        Whether the event holds at each time.
+    max_spans : int
+        When there are more intervals, the shortest gaps between them are closed.
+
+    Returns
+    -------
+    list of (float, float)
+    """
+    on = np.asarray(on, dtype=bool)
+    if not on.any():
+        return []
+    edges = np.diff(np.concatenate([[0], on.astype(np.int8), [0]]))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    period = float(t[1] - t[0]) if len(t) > 1 else 0.0
+    times = np.append(np.asarray(t, dtype=np.float64), t[-1] + period)
+    spans = [[times[a], times[b]] for a, b in zip(starts, ends)]
+    if len(spans) > max_spans:
+        gaps = np.array([spans[k + 1][0] - spans[k][1] for k in range(len(spans) - 1)])
+        threshold = np.sort(gaps)[len(spans) - max_spans - 1]
+        merged = [spans[0]]
+        for span, gap in zip(spans[1:], gaps):
+            if gap <= threshold:
+                merged[-1][1] = span[1]
+            else:
+                merged.append(span)
+        spans = merged
+    return [(float(a), float(b)) for a, b in spans]
+
+
+def events(result: Result) -> list[tuple[str, str, list[str], list[tuple[float, float]]]]:
+    """The run's events by kind: (kind, colour, the status bits that occurred, intervals)."""
+    status = np.asarray(result.status).astype(np.int64)
+    out = []
+    for kind, colour, names in EVENT_KINDS:
+        bits = [name for name in names if np.any(status & _kernels.STATUS_BITS[name])]
+        if bits:
+            mask = np.bitwise_or.reduce([_kernels.STATUS_BITS[name] for name in bits])
+            out.append((kind, colour, bits, intervals(result.t, (status & mask) != 0)))
+    return out
+
+
+def mark_events(ax: Axes, result: Result, label: bool = True) -> None:
+    """Shade the run's events on a time axis, and draw the fault time as a vertical line."""
+    for kind, colour, bits, spans in events(result):
+        for k, (start, end) in enumerate(spans):
+            text = f"{kind}: {', '.join(bits)}" if label and k == 0 else None
+            ax.axvspan(start, end, color=colour, alpha=0.15, lw=0, label=text)
+    if result.fault:
+        text = f"fault at {result.fault['time']:.4g} s" if label else None
+        ax.axvline(result.fault["time"], color="tab:red", lw=1.2, ls="-.", label=text)
+
+
+def time_window(result: Result) -> tuple[float, float]:
+    """The time axis's range: the whole run, or for a step run without a fault the move and its settling.
+
+    The step's settling time is ``control.step_info``'s (2 %) of the response to the governed
+    command (``motionbase.tables.step_metrics``); the window shows twice the later of it and the
+    command's own, at least 50 ms.
+    """
+    from motionbase import tables
+
+    t = np.asarray(result.t)
+    whole = (float(t[0]), float(t[-1]))
+    metrics = tables.step_metrics(result) if not result.fault else None
+    if metrics is None:
+        return whole
+    settle = max(metrics["response"]["SettlingTime"], metrics["governed_command"]["SettlingTime"])
+    if not math.isfinite(settle):
+        return whole
+    return whole[0], min(whole[1], whole[0] + max(2.0 * settle, 0.05))
+
+
+def _quiet(ax: Axes, values: Sequence[np.ndarray], span: float, unit: str) -> None:
+    """An axis whose curves move less than ``span``: drawn at ``span``, with their range written."""
+    data = np.concatenate([np.ravel(v) for v in values])
+    data = data[np.isfinite(data)]
+    if data.size == 0:
+        return
+    low, high = float(data.min()), float(data.max())
+    if high - low < span:
+        middle = 0.5 * (low + high)
+        ax.set_ylim(middle - span / 2, middle + span / 2)
+        ax.text(0.01, 0.04, f"quiet: moves {high - low:.2g} {unit}", transform=ax.transAxes, fontsize=7, color="gray")
+
+
+def _visible(result: Result, window: tuple[float, float]) -> slice:
+    t = np.asarray(result.t)
+    return slice(int(np.searchsorted(t, window[0])), int(np.searchsorted(t, window[1], side="right")))
+
+
+def _outside_legend(fig: Figure, axes: Sequence[Axes]) -> None:
+    """One legend for the figure, below the axes, of every labelled artist (each label once)."""
+    handles: dict[str, Any] = {}
+    for ax in axes:
+        for handle, text in zip(*ax.get_legend_handles_labels()):
+            handles.setdefault(text, handle)
+    if handles:
+        fig.legend(handles.values(), handles.keys(), loc="outside lower center", ncols=min(4, len(handles)), fontsize=8)
+
+
+def response_figure(
+    result: Result, path: str | Path | None = None, *, ax: Any = None, window: tuple[float, float] | None = None
+) -> Figure:
+    """Each axis: the command (dashed) and the platform's response, as the paper's Fig. 3.
+
+    Parameters
+    ----------
+    result : Result
+        The run.
+    path : str or Path, optional
+        Save the figure there (PNG, SVG, PDF: by the suffix).
+    ax : sequence of 3 Axes, optional
+        Draw on these (z, φ, θ); default: a new figure.
+    window : (float, float), optional
+        The time axis's range, s; default :func:`time_window`.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    fig, axes = _axes(ax, (3, 1), (8, 7.5), sharex=True)
+    axes = axes[:, 0]
+    window = time_window(result) if window is None else window
+    shown = _visible(result, window)
+    for k, (a, (_, label, scale)) in enumerate(zip(axes, LABELS)):
+        command, response = scale * result.x_cmd[:, k], scale * result.x[:, k]
+        a.plot(result.t, command, "k--", lw=1.2, label="command (governed)")
+        if result.x_raw is not None and not np.array_equal(result.x_raw[:, k], result.x_cmd[:, k]):
+            a.plot(result.t, scale * result.x_raw[:, k], ":", color="gray", lw=1.0, label="command as given")
+        a.plot(result.t, response, lw=1.0, label="response")
+        mark_events(a, result)
+        a.set_ylabel(label)
+        a.grid(alpha=0.3)
+        _quiet(a, [command[shown], response[shown]], QUIET_SPAN[k], label.split("[")[1].rstrip("]"))
+    axes[-1].set_xlim(*window)
     axes[-1].set_xlabel("t [s]")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    _outside_legend(fig, list(axes))
+    fig.suptitle(f"{result.scenario.name}: {result.controller}")
+    return _done(fig, path)
 
 
-def error_figure(result: Result, path: Path) -> None:
-    """|e| per axis on a log scale, with the paper's 0.1 s settling time, as Fig. 4."""
-    fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+def error_figure(
+    result: Result, path: str | Path | None = None, *, ax: Any = None, window: tuple[float, float] | None = None
+) -> Figure:
+    """|e| per axis on a log scale, with the paper's 0.1 s settling time, as Fig. 4.
+
+    Parameters
+    ----------
+    result : Result
+        The run.
+    path : str or Path, optional
+        Save the figure there.
+    ax : sequence of 3 Axes, optional
+        Draw on these (z, φ, θ); default: a new figure.
+    window : (float, float), optional
+        The time axis's range, s; default :func:`time_window`.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    fig, axes = _axes(ax, (3, 1), (8, 7.5), sharex=True)
+    axes = axes[:, 0]
+    window = time_window(result) if window is None else window
+    shown = _visible(result, window)
     e = np.abs(result.error)
-    for k, (ax, (_, label, scale)) in enumerate(zip(axes, LABELS)):
-        ax.semilogy(result.t, np.maximum(scale * e[:, k], 1e-12), lw=1.0)
-        ax.axvline(0.1, color="gray", ls=":", lw=1)
-        ax.set_ylabel(f"|e| {label.split(' ', 1)[1]}")
-        ax.grid(alpha=0.3, which="both")
-    axes[0].set_title(f"tracking error, {result.controller}; dotted: 0.1 s settling time")
+    for k, (a, (_, label, scale)) in enumerate(zip(axes, LABELS)):
+        values = np.maximum(scale * e[:, k], 1e-12)
+        a.semilogy(result.t, values, lw=1.0, label="|e|")
+        a.axvline(0.1, color="gray", ls=":", lw=1, label="0.1 s (the paper's settling time)")
+        mark_events(a, result)
+        a.set_ylabel(f"|e| {label.split(' ', 1)[1]}")
+        a.grid(alpha=0.3, which="both")
+        peak = float(values[shown].max()) if values[shown].size else 1.0
+        top = max(peak, 1e-3 * QUIET_SPAN[k])  # a quiet axis's noise is not blown up to the full height
+        a.set_ylim(max(1e-12, 1e-9 * top), 2 * top)  # nine decades below the peak: not the rounding floor
+        if peak < top:
+            unit = label.split("[")[1].rstrip("]")
+            a.text(0.01, 0.04, f"quiet: peak |e| {peak:.2g} {unit}", transform=a.transAxes, fontsize=7, color="gray")
+    axes[-1].set_xlim(*window)
     axes[-1].set_xlabel("t [s]")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    _outside_legend(fig, list(axes))
+    fig.suptitle(f"tracking error, {result.controller}")
+    return _done(fig, path)
 
 
-def bode_figure(curves: dict, filters: list[float], path: Path) -> None:
-    """Gain and phase per axis: model as lines, the nonlinear plant as markers, a colour per filter."""
-    fig, axes = plt.subplots(2, 3, figsize=(13, 6.5), sharex=True)
-    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+def actuator_figure(
+    result: Result, path: str | Path | None = None, *, ax: Any = None, window: tuple[float, float] | None = None
+) -> Figure:
+    """Per leg (columns): force, current, voltage and electrical power (rows) against the drive's limits.
+
+    The limits are ``[limits] voltage`` and ``current`` (dashed; none on the paper's drives), the
+    force the current limit gives at the screw, K_a r i_max (eq. 7 without the motor's inertia
+    and friction), and the power v_max i_max.
+
+    Parameters
+    ----------
+    result : Result
+        The run.
+    path : str or Path, optional
+        Save the figure there.
+    ax : 4 x 3 Axes, optional
+        Draw on these (rows force, current, voltage, power; a column per leg); default: a new figure.
+    window : (float, float), optional
+        The time axis's range, s; default :func:`time_window`.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    fig, axes = _axes(ax, (4, 3), (13, 9), sharex=True, sharey="row")
+    window = time_window(result) if window is None else window
+    p = result.params
+    v_max, i_max = p.limits.voltage, p.limits.current
+    force_max = p.motor.torque_constant * p.motor.screw_ratio * i_max
+    power = result.v * result.i
+    rows = (
+        ("force F [kN]", result.F_a, 1e-3, force_max),
+        ("current i [A]", result.i, 1.0, i_max),
+        ("voltage v [V]", result.v, 1.0, v_max),
+        ("power v·i [kW]", power, 1e-3, v_max * i_max),
+    )
+    for row, (label, values, scale, limit) in enumerate(rows):
+        for leg in range(3):
+            a = axes[row, leg]
+            a.plot(result.t, scale * values[:, leg], lw=0.9, color=f"C{leg}", label=f"leg {leg + 1}")
+            if math.isfinite(limit):
+                for sign in (1, -1):
+                    a.axhline(sign * scale * limit, color="k", ls="--", lw=0.9, label=DRIVE_LIMIT)
+            mark_events(a, result)
+            a.grid(alpha=0.3)
+            if row == 0:
+                a.set_title(f"leg {leg + 1}")
+        axes[row, 0].set_ylabel(label)
+    for a in axes[-1]:
+        a.set_xlabel("t [s]")
+        a.set_xlim(*window)
+    limits = "no drive limits ([limits] inf)" if not math.isfinite(v_max * i_max) else f"{v_max:g} V, {i_max:g} A"
+    _outside_legend(fig, list(axes.ravel()))
+    fig.suptitle(f"actuators, {result.scenario.name}: {limits}")
+    return _done(fig, path)
+
+
+def bode_figure(
+    curves: dict,
+    filters: list[float],
+    path: str | Path | None = None,
+    *,
+    ax: Any = None,
+    hz: bool = False,
+) -> Figure:
+    """Gain and phase per axis: model as lines, the nonlinear plant as markers, a colour per filter.
+
+    Parameters
+    ----------
+    curves : dict
+        (filter_hz, axis, source) -> (omega rad/s, gain dB, phase deg), sources ``model``,
+        ``sampled`` and ``simulation`` (``frequency.bode(...).curves``).
+    filters : list of float
+        The filters drawn, Hz.
+    path : str or Path, optional
+        Save the figure there.
+    ax : 2 x 3 Axes, optional
+        Draw on these (gain, phase; z, φ, θ); default: a new figure.
+    hz : bool
+        The frequency axis in Hz instead of rad/s.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    fig, axes = _axes(ax, (2, 3), (13, 7), sharex=True)
+    to_axis = 1 / (2 * math.pi) if hz else 1.0
     for col, axis in enumerate(("z", "phi", "theta")):
-        for f, colour in zip(filters, colours):
+        for k, f in enumerate(filters):
+            colour = f"C{k}"
             w, mag, phase = curves[(f, axis, "model")]
-            axes[0, col].semilogx(w, mag, color=colour, lw=1.2, label=f"model T(s), {f:g} Hz")
-            axes[1, col].semilogx(w, phase, color=colour, lw=1.2)
+            axes[0, col].semilogx(w * to_axis, mag, color=colour, lw=1.2, label=f"model T(s), {f:g} Hz")
+            axes[1, col].semilogx(w * to_axis, phase, color=colour, lw=1.2)
             w, mag, phase = curves[(f, axis, "sampled")]
-            axes[0, col].semilogx(w, mag, color=colour, lw=0.8, ls="--", label=f"sampled model, {f:g} Hz")
-            axes[1, col].semilogx(w, phase, color=colour, lw=0.8, ls="--")
+            axes[0, col].semilogx(w * to_axis, mag, color=colour, lw=0.8, ls="--", label=f"sampled model, {f:g} Hz")
+            axes[1, col].semilogx(w * to_axis, phase, color=colour, lw=0.8, ls="--")
             w, mag, phase = curves[(f, axis, "simulation")]
-            axes[0, col].semilogx(w, mag, "o", color=colour, ms=4, mfc="none", label=f"nonlinear plant, {f:g} Hz")
-            axes[1, col].semilogx(w, phase, "o", color=colour, ms=4, mfc="none")
-        axes[0, col].axhline(-3, color="gray", ls=":", lw=1)
+            axes[0, col].semilogx(
+                w * to_axis, mag, "o", color=colour, ms=4, mfc="none", label=f"nonlinear plant, {f:g} Hz"
+            )
+            axes[1, col].semilogx(w * to_axis, phase, "o", color=colour, ms=4, mfc="none")
+        axes[0, col].axhline(-3, color="gray", ls=":", lw=1, label="−3 dB")
         axes[0, col].set_title({"z": "z / z_c", "phi": "φ / φ_c", "theta": "θ / θ_c"}[axis])
-        axes[1, col].set_xlabel("ω [rad/s]")
-        for ax in axes[:, col]:
-            ax.grid(alpha=0.3, which="both")
+        axes[1, col].set_xlabel("f [Hz]" if hz else "ω [rad/s]")
+        for a in axes[:, col]:
+            a.grid(alpha=0.3, which="both")
     axes[0, 0].set_ylabel("gain [dB]")
     axes[1, 0].set_ylabel("phase [deg]")
-    axes[0, 0].legend(fontsize=7, loc="lower left")
-    fig.suptitle("closed-loop frequency response, computed-torque controller (dotted: −3 dB)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    _outside_legend(fig, list(axes.ravel()))
+    fig.suptitle("closed-loop frequency response, computed-torque controller")
+    return _done(fig, path)
 
 
-def workspace_figure(survey: list[dict], path: Path) -> None:
-    """Measured bandwidth and peak gain at each operating point, per controller and axis."""
+def workspace_figure(survey: list[dict], path: str | Path | None = None, *, ax: Any = None) -> Figure:
+    """Measured bandwidth and peak gain at each operating point, per controller and axis.
+
+    Parameters
+    ----------
+    survey : list of dict
+        Rows of ``frequency.workspace_survey``.
+    path : str or Path, optional
+        Save the figure there.
+    ax : 2 Axes, optional
+        Draw on these (bandwidth, peak gain); default: a new figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     points = list(dict.fromkeys(row["point"] for row in survey))
     controllers = list(dict.fromkeys(row["controller"] for row in survey))
-    fig, (top, bottom) = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True)
+    fig, axes = _axes(ax, (2, 1), (10, 7), sharex=True)
+    top, bottom = axes[:, 0]
     markers = {"z": "o", "phi": "s", "theta": "^"}
-    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    for c, colour in zip(controllers, colours):
+    for k, c in enumerate(controllers):
         for axis, marker in markers.items():
             rows = [r for r in survey if r["controller"] == c and r["axis"] == axis]
             xs = [points.index(r["point"]) for r in rows]
-            top.plot(xs, [r["bandwidth"] for r in rows], marker, color=colour, label=f"{c}, {axis}")
-            bottom.plot(xs, [r["peak_db"] for r in rows], marker, color=colour)
+            top.plot(xs, [r["bandwidth"] for r in rows], marker, color=f"C{k}", label=f"{c}, {axis}")
+            bottom.plot(xs, [r["peak_db"] for r in rows], marker, color=f"C{k}")
     top.set_ylabel("−3 dB bandwidth [rad/s]")
     bottom.set_ylabel("peak gain [dB]")
     bottom.set_xticks(range(len(points)), points, rotation=20)
-    top.legend(fontsize=7, ncol=2)
-    for ax in (top, bottom):
-        ax.grid(alpha=0.3)
-    top.set_title("measured bandwidth and peak gain across the workspace")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    for a in (top, bottom):
+        a.grid(alpha=0.3)
+    _outside_legend(fig, [top, bottom])
+    fig.suptitle("measured bandwidth and peak gain across the workspace")
+    return _done(fig, path)
