@@ -22,7 +22,7 @@ def test_simulate_writes_outputs(tmp_path, capsys):
     assert set(summary["axes"]) == {"z", "phi", "theta"}
     assert summary["axes"]["z"]["error_at_0.1s_relative"] < 0.05
     assert {"peak_force", "peak_current", "peak_voltage", "stroke_used"} <= set(summary["legs"]["leg1"])
-    for figure in ("fig3_response.png", "fig4_error.png"):
+    for figure in ("fig3_response.png", "fig4_error.png", "actuators.png"):
         assert (out / figure).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     printed = capsys.readouterr().out
     assert "e(0.1 s)/e(0)" in printed and "peak |v| V" in printed
