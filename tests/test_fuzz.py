@@ -237,6 +237,15 @@ WORDS = [
     "exact",
     "--workers",
     "--help",
+    # hostile values (issue 13): negative numbers, huge and tiny magnitudes, faults past the end
+    "-0.01",
+    "-0.1,0,0",
+    "1e-9",
+    "1e300",
+    "--sensor-fault",
+    "2,1e308,1",
+    "1,0.005,0.001",
+    "--park",
 ]
 
 
