@@ -235,6 +235,9 @@ def test_stream_loss_washes_out_parks_and_resumes_with_a_ramp(realistic):
     # never a jump: the governed command's acceleration changes within [safety] jerk
     jerk = np.abs(np.diff(governed[:, 6:9], axis=0)) / np.diff(t)[:, None]
     assert np.all(jerk <= np.array(realistic.safety.jerk) * 1.001)
+    # gentle: the resumed acceleration's first half second stays below that of the streamed flight
+    resuming = np.abs(governed[(t >= 7.0) & (t < 7.5), 6:9]).max(axis=0)
+    assert np.all(resuming <= np.abs(governed[t < 3.0, 6:9]).max(axis=0))
     rate_after = np.abs(governed[back, 3:6]).max(axis=0)
     assert np.all(rate_after > 1e-4)  # it moves again
     assert runner.done and runner.mode == 3  # parked at the end (MODES: run, stopping, parking, parked)
@@ -243,9 +246,9 @@ def test_stream_loss_washes_out_parks_and_resumes_with_a_ramp(realistic):
 def test_fuzz_stream(realistic, tmp_path):
     """>= 10,000 malformed, truncated, oversized, reordered, duplicated, foreign and flooded packets."""
     rng = np.random.default_rng(SEED)
-    settings = live.Settings(max_packet_rate=20000.0, burst=200)
+    settings = live.Settings()
     out = tmp_path / "fuzz"
-    session = live.Session(realistic, settings, out, "127.0.0.1:0", duration=3.5)
+    session = live.Session(realistic, settings, out, "127.0.0.1:0", duration=4.0)
     target = session.address
     sent = {"count": 0}
 
@@ -253,12 +256,13 @@ def test_fuzz_stream(realistic, tmp_path):
         sim = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         foreign = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         last, k, start = b"", 0, time.monotonic()
-        while (now := time.monotonic() - start) < 2.6:
+        while k < 150:  # 2.5 s at 60 Hz, ~16,000 packets
+            now = time.monotonic() - start
             a = (4.0 * math.sin(3 * now), 2.0 * math.cos(2 * now), -32.2 + 3.0 * math.sin(5 * now))
             good = fg_packet(24, a, (0.1 * math.sin(now), 0.05), (0.2 * math.sin(2 * now), 0.1, 0.0), 1000 + k)
             sim.sendto(good, target)
             batch = []
-            for kind in rng.integers(0, 10, size=60):
+            for kind in rng.integers(0, 10, size=70):
                 if kind == 0:  # random bytes, any length
                     batch.append(rng.bytes(int(rng.integers(0, 1500))))
                 elif kind == 1:  # truncated
@@ -286,16 +290,16 @@ def test_fuzz_stream(realistic, tmp_path):
             for data in batch:
                 sim.sendto(data, target)
                 sent["count"] += 1
-            if 20 <= k < 25:  # a flood: thousands at once from the simulator's address
-                for _ in range(800):
-                    sim.sendto(good, target)
+            if 20 <= k < 25:  # a flood of plausible samples: thousands at once from the simulator's address
+                for j in range(800):
+                    sim.sendto(fg_packet(24, (a[0], a[1], a[2] + 1e-4 * j), cur_time=1000 + k), target)
                     sent["count"] += 1
             for _ in range(5):
                 foreign.sendto(good, target)
                 sent["count"] += 1
             last = good
             k += 1
-            time.sleep(1 / 60)
+            time.sleep(max(0.0, k / 60 - (time.monotonic() - start)))
         del last
         sim.close()
         foreign.close()

@@ -38,6 +38,8 @@ int mb_live_init(mb_live *L, const mb_live_config *cfg) {
         mb_live_free(L);
         return MB_ERROR_ARGUMENT;
     }
+    /* touch every page now, not in the real-time loop */
+    memset(L->rows, 0, (size_t)MB_LIVE_RING * MB_LIVE_ROW_WIDTH * sizeof(double));
     double *at = L->matrices;
     const double **targets[7] = {&L->cfg.phi, &L->cfg.f1, &L->cfg.f2, &L->cfg.phi_j, &L->cfg.f1_j, &L->cfg.f2_j,
                                  &L->cfg.outputs};
@@ -234,6 +236,11 @@ static void step(mb_live *L, int virtual_time) {
                              0) == MB_OK) {
                 L->loop.hold_after_stop = L->cfg.hold_after_stop;
                 L->loop.period = periods;
+                /* the washout from rest at neutral, where the platform is: the cued command starts
+                 * on the governed one (at rest) instead of wherever the washout's transient is */
+                memset(L->w, 0, sizeof L->w);
+                memset(L->u_now, 0, sizeof L->u_now);
+                memset(L->u_next, 0, sizeof L->u_next);
                 resume = 1;
             }
         }

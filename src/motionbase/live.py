@@ -41,6 +41,7 @@ FG_CUR_TIME = {24: 304 + 52, 25: 448 + 52}  # FGNetFDM3.cur_time (uint32) and wa
 XPLANE_RECORD = 36  # int32 group index + 8 float32
 XPLANE_GROUPS = {"g_load": 4, "angular_velocities": 16, "attitude": 17}  # X-Plane 11/12 Data Output rows
 LINE_FIELDS = ("fx", "fy", "fz", "p", "q", "r")  # motionbase cue's input, t optional
+REORDER_PATIENCE = 30  # out-of-order packets in a row after which the sender's order is taken afresh
 MAX_DATAGRAM = 4096  # bytes read per datagram: anything longer is "size"
 TRACE_COLUMNS = (
     "t,z,phi,theta,z_cmd,phi_cmd,theta_cmd,l1,l2,l3,F1,F2,F3,i1,i2,i3,v1,v2,v3,status,"
@@ -233,6 +234,7 @@ class Judge:
         self.last: Sample | None = None
         self.last_time = 0.0
         self.last_bytes = b""
+        self.behind = 0  # out-of-order packets in a row
 
     def _from_sender(self, sender: str) -> bool:
         if self.sender is None:
@@ -246,12 +248,6 @@ class Judge:
         s = self.settings
         if not self._from_sender(sender):
             return "foreign", None
-        if self.last_arrival is not None:  # the token bucket
-            self.tokens = min(float(s.burst), self.tokens + (arrival - self.last_arrival) * s.max_packet_rate)
-        self.last_arrival = arrival
-        if self.tokens < 1.0:
-            return "rate_limited", None
-        self.tokens -= 1.0
         try:
             sample = self.parse(data)
         except Rejected as rejected:
@@ -263,7 +259,20 @@ class Judge:
             if data == self.last_bytes:
                 return "duplicate", sample
             if sample.order is not None and last.order is not None and sample.order < last.order:
-                return "out_of_order", None
+                self.behind += 1
+                if self.behind <= REORDER_PATIENCE:
+                    return "out_of_order", None
+                last = None  # the sender's clock went back for good (a restart): its order from here
+        self.behind = 0
+        # the token bucket, for packets that would be applied: junk costs no tokens, so a flood of
+        # junk cannot crowd out the simulator's packets, and a flood of samples is thinned
+        if self.last_arrival is not None:
+            self.tokens = min(float(s.burst), self.tokens + (arrival - self.last_arrival) * s.max_packet_rate)
+        self.last_arrival = arrival
+        if self.tokens < 1.0:
+            return "rate_limited", None
+        self.tokens -= 1.0
+        if last is not None:  # plausible after the last accepted sample
             dt = max(arrival - self.last_time, 1.0 / s.max_packet_rate)
             jump = math.dist(sample.f, last.f)
             spin = math.dist(sample.omega, last.omega) / dt

@@ -1,0 +1,121 @@
+"""Deadline statistics of ``motionbase live`` at 10 kHz, and the loop's headroom.
+
+Three runs of the realistic platform (control at 10 kHz, the washout's grid at 1 kHz):
+
+- real time, a FlightGear FDM stream at 60 Hz over loopback (what a simulator sends);
+- real time, the same stream with a flood of 5,000 packets/s from the simulator's address
+  on top (rate-limited by the session; the control loop must not starve);
+- virtual time (no sleeping): the compute time per period of the same runner, the headroom
+  against the 100 us period.
+
+Prints the figures and merges them into results.json (section ``live``). Not a test.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import socket
+import struct
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+from common import machine, save
+
+from motionbase import _live, live
+from motionbase.params import Params
+
+
+def fdm_packet(t: float, k: int) -> bytes:
+    """A FlightGear v24 packet of a gentle manoeuvre at time t (net_fdm.hxx layout, big-endian)."""
+    data = bytearray(408)
+    struct.pack_into(">II", data, 0, 24, 0)
+    struct.pack_into(">2f", data, 36, 0.1 * math.sin(0.5 * t), 0.05)
+    struct.pack_into(">3f", data, 56, 0.05 * math.cos(0.5 * t), 0.02 * math.sin(t), 0.0)
+    struct.pack_into(">3f", data, 100, 3.0 * math.sin(0.7 * t), 1.5 * math.sin(0.4 * t), -32.17 + 2.0 * math.sin(2 * t))
+    struct.pack_into(">I", data, 304 + 52, k)
+    return bytes(data)
+
+
+def stream(target: tuple[str, int], seconds: float, flood: float) -> None:
+    """60 Hz packets for ``seconds``; with ``flood`` > 0, that many packets/s more of the same."""
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    start, k = time.monotonic(), 0
+    while (now := time.monotonic() - start) < seconds:
+        packet = fdm_packet(now, k)
+        sock.sendto(packet, target)
+        for _ in range(int(flood / 60)):
+            sock.sendto(packet, target)
+        k += 1
+        time.sleep(max(0.0, k / 60 - (time.monotonic() - start)))
+    sock.close()
+
+
+def real_time(params: Params, seconds: float, flood: float) -> dict:
+    """A live session for ``seconds`` (+ 1.5 s: the loss, washout and park) fed by :func:`stream`."""
+    with tempfile.TemporaryDirectory() as folder:
+        session = live.Session(params, live.Settings(), Path(folder) / "run", "127.0.0.1:0", duration=seconds + 1.5)
+        sender = threading.Thread(target=stream, args=(session.address, seconds, flood))
+        sender.start()
+        summary = session.run()
+        sender.join()
+    return {"deadlines": summary["deadlines"], "packets": summary["packets"], "parked": summary["parked"]}
+
+
+def virtual_time(params: Params, seconds: float) -> dict:
+    """The runner without sleeping: seconds of compute per period."""
+    from motionbase import cueing
+
+    runner = live.make_runner(params, live.Settings())
+    washout = cueing.Washout.from_params(params)
+    rate = params.control.rate_hz
+    every = int(rate / 60)
+    periods = int(seconds * rate)
+    start = time.perf_counter()
+    for k in range(periods // every):
+        sample = live.parse_flightgear(fdm_packet(k / 60, k))
+        runner.push(_live.INPUT, k + 1, k * every, *live.washout_inputs(washout, sample))
+        runner.run_until((k + 1) * every)
+        runner.drain()
+    elapsed = time.perf_counter() - start
+    return {"periods": int(runner.period), "seconds_per_period": elapsed / runner.period, "period": 1 / rate}
+
+
+def show(name: str, result: dict) -> None:
+    d, p = result["deadlines"], result["packets"]
+    print(
+        f"{name:<34} {d['periods']:>8} {d['late_periods']:>6} {1e6 * d['median_lateness']:>8.0f} "
+        f"{1e6 * d['p999_lateness']:>8.0f} {1e6 * d['worst_lateness']:>8.0f} {1e6 * d['mean_compute']:>8.1f} "
+        f"{1e6 * d['p999_compute']:>8.0f} {1e6 * d['worst_compute']:>8.0f} {100 * d['headroom']:>7.1f}% "
+        f"{p['received']:>7} {p['applied']:>6}"
+    )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=20.0, help="s of each real-time run (20)")
+    args = parser.parse_args()
+    params = Params.preset("realistic")
+    steady = real_time(params, args.seconds, 0.0)
+    flooded = real_time(params, args.seconds, 5000.0)
+    virtual = virtual_time(params, args.seconds)
+    print(f"\nmotionbase live at {params.control.rate_hz:g} Hz  ({machine()})")
+    print(
+        f"{'run':<34} {'periods':>8} {'late':>6} {'p50 us':>8} {'p99.9 us':>8} {'worst us':>8} "
+        f"{'cpu us':>8} {'p99.9':>8} {'worst':>8} {'headroom':>8} {'packets':>7} {'applied':>6}"
+    )
+    show("FlightGear 60 Hz", steady)
+    show("FlightGear 60 Hz + 5,000 packets/s", flooded)
+    share = virtual["seconds_per_period"] / virtual["period"]
+    print(
+        f"virtual time: {1e6 * virtual['seconds_per_period']:.2f} us per period of {1e6 * virtual['period']:.0f} us "
+        f"({100 * share:.1f} % of the period; headroom {100 * (1 - share):.1f} %)"
+    )
+    print("lateness: wake-up after the absolute deadline; late: a period that ended after the next deadline")
+    save("live", {"steady": steady, "flooded": flooded, "virtual": virtual})
+
+
+if __name__ == "__main__":
+    main()
