@@ -87,6 +87,8 @@ def test_xplane_and_line_protocols():
     sample = live.parse_xplane(xplane_packet(1.2, 0.1, -0.05, 0.02, 0.03, 0.04))
     assert sample.f == pytest.approx((0.1 * live.G0, -0.05 * live.G0, -1.2 * live.G0), rel=1e-6)
     assert sample.omega == pytest.approx((0.03, 0.02, 0.04), rel=1e-6)
+    x12 = live.parse_xplane(xplane_packet(1.2, 0.1, -0.05, 3.0, 2.0, 1.0), version=12)  # P, Q, R in deg/s
+    assert x12.omega == pytest.approx(tuple(math.radians(v) for v in (3.0, 2.0, 1.0)), rel=1e-6)
     with pytest.raises(live.Rejected):
         live.parse_xplane(xplane_packet(1, 0, 0, 0, 0, 0)[:-3])
     as_json = live.parse_line(b'{"t": 1.5, "fx": 1, "fy": 2, "fz": -9.8, "p": 0.1, "q": 0.2, "r": 0.3}')

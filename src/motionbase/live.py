@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import json
 import math
 import os
@@ -81,6 +82,7 @@ class Settings:
     max_rate: float = 10.0  # rad/s: likewise |ω|
     max_packet_rate: float = 250.0  # packets/s sustained from the sender (a token bucket); beyond: rate_limited
     burst: int = 25  # packets the bucket holds
+    xplane_version: int = 11  # X-Plane 11 or 12: the units and order of its angular velocities
     allow: str | None = None  # the only sender accepted ("HOST" or "HOST:PORT"); default the first one heard
     record_hz: float = 100.0  # rows per second of the recorded time series
     end_time: float = 30.0  # s after the end at most, waiting for a verified park
@@ -151,12 +153,12 @@ def parse_flightgear(data: bytes) -> Sample:
     return Sample((ax * FEET, ay * FEET, az * FEET), body_rates(phi, theta, phidot, thetadot, psidot), cur_time + warp)
 
 
-def parse_xplane(data: bytes) -> Sample:
+def parse_xplane(data: bytes, version: int = 11) -> Sample:
     """X-Plane's UDP ``DATA`` packet: ``DATA`` + 1 byte, then 36-byte records, little-endian.
 
-    Rows 4 (g-loads normal, axial, side at items 4-6), 16 (angular velocities Q, P, R, rad/s)
-    and 17 (pitch, roll: only checked to be present in no row needed) are read; 4 and 16 must
-    be there. The specific force is f = g₀ (axial, side, −normal).
+    Rows 4 (Mach, VVI, g-loads: normal, axial, side at items 4-6) and 16 (angular velocities:
+    X-Plane 11 sends Q, P, R in rad/s, X-Plane 12 P, Q, R in deg/s) must be there; other rows
+    are ignored. The specific force is f = g₀ (axial, side, −normal).
     """
     if len(data) < 5 + XPLANE_RECORD or (len(data) - 5) % XPLANE_RECORD != 0:
         raise Rejected("size", f"{len(data)} bytes: not 5 + 36 n")
@@ -172,7 +174,11 @@ def parse_xplane(data: bytes) -> Sample:
     values = [g_load[4], g_load[5], g_load[6], rates[0], rates[1], rates[2]]
     if not all(math.isfinite(v) for v in values):
         raise Rejected("non_finite")
-    normal, axial, side, q, p, r = values
+    normal, axial, side, first, second, r = values
+    if version >= 12:
+        p, q, r = math.radians(first), math.radians(second), math.radians(r)
+    else:
+        q, p = first, second
     return Sample((G0 * axial, G0 * side, -G0 * normal), (p, q, r))
 
 
@@ -223,7 +229,10 @@ class Judge:
 
     def __init__(self, settings: Settings):
         self.settings = settings
-        self.parse = PARSERS[settings.protocol]
+        parse = PARSERS[settings.protocol]
+        self.parse: Callable[[bytes], Sample] = (
+            functools.partial(parse_xplane, version=settings.xplane_version) if parse is parse_xplane else parse
+        )
         self.sender: str | None = settings.allow
         self.tokens = float(settings.burst)
         self.last_arrival: float | None = None
@@ -924,6 +933,7 @@ def add_parser(sub: Any, platform_arguments: Callable[[argparse.ArgumentParser],
     live.add_argument("--protocol", default=d.protocol, choices=PROTOCOLS, help="packet format (default flightgear)")
     live.add_argument("--out", type=Path, required=True, help="output folder")
     live.add_argument("--duration", type=positive, help="s before the session parks and ends (default: Ctrl-C)")
+    live.add_argument("--xplane-version", type=int, default=11, choices=[11, 12], help="X-Plane's version (11)")
     live.add_argument("--allow", metavar="HOST[:PORT]", help="the only sender accepted (default: the first heard)")
     live.add_argument("--stream-timeout", type=positive, default=d.stream_timeout, help="s without packets: lost (1)")
     live.add_argument("--washout-time", type=float, default=d.washout_time, help="s washing out before parking (1)")
@@ -963,6 +973,7 @@ def run_live(args: argparse.Namespace) -> int:
         max_angular_acceleration=math.radians(args.max_angular_acceleration),
         max_packet_rate=args.max_packet_rate,
         allow=args.allow,
+        xplane_version=args.xplane_version,
         record_hz=args.record_hz,
     )
     session = Session(params, settings, args.out, args.listen, args.duration, None if args.quiet else sys.stderr)
