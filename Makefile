@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 BUILT := $(VENV)/.built
 
-.PHONY: venv test test-fast lint codegen demo bench sanitize clean
+.PHONY: venv test test-fast lint codegen docs demo bench sanitize clean
 
 venv: $(BUILT)
 
@@ -29,8 +29,8 @@ test-fast: venv
 	HYPOTHESIS_PROFILE=dev $(PY) -m pytest -q -m "not slow"
 
 lint: venv
-	$(VENV)/bin/ruff check src model codegen tests benchmarks
-	$(VENV)/bin/ruff format --check src model codegen tests benchmarks
+	$(VENV)/bin/ruff check src model codegen tests benchmarks docs/tables.py
+	$(VENV)/bin/ruff format --check src model codegen tests benchmarks docs/tables.py
 	$(VENV)/bin/mypy
 
 # regenerate the C kernels from model/ (and docs/matrices.md), then rebuild the extension
@@ -39,6 +39,12 @@ codegen: $(STAMP)
 	$(PY) -m model.report > docs/matrices.md
 	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
 	touch $(BUILT)
+
+# the result tables quoted in docs/ from fresh outputs (docs/tables.py), and docs/matrices.md;
+# tests/test_docs_tables.py fails when they are stale
+docs: venv
+	$(PY) docs/tables.py
+	$(PY) -m model.report > docs/matrices.md.tmp && mv docs/matrices.md.tmp docs/matrices.md
 
 demo: venv
 	$(VENV)/bin/motionbase simulate --scenario paper --out results
