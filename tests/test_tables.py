@@ -72,11 +72,13 @@ def test_step_metrics_are_those_of_the_governed_move(step_run):
     assert tables.step_metrics(mb.simulate(mb.Params.preset("paper"), "paper", duration=0.05)) is None
 
 
-def test_simulate_summary_has_step_metrics(tmp_path):
+def test_simulate_summary_has_step_metrics(tmp_path, capsys):
     out = tmp_path / "step"
     argv = ["simulate", "--scenario", "step", "--axis", "z", "--duration", "1.0", "--out", str(out)]
     assert main(argv) == 0
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["step_response"]["axis"] == "z" and summary["step_response"]["response"]["RiseTime"] > 0
+    rise = summary["step_response"]["response"]["RiseTime"]
+    assert summary["step_response"]["axis"] == "z" and rise > 0
+    assert f"step z (governed, bounded move): rise {1e3 * rise:.1f} ms" in capsys.readouterr().out
     frame = tables.read_timeseries(out / "timeseries.csv")
     assert frame.attrs["units"]["zd"] == "m/s" and frame["command_governed"].any()

@@ -467,6 +467,12 @@ def format_summary(summary: dict[str, Any]) -> str:
             f"{leg:<6} {d['peak_force'] / 1e3:>12.4g} {d['peak_current']:>12.4g} {d['peak_voltage']:>12.4g} "
             f"{100 * d['stroke_used']:>11.1f}%"
         )
+    if step := summary.get("step_response"):  # control.step_info of the response to the governed move
+        r = step["response"]
+        lines.append(
+            f"step {step['axis']} (governed, bounded move): rise {1e3 * r['RiseTime']:.1f} ms, "
+            f"settling {1e3 * r['SettlingTime']:.1f} ms (2 %), overshoot {r['Overshoot']:.3g} %"
+        )
     for name, event in summary["events"].items():
         if event["periods"]:
             lines.append(f"{name.replace('_', ' ')}: from {event['first']:.4f} s, {event['time']:.4f} s in all")
