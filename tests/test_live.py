@@ -337,3 +337,59 @@ def test_cli_errors_are_one_line(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 2 and all(line.startswith("motionbase: error: ") for line in err)
     assert "--listen" in err[0] and "missing" in err[1]
+
+
+def test_drive_datagrams_reach_the_c_receiver(realistic, tmp_path):
+    """--drive: the C receiver of docs/live.md, compiled from the page, reads the period's setpoints."""
+    import re
+    import shutil
+    import subprocess
+
+    compiler = shutil.which("cc") or shutil.which("gcc")
+    if compiler is None:
+        pytest.skip("no C compiler")
+    page = (Path(__file__).resolve().parents[1] / "docs" / "live.md").read_text(encoding="utf-8")
+    source = re.search(r"```c\n(/\* drive_receiver\.c.*?)```", page, re.S)
+    assert source is not None
+    (tmp_path / "drive_receiver.c").write_text(source.group(1))
+    exe = tmp_path / "drive_receiver"
+    build = [
+        compiler,
+        "-std=c99",
+        "-Wall",
+        "-Wextra",
+        "-Werror",
+        "-O2",
+        "-o",
+        str(exe),
+        str(tmp_path / "drive_receiver.c"),
+    ]
+    subprocess.run(build, check=True)
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    probe.bind(("127.0.0.1", 0))
+    port = probe.getsockname()[1]
+    probe.close()
+    printed = tmp_path / "received.txt"
+    with open(printed, "w") as stdout:  # a file, not a pipe: a full pipe would stall the receiver
+        receiver = subprocess.Popen([str(exe), str(port), "3000"], stdout=stdout)
+        try:
+            time.sleep(0.2)
+            drive = f"127.0.0.1:{port}"
+            session = live.Session(realistic, live.Settings(), tmp_path / "s", "127.0.0.1:0", 1.0, drive=drive)
+            summary = session.run()
+            receiver.wait(timeout=5)
+        finally:
+            receiver.kill()
+    lines = printed.read_text().splitlines()
+    d = summary["deadlines"]  # one datagram a period (refused once the receiver has its 3000 and exits)
+    assert d["drive_datagrams"] + d["drive_errors"] == d["periods"] and d["drive_datagrams"] >= 3000
+    assert len(lines) == 3000
+    fields = [line.split() for line in lines]
+    periods = np.array([int(f[0]) for f in fields])
+    assert np.all(np.diff(periods) > 0)  # in order, from one period each
+    lengths = np.array([[float(v) for v in f[3:6]] for f in fields])
+    g = realistic.geometry
+    assert np.all((lengths > g.leg_length_min) & (lengths < g.leg_length_max))
+    volts = np.array([[float(v) for v in f[11:14]] for f in fields])
+    assert np.all(np.isfinite(volts)) and np.any(volts != 0)
+    assert float(fields[0][1]) == pytest.approx(periods[0] / realistic.control.rate_hz)

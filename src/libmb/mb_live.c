@@ -8,6 +8,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <sys/prctl.h>
+#include <sys/socket.h>
 #include <time.h>
 
 #define LOAD(x) __atomic_load_n(&(x), __ATOMIC_ACQUIRE)
@@ -220,6 +221,46 @@ static void cue(mb_live *L, double command[9]) {
     }
 }
 
+/* little-endian stores of the drive datagram's fields */
+static void put_u32(unsigned char *at, unsigned long v) {
+    for (int k = 0; k < 4; ++k) at[k] = (unsigned char)(v >> (8 * k));
+}
+static void put_u64(unsigned char *at, unsigned long long v) {
+    for (int k = 0; k < 8; ++k) at[k] = (unsigned char)(v >> (8 * k));
+}
+static void put_f64(unsigned char *at, double v) {
+    unsigned long long bits;
+    memcpy(&bits, &v, sizeof bits);
+    put_u64(at, bits);
+}
+
+/* The period's setpoints for external drives: the governed command's leg lengths and rates
+ * (l = leg_lengths(x_c), l rate = J(x_c) x_c rate) and the voltages. */
+static void send_drive(mb_live *L, long period, const double governed[9], const double v[3], int status) {
+    double lc[3], J[9];
+    const double *arg[MB_MAX_SZ_ARG + 1] = {governed, L->cfg.p};
+    double *res[MB_MAX_SZ_RES + 1] = {lc};
+    mb_leg_lengths(arg, res, L->loop.iw, L->loop.w, 0);
+    res[0] = J;
+    mb_jacobian(arg, res, L->loop.iw, L->loop.w, 0);
+    unsigned char b[MB_LIVE_DRIVE_SIZE];
+    put_u32(b, MB_LIVE_DRIVE_MAGIC);
+    put_u32(b + 4, MB_LIVE_DRIVE_VERSION);
+    put_u64(b + 8, (unsigned long long)period);
+    put_f64(b + 16, (double)period * L->period_s);
+    for (int k = 0; k < 3; ++k) {
+        put_f64(b + 24 + 8 * k, lc[k]);
+        put_f64(b + 48 + 8 * k, J[3 * k] * governed[3] + J[3 * k + 1] * governed[4] + J[3 * k + 2] * governed[5]);
+        put_f64(b + 72 + 8 * k, v[k]);
+    }
+    put_u32(b + 96, (unsigned long)status);
+    put_u32(b + 100, (unsigned long)L->loop.mode);
+    if (send(L->cfg.drive_fd, b, sizeof b, MSG_DONTWAIT) == (ssize_t)sizeof b)
+        L->stats.drive_sent += 1;
+    else
+        L->stats.drive_errors += 1;
+}
+
 static void step(mb_live *L, int virtual_time) {
     take_events(L, virtual_time);
     const long p = L->period;
@@ -265,8 +306,9 @@ static void step(mb_live *L, int virtual_time) {
     mb_plant_sensors(&L->plant, l, ld);
     int status = mb_loop_step(&L->loop, l, ld, command, v);
     mb_plant_advance(&L->plant, v, L->period_s, force);
+    if (row != NULL || (!virtual_time && L->cfg.drive_fd >= 0)) mb_loop_command(&L->loop, governed);
+    if (!virtual_time && L->cfg.drive_fd >= 0) send_drive(L, p, governed, v, status);
     if (row != NULL) {
-        mb_loop_command(&L->loop, governed);
         row[MB_LIVE_ROW_PERIOD] = (double)p;
         row[MB_LIVE_ROW_STATUS] = (double)status;
         row[MB_LIVE_ROW_FLAGS] = (double)(L->lost | (L->resume_pending << 1) | (L->ending << 2));

@@ -67,10 +67,16 @@ typedef struct {
     long ramp_periods;            /* the ramp of the input at the start and on resume */
     long end_periods;             /* after the end: the longest wait for a verified park */
     int decimate;                 /* a trace row every `decimate` periods */
+    int drive_fd;                 /* a connected UDP socket for the drive datagram (docs/live.md), or -1 */
 } mb_live_config;
 
+/* The drive datagram, sent every period to drive_fd: 104 bytes, little-endian, packed. */
+#define MB_LIVE_DRIVE_MAGIC 0x5244424Du /* "MBDR" */
+#define MB_LIVE_DRIVE_VERSION 1
+#define MB_LIVE_DRIVE_SIZE 104
+
 typedef struct {
-    long periods, late, overflow_rows;
+    long periods, late, overflow_rows, drive_sent, drive_errors;
     double worst_lateness, worst_compute; /* s */
     double sum_compute;                   /* s */
     long lateness[MB_LIVE_BINS], compute[MB_LIVE_BINS];

@@ -61,6 +61,7 @@ static int Runner_init(Runner *self, PyObject *args, PyObject *kwargs) {
     cfg.ramp_periods = get_long(cfg_dict, "ramp_periods", &error);
     cfg.end_periods = get_long(cfg_dict, "end_periods", &error);
     cfg.decimate = (int)get_long(cfg_dict, "decimate", &error);
+    cfg.drive_fd = (int)get_long(cfg_dict, "drive_fd", &error);
     if (error) return -1;
     if (cfg.n < 1 || cfg.n > MB_LIVE_MAX_STATES || cfg.every < 1) {
         PyErr_SetString(PyExc_ValueError, "washout: bad state count or grid");
@@ -205,8 +206,8 @@ static PyObject *Runner_stats(Runner *self, PyObject *Py_UNUSED(ignored)) {
     const mb_live *L = self->live;
     const mb_live_stats *s = &L->stats;
     return Py_BuildValue(
-        "{s:l,s:l,s:l,s:d,s:d,s:d,s:d,s:d,s:d,s:d,s:i,s:L,s:N,s:N}", "periods", s->periods, "late", s->late,
-        "overflow_rows", s->overflow_rows, "worst_lateness", s->worst_lateness, "worst_compute", s->worst_compute,
+        "{s:l,s:l,s:l,s:l,s:l,s:d,s:d,s:d,s:d,s:d,s:d,s:d,s:i,s:L,s:N,s:N}", "periods", s->periods, "late", s->late,
+        "overflow_rows", s->overflow_rows, "drive_sent", s->drive_sent, "drive_errors", s->drive_errors, "worst_lateness", s->worst_lateness, "worst_compute", s->worst_compute,
         "mean_compute", s->periods ? s->sum_compute / (double)s->periods : 0.0, "p999_lateness",
         mb_live_percentile(s->lateness, 0.999), "p999_compute", mb_live_percentile(s->compute, 0.999),
         "p50_lateness", mb_live_percentile(s->lateness, 0.5), "period_s", L->period_s, "realtime_policy",

@@ -294,8 +294,12 @@ class Judge:
 # -- the runner ----------------------------------------------------------------------------------
 
 
-def runner_config(params: Params, settings: Settings) -> dict[str, Any]:
-    """The C runner's configuration: the loop, the plant at rest at neutral, the washout's propagators."""
+def runner_config(params: Params, settings: Settings, drive_fd: int = -1) -> dict[str, Any]:
+    """The C runner's configuration: the loop, the plant at rest at neutral, the washout's propagators.
+
+    ``drive_fd``: a connected UDP socket the runner sends the drive datagram to every period
+    (docs/live.md), or -1.
+    """
     from motionbase import _kernels, cueing
     from motionbase.platform import Plant
     from motionbase.simulate import FAULTS
@@ -339,14 +343,15 @@ def runner_config(params: Params, settings: Settings) -> dict[str, Any]:
         "ramp_periods": int(round(settings.resume_ramp * rate)),
         "end_periods": int(round(settings.end_time * rate)),
         "decimate": decimate,
+        "drive_fd": int(drive_fd),
     }
 
 
-def make_runner(params: Params, settings: Settings) -> Any:
+def make_runner(params: Params, settings: Settings, drive_fd: int = -1) -> Any:
     """A ``motionbase._live.Runner`` for this platform and these settings."""
     from motionbase import _live
 
-    return _live.Runner(runner_config(params, settings))
+    return _live.Runner(runner_config(params, settings, drive_fd))
 
 
 def _rows(data: bytes) -> np.ndarray:
@@ -483,6 +488,8 @@ def deadline_summary(stats: dict[str, Any]) -> dict[str, Any]:
         "headroom": 1.0 - stats["mean_compute"] / period if period > 0 else 0.0,
         "realtime_policy": bool(stats["realtime_policy"]),
         "overflow_rows": stats["overflow_rows"],
+        "drive_datagrams": stats["drive_sent"],
+        "drive_errors": stats["drive_errors"],
     }
 
 
@@ -536,6 +543,8 @@ class Session:
         Seconds of the session before it parks and ends (default: until Ctrl-C).
     status : file, optional
         Where the status line goes once a second (default: none).
+    drive : str, optional
+        ``HOST:PORT`` to send the drive datagram to every control period (docs/live.md).
     """
 
     def __init__(
@@ -546,8 +555,17 @@ class Session:
         listen: str = "127.0.0.1:5500",
         duration: float | None = None,
         status: IO[str] | None = None,
+        drive: str | None = None,
     ):
         settings.check()
+        self.drive: socket.socket | None = None
+        if drive is not None:
+            self.drive = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            try:
+                self.drive.connect(_parse_address(drive, "--drive"))
+            except OSError as error:
+                self.drive.close()
+                raise LiveError(f"--drive {drive}: {error.strerror}") from None
         self.params, self.settings, self.duration, self.status = params, settings, duration, status
         host, port = _parse_address(listen, "--listen")
         self.socket = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -560,7 +578,7 @@ class Session:
         self.address = self.socket.getsockname()
         self.judge = Judge(settings)
         self.counters = Counters()
-        self.runner = make_runner(params, settings)
+        self.runner = make_runner(params, settings, -1 if self.drive is None else self.drive.fileno())
         self.recorder = Recorder(out, params, settings)
         self.pending: deque[dict[str, Any]] = deque()  # records waiting for their applied period
         self.waiting: dict[int, dict[str, Any]] = {}
@@ -693,6 +711,8 @@ class Session:
         finally:
             self.runner.stop()
             self.socket.close()
+            if self.drive is not None:
+                self.drive.close()
             self.drain()
             while self.pending:  # records whose event the runner never reached
                 self.recorder.write_packet(self.pending.popleft())
@@ -951,6 +971,7 @@ def add_parser(sub: Any, platform_arguments: Callable[[argparse.ArgumentParser],
         "--max-packet-rate", type=positive, default=d.max_packet_rate, help="packets/s accepted at most (250)"
     )
     live.add_argument("--record-hz", type=positive, default=d.record_hz, help="rows/s of the time series (100)")
+    live.add_argument("--drive", metavar="HOST:PORT", help="send each period's drive datagram there (docs/live.md)")
     live.add_argument("--quiet", action="store_true", help="no status line")
     live.set_defaults(run=run_live)
     rep = sub.add_parser("replay", help="re-run a recorded live session offline, bit for bit")
@@ -976,7 +997,8 @@ def run_live(args: argparse.Namespace) -> int:
         xplane_version=args.xplane_version,
         record_hz=args.record_hz,
     )
-    session = Session(params, settings, args.out, args.listen, args.duration, None if args.quiet else sys.stderr)
+    status = None if args.quiet else sys.stderr
+    session = Session(params, settings, args.out, args.listen, args.duration, status, args.drive)
     print(f"listening on {_address(*session.address[:2])} ({settings.protocol}); Ctrl-C parks and ends")
     previous = signal.getsignal(signal.SIGTERM)
     signal.signal(signal.SIGTERM, signal.default_int_handler)  # a kill parks too
