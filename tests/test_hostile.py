@@ -675,3 +675,37 @@ def test_ctrl_c_during_a_long_run(tmp_path):
     assert process.returncode == 130 and time.monotonic() - sent < 5.0
     assert err == "motionbase: interrupted; no outputs written\n"
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("command", ["sweep", "cue"])
+@pytest.mark.parametrize("special", ["fifo", "/dev/zero"])
+def test_every_reader_refuses_special_files(tmp_path, capsys, command, special):
+    path = tmp_path / "fifo" if special == "fifo" else Path(special)
+    if special == "fifo":
+        os.mkfifo(path)
+    argv = ["sweep", str(path)] if command == "sweep" else ["cue", "--input", str(path)]
+    _one_line_error(capsys, [*argv, "--out", str(tmp_path / "o")], f"{path}: cannot read: not a regular file")
+
+
+def test_a_sweep_file_that_is_not_utf8(tmp_path, capsys):
+    path = _file(tmp_path, b"[sweep]\nseed = \xfe\n", "sweep.toml")
+    _one_line_error(capsys, ["sweep", str(path), "--out", str(tmp_path / "o")], f"{path}: cannot read: not UTF-8")
+
+
+@pytest.mark.parametrize(
+    "argv, named",
+    [
+        (["simulate", "--scenario", "sine", "--frequency", "1e308"], "frequency: at most 100000 rad/s"),
+        (["simulate", "--scenario", "step", "--amplitude", "1e308"], "amplitude: at most 100"),
+        (["batch", "--com-spread", "1e308"], "--com-spread must be 0 to 1"),
+        (["batch", "--mass-spread", "nan"], "--mass-spread must be 0 to 10"),
+        (["batch", "--duration", "1e300"], "--duration 1e+300: 1e+304 control periods per run"),
+        (["batch", "--seed", str(10**30)], "--seed must be 0 to 2^63 - 1"),
+        (["simulate", "--rate-hz", "1e-300"], "--rate-hz 1e-300: control.rate_hz: must be at least"),
+        (["simulate", "--rate-hz", "5"], "--rate-hz 5: control.natural_frequency"),
+        (["bode", "--filter-hz", "100", "1e308"], "--filter-hz 1e+308: control.filter_hz"),
+        (["simulate", "--out", "/dev/null"], "/dev/null: exists and is not a folder"),
+    ],
+)
+def test_more_out_of_range_options(capsys, argv, named):
+    _one_line_error(capsys, [*argv, *([] if "--out" in argv else ["--out", "o"])], named)

@@ -572,9 +572,14 @@ def run_batch(args: argparse.Namespace) -> None:
         raise UsageError(f"--workers must be >= 1, got {args.workers}")
     if not 1 <= args.runs <= MAX_RUNS:
         raise UsageError(f"--runs must be 1 to {MAX_RUNS:,}, got {args.runs}")
-    for option, spread in (("--mass-spread", args.mass_spread), ("--com-spread", args.com_spread)):
-        if not (math.isfinite(spread) and spread >= 0):
-            raise UsageError(f"{option} must be a finite number >= 0, got {spread:g}")
+    for option, spread, most in (("--mass-spread", args.mass_spread, 10.0), ("--com-spread", args.com_spread, 1.0)):
+        if not (math.isfinite(spread) and 0 <= spread <= most):
+            raise UsageError(f"{option} must be 0 to {most:g}, got {spread:g}")
+    if not 0 <= args.seed < 2**63:
+        raise UsageError(f"--seed must be 0 to 2^63 - 1, got {args.seed}")
+    periods = args.duration * params.control.rate_hz
+    if not 1 <= periods < guards.MAX_PERIODS:
+        raise UsageError(f"--duration {args.duration:g}: {periods:.3g} control periods per run (1 to 2^53)")
     clipped = math.erfc(0.5 / (args.mass_spread * math.sqrt(2))) if args.mass_spread > 0 else 0.0
     if clipped > 0.01:  # the mass factor N(1, spread) is clipped to 0.5-1.5 (sweep.payload_batch)
         print(

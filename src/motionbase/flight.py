@@ -18,6 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
+from motionbase import files
+
 CSV_COLUMNS = ("t", "fx", "fy", "fz", "p", "q", "r")
 FEET = 0.3048  # m per ft
 MIN_RATE_HZ = 20.0  # the slowest sampling a flight record may have (s between samples: 1 / 20)
@@ -87,7 +89,7 @@ def read_csv(path: str | Path) -> Flight:
     """
     path = Path(path)
     try:
-        with open(path, encoding="utf-8") as handle:
+        with files.open_regular(path, encoding="utf-8") as handle:  # a FIFO or device is refused
             header = handle.readline().strip()
     except OSError as error:
         raise FlightError(f"{path}: cannot read: {error.strerror}") from None

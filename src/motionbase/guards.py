@@ -51,8 +51,8 @@ def describe(error: BaseException, context: str) -> str:
         return f"{context}: {cause} (the platform's parameters or the run's options are out of range)"
     if isinstance(error, OverflowError):
         return f"{context}: a number too large: {error}"
-    if isinstance(error, IndexError):
-        return f"{context}: nothing to compute (a run shorter than one control period?): {error}"
+    if isinstance(error, LookupError):
+        return f"{context}: {type(error).__name__}: {error}"
     if isinstance(error, OSError):
         where = f"{error.filename}: " if error.filename else ""
         return f"{context}: {where}{error.strerror or error}"

@@ -12,9 +12,7 @@ import dataclasses
 import difflib
 import itertools
 import math
-import os
 import reprlib
-import stat
 import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
@@ -22,6 +20,8 @@ from pathlib import Path
 from typing import Any, ClassVar, dataclass_transform
 
 import numpy as np
+
+from motionbase import files
 
 Vector = tuple[float, float, float]
 Matrix = tuple[Vector, Vector, Vector]
@@ -640,27 +640,10 @@ MAX_FILE_BYTES = 1 << 20  # a platform file is a few kB; a larger one is not one
 
 def _read_toml(path: Path) -> dict[str, Any]:
     """A platform file's tables: a regular UTF-8 file of at most ``MAX_FILE_BYTES``, else ParameterError."""
-    try:  # non-blocking: a FIFO without a writer must not hang the open
-        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    try:  # a FIFO or /dev/zero is refused, not waited on or read forever
+        text = files.read_text(path, MAX_FILE_BYTES)
     except OSError as error:
         raise ParameterError(f"{path}: cannot read: {error.strerror}") from None
-    if not stat.S_ISREG(os.fstat(fd).st_mode):
-        os.close(fd)
-        raise ParameterError(f"{path}: cannot read: not a regular file (a folder, FIFO or device)")
-    with os.fdopen(fd, "rb") as file:
-        try:
-            raw = file.read(MAX_FILE_BYTES + 1)
-        except OSError as error:
-            raise ParameterError(f"{path}: cannot read: {error.strerror}") from None
-    if len(raw) > MAX_FILE_BYTES:
-        raise ParameterError(f"{path}: larger than {MAX_FILE_BYTES} bytes: not a platform file")
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as error:
-        line = raw[: error.start].count(b"\n") + 1
-        raise ParameterError(
-            f"{path}: not UTF-8: byte 0x{raw[error.start]:02x} at line {line} (offset {error.start})"
-        ) from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:

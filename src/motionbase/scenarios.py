@@ -98,6 +98,8 @@ def paper(params: Params) -> Scenario:
 
 
 DEFAULT_AMPLITUDE = {"z": 0.1, "phi": np.radians(10.0), "theta": np.radians(10.0)}
+MAX_AMPLITUDE = 100.0  # m or rad: a command this large is a typo (the governor bounds any smaller one)
+MAX_FREQUENCY = 1e5  # rad/s: 16 kHz, above any control rate
 
 
 def make(
@@ -135,6 +137,11 @@ def make(
     amp = DEFAULT_AMPLITUDE[axis] if amplitude is None else float(amplitude)
     if not np.isfinite(amp) or not np.isfinite(frequency) or frequency < 0:
         raise ValueError(f"amplitude and frequency must be finite (frequency >= 0), got {amplitude}, {frequency}")
+    # beyond these no platform moves, and the command's derivatives (A w, A w^2) overflow
+    if abs(amp) > MAX_AMPLITUDE:
+        raise ValueError(f"amplitude: at most {MAX_AMPLITUDE:g} (m or rad), got {amp:g}")
+    if frequency > MAX_FREQUENCY:
+        raise ValueError(f"frequency: at most {MAX_FREQUENCY:g} rad/s, got {frequency:g}")
     vector = (amp if axis == "z" else 0.0, amp if axis == "phi" else 0.0, amp if axis == "theta" else 0.0)
     if name == "sine":
         return Scenario(name=f"sine-{axis}", kind="sines", amplitude=vector, frequency=(frequency,) * 3)

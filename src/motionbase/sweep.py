@@ -32,7 +32,8 @@ from typing import Any
 
 import numpy as np
 
-from motionbase.params import ParameterError, Params, preset_names
+from motionbase import files
+from motionbase.params import MAX_FILE_BYTES, ParameterError, Params, preset_names
 from motionbase.platform import WorkspaceError
 from motionbase.simulate import simulate
 
@@ -309,7 +310,7 @@ def load(path: str | Path) -> Sweep:
     """Read a sweep file; errors name the file and the key."""
     path = Path(path)
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
+        data = tomllib.loads(files.read_text(path, MAX_FILE_BYTES))  # regular UTF-8 files only
     except OSError as error:
         raise SweepError(f"{path}: cannot read: {error.strerror}") from None
     except tomllib.TOMLDecodeError as error:

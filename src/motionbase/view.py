@@ -30,6 +30,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from motionbase import files
 from motionbase.params import Params
 
 if TYPE_CHECKING:
@@ -147,7 +148,7 @@ def load_run(folder: str | Path, params: Params | None = None) -> Run:
 def _read_timeseries(path: Path) -> dict[str, np.ndarray]:
     """The columns of a time series by name; a unit after the name (``z [m]``) is ignored."""
     try:
-        with open(path, encoding="utf-8") as file:
+        with files.open_regular(path, encoding="utf-8") as file:  # a FIFO or device is refused
             header = file.readline()
             table = np.loadtxt(file, delimiter=",", ndmin=2)
     except OSError as error:
