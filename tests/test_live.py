@@ -393,3 +393,39 @@ def test_drive_datagrams_reach_the_c_receiver(realistic, tmp_path):
     volts = np.array([[float(v) for v in f[11:14]] for f in fields])
     assert np.all(np.isfinite(volts)) and np.any(volts != 0)
     assert float(fields[0][1]) == pytest.approx(periods[0] / realistic.control.rate_hz)
+
+
+def test_cli_session_of_the_line_protocol_parks_on_ctrl_c(tmp_path):
+    """`motionbase live --protocol line` in its own process: CSV lines in, SIGINT, parked, exit 0."""
+    import signal
+    import subprocess
+    import sys
+
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    probe.bind(("127.0.0.1", 0))
+    port = probe.getsockname()[1]
+    probe.close()
+    out = tmp_path / "cli"
+    command = [sys.executable, "-m", "motionbase", "live", "--listen", f"127.0.0.1:{port}", "--protocol", "line"]
+    process = subprocess.Popen(command + ["--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert "listening on" in (process.stdout.readline() if process.stdout else "")
+        sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        for k in range(90):  # 1.5 s at 60 Hz: a gentle surge
+            t = k / 60
+            sender.sendto(
+                f"{t},{1.5 * math.sin(2 * t)},0,-9.81,0,{0.05 * math.sin(3 * t)},0".encode(), ("127.0.0.1", port)
+            )
+            time.sleep(1 / 60)
+        sender.close()
+        process.send_signal(signal.SIGINT)  # Ctrl-C: park first, then end
+        stdout, stderr = process.communicate(timeout=30)
+    finally:
+        process.kill()
+    assert process.returncode == 0, stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["parked"] and summary["packets"]["applied"] >= 85
+    ends = [json.loads(line) for line in (out / "packets.jsonl").read_text().splitlines() if '"event"' in line]
+    assert ends[-1]["event"] == "end" and ends[-1]["reason"] == "interrupted"
+    assert "packets/s" not in stdout and "pkt/s" in stderr  # the status line, once a second, on stderr
+    assert "ended parked" in stdout
