@@ -3,8 +3,8 @@
 Three runs of the realistic platform (control at 10 kHz, the washout's grid at 1 kHz):
 
 - real time, a FlightGear FDM stream at 60 Hz over loopback (what a simulator sends);
-- real time, the same stream with a flood of 5,000 packets/s from the simulator's address
-  on top (rate-limited by the session; the control loop must not starve);
+- real time, the same stream with a flood of 5,000 packets/s of distinct plausible samples from
+  the simulator's address on top (thinned by the session's rate limit; the loop must not starve);
 - virtual time (no sleeping): the compute time per period of the same runner, the headroom
   against the 100 us period.
 
@@ -46,8 +46,8 @@ def stream(target: tuple[str, int], seconds: float, flood: float) -> None:
     while (now := time.monotonic() - start) < seconds:
         packet = fdm_packet(now, k)
         sock.sendto(packet, target)
-        for _ in range(int(flood / 60)):
-            sock.sendto(packet, target)
+        for j in range(int(flood / 60)):  # distinct plausible samples: the rate limit thins them
+            sock.sendto(fdm_packet(now + 1e-4 * (j + 1), k), target)
         k += 1
         time.sleep(max(0.0, k / 60 - (time.monotonic() - start)))
     sock.close()
