@@ -115,6 +115,7 @@ def test_judge_jumps_order_duplicates_senders_and_flood():
     assert judge.judge(0.06, sim, line(0.06, p=3.0))[0] == "jump"  # 3 rad/s in 40 ms: 4300 deg/s²
     assert judge.judge(0.07, sim, line(0.07, p=0.05))[0] == "ok"  # 0.05 rad/s in 50 ms: 57 deg/s²
     assert judge.judge(0.08, sim, line(0.08, fz=-200.0))[0] == "range"
+    assert judge.judge(0.09, sim, b" " * 4090 + line(0.09))[0] == "size"  # parses, but longer than any packet
     verdicts = [judge.judge(0.1 + 1e-5 * k, sim, line(0.1 + 1e-5 * k))[0] for k in range(50)]  # a flood
     assert verdicts.count("rate_limited") >= 44 and verdicts.count("ok") <= 6
 

@@ -257,6 +257,8 @@ class Judge:
         s = self.settings
         if not self._from_sender(sender):
             return "foreign", None
+        if len(data) > MAX_DATAGRAM:  # read as MAX_DATAGRAM + 1 bytes: longer than any packet
+            return "size", None
         try:
             sample = self.parse(data)
         except Rejected as rejected:
