@@ -430,3 +430,38 @@ def test_cli_session_of_the_line_protocol_parks_on_ctrl_c(tmp_path):
     assert ends[-1]["event"] == "end" and ends[-1]["reason"] == "interrupted"
     assert "packets/s" not in stdout and "pkt/s" in stderr  # the status line, once a second, on stderr
     assert "ended parked" in stdout
+
+
+@pytest.mark.slow
+def test_runner_in_c(realistic, tmp_path):
+    """tests/test_mb_live.c: the runner's events, park, resume and a real-time run, without Python.
+
+    Compiled strictly, and under ASan and UBSan when SANITIZE_CFLAGS is set (``make sanitize``).
+    """
+    import shutil
+    import subprocess
+
+    compiler = shutil.which("cc") or shutil.which("gcc")
+    if compiler is None:
+        pytest.skip("no C compiler")
+    root = Path(__file__).resolve().parents[1]
+    cfg = live.runner_config(realistic, live.Settings(record_hz=1000.0))
+
+    def numbers(key: str) -> np.ndarray:
+        return np.frombuffer(cfg[key], dtype=np.float64)
+
+    head = [cfg["n"], cfg["every"], *numbers("scalars"), cfg["washout_periods"], cfg["ramp_periods"]]
+    head += [cfg["end_periods"], cfg["decimate"]]
+    keys = ("p", "plant_state", "phi", "f1", "f2", "phi_j", "f1_j", "f2_j", "outputs", "low", "high")
+    config = tmp_path / "config.txt"
+    np.savetxt(config, np.concatenate([np.array(head, dtype=np.float64)] + [numbers(k) for k in keys]), fmt="%.17g")
+    exe = tmp_path / "test_mb_live"
+    sources = [root / "tests/test_mb_live.c", root / "src/libmb/mb_live.c", root / "src/libmb/mb_runtime.c"]
+    sources.append(root / "generated/mb_kernels.c")
+    flags = ["-O2", "-std=c99", "-fno-math-errno", "-Wall", "-Wextra", "-Werror", "-pthread"]
+    flags += os.environ.get("SANITIZE_CFLAGS", "").split()
+    include = [f"-I{root / 'generated'}", f"-I{root / 'src/libmb'}"]
+    subprocess.run([compiler, *flags, *include, *map(str, sources), "-lm", "-o", str(exe)], check=True)
+    run = subprocess.run([str(exe), str(config)], capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert run.stdout.strip().splitlines()[-1].endswith(" 0 failed")
