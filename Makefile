@@ -57,9 +57,10 @@ bench: venv
 	$(PY) benchmarks/bench_batch.py
 	$(PY) benchmarks/bench_memory.py
 	$(PY) benchmarks/bench_sweep.py
+	$(PY) benchmarks/bench_live.py
 
 # the kernels, libmb and the binding built with AddressSanitizer and UBSan, the kernel, safety and
-# fuzz tests run on them; and libmb's own C tests (tests/test_libmb.c) under both sanitizers
+# fuzz tests run on them; and libmb's own C tests (tests/test_libmb.c, test_mb_live.c) under both sanitizers
 SAN := build/sanitize
 SANFLAGS := -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer -g
 sanitize: $(STAMP)
@@ -71,7 +72,8 @@ sanitize: $(STAMP)
 	$(PY) -c "import motionbase._kernels as k; assert '$(SAN)' in k.__file__, k.__file__" && \
 	$(PY) -m pytest -q -p no:cacheprovider tests/test_kernels.py tests/test_safety.py tests/test_fuzz.py tests/test_supervisor.py \
 		-k "not generated_code_is_current and not codegen_is_deterministic"  # CasADi's codegen dlopens with RTLD_DEEPBIND, which ASan refuses
-	SANITIZE_CFLAGS="$(SANFLAGS)" $(PY) -m pytest -q -p no:cacheprovider tests/test_libmb.py -k supervisor_paths
+	SANITIZE_CFLAGS="$(SANFLAGS)" $(PY) -m pytest -q -p no:cacheprovider tests/test_libmb.py tests/test_live.py \
+		-k "supervisor_paths or runner_in_c"
 
 clean:
 	rm -rf $(VENV) build src/*.egg-info src/motionbase/*.so
