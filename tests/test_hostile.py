@@ -478,6 +478,8 @@ def test_replace_names_unknown_keys(key):
         ((PARAMS,), {"duration": 1e300}, ValueError, "control periods"),
         ((PARAMS,), {"rate_hz": math.nan}, ValueError, "rate_hz must be a finite number > 0"),
         ((PARAMS,), {"substeps": 1.5}, TypeError, "substeps must be an integer"),
+        ((PARAMS,), {"plant_params": "realistic"}, TypeError, "plant_params must be a motionbase.Params"),
+        ((PARAMS,), {"record_hz": -1.0}, ValueError, "record_hz must be a finite number > 0"),
         ((PARAMS,), {"duration": 1.0, "sensor_faults": [SensorFault(2, 5.0, 1.0)]}, ValueError, "outside the run"),
         ((PARAMS,), {"sensor_faults": [SensorFault(4, 0.0, 1.0)]}, ValueError, "sensor_faults[0].leg"),
         ((PARAMS,), {"sensor_faults": [SensorFault(1, 0.0, 1.0, math.inf)]}, ValueError, "sensor_faults[0].value"),

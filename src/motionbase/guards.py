@@ -102,6 +102,7 @@ def check_simulate_arguments(
     record_hz: Any = None,
     sensor_faults: Any = None,
     park: bool = False,
+    plant_params: Any = None,
 ) -> None:
     """Check the arguments of :func:`motionbase.simulate` before any work; errors name the argument.
 
@@ -120,6 +121,8 @@ def check_simulate_arguments(
         is then longer than ``duration``) and a finite duration > 0.
     park : bool
         Whether the run unparks first (it starts later than ``duration`` suggests).
+    plant_params : Params, optional
+        Must be a ``Params`` when given.
 
     Raises
     ------
@@ -133,6 +136,8 @@ def check_simulate_arguments(
     if not isinstance(params, Params):
         hint = f" (Params.preset({params!r}) reads a preset)" if isinstance(params, str) else ""
         raise TypeError(f"simulate: params must be a motionbase.Params, got {type(params).__name__}{hint}")
+    if plant_params is not None and not isinstance(plant_params, Params):
+        raise TypeError(f"simulate: plant_params must be a motionbase.Params, got {type(plant_params).__name__}")
     if isinstance(scenario, str):
         if scenario not in SCENARIOS:
             raise ValueError(f"simulate: scenario must be one of {', '.join(SCENARIOS)}, got {_short(scenario)}")
