@@ -711,3 +711,18 @@ def test_a_sweep_file_that_is_not_utf8(tmp_path, capsys):
 )
 def test_more_out_of_range_options(capsys, argv, named):
     _one_line_error(capsys, [*argv, *([] if "--out" in argv else ["--out", "o"])], named)
+
+
+def test_a_step_too_short_to_rise(tmp_path):
+    """A step run that ends before the response rises through 90 %: a result, without step metrics."""
+    out = tmp_path / "o"
+    argv = ["simulate", "--scenario", "step", "--amplitude", "-0.01", "--duration", "0.1", "--out", str(out)]
+    assert main(argv) == 0
+    assert "step_response" not in json.loads((out / "summary.json").read_text())
+
+
+def test_a_flight_record_that_is_not_utf8(tmp_path, capsys):
+    path = _file(tmp_path, b"t,fx,fy,fz,p,q,r\xff\n0,0,0,-9.81,0,0,0\n", "flight.csv")
+    _one_line_error(
+        capsys, ["cue", "--input", str(path), "--out", str(tmp_path / "o")], f"{path}: not UTF-8: byte 0xff"
+    )

@@ -93,6 +93,8 @@ def read_csv(path: str | Path) -> Flight:
             header = handle.readline().strip()
     except OSError as error:
         raise FlightError(f"{path}: cannot read: {error.strerror}") from None
+    except UnicodeDecodeError as error:
+        raise FlightError(f"{path}: not UTF-8: byte 0x{error.object[error.start]:02x} in the header") from None
     if tuple(name.strip() for name in header.split(",")) != CSV_COLUMNS:
         raise FlightError(f"{path}: the header must be {','.join(CSV_COLUMNS)}, got {header!r}")
     try:

@@ -171,6 +171,7 @@ def step_metrics(result: Result, threshold: float = 0.02) -> dict[str, Any] | No
     dict or None
         ``axis``, ``amplitude`` (m or rad), ``response`` and ``governed_command``: each
         ``control.step_info``'s dict (times in s from the step, overshoot in %, values in m or rad).
+        None also when the run is too short for the step to rise through 90 %.
     """
     import control
 
@@ -191,8 +192,11 @@ def step_metrics(result: Result, threshold: float = 0.02) -> dict[str, Any] | No
     }
     for key, values in (("response", result.x[:, k]), ("governed_command", result.x_cmd[:, k])):
         start = float(values[0])
-        info = control.step_info(
-            values - start, timepts=t - t[0], final_output=target - start, SettlingTimeThreshold=threshold
-        )
+        try:
+            info = control.step_info(
+                values - start, timepts=t - t[0], final_output=target - start, SettlingTimeThreshold=threshold
+            )
+        except IndexError:  # python-control's: the run ended before the output rose through 90 % of the step
+            return None
         out[key] = {name: float(value) for name, value in info.items()}
     return out
