@@ -182,16 +182,23 @@ static void test_nan_command_is_reported(void) {
     CHECK(isfinite(v[0]) && isfinite(v[1]) && isfinite(v[2]), "finite voltages");
 }
 
+/* hold = 0: a requested park, which parks whatever safety.after_stop says; hold = 1: a fault's
+ * stop with after_stop = "hold", which stays where the stop ends */
+static const double *lose_leg2_at_half_a_second(long k) { return k >= 5000 && k < 5100 ? lost_leg2 : no_fault; }
+
 static void test_stop_and_park(int hold) {
     plant_at_neutral(paper);
     CHECK(start(paper, gentle_sine(-1)) == MB_OK, "init");
-    loop.hold_after_stop = hold;
+    loop.hold_after_stop = 1; /* a requested park ignores it */
     bounds b = fresh();
-    run(5000, gentle_sine, NULL, &b);
-    double moving[3];
-    memcpy(moving, loop.governor.x, sizeof moving);
-    mb_loop_park(&loop);
-    CHECK(loop.mode == MB_MODE_STOPPING, "stopping");
+    if (hold) {
+        run(5001, gentle_sine, lose_leg2_at_half_a_second, &b);
+        CHECK(loop.mode == MB_MODE_STOPPING && (loop.fault & MB_STATUS_SENSOR_FAULT), "a fault's stop");
+    } else {
+        run(5000, gentle_sine, NULL, &b);
+        mb_loop_park(&loop);
+        CHECK(loop.mode == MB_MODE_STOPPING, "stopping");
+    }
     run(40000, gentle_sine, NULL, &b);
     CHECK(loop.mode == MB_MODE_PARKED && (loop.status & MB_STATUS_PARKED), "%s: mode %d", hold ? "hold" : "park",
           loop.mode);
@@ -203,7 +210,7 @@ static void test_stop_and_park(int hold) {
     }
     if (hold) CHECK(fabs(loop.governor.x[1] - paper[MB_P_SAFETY_PARK_POSE + 1]) > 1e-3, "held, not parked");
     CHECK(!b.outside && !b.non_finite && b.worst_jerk_ratio <= 1 + 1e-6, "bounded");
-    CHECK(loop.fault == 0 && loop.stop_trusted, "a requested stop on trusted readings");
+    if (!hold) CHECK(loop.fault == 0 && loop.stop_trusted, "a requested stop on trusted readings");
 }
 
 static void test_lost_reading(void) {

@@ -370,7 +370,7 @@ static int govern(mb_loop *L, const double command[9], double T) {
     case MB_MODE_STOPPING:
         if (govern_towards(L, g->target, zero, zero, T, &status)) {
             L->mode = MB_MODE_PARKING;
-            for (int k = 0; !L->hold_after_stop && k < 3; ++k) {
+            for (int k = 0; (!L->hold_after_stop || L->fault == 0) && k < 3; ++k) { /* a requested park parks */
                 axis_limits lim = limits_of(L->p, k);
                 g->target[k] = aim(L->p[MB_P_SAFETY_PARK_POSE + k], &lim, T);
             }

@@ -86,8 +86,8 @@ int mb_loop_init(mb_loop *loop, const double *p, int controller, int use_filter,
  * voltages out; returns the period's status bits (also loop->status). */
 int mb_loop_step(mb_loop *loop, const double l[3], const double ld[3], const double command[9], double v[3]);
 
-/* End the run: brake to rest and park (or hold), as after a fault. After mb_loop_init, set
- * loop->hold_after_stop = 1 to hold where the stop ends instead of parking (safety.after_stop). */
+/* End the run: brake to rest and park at safety.park_pose. After mb_loop_init, set
+ * loop->hold_after_stop = 1 to hold where a fault's stop ends instead (safety.after_stop). */
 void mb_loop_park(mb_loop *loop);
 
 /* The governed command handed to the controller at the last step (9: x, xd, xdd). */
