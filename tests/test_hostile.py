@@ -726,3 +726,56 @@ def test_a_flight_record_that_is_not_utf8(tmp_path, capsys):
     _one_line_error(
         capsys, ["cue", "--input", str(path), "--out", str(tmp_path / "o")], f"{path}: not UTF-8: byte 0xff"
     )
+
+
+SIMULATE_OPTIONS = [
+    "--duration",
+    "--rate-hz",
+    "--filter-hz",
+    "--amplitude",
+    "--frequency",
+    "--sensor-fault",
+    "--axis",
+    "--scenario",
+    "--start",
+    "--space",
+    "--controller",
+    "--preset",
+    "--params",
+]
+HOSTILE_VALUES = st.one_of(
+    st.sampled_from(
+        ["-0.01", "-1e-300", "1e308", "-1e308", "nan", "inf", "-inf", "", "-", "--", "0", "-0", "1e-320", "1" * 400]
+        + ["0x10", "1,2", "-0.1,0,0", "2,1e308,1", "1,0,1e-300", "3,0.01,1e9", "\x00", "é", " 1", "1_000", "step"]
+        + ["sine", "phi", "joint", "pd", "on-trajectory", "/dev/zero", "/", "paper", "realistic"]
+    ),
+    st.text(max_size=6),
+)
+
+
+@cases(150)
+@given(st.lists(st.tuples(st.sampled_from(SIMULATE_OPTIONS), HOSTILE_VALUES), max_size=4))
+def test_hostile_option_values(one_result, pairs):
+    """Any option with any hostile value: exit 0 or 2, and on 2 one line naming something given."""
+    import contextlib
+    import io
+
+    def checked(params, scenario="paper", **kwargs):  # the checks of simulate without its run
+        guards.check_simulate_arguments(
+            params, scenario, **{k: kwargs[k] for k in ("duration", "sensor_faults", "park")}
+        )
+        make(scenario, params, **{k: kwargs[k] for k in ("axis", "amplitude", "frequency") if k in kwargs})
+        return one_result
+
+    argv = ["simulate", *[item for pair in pairs for item in pair]]
+    with tempfile.TemporaryDirectory() as folder, pytest.MonkeyPatch.context() as patch:
+        patch.setattr(SIMULATE, "simulate", checked)
+        patch.setattr(cli.Outputs, "write", lambda self, name, write: (self.stage / name).write_bytes(b"x"))
+        err = io.StringIO()
+        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+            status = main([*argv, "--out", str(Path(folder) / "o")])
+    assert status in (0, 2), (argv, err.getvalue())
+    lines = err.getvalue().splitlines()
+    if status == 2:
+        assert len(lines) == 1 and lines[0].startswith("motionbase: error: "), (argv, lines)
+        assert len(lines[0]) < guards.MAX_MESSAGE + 40
