@@ -9,6 +9,7 @@ RK4 steps. After a fault (or at the end of a parked run) the loop brakes to rest
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -16,6 +17,7 @@ import numpy as np
 
 from motionbase import _kernels, motion
 from motionbase.controller import DERIVATIVES, STATUS_BITS, choose, kernel_name
+from motionbase.guards import check_simulate_arguments
 from motionbase.params import Params
 from motionbase.platform import Plant, Platform
 from motionbase.scenarios import AXES, Command, make
@@ -209,6 +211,18 @@ def simulate(
         ``params.simulation.record_hz`` beyond. Memory grows with the recorded rows only: the
         commands are evaluated chunk by chunk as the loop advances.
     """
+    check_simulate_arguments(
+        params,
+        scenario,
+        duration=duration,
+        rate_hz=rate_hz,
+        filter_hz=filter_hz,
+        substeps=substeps,
+        record_hz=record_hz,
+        sensor_faults=sensor_faults,
+        park=park,
+        plant_params=plant_params,
+    )
     kind = kernel_name(controller, space)
     choose("derivatives", derivatives, DERIVATIVES)
     choose("start", start, STARTS)
@@ -253,7 +267,7 @@ def simulate(
         ungoverned=not governed,
     )
     extra = int(round(MAX_STOP_TIME * rate)) if stop_on_fault or park else 0
-    recorder = _Recorder((n + extra) // every + 2)
+    recorder = _Recorder(_rows_that_fit((n + extra) // every + 2))
     for k0 in range(0, n, CHUNK):  # the commands of each chunk as the loop reaches it
         commands = command.command(np.arange(k0, min(n, k0 + CHUNK)) / rate)
         rows = None if faults is None else faults[k0 : k0 + len(commands)]
@@ -306,6 +320,21 @@ def simulate(
 
 
 CHUNK = 1 << 14  # control periods per call into C: about 50 ms, so Ctrl-C is honoured at once
+
+
+ROW_BYTES = 8 * (9 + 3 + 3 + 3 + 3 + 11 + 9 + 3)  # a recorded row: state, v, F, l, l̇, info, command, raw pose
+
+
+def _rows_that_fit(rows: int) -> int:
+    """``rows``, or a ValueError naming the size when they would not fit in this machine's memory."""
+    needed = rows * ROW_BYTES
+    memory = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    if needed > memory / 2:
+        raise ValueError(
+            f"duration: the run would record {rows:,} rows ({needed / 1e9:.3g} GB), more than half of this "
+            f"machine's memory ({memory / 1e9:.3g} GB); record fewer with record_hz"
+        )
+    return rows
 
 
 class _Recorder:
