@@ -13,19 +13,7 @@
 
 #include "mb_runtime.h"
 
-static int passed, failed;
-
-#define CHECK(cond, ...)                                                                           \
-    do {                                                                                           \
-        if (cond) {                                                                                \
-            ++passed;                                                                              \
-        } else {                                                                                   \
-            ++failed;                                                                              \
-            printf("FAILED %s:%d: %s: ", __FILE__, __LINE__, #cond);                               \
-            printf(__VA_ARGS__);                                                                   \
-            printf("\n");                                                                          \
-        }                                                                                          \
-    } while (0)
+#include "mb_check.h"
 
 static double paper[MB_N_PARAMS], realistic[MB_N_PARAMS];
 static mb_loop loop;

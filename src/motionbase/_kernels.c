@@ -422,6 +422,41 @@ static const char *const LOOP_ERRORS[] = {"", "an unknown controller or a NaN pa
                                           "the initial sensor readings have no pose",
                                           "the governor's start is not finite, or outside the workspace on a start on it"};
 
+/* Run and Loop both start with the loop they drive: the getters of its state are shared. */
+typedef struct {
+    PyObject_HEAD
+    mb_loop *loop;
+} LoopHolder;
+
+static const mb_loop *held_loop(PyObject *self) {
+    const mb_loop *L = ((LoopHolder *)self)->loop;
+    if (L == NULL) PyErr_Format(PyExc_RuntimeError, "%s: not initialised", Py_TYPE(self)->tp_name);
+    return L;
+}
+
+#define LOOP_GETTER(name, expression)                                                              \
+    static PyObject *loop_get_##name(PyObject *self_obj, void *closure) {                          \
+        (void)closure;                                                                             \
+        const mb_loop *L = held_loop(self_obj);                                                    \
+        return L == NULL ? NULL : (expression);                                                    \
+    }
+LOOP_GETTER(state, copy_vector(L->cstate, MB_CONTROLLER_STATE_SIZE))
+LOOP_GETTER(info, copy_vector(L->info, MB_INFO_SIZE))
+LOOP_GETTER(status, PyLong_FromLong(L->status))
+LOOP_GETTER(mode, PyLong_FromLong(L->mode))
+LOOP_GETTER(fault, PyLong_FromLong(L->fault))
+LOOP_GETTER(stop_trusted, PyBool_FromLong(L->stop_trusted))
+LOOP_GETTER(period, PyLong_FromLong(L->period))
+LOOP_GETTER(fault_period, PyLong_FromLong(L->mode == MB_MODE_RUN && L->fault == 0 ? -1 : L->fault_period))
+
+#define LOOP_GETSETS                                                                               \
+    {"status", loop_get_status, NULL, "the last period's status bits", NULL},                      \
+        {"mode", loop_get_mode, NULL, "the supervisor's mode (an index into MODES)", NULL},        \
+        {"fault", loop_get_fault, NULL, "the status that started the stop (0: none, or a requested park)", NULL}, \
+        {"fault_period", loop_get_fault_period, NULL, "the period the stop started (-1: none)", NULL},  \
+        {"stop_trusted", loop_get_stop_trusted, NULL, "every period of the stop on trusted readings", NULL}, \
+        {"period", loop_get_period, NULL, "periods run so far", NULL}
+
 /* A run of the closed loop: libmb's loop and the simulated plant, advanced chunk by chunk (the
  * caller evaluates each chunk's commands, and Ctrl-C is honoured between chunks). */
 typedef struct {
@@ -563,23 +598,6 @@ done:
     return result;
 }
 
-#define RUN_GETTER(name, expression)                                                               \
-    static PyObject *run_get_##name(PyObject *self_obj, void *closure) {                           \
-        (void)closure;                                                                             \
-        const mb_loop *L = ((RunObject *)self_obj)->loop;                                          \
-        if (L == NULL) {                                                                           \
-            PyErr_SetString(PyExc_RuntimeError, "Run: not initialised");                            \
-            return NULL;                                                                           \
-        }                                                                                          \
-        return expression;                                                                         \
-    }
-RUN_GETTER(period, PyLong_FromLong(L->period))
-RUN_GETTER(mode, PyLong_FromLong(L->mode))
-RUN_GETTER(status, PyLong_FromLong(L->status))
-RUN_GETTER(fault, PyLong_FromLong(L->fault))
-RUN_GETTER(fault_period, PyLong_FromLong(L->mode == MB_MODE_RUN && L->fault == 0 ? -1 : L->fault_period))
-RUN_GETTER(stop_trusted, PyBool_FromLong(L->stop_trusted))
-
 static PyMethodDef run_methods[] = {
     {"advance", (PyCFunction)(void (*)(void))run_advance, METH_VARARGS | METH_KEYWORDS,
      "advance(commands, periods=None, sensor_faults=None, park_at=-1, every=1, until_settled=False) -> dict\n"
@@ -589,12 +607,7 @@ static PyMethodDef run_methods[] = {
 };
 
 static PyGetSetDef run_getset[] = {
-    {"period", run_get_period, NULL, "periods run so far", NULL},
-    {"mode", run_get_mode, NULL, "the supervisor's mode (an index into MODES)", NULL},
-    {"status", run_get_status, NULL, "the last period's status bits", NULL},
-    {"fault", run_get_fault, NULL, "the status that started a stop (0: none, or a requested park)", NULL},
-    {"fault_period", run_get_fault_period, NULL, "the period a stop started (-1: none)", NULL},
-    {"stop_trusted", run_get_stop_trusted, NULL, "every period of the stop on trusted readings", NULL},
+    LOOP_GETSETS,
     {NULL, NULL, NULL, NULL, NULL},
 };
 
@@ -685,12 +698,6 @@ static void loop_dealloc(PyObject *self_obj) {
     Py_TYPE(self_obj)->tp_free(self_obj);
 }
 
-static int loop_ready(LoopObject *self) {
-    if (self->loop != NULL) return 0;
-    PyErr_SetString(PyExc_RuntimeError, "Loop: not initialised");
-    return -1;
-}
-
 /* step(l, ld, command, out=None) -> v: one supervised period; l, ld may hold NaN (a lost reading),
  * the command anything */
 static PyObject *loop_step(PyObject *self_obj, PyObject *const *args, Py_ssize_t nargs, PyObject *kwnames) {
@@ -698,7 +705,7 @@ static PyObject *loop_step(PyObject *self_obj, PyObject *const *args, Py_ssize_t
     static const char *const names[] = {"l", "ld", "command"};
     static const npy_intp sizes[] = {3, 3, 9};
     PyObject *out = NULL;
-    if (loop_ready(self) < 0) return NULL;
+    if (held_loop(self_obj) == NULL) return NULL;
     if (kwnames != NULL) {
         for (Py_ssize_t j = 0; j < PyTuple_GET_SIZE(kwnames); ++j) {
             if (PyUnicode_CompareWithASCIIString(PyTuple_GET_ITEM(kwnames, j), "out") != 0) {
@@ -745,27 +752,14 @@ done:
 
 static PyObject *loop_park(PyObject *self_obj, PyObject *unused) {
     (void)unused;
-    if (loop_ready((LoopObject *)self_obj) < 0) return NULL;
+    if (held_loop(self_obj) == NULL) return NULL;
     mb_loop_park(((LoopObject *)self_obj)->loop);
     Py_RETURN_NONE;
 }
 
-#define LOOP_GETTER(name, expression)                                                              \
-    static PyObject *loop_get_##name(PyObject *self_obj, void *closure) {                          \
-        (void)closure;                                                                             \
-        if (loop_ready((LoopObject *)self_obj) < 0) return NULL;                                   \
-        const mb_loop *L = ((LoopObject *)self_obj)->loop;                                         \
-        return expression;                                                                         \
-    }
-LOOP_GETTER(state, copy_vector(L->cstate, MB_CONTROLLER_STATE_SIZE))
-LOOP_GETTER(info, copy_vector(L->info, MB_INFO_SIZE))
-LOOP_GETTER(status, PyLong_FromLong(L->status))
-LOOP_GETTER(mode, PyLong_FromLong(L->mode))
-LOOP_GETTER(fault, PyLong_FromLong(L->fault))
-LOOP_GETTER(stop_trusted, PyBool_FromLong(L->stop_trusted))
 static PyObject *loop_get_command(PyObject *self_obj, void *closure) {
     (void)closure;
-    if (loop_ready((LoopObject *)self_obj) < 0) return NULL;
+    if (held_loop(self_obj) == NULL) return NULL;
     double command[9];
     mb_loop_command(((LoopObject *)self_obj)->loop, command);
     return copy_vector(command, 9);
@@ -775,10 +769,7 @@ static PyGetSetDef loop_getset[] = {
     {"state", loop_get_state, NULL, "a copy of the controller state", NULL},
     {"info", loop_get_info, NULL, "the last step's [x_hat, xd_hat, i*, FK residual, status]", NULL},
     {"command", loop_get_command, NULL, "the governed command [x, xd, xdd] of the last step", NULL},
-    {"status", loop_get_status, NULL, "the last step's status bits", NULL},
-    {"mode", loop_get_mode, NULL, "the supervisor's mode (an index into MODES)", NULL},
-    {"fault", loop_get_fault, NULL, "the status that started the stop (0: none or a requested park)", NULL},
-    {"stop_trusted", loop_get_stop_trusted, NULL, "every period of the stop on trusted readings", NULL},
+    LOOP_GETSETS,
     {NULL, NULL, NULL, NULL, NULL},
 };
 

@@ -89,7 +89,9 @@ class Loop:
     status: int
     mode: int
     fault: int
+    fault_period: int
     stop_trusted: bool
+    period: int
     def __init__(
         self,
         model: Model,
