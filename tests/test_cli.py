@@ -1,5 +1,6 @@
 """The command line: outputs of ``simulate``, one-line errors with exit status 2."""
 
+import hashlib
 import json
 import subprocess
 import sys
@@ -7,6 +8,7 @@ import sys
 import numpy as np
 import pytest
 
+import motionbase as mb
 from motionbase.cli import CSV_HEADER, main
 
 
@@ -71,3 +73,18 @@ def test_simulate_with_a_fault_and_park(tmp_path, capsys):
     assert summary["park"] is True and "sensor_fault" in summary["fault"]["status"]
     assert summary["events"]["sensor_fault"]["periods"] == 10
     assert "controlled stop" in capsys.readouterr().out
+
+
+def test_outputs_record_their_provenance_and_warn_of_implausible_drives(tmp_path, capsys):
+    platform = tmp_path / "mine.toml"
+    platform.write_text('extends = "paper"\n\n[payload]\nmass = 4200.0\n')
+    assert main(["simulate", "--params", str(platform), "--duration", "0.2", "--out", str(tmp_path / "a")]) == 0
+    printed = capsys.readouterr()
+    summary = json.loads((tmp_path / "a" / "summary.json").read_text())
+    made = summary["provenance"]
+    assert made["command"].startswith("motionbase simulate --params") and made["motionbase"] == mb.__version__
+    assert made["platform"] == {"file": str(platform), "sha256": hashlib.sha256(platform.read_bytes()).hexdigest()}
+    assert printed.out.startswith(f"{platform} (sha256 {made['platform']['sha256'][:12]})")
+    assert "beyond any real drive (the platform's drives have no limits)" in printed.err  # the paper's 0.2 m start
+    assert main(["simulate", "--preset", "realistic", "--park", "--duration", "0.2", "--out", str(tmp_path / "b")]) == 0
+    assert "beyond any real drive" not in capsys.readouterr().err

@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import hashlib
 import os
+import shlex
 import shutil
 import sys
 import tempfile
@@ -20,6 +22,7 @@ from typing import Any, NoReturn
 import numpy as np
 
 from motionbase import __version__, guards, tables
+from motionbase.files import open_regular
 from motionbase.params import ParameterError, Params, preset_names
 from motionbase.platform import WorkspaceError
 
@@ -56,6 +59,47 @@ def _params(args: argparse.Namespace) -> Params:
     if args.params is not None:
         return Params.from_toml(args.params)
     return Params.preset(args.preset)
+
+
+def provenance(args: argparse.Namespace) -> dict[str, Any]:
+    """What made an output folder: the version, the command line and the platform.
+
+    The platform is the preset's name, or the file with its SHA-256, so that an edited file shows.
+    """
+    if getattr(args, "params", None) is None:
+        platform: dict[str, Any] = {"preset": getattr(args, "preset", None)}
+    else:
+        with open_regular(args.params, "rb") as file:
+            platform = {"file": str(args.params), "sha256": hashlib.sha256(file.read()).hexdigest()}
+    return {"motionbase": __version__, "command": shlex.join(["motionbase", *args.argv]), "platform": platform}
+
+
+def platform_name(summary: dict[str, Any]) -> str:
+    """The platform of a run, as the terminal shows it."""
+    platform = summary.get("provenance", {}).get("platform", {})
+    if "file" in platform:
+        return f"{platform['file']} (sha256 {platform['sha256'][:12]})"
+    return f"preset {platform.get('preset')}"
+
+
+# what no drive of this class delivers: beyond these the run is a property of the equations, not a motion
+PLAUSIBLE_DRIVE = {"peak_voltage": (1000.0, "V"), "peak_current": (500.0, "A"), "peak_force": (200e3, "N")}
+
+
+def implausible_drives(summary: dict[str, Any], params: Params) -> str | None:
+    """A one-line warning when a leg's peaks are beyond any real drive (None when they are not)."""
+    worst = []
+    for key, (limit, unit) in PLAUSIBLE_DRIVE.items():
+        peak = max(leg[key] for leg in summary["legs"].values())
+        if peak > limit:
+            worst.append(f"{peak:.3g} {unit}")
+    if not worst:
+        return None
+    unlimited = " (the platform's drives have no limits)" if np.isinf(params.limits.voltage) else ""
+    return (
+        f"motionbase: warning: peaks of {', '.join(worst)} per leg are beyond any real drive{unlimited}; "
+        "--park and --preset realistic show what real drives do"
+    )
 
 
 def _positive(text: str) -> float:
@@ -372,6 +416,7 @@ def run_simulate(args: argparse.Namespace) -> int:
             raise UsageError(f"--sensor-fault: {error}") from None
         raise
     summary = result.summary()
+    summary["provenance"] = provenance(args)
     if (step := tables.step_metrics(result)) is not None:
         summary["step_response"] = step
     with staged(args.out) as out:
@@ -383,6 +428,8 @@ def run_simulate(args: argparse.Namespace) -> int:
         out.write("actuators.png", lambda path: plots.actuator_figure(result, path))
         table = format_summary(summary)
     print(table)
+    if (warning := implausible_drives(summary, result.params)) is not None:
+        print(warning, file=sys.stderr)
     print(
         f"wrote {args.out}/timeseries.csv, summary.json, params.toml, fig3_response.png, fig4_error.png, actuators.png"
     )
@@ -445,7 +492,8 @@ def format_summary(summary: dict[str, Any]) -> str:
     """A table of the summary for the terminal."""
     units = {"z": ("mm", 1e3), "phi": ("deg", np.degrees(1.0)), "theta": ("deg", np.degrees(1.0))}
     lines = [
-        f"{summary['scenario']}, {summary['controller']}, derivatives: {summary['derivatives']}, "
+        f"{platform_name(summary)}: {summary['scenario']}, {summary['controller']}, "
+        f"derivatives: {summary['derivatives']}, "
         f"filter {summary['filter_hz']:g} Hz, control {summary['rate_hz']:g} Hz, {summary['duration']:g} s",
         f"{'axis':<6} {'e(0)':>10} {'e(0.1 s)/e(0)':>14} {'peak |e| >0.1 s':>16} {'peak |e| >0.3 s':>16}"
         f" {'rms >0.3 s':>12}",
@@ -642,6 +690,7 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     try:
         args = build_parser().parse_args(argv)
+        args.argv = argv  # for the outputs' provenance
         status = args.run(args)
     except KeyboardInterrupt:  # the loop polls for Ctrl-C; the staged outputs are removed
         kept = "the finished runs are kept for --resume" if argv[:1] == ["sweep"] else "no outputs written"
