@@ -172,9 +172,9 @@ def test_bad_arguments(params):
         simulate(params, controller="lqr")
     with pytest.raises(ValueError, match="joint space"):
         simulate(params, controller="pd", space="operational")
-    with pytest.raises(ValueError, match="unknown scenario"):
+    with pytest.raises(ValueError, match="scenario must be one of paper, step, ramp, sine"):
         simulate(params, "circle")
     with pytest.raises(ValueError, match="duration"):
         simulate(params, duration=-1.0)
-    with pytest.raises(mb.ParameterError, match="control.filter_hz"):
+    with pytest.raises(ValueError, match="filter_hz must be a finite number"):
         simulate(params, filter_hz=float("nan"))
