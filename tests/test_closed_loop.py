@@ -5,7 +5,6 @@ import math
 import numpy as np
 import pytest
 
-import motionbase as mb
 from motionbase.scenarios import Scenario
 from motionbase.simulate import simulate
 
