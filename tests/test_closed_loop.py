@@ -171,7 +171,7 @@ def test_bad_arguments(params):
         simulate(params, controller="lqr")
     with pytest.raises(ValueError, match="joint space"):
         simulate(params, controller="pd", space="operational")
-    with pytest.raises(ValueError, match="scenario must be one of paper, step, ramp, sine"):
+    with pytest.raises(ValueError, match="unknown scenario"):
         simulate(params, "circle")
     with pytest.raises(ValueError, match="duration"):
         simulate(params, duration=-1.0)

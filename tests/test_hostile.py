@@ -471,7 +471,7 @@ def test_replace_names_unknown_keys(key):
     [
         ((PARAMS, 42), {}, TypeError, "scenario must be a name"),
         (("paper",), {}, TypeError, "params must be a motionbase.Params"),
-        ((PARAMS, "circle"), {}, ValueError, "scenario must be one of"),
+        ((PARAMS, "circle"), {}, ValueError, "unknown scenario 'circle'; choose one of"),
         ((PARAMS,), {"sensor_faults": [(2, 0, 0.01)]}, TypeError, "sensor_faults[0] must be a SensorFault"),
         ((PARAMS,), {"sensor_faults": "2,0,1"}, TypeError, "sensor_faults must be a list"),
         ((PARAMS,), {"duration": "1"}, TypeError, "duration must be a number"),

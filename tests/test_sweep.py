@@ -122,7 +122,7 @@ def test_plant_only_changes_leave_the_controller_its_model(monte_carlo):
         ("[sweep]\nbase = 'nowhere.toml'\n", r"nowhere\.toml: cannot read"),
         ("[sweep]\nmetrics = ['z.peak']\n", r"sweep\.metrics: 'z\.peak' matches no figure of merit"),
         ("[sweep]\nsed = 1\n", r"sweep\.sed: unknown key \(did you mean 'seed'\?\)"),
-        ("[scenario]\nname = 'circle'\n", r"scenario: unknown scenario 'circle'"),
+        ("[scenario]\nname = 'circle'\n", r"scenario: (simulate: )?unknown scenario 'circle'"),
         ("[scenario]\nduration = 'long'\n", r"scenario\.duration: must be float"),
         ("[scenario]\nstart = 'upside-down'\n", r"scenario: start"),
         ("grid = 3\n", r"grid: must be a table"),

@@ -140,7 +140,7 @@ def check_simulate_arguments(
         raise TypeError(f"simulate: plant_params must be a motionbase.Params, got {type(plant_params).__name__}")
     if isinstance(scenario, str):
         if scenario not in SCENARIOS:
-            raise ValueError(f"simulate: scenario must be one of {', '.join(SCENARIOS)}, got {_short(scenario)}")
+            raise ValueError(f"simulate: unknown scenario {_short(scenario)}; choose one of {', '.join(SCENARIOS)}")
     elif not (callable(getattr(scenario, "command", None)) and isinstance(getattr(scenario, "name", None), str)):
         raise TypeError(
             f"simulate: scenario must be a name ({', '.join(SCENARIOS)}) or a Command with .name and "
@@ -172,10 +172,14 @@ def check_simulate_arguments(
             )
         if isinstance(fault.leg, bool) or fault.leg not in (1, 2, 3):
             raise ValueError(f"simulate: {name}.leg must be 1, 2 or 3, got {_short(fault.leg)}")
-        for field, positive in (("start", False), ("duration", True), ("rate", False)):
+        for field, positive in (("start", False), ("duration", True)):
             _real(f"{name}.{field}", getattr(fault, field), positive=positive)
-        if isinstance(fault.value, bool) or not isinstance(fault.value, numbers.Real) or math.isinf(fault.value):
-            raise ValueError(f"simulate: {name}.value must be a finite number or NaN (lost), got {_short(fault.value)}")
+        for field in ("value", "rate"):  # an offset added to the reading, or NaN: the reading is lost
+            offset = getattr(fault, field)
+            if isinstance(offset, bool) or not isinstance(offset, numbers.Real) or math.isinf(offset):
+                raise ValueError(
+                    f"simulate: {name}.{field} must be a finite number or NaN (lost), got {_short(offset)}"
+                )
         if fault.start < 0 or (not park and fault.start >= duration):
             raise ValueError(
                 f"simulate: {name} starts at {fault.start:g} s, outside the run [0, {float(duration):g}) s"
