@@ -133,7 +133,6 @@ static void test_init_checks(void) {
 static void test_smooth_command_passes_unchanged(void) {
     plant_at_neutral(paper);
     CHECK(start(paper, gentle_sine(-1)) == MB_OK, "init");
-    bounds b = fresh();
     double l[3], ld[3], v[3], c[9];
     long changed = 0;
     for (long k = 0; k < 20000; ++k) {
@@ -143,7 +142,6 @@ static void test_smooth_command_passes_unchanged(void) {
         changed += memcmp(c, sine_row, sizeof c) != 0 || (status & MB_STATUS_COMMAND_GOVERNED);
         mb_plant_advance(&plant, v, 1e-4, NULL);
     }
-    (void)b;
     CHECK(changed == 0, "%ld periods changed by the governor", changed);
 }
 

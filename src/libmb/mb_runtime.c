@@ -611,13 +611,12 @@ static void record(double *rows, long k, const double *values, int width) {
 }
 
 long mb_run(mb_loop *L, mb_plant *plant, long n, const double *commands, long rows, const double *sensor_faults,
-            long park_at, int until_settled, long every, mb_trace out, long *recorded, volatile const int *interrupt) {
+            long park_at, int until_settled, long every, mb_trace out, long *recorded) {
     const double T = 1.0 / L->p[MB_P_CONTROL_RATE_HZ];
     double l[3], ld[3], v[3], force[3], governed[9];
     for (long k = 0; k < n; ++k) {
         if (k == park_at) mb_loop_park(L);
         if (until_settled && (L->mode == MB_MODE_RUN || L->mode == MB_MODE_PARKED)) return k;
-        if (interrupt != NULL && *interrupt) return k;
         mb_plant_sensors(plant, l, ld);
         if (sensor_faults != NULL)
             for (int j = 0; j < 3; ++j) {

@@ -123,11 +123,10 @@ typedef struct {
  * period `park_at` (-1: never) request a park. With `until_settled`, return before the first
  * period at which the loop runs normally or is parked (a stop or park is no longer under way).
  * Every period whose global index (loop->period) is a multiple of `every` is recorded in the
- * next row of `trace`, *recorded counts the rows. `interrupt` (may be NULL) is polled every
- * period: when it becomes non-zero the run returns. Returns the periods run, or -1 - k when the
- * plant's state went non-finite at period k. */
+ * next row of `trace`, *recorded counts the rows. Returns the periods run, or -1 - k when the
+ * plant's state went non-finite at period k. (A caller that must stay interruptible runs it in
+ * chunks, as the Python binding does.) */
 long mb_run(mb_loop *loop, mb_plant *plant, long n, const double *commands, long rows, const double *sensor_faults,
-            long park_at, int until_settled, long every, mb_trace trace, long *recorded,
-            volatile const int *interrupt);
+            long park_at, int until_settled, long every, mb_trace trace, long *recorded);
 
 #endif /* MB_RUNTIME_H */

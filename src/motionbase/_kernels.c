@@ -573,7 +573,7 @@ static PyObject *run_advance(PyObject *self_obj, PyObject *args, PyObject *kwarg
     const double *cmd = PyArray_DATA(commands), *sf = faults == NULL ? NULL : PyArray_DATA(faults);
     Py_BEGIN_ALLOW_THREADS
     ran = mb_run(self->loop, self->plant, (long)n, cmd, (long)rows, sf, (long)park_at, until_settled, (long)every,
-                 trace, &recorded, NULL);
+                 trace, &recorded);
     Py_END_ALLOW_THREADS
     if (ran < 0) {
         PyErr_Format(PyExc_FloatingPointError, "simulate: the closed loop diverged (non-finite state) at period %ld",

@@ -1,4 +1,6 @@
-"""Moves motionbase plans itself: unpark, park, and the controlled stop after a fault.
+"""Moves motionbase plans itself in Python: the unpark of a parked run.
+
+(The stop after a fault and the park are the C runtime's own: src/libmb/, docs/safety.md.)
 
 Each is a quintic per axis between two states (position, rate, acceleration), so position,
 rate and acceleration are continuous and the jerk is bounded; its duration is the shortest
@@ -107,30 +109,6 @@ def plan(start, end, params: Params, *, t0: float = 0.0, name: str = "move", lim
 def at_rest(x) -> np.ndarray:
     """The state [x, 0, 0] (rows of 3)."""
     return np.array([np.asarray(x, dtype=np.float64), np.zeros(3), np.zeros(3)])
-
-
-def stop_move(x, xd, xdd, params: Params, *, t0: float) -> Move:
-    """A controlled stop from the pose ``x`` moving at ``xd``, accelerating at ``xdd``: to rest, inside the workspace.
-
-    Starting from the acceleration the platform has keeps the command's acceleration
-    continuous, so no force step reaches the legs. The stopping point is where a constant
-    deceleration over the move would end, x + ẋ T/2, limited to the declared workspace. A
-    platform already beyond ``safety`` is stopped with the limits raised to its own state:
-    it must stop regardless.
-    """
-    x, xd, xdd = (np.asarray(a, dtype=np.float64) for a in (x, xd, xdd))
-    w = params.workspace
-    low = np.array([w.heave[0], w.roll[0], w.pitch[0]])
-    high = np.array([w.heave[1], w.roll[1], w.pitch[1]])
-    limits = limits_of(params)
-    limits[0] = np.maximum(limits[0], 1.01 * np.abs(xd))
-    limits[1] = np.maximum(limits[1], 1.01 * np.abs(xdd))
-    start = np.array([np.clip(x, low, high), xd, xdd])
-    move = plan(start, at_rest(start[0]), params, t0=t0, name="stop", limits=limits)
-    for _ in range(5):  # the stopping point depends on the duration: a few fixed-point passes
-        target = np.clip(start[0] + xd * move.duration / 2, low, high)
-        move = plan(start, at_rest(target), params, t0=t0, name="stop", limits=limits)
-    return move
 
 
 @dataclass(frozen=True)

@@ -146,7 +146,7 @@ class SensorFault:
         faults[first:last, self.leg + 2] += self.rate
 
 
-FAULTS = _kernels.STATUS_SENSOR_FAULT | _kernels.STATUS_FK_FAILED | _kernels.STATUS_SATURATION_FAULT
+FAULTS = _kernels.STATUS_FAULTS  # the statuses that start a controlled stop (codegen/contract.py)
 MAX_STOP_TIME = 10.0  # s the loop may run past a run's end to finish a stop and park
 RUNNING, PARKED = _kernels.MODES.index("run"), _kernels.MODES.index("parked")
 
