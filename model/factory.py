@@ -1,14 +1,16 @@
 """The model factory: every CasADi function of the platform, built from one parameter vector.
 
 Codegen turns ``Model().kernels()`` into ``generated/``; the tests evaluate the same
-functions interpreted. Dynamics use Kane's form: for each body term T = ½ wᵀ W w with
+functions interpreted. Dynamics come in two forms of the same body terms T = ½ wᵀ W w with
 w = A(x) ẋ and W constant,
 
-    M = Σ Aᵀ W A,    bias = Σ Aᵀ (W (∂w/∂x) ẋ + [ω × W ω for body-fixed rates]),
+    M = Σ Aᵀ W A,    bias = Σ Aᵀ (W (∂w/∂x) ẋ + [ω × W ω for body-fixed rates]):
 
-which equals Lagrange's M and V (checked against ``lagrange.py``) at a fraction of the
-operation count. Matrix outputs are transposed, so that CasADi's column-major storage
-reads row-major in C and NumPy.
+Kane's (``kane``), A and (∂w/∂x) ẋ by automatic differentiation of the geometry, and the
+structured form of ``structured.py``, the same quantities from rigid-body kinematics written
+out, which the kernels evaluate (a third fewer operations in the plant). Both equal Lagrange's
+M and V (``lagrange.py``). Matrix outputs are transposed, so that CasADi's column-major
+storage reads row-major in C and NumPy.
 """
 
 from __future__ import annotations
@@ -18,7 +20,8 @@ from dataclasses import dataclass
 
 import casadi as ca
 
-from model.geometry import CASADI, Parameters, Pose, bodies, cross, friction, potential_energy
+from model import structured
+from model.geometry import CASADI, Parameters, bodies, cross, friction, potential_energy
 from model.layout import N_PARAMS, PARAM_OFFSETS
 
 FK_ITERATIONS = 12  # cold start: Newton converges quadratically well within this
@@ -103,14 +106,23 @@ class Dynamics:
     energy: ca.Function  # (x, xd, p) -> T + U
 
 
-def dynamics(*, rotors: bool, legs: bool) -> Dynamics:
-    """Controller model (eq. 1), with motors (eq. 8), or the complete plant (§3)."""
+def dynamics(*, rotors: bool, legs: bool, form: str = "structured") -> Dynamics:
+    """Controller model (eq. 1), with motors (eq. 8), or the complete plant (§3).
+
+    ``form`` is ``"structured"`` (``structured.py``, what the kernels evaluate) or ``"kane"``.
+    """
     x, xd, p = _sym("x", 3), _sym("xd", 3), _sym("p", N_PARAMS)
     P = Parameters.casadi(p)
-    M, V = kane(bodies(x, xd, P, CASADI, rotors=rotors, legs=legs), x, xd)
     U = potential_energy(x, P, CASADI, legs=legs)
-    G = ca.gradient(U, x)
-    F = friction(x, xd, P, CASADI, rotors=rotors)
+    if form == "kane":
+        M, V = kane(bodies(x, xd, P, CASADI, rotors=rotors, legs=legs), x, xd)
+        G = ca.gradient(U, x)
+        F = friction(x, xd, P, CASADI, rotors=rotors)
+    elif form == "structured":
+        terms = structured.dynamics(x, xd, P, rotors=rotors, legs=legs)
+        M, V, G, F = terms["M"], terms["V"], terms["G"], terms["F"]
+    else:
+        raise ValueError(f"dynamics: form must be 'structured' or 'kane', got {form!r}")
     return Dynamics(
         mass_matrix=ca.Function("M", [x, p], [M]),
         velocity_terms=ca.Function("V", [x, xd, p], [V]),
@@ -127,10 +139,10 @@ class Model:
     def __init__(self) -> None:
         x, xd, xdd, p = _sym("x", 3), _sym("xd", 3), _sym("xdd", 3), _sym("p", N_PARAMS)
         self.P = P = Parameters.casadi(p)
-        pose = Pose(x, P, CASADI)
-        self.l = ca.Function("l", [x, p], [pose.leg_lengths()])
-        self.J = ca.Function("J", [x, p], [pose.jacobian()])
-        self.Jdot_xd = ca.Function("Jdot_xd", [x, xd, p], [ca.jtimes(pose.jacobian() @ xd, x, xd)])
+        legs = structured.Legs(structured.Deck(x, xd), P)  # equal to Pose's l, ∂l/∂x and J̇ẋ, cheaper
+        self.l = ca.Function("l", [x, p], [legs.l])
+        self.J = ca.Function("J", [x, p], [legs.J])
+        self.Jdot_xd = ca.Function("Jdot_xd", [x, xd, p], [legs.Jdot_xd])
         self.controller_model = dynamics(rotors=False, legs=False)
         self.motor_model = dynamics(rotors=True, legs=False)
         self.plant_model = dynamics(rotors=True, legs=True)
@@ -204,19 +216,17 @@ class Model:
         self.plant_energy = ca.Function("plant_energy", [state, p], [plant.energy(x, xd, p)])
 
         rates = J @ xd
-        acc = _sym("xdd", 3)
-        lddot = J @ acc + self.Jdot_xd(x, xd, p)
+        lddot = J @ xdd + self.Jdot_xd(x, xd, p)
         F_a = r * K_a * i - P["motor.rotor_inertia"] * r**2 * lddot - P["motor.viscous"] * r**2 * rates  # eq. 7
-        screw_force = ca.Function("screw_force", [state, acc, p], [F_a])  # the actuator force at the screw
         self.plant_outputs = kernel(
-            "mb_plant_outputs",
-            {"state": state, "v": v, "p": p},
-            {"l": self.l(x, p), "ld": rates, "F_a": screw_force(state, xdd, p)},
+            "mb_plant_outputs", {"state": state, "v": v, "p": p}, {"l": self.l(x, p), "ld": rates, "F_a": F_a}
         )
+        # RK4's first stage also gives the actuator force at the screws, from the same kinematics
+        first_stage = kernel("plant_first_stage", {"state": state, "v": v, "p": p}, {"state_dot": rhs, "F_a": F_a})
         # RK4 as a function calling the generated right-hand side four times: inlining the four
         # stages into one expression made the C slower (it spills), not faster
         xs, vs, hs, ps = ca.MX.sym("state", STATE_SIZE), ca.MX.sym("v", 3), ca.MX.sym("h", 1), ca.MX.sym("p", N_PARAMS)
-        k1 = self.plant_rhs(xs, vs, ps)
+        k1, force = first_stage(xs, vs, ps)
         k2 = self.plant_rhs(xs + hs / 2 * k1, vs, ps)
         k3 = self.plant_rhs(xs + hs / 2 * k2, vs, ps)
         k4 = self.plant_rhs(xs + hs * k3, vs, ps)
@@ -228,7 +238,7 @@ class Model:
         self.plant_step = ca.Function(
             "mb_plant_step",
             [xs, vs, hs, ps],
-            [stepped, screw_force(xs, k1[3:6], ps)],  # F_a from the first stage
+            [stepped, force],
             ["state", "v", "h", "p"],
             ["state_next", "F_a"],
         )  # classical Runge-Kutta 4 with the voltage held over the step (zero-order hold)

@@ -226,9 +226,12 @@ def friction(x: Any, xd: Any, P: Parameters, be: Backend, *, rotors: bool) -> An
 
     Coulomb terms use sgn(v) ≈ tanh(v / v_s), smooth for the integrator.
     """
-    pose = Pose(x, P, be)
-    J = pose.jacobian()
-    rates = J @ xd
+    J = Pose(x, P, be).jacobian()
+    return friction_forces(J, J @ xd, xd, P, be, rotors=rotors)
+
+
+def friction_forces(J: Any, rates: Any, xd: Any, P: Parameters, be: Backend, *, rotors: bool) -> Any:
+    """F_fr of ``friction`` from the leg Jacobian ``J`` and the leg rates ``rates`` = J ẋ."""
     leg = [
         P["legs.viscous"] * rates[i] + P["legs.coulomb"] * be.tanh(rates[i] / P["legs.coulomb_smoothing"])
         for i in range(3)

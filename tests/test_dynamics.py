@@ -1,4 +1,4 @@
-"""Dynamics: M SPD, Lagrange (SymPy) = Kane (CasADi) = Newton-Euler, energy, massless legs, errata."""
+"""Dynamics: M SPD, Lagrange (SymPy) = structured = Kane (CasADi) = Newton-Euler, energy, massless legs, errata."""
 
 import numpy as np
 import pytest
@@ -25,8 +25,8 @@ def test_mass_matrix_symmetric_positive_definite(model, params, p, level):
 
 @pytest.mark.slow  # SymPy derives and lambdifies each level: 2-15 s
 @pytest.mark.parametrize("level", LEVELS)
-def test_lagrange_equals_kane(model, params, p, level):
-    """Two derivations from one geometry: SymPy's Lagrange equations and CasADi's Kane form."""
+def test_lagrange_equals_structured(model, params, p, level):
+    """Two derivations from one geometry: SymPy's Lagrange equations and the kernels' structured form."""
     from model.lagrange import derive, lambdify
 
     d = derive(**LEVELS[level])
@@ -38,6 +38,39 @@ def test_lagrange_equals_kane(model, params, p, level):
         ours = [dyn.mass_matrix(x, p), dyn.velocity_terms(x, xd, p), dyn.gravity(x, p), dyn.friction(x, xd, p)]
         worst = max(worst, *(rel_diff(np.array(a), b) for a, b in zip(ours, [M, V, G, F])))
     assert worst < 1e-12
+
+
+@pytest.mark.parametrize("level", LEVELS)
+def test_structured_equals_kane(model, params, p, level):
+    """The kernels' form (rigid-body kinematics written out) against Kane's (automatic differentiation)."""
+    from model.factory import dynamics
+
+    kane = dynamics(**{"rotors": False, "legs": False, **LEVELS[level]}, form="kane")
+    ours = _casadi_level(model, level)
+    worst = 0.0
+    for x, xd, _ in zip(*random_states(params, np.random.default_rng(7), 200)):
+        for name, args in (("mass_matrix", (x, p)), ("velocity_terms", (x, xd, p)), ("gravity", (x, p))):
+            a, b = (np.array(getattr(d, name)(*args)) for d in (ours, kane))
+            worst = max(worst, rel_diff(a, b))
+        worst = max(worst, rel_diff(np.array(ours.friction(x, xd, p)), np.array(kane.friction(x, xd, p))))
+    assert worst < 1e-12
+
+
+def test_structured_leg_kinematics_equal_differentiated(model, params, p):
+    """l, J and J̇ẋ written out equal ∂l/∂x and the directional derivative of J ẋ from the geometry."""
+    import casadi as ca
+
+    from model.geometry import CASADI, Parameters, Pose
+
+    x, xd, ps = ca.SX.sym("x", 3), ca.SX.sym("xd", 3), ca.SX.sym("p", len(p))
+    pose = Pose(x, Parameters.casadi(ps), CASADI)
+    J = pose.jacobian()
+    differentiated = ca.Function("d", [x, xd, ps], [pose.leg_lengths(), J, ca.jtimes(J @ xd, x, xd)])
+    for x0, xd0, _ in zip(*random_states(params, np.random.default_rng(8), 100)):
+        l, J0, Jdot_xd = (np.array(v) for v in differentiated(x0, xd0, p))
+        assert rel_diff(np.array(model.l(x0, p)), l) < 1e-14
+        assert rel_diff(np.array(model.J(x0, p)), J0) < 1e-13
+        assert rel_diff(np.array(model.Jdot_xd(x0, xd0, p)), Jdot_xd) < 1e-12
 
 
 def test_newton_euler_equals_lagrange(model, params, p):

@@ -521,15 +521,46 @@ static void run_dealloc(PyObject *self_obj) {
     Py_TYPE(self_obj)->tp_free(self_obj);
 }
 
-/* advance(commands, periods=None, sensor_faults=None, park_at=-1, every=1, until_settled=False) -> dict */
+static const char *const RECORD_NAMES[] = {"state", "voltage", "force", "lengths", "rates", "info", "command"};
+static const npy_intp RECORD_WIDTHS[] = {MB_STATE_SIZE, 3, 3, 3, 3, MB_INFO_SIZE, 9};
+#define N_RECORDS 7
+
+/* The caller's record arrays (`into`, a dict of the names above) from row `row` on, with room for
+ * `capacity` rows: new references to each, or NULL with an exception naming what is wrong. */
+static int record_into(PyObject *into, npy_intp row, npy_intp capacity, PyArrayObject *arrays[N_RECORDS]) {
+    if (!PyDict_Check(into)) {
+        PyErr_SetString(PyExc_TypeError, "advance: into must be a dict of record arrays");
+        return -1;
+    }
+    for (int k = 0; k < N_RECORDS; ++k) {
+        PyObject *a = PyDict_GetItemString(into, RECORD_NAMES[k]); /* borrowed */
+        if (a == NULL || !writable_float64(a) || PyArray_NDIM((PyArrayObject *)a) != 2 ||
+            PyArray_DIM((PyArrayObject *)a, 1) != RECORD_WIDTHS[k]) {
+            PyErr_Format(PyExc_ValueError, "advance: into['%s'] must be a writable C-contiguous float64 (N, %zd) array",
+                         RECORD_NAMES[k], (Py_ssize_t)RECORD_WIDTHS[k]);
+            return -1;
+        }
+        if (row < 0 || PyArray_DIM((PyArrayObject *)a, 0) - row < capacity) {
+            PyErr_Format(PyExc_ValueError, "advance: into['%s'] has no room for %zd rows from row %zd", RECORD_NAMES[k],
+                         (Py_ssize_t)capacity, (Py_ssize_t)row);
+            return -1;
+        }
+        Py_INCREF(a);
+        arrays[k] = (PyArrayObject *)a;
+    }
+    return 0;
+}
+
+/* advance(commands, periods=None, sensor_faults=None, park_at=-1, every=1, until_settled=False, into=None, row=0) */
 static PyObject *run_advance(PyObject *self_obj, PyObject *args, PyObject *kwargs) {
     RunObject *self = (RunObject *)self_obj;
-    static char *keywords[] = {"commands", "periods", "sensor_faults", "park_at", "every", "until_settled", NULL};
-    PyObject *commands_obj, *periods_obj = Py_None, *faults_obj = Py_None;
-    Py_ssize_t park_at = -1, every = 1;
+    static char *keywords[] = {"commands", "periods", "sensor_faults", "park_at", "every", "until_settled",
+                               "into", "row", NULL};
+    PyObject *commands_obj, *periods_obj = Py_None, *faults_obj = Py_None, *into = Py_None;
+    Py_ssize_t park_at = -1, every = 1, row = 0;
     int until_settled = 0;
-    if (!PyArg_ParseTupleAndKeywords(args, kwargs, "O|OOnnp:advance", keywords, &commands_obj, &periods_obj,
-                                     &faults_obj, &park_at, &every, &until_settled))
+    if (!PyArg_ParseTupleAndKeywords(args, kwargs, "O|OOnnpOn:advance", keywords, &commands_obj, &periods_obj,
+                                     &faults_obj, &park_at, &every, &until_settled, &into, &row))
         return NULL;
     if (self->loop == NULL) {
         PyErr_SetString(PyExc_RuntimeError, "Run: not initialised");
@@ -539,7 +570,7 @@ static PyObject *run_advance(PyObject *self_obj, PyObject *args, PyObject *kwarg
         PyErr_SetString(PyExc_ValueError, "advance: every must be >= 1");
         return NULL;
     }
-    PyArrayObject *commands = NULL, *faults = NULL, *arrays[7] = {NULL};
+    PyArrayObject *commands = NULL, *faults = NULL, *arrays[N_RECORDS] = {NULL};
     PyObject *result = NULL, *recorded_dict = NULL;
     npy_intp rows = -1, n;
     if ((commands = rows_argument(commands_obj, 9, "commands", &rows)) == NULL) goto done;
@@ -559,16 +590,19 @@ static PyObject *run_advance(PyObject *self_obj, PyObject *args, PyObject *kwarg
         npy_intp fault_rows = n;
         if ((faults = rows_argument(faults_obj, 6, "sensor_faults", &fault_rows)) == NULL) goto done;
     }
-    static const char *const names[] = {"state", "voltage", "force", "lengths", "rates", "info", "command"};
-    static const npy_intp widths[] = {MB_STATE_SIZE, 3, 3, 3, 3, MB_INFO_SIZE, 9};
     const npy_intp capacity = n / every + 1;
-    for (int k = 0; k < 7; ++k) {
-        npy_intp dims[2] = {capacity, widths[k]};
-        if ((arrays[k] = (PyArrayObject *)PyArray_SimpleNew(2, dims, NPY_DOUBLE)) == NULL) goto done;
+    if (into != Py_None) { /* straight into the caller's arrays: no copy, no fresh pages per chunk */
+        if (record_into(into, row, capacity, arrays) < 0) goto done;
+    } else {
+        row = 0;
+        for (int k = 0; k < N_RECORDS; ++k) {
+            npy_intp dims[2] = {capacity, RECORD_WIDTHS[k]};
+            if ((arrays[k] = (PyArrayObject *)PyArray_SimpleNew(2, dims, NPY_DOUBLE)) == NULL) goto done;
+        }
     }
-    mb_trace trace = {PyArray_DATA(arrays[0]), PyArray_DATA(arrays[1]), PyArray_DATA(arrays[2]),
-                      PyArray_DATA(arrays[3]), PyArray_DATA(arrays[4]), PyArray_DATA(arrays[5]),
-                      PyArray_DATA(arrays[6])};
+    double *at[N_RECORDS];
+    for (int k = 0; k < N_RECORDS; ++k) at[k] = (double *)PyArray_DATA(arrays[k]) + row * RECORD_WIDTHS[k];
+    mb_trace trace = {at[0], at[1], at[2], at[3], at[4], at[5], at[6]};
     long ran, recorded = 0, first = self->loop->period;
     const double *cmd = PyArray_DATA(commands), *sf = faults == NULL ? NULL : PyArray_DATA(faults);
     Py_BEGIN_ALLOW_THREADS
@@ -580,10 +614,14 @@ static PyObject *run_advance(PyObject *self_obj, PyObject *args, PyObject *kwarg
                      first - 1 - ran);
         goto done;
     }
+    if (into != Py_None) {
+        result = Py_BuildValue("{snsn}", "recorded", (Py_ssize_t)recorded, "periods", (Py_ssize_t)ran);
+        goto done;
+    }
     if ((recorded_dict = PyDict_New()) == NULL) goto done;
-    for (int k = 0; k < 7; ++k) { /* the rows recorded: a view of the first `recorded` */
+    for (int k = 0; k < N_RECORDS; ++k) { /* the rows recorded: a view of the first `recorded` */
         PyObject *view = PySequence_GetSlice((PyObject *)arrays[k], 0, recorded);
-        if (view == NULL || PyDict_SetItemString(recorded_dict, names[k], view) < 0) {
+        if (view == NULL || PyDict_SetItemString(recorded_dict, RECORD_NAMES[k], view) < 0) {
             Py_XDECREF(view);
             goto done;
         }
@@ -594,15 +632,18 @@ done:
     Py_XDECREF(recorded_dict);
     Py_XDECREF(commands);
     Py_XDECREF(faults);
-    for (int k = 0; k < 7; ++k) Py_XDECREF(arrays[k]);
+    for (int k = 0; k < N_RECORDS; ++k) Py_XDECREF(arrays[k]);
     return result;
 }
 
 static PyMethodDef run_methods[] = {
     {"advance", (PyCFunction)(void (*)(void))run_advance, METH_VARARGS | METH_KEYWORDS,
-     "advance(commands, periods=None, sensor_faults=None, park_at=-1, every=1, until_settled=False) -> dict\n"
+     "advance(commands, periods=None, sensor_faults=None, park_at=-1, every=1, until_settled=False, into=None,\n"
+     "row=0) -> dict\n"
      "Run `periods` (default: the commands' rows; the last row repeats) without the GIL (mb_run); every\n"
-     "`every`-th period recorded. park_at: the period of this call at which to park."},
+     "`every`-th period recorded. park_at: the period of this call at which to park. Returns the recorded\n"
+     "arrays; with `into` (a dict of arrays named as those) they are written there from `row` on, and\n"
+     "the dict holds the counts `recorded` and `periods`."},
     {NULL, NULL, 0, NULL},
 };
 
@@ -883,6 +924,16 @@ static int add_contract(PyObject *m) {
     if (ok) info = NULL;
     ok = ok && PyModule_AddObject(m, "MODES", modes) == 0;
     if (ok) modes = NULL;
+    PyObject *records = PyDict_New(); /* what Run.advance records per row: {name: width} */
+    ok = ok && records != NULL;
+    for (int k = 0; ok && k < N_RECORDS; ++k) {
+        PyObject *width = PyLong_FromSsize_t((Py_ssize_t)RECORD_WIDTHS[k]);
+        ok = width != NULL && PyDict_SetItemString(records, RECORD_NAMES[k], width) == 0;
+        Py_XDECREF(width);
+    }
+    ok = ok && PyModule_AddObject(m, "RECORD_WIDTHS", records) == 0;
+    if (ok) records = NULL;
+    Py_XDECREF(records);
     Py_XDECREF(bits);
     Py_XDECREF(cstate);
     Py_XDECREF(info);

@@ -13,6 +13,7 @@ STATUS_BITS: dict[str, int]
 MODES: tuple[str, ...]
 CONTROLLER_STATE_OFFSETS: dict[str, tuple[int, int]]
 INFO_OFFSETS: dict[str, tuple[int, int]]
+RECORD_WIDTHS: dict[str, int]
 N_PARAMS: int
 STATE_SIZE: int
 CONTROLLER_STATE_SIZE: int
@@ -80,6 +81,8 @@ class Run:
         park_at: int = -1,
         every: int = 1,
         until_settled: bool = False,
+        into: dict[str, np.ndarray] | None = None,
+        row: int = 0,
     ) -> dict[str, Any]: ...
 
 class Loop:

@@ -267,20 +267,22 @@ def simulate(
         ungoverned=not governed,
     )
     extra = int(round(MAX_STOP_TIME * rate)) if stop_on_fault or park else 0
-    recorder = _Recorder(_rows_that_fit((n + extra) // every + 2))
+    # each call into C may record one row more than its share: room for one per chunk
+    recorder = _Recorder(run, _rows_that_fit((n + extra) // every + (n + extra) // CHUNK + 4))
     for k0 in range(0, n, CHUNK):  # the commands of each chunk as the loop reaches it
         commands = command.command(np.arange(k0, min(n, k0 + CHUNK)) / rate)
         rows = None if faults is None else faults[k0 : k0 + len(commands)]
-        recorder.keep(run.advance(commands, sensor_faults=rows, every=every), commands[-k0 % every :: every, :3])
+        recorder.advance(commands[-k0 % every :: every, :3], commands, sensor_faults=rows, every=every)
     last = command.command(np.array([(n - 1) / rate]))
     park_now = park  # the park at the end of a parked run
     while extra > 0 and (park_now or run.mode not in (RUNNING, PARKED)):  # a stop or park under way
         periods = min(CHUNK, extra)
-        chunk = run.advance(last, periods=periods, park_at=0 if park_now else -1, every=every, until_settled=True)
-        recorder.keep(chunk, np.repeat(last[:, :3], len(chunk["arrays"]["state"]), axis=0))
-        extra -= chunk["periods"]
+        raw = np.repeat(last[:, :3], periods // every + 1, axis=0)
+        park_at = 0 if park_now else -1
+        ran = recorder.advance(raw, last, periods=periods, park_at=park_at, every=every, until_settled=True)
+        extra -= ran
         park_now = False
-        if chunk["periods"] == 0:
+        if ran == 0:
             break
     arrays, raw = recorder.arrays()
     recorded = np.arange(0, run.period, every)
@@ -322,7 +324,7 @@ def simulate(
 CHUNK = 1 << 14  # control periods per call into C: about 50 ms, so Ctrl-C is honoured at once
 
 
-ROW_BYTES = 8 * (9 + 3 + 3 + 3 + 3 + 11 + 9 + 3)  # a recorded row: state, v, F, l, l̇, info, command, raw pose
+ROW_BYTES = 8 * (sum(_kernels.RECORD_WIDTHS.values()) + 3)  # a recorded row, and its raw pose
 
 
 def _rows_that_fit(rows: int) -> int:
@@ -338,23 +340,20 @@ def _rows_that_fit(rows: int) -> int:
 
 
 class _Recorder:
-    """The recorded rows of a run, filled chunk by chunk into arrays allocated once."""
+    """The recorded rows of a run: arrays allocated once, which the C loop writes chunk by chunk."""
 
-    def __init__(self, capacity: int):
-        self.capacity, self.rows = capacity, 0
-        self.store: dict[str, np.ndarray] = {}
+    def __init__(self, run: Any, capacity: int):
+        self.run, self.rows = run, 0
+        self.store = {name: np.empty((capacity, width)) for name, width in _kernels.RECORD_WIDTHS.items()}
         self.raw = np.empty((capacity, 3))
 
-    def keep(self, chunk: dict[str, Any], raw: np.ndarray) -> None:
-        recorded = chunk["arrays"]
-        count = len(recorded["state"])
-        end = self.rows + count
-        for name, rows in recorded.items():
-            if name not in self.store:
-                self.store[name] = np.empty((self.capacity, rows.shape[1]))
-            self.store[name][self.rows : end] = rows
-        self.raw[self.rows : end] = raw[:count]
+    def advance(self, raw: np.ndarray, commands: np.ndarray, **options: Any) -> int:
+        """``Run.advance`` into the arrays; ``raw`` are the periods' raw poses. Returns the periods run."""
+        chunk = self.run.advance(commands, into=self.store, row=self.rows, **options)
+        end = self.rows + chunk["recorded"]
+        self.raw[self.rows : end] = raw[: chunk["recorded"]]
         self.rows = end
+        return int(chunk["periods"])
 
     def arrays(self) -> tuple[dict[str, np.ndarray], np.ndarray]:
         return {name: rows[: self.rows] for name, rows in self.store.items()}, self.raw[: self.rows]
