@@ -1,0 +1,172 @@
+"""The complete plant against the same plant in MuJoCo (``mujoco_plant.py``): agreement and speed.
+
+Agreement: the paper scenario's closed loop (``mb.simulate``) records the voltages of every
+control period; ``mb.Plant.step`` and the MuJoCo closed chain are both driven alone with
+them, RK4 at the control period, from the same state, over two windows of one second each:
+from rest at t = 0 (the paper's violent start, currents up to 34 kA), from the loop's state at
+t = 1 s (tracking), and from rest with realistic drives (750 V, 150 A: the voltage clip and the
+current limit at work). The largest differences of z, φ, θ and of the currents are printed,
+with the chain's largest gap (rod end to deck joint). MuJoCo keeps a closed chain closed by
+Baumgarte stabilization of the connect constraints: the gap is the spring's offset, set by the
+velocity-product acceleration of the joint points (J̇ q̇, not in MuJoCo's reference acceleration)
+times the time constant squared. Two more runs show it: at twice the time constant errors and
+gap grow fourfold; with J̇ q̇ added to the reference acceleration (``velocity_product``, a
+diagnostic, not MuJoCo's model) they fall by one to two orders of magnitude, so what remains
+of the difference is not the mapping of the bodies, friction or motors.
+
+Speed: seconds per simulated second of each, in interleaved rounds in one process
+(``common.time_per_call``), both plants stepped from a Python loop period by period; beside
+them the closed loop in C (``mb.simulate``, controller included) and MuJoCo without its
+Python callbacks (mechanics and constraint solver only, not the same physics: a floor).
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+from common import machine, print_table, save, time_per_call
+from mujoco_plant import MuJoCoPlant
+
+import motionbase as mb
+
+WINDOW = 1.0  # s of each agreement window
+TRACKING_START = 1.0  # s: the second window starts from the closed loop's state here
+SPEED_HORIZON = 0.1  # s of simulated time per timed call
+CLOSED_LOOP_DURATION = 1.0  # s of the paper scenario per timed mb.simulate call
+DRIVES = (750.0, 150.0)  # V, A: realistic drive limits (as docs/cueing.md's), for the clipped and limited window
+
+
+def drive(params: mb.Params, run: mb.Result, start: int, periods: int, **peer_options) -> dict:
+    """Both plants alone on the run's voltages from its state at period ``start``; the largest differences."""
+    T = 1.0 / params.control.rate_hz
+    substeps = params.simulation.substeps
+    plant = mb.Plant(params)
+    peer = MuJoCoPlant(params, **peer_options)
+    state = np.concatenate([run.x[start], run.xd[start], run.i[start]])
+    peer.set_state(state)
+    worst, gap = np.zeros(9), 0.0
+    for v in run.v[start : start + periods]:
+        for _ in range(substeps):
+            state = plant.step(state, v, T / substeps)
+        peer.step(v, substeps)
+        worst = np.maximum(worst, np.abs(peer.state() - state))
+        gap = max(gap, peer.constraint_violation())
+    return {
+        "z_m": float(worst[0]),
+        "phi_rad": float(worst[1]),
+        "theta_rad": float(worst[2]),
+        "current_A": float(worst[6:9].max()),
+        "gap_m": gap,
+        "peak_current_A": float(np.abs(run.i[start : start + periods]).max()),
+        "timeconst_s": float(peer.model.eq_solref[0, 0]),
+    }
+
+
+def speed(params: mb.Params, run: mb.Result, start: int) -> dict[str, float]:
+    """Median seconds per simulated second of each implementation, interleaved."""
+    T = 1.0 / params.control.rate_hz
+    n = int(round(SPEED_HORIZON / T))
+    voltages = run.v[start : start + n].copy()
+    state = np.concatenate([run.x[start], run.xd[start], run.i[start]])
+    plant = mb.Plant(params)
+    peer = MuJoCoPlant(params)
+    bare = MuJoCoPlant(params)  # activated last; its callbacks are switched off while it runs
+
+    def ours() -> None:
+        s = state
+        for v in voltages:
+            s = plant.step(s, v, T)
+
+    def mujoco_plant() -> None:
+        peer.activate()
+        peer.set_state(state)
+        for v in voltages:
+            peer.step(v)
+
+    def mujoco_bare() -> None:
+        mujoco.set_mjcb_control(None)
+        bare.set_state(state)
+        for v in voltages:
+            bare.step(v)
+
+    def closed_loop() -> None:
+        mb.simulate(params, "paper", duration=CLOSED_LOOP_DURATION)
+
+    per_call = time_per_call(
+        {
+            "motionbase mb.simulate, closed loop in C": closed_loop,
+            "motionbase mb.Plant.step, Python loop": ours,
+            "MuJoCo mj_step RK4, Python loop + callback": mujoco_plant,
+            "MuJoCo without its callback (mechanics only)": mujoco_bare,
+        },
+        calls=1,
+        rounds=11,
+    )
+    horizon = {"motionbase mb.simulate, closed loop in C": CLOSED_LOOP_DURATION}
+    return {name: t / horizon.get(name, n * T) for name, t in per_call.items()}
+
+
+def main() -> None:
+    """Print the agreement and the speed table; save both to results.json."""
+    params = mb.Params.preset("paper")
+    rate = params.control.rate_hz
+    periods = int(round(WINDOW * rate))
+    tracking = int(round(TRACKING_START * rate))
+    run = mb.simulate(params, "paper", duration=TRACKING_START + WINDOW, record_hz=rate)
+    T = 1.0 / rate
+
+    print(f"\ncomplete plant: motionbase against MuJoCo {mujoco.__version__}, both RK4 at {T:g} s, driven alone")
+    print("by the paper scenario's recorded voltages (largest differences over each window)")
+    print(f"{'window, peer':<44} {'τ (s)':>7} {'|Δz| m':>9} {'|Δφ| rad':>9} {'|Δθ| rad':>9} ", end="")
+    print(f"{'|Δi| A':>9} {'gap m':>9}")
+    limited = params.replace(**{"limits.voltage": DRIVES[0], "limits.current": DRIVES[1]})
+    limited_run = mb.simulate(limited, "paper", duration=WINDOW, record_hz=rate)
+    agreement: dict[str, dict] = {}
+    for window, platform, recorded, start in (
+        ("from rest, 0-1 s", params, run, 0),
+        ("tracking, 1-2 s", params, run, tracking),
+        (f"{DRIVES[0]:g} V / {DRIVES[1]:g} A, 0-1 s", limited, limited_run, 0),
+    ):
+        rows = agreement[window] = {}
+        for variant, options in (
+            ("MuJoCo", {}),
+            ("τ doubled", {"timeconst": 2 * T}),
+            ("+ Jdot qdot (diagnostic)", {"velocity_product": True}),
+        ):
+            a = rows[variant] = drive(platform, recorded, start, periods, **options)
+            label = f"{window}, {variant}"
+            print(
+                f"{label:<44} {a['timeconst_s']:>7.0e} {a['z_m']:>9.1e} {a['phi_rad']:>9.1e} "
+                f"{a['theta_rad']:>9.1e} {a['current_A']:>9.1e} {a['gap_m']:>9.1e}"
+            )
+        print(
+            f"  peak current {rows['MuJoCo']['peak_current_A']:.3g} A; doubling τ multiplies |Δz| by "
+            f"{rows['τ doubled']['z_m'] / rows['MuJoCo']['z_m']:.2f} and the gap by "
+            f"{rows['τ doubled']['gap_m'] / rows['MuJoCo']['gap_m']:.2f} (4: Baumgarte's offset)"
+        )
+
+    times = speed(params, run, tracking)
+    rows = print_table(
+        "seconds per simulated second (plants from t = 1 s, 1000 periods)",
+        times,
+        reference="motionbase mb.Plant.step, Python loop",
+    )
+    ratio_plant = times["MuJoCo mj_step RK4, Python loop + callback"] / times["motionbase mb.Plant.step, Python loop"]
+    ratio_loop = times["MuJoCo mj_step RK4, Python loop + callback"] / times["motionbase mb.simulate, closed loop in C"]
+    print(f"MuJoCo's plant is {ratio_plant:.1f}x slower than mb.Plant.step (both from Python), ")
+    print(f"{ratio_loop:.1f}x slower than motionbase's whole closed loop in C  ({machine()})")
+    save(
+        "mujoco_plant",
+        {
+            "mujoco_version": mujoco.__version__,
+            "step_s": T,
+            "agreement": agreement,
+            "seconds_per_simulated_second": rows,
+            "mujoco_over_plant_step": ratio_plant,
+            "mujoco_over_closed_loop": ratio_loop,
+        },
+    )
+
+
+if __name__ == "__main__":
+    main()
