@@ -2,7 +2,7 @@
 
 Agreement: the paper scenario's closed loop (``mb.simulate``) records the voltages of every
 control period; ``mb.Plant.step`` and the MuJoCo closed chain are both driven alone with
-them, RK4 at the control period, from the same state, over two windows of one second each:
+them, RK4 at the control period, from the same state, over three windows of one second each:
 from rest at t = 0 (the paper's violent start, currents up to 34 kA), from the loop's state at
 t = 1 s (tracking), and from rest with realistic drives (750 V, 150 A: the voltage clip and the
 current limit at work). The largest differences of z, φ, θ and of the currents are printed,
@@ -17,7 +17,38 @@ of the difference is not the mapping of the bodies, friction or motors.
 Speed: seconds per simulated second of each, in interleaved rounds in one process
 (``common.time_per_call``), both plants stepped from a Python loop period by period; beside
 them the closed loop in C (``mb.simulate``, controller included) and MuJoCo without its
-Python callbacks (mechanics and constraint solver only, not the same physics: a floor).
+Python callback (mechanics and constraint solver only, not the same physics: a floor).
+
+How the MJCF maps the model
+---------------------------
+(details in ``mujoco_plant.py``) slider: slide joint, body mass M_sync, the constant force
+(m_sync − M_sync) g − F_const, damping b_pn; payload: pitch then roll hinges in one body
+(R = Ry(θ) Rx(φ)), m at d^m with the full I_c^m; legs: cylinder on two hinges at b_i, rod on a
+slide whose coordinate is l_i, ``connect`` to the deck joint, transverse inertias at their CoM
+and 1e-9 kg m² about the leg axis (zero in the model); rotors: the slide's armature J_m r²;
+viscosity: its damping b + b_m r²; current: an integrator actuator's activation (gain r K_a),
+di/dt written by a control callback at each RK4 stage; Coulomb tanh laws: the same callback,
+into qfrc_applied. Gravity [0, 0, +g] (z down), Newton solver at tolerance 1e-15, connects at
+maximal impedance with a time constant of one step (``refsafe`` off).
+
+Measured (``make bench``, benchmarks/results.json ``mujoco_plant``; AMD EPYC, 2 cores, shared,
+Python 3.11.7, MuJoCo 3.3.7, h = 1e-4 s)
+-----------------------------------------------------------------------------------------------
+======================================  ========  ========  ========  =======  =======
+window (1 s each), peer                 |Δz| m    |Δφ| rad  |Δθ| rad  |Δi| A   gap m
+======================================  ========  ========  ========  =======  =======
+from rest (34 kA start), MuJoCo         3.6e-07   1.4e-07   5.4e-08   9.0e-03  9.9e-07
+from rest, + J̇ q̇ (diagnostic)           8.7e-09   1.4e-08   1.1e-08   8.9e-03  7.3e-08
+tracking, 1-2 s, MuJoCo                 5.7e-09   2.5e-09   6.5e-10   2.2e-03  1.2e-08
+tracking, + J̇ q̇ (diagnostic)            1.3e-10   2.0e-10   6.8e-11   9.2e-05  9.8e-10
+750 V / 150 A from rest, MuJoCo         1.2e-08   6.4e-09   1.9e-09   2.5e-04  2.3e-08
+750 V / 150 A, + J̇ q̇ (diagnostic)       3.5e-10   8.5e-10   1.5e-10   2.5e-04  1.7e-09
+======================================  ========  ========  ========  =======  =======
+
+Doubling the time constant multiplies |Δz| by 3.9 and the gap by 4.3 in every window. Per
+simulated second: mb.Plant.step from Python 35 ms, MuJoCo with its callback 384 ms (11.0x), MuJoCo
+without it 275 ms (7.9x), motionbase's closed loop in C 19 ms (MuJoCo's plant alone 19.9x
+slower). Over runs on this shared machine the MuJoCo/Plant.step ratio was 9.9-14.9x.
 """
 
 from __future__ import annotations
