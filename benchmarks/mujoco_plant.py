@@ -178,7 +178,6 @@ class MuJoCoPlant:
         self._rod_dofs = [dofs[2] for dofs in self._leg_dof]
         self._leg_joints = [[int(m.joint(f"leg{k + 1}_{s}").id) for s in ("x", "y", "length")] for k in range(3)]
         self._deck_joints = [int(joint[name].id) for name in ("pitch", "roll")]
-        self._rods = [int(m.body(f"rod{k + 1}").id) for k in range(3)]
         self._payload = int(m.body("payload").id)
         # the frames of the universal joints at b_i (their z along the neutral leg), from the compiled model
         mujoco.mj_kinematics(m, self.data)
