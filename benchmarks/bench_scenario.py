@@ -96,8 +96,10 @@ def main() -> None:
     ours = wall(lambda: mb.simulate(params, "paper", duration=10.0))
     ours_short = mb.simulate(params, "paper", duration=PEER_HORIZON).x
     print(f"\npaper scenario, 10 s at 10 kHz, complete plant  ({machine()})")
+    periods = 10.0 * params.control.rate_hz
     print(
-        f"motionbase mb.simulate: {ours:.3f} s wall, {10.0 / ours:.0f}x faster than real time (target <= 0.2 s, >= 50x)"
+        f"motionbase mb.simulate: {ours:.3f} s wall, {ours / periods * 1e6:.2f} µs per control period, "
+        f"{10.0 / ours:.0f}x real time (issue 14's target: >= 100x, <= 1 µs per period)"
     )
 
     rows = {"motionbase mb.simulate (C loop)": ours / 10.0}
@@ -128,6 +130,7 @@ def main() -> None:
         "scenario",
         {
             "paper_10s_wall": ours,
+            "us_per_period": ours / periods * 1e6,
             "real_time_factor": 10.0 / ours,
             "per_simulated_second": rows,
             "wall_by_duration": {str(k): v for k, v in scaling.items()},

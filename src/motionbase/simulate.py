@@ -169,6 +169,7 @@ def simulate(
     stop_on_fault: bool = True,
     governed: bool = True,
     record_hz: float | None = None,
+    record_to: str | os.PathLike[str] | None = None,
     **scenario_options: Any,
 ) -> Result:
     """Simulate the closed loop and return its arrays.
@@ -210,6 +211,12 @@ def simulate(
         Rate of the returned arrays: every control period for runs up to a minute (default),
         ``params.simulation.record_hz`` beyond. Memory grows with the recorded rows only: the
         commands are evaluated chunk by chunk as the loop advances.
+    record_to : str or path, optional
+        An existing folder: the recorded arrays are streamed there as ``.npy`` files while the
+        run advances (``t``, ``state``, ``voltage``, ``force``, ``lengths``, ``rates``, ``info``,
+        ``command``, ``raw``), and the result's arrays are read-only memory maps of them, so
+        memory no longer grows with the run's length. Earlier files of those names are replaced
+        when the run ends, not before.
     """
     check_simulate_arguments(
         params,
@@ -268,26 +275,18 @@ def simulate(
     )
     extra = int(round(MAX_STOP_TIME * rate)) if stop_on_fault or park else 0
     # each call into C may record one row more than its share: room for one per chunk
-    recorder = _Recorder(run, _rows_that_fit((n + extra) // every + (n + extra) // CHUNK + 4))
-    for k0 in range(0, n, CHUNK):  # the commands of each chunk as the loop reaches it
-        commands = command.command(np.arange(k0, min(n, k0 + CHUNK)) / rate)
-        rows = None if faults is None else faults[k0 : k0 + len(commands)]
-        recorder.advance(commands[-k0 % every :: every, :3], commands, sensor_faults=rows, every=every)
-    last = command.command(np.array([(n - 1) / rate]))
-    park_now = park  # the park at the end of a parked run
-    while extra > 0 and (park_now or run.mode not in (RUNNING, PARKED)):  # a stop or park under way
-        periods = min(CHUNK, extra)
-        raw = np.repeat(last[:, :3], periods // every + 1, axis=0)
-        park_at = 0 if park_now else -1
-        ran = recorder.advance(raw, last, periods=periods, park_at=park_at, every=every, until_settled=True)
-        extra -= ran
-        park_now = False
-        if ran == 0:
-            break
-    arrays, raw = recorder.arrays()
-    recorded = np.arange(0, run.period, every)
-    t = recorded / rate
-    fault_record = _stop_record(run, arrays, recorded, rate) if run.fault_period >= 0 and run.fault else None
+    rows = (n + extra) // every + (n + extra) // CHUNK + 4
+    stream = None if record_to is None else _Stream(record_to, rows, ROW_BYTES)
+    capacity = CHUNK + 1 if stream else _rows_that_fit(rows)  # a call into C records <= CHUNK + 1 rows
+    recorder = _Recorder(run, capacity, every, rate, stream)
+    try:
+        arrays, raw = _advance(run, recorder, command, n, rate, every, faults, extra, park)
+    except BaseException:
+        if stream:
+            stream.discard()
+        raise
+    t = arrays.pop("t")
+    fault_record = _stop_record(run, arrays, every, rate) if run.fault_period >= 0 and run.fault else None
     s, info = arrays["state"], arrays["info"]
     return Result(
         t=t,
@@ -324,6 +323,36 @@ def simulate(
 CHUNK = 1 << 14  # control periods per call into C: about 50 ms, so Ctrl-C is honoured at once
 
 
+def _advance(
+    run: Any,
+    recorder: _Recorder,
+    command: Command,
+    n: int,
+    rate: float,
+    every: int,
+    faults: np.ndarray | None,
+    extra: int,
+    park: bool,
+) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """Run the ``n`` periods chunk by chunk, then any stop or park under way; the recorded arrays."""
+    for k0 in range(0, n, CHUNK):  # the commands of each chunk as the loop reaches it
+        commands = command.command(np.arange(k0, min(n, k0 + CHUNK)) / rate)
+        rows = None if faults is None else faults[k0 : k0 + len(commands)]
+        recorder.advance(commands[-k0 % every :: every, :3], commands, sensor_faults=rows, every=every)
+    last = command.command(np.array([(n - 1) / rate]))
+    park_now = park  # the park at the end of a parked run
+    while extra > 0 and (park_now or run.mode not in (RUNNING, PARKED)):  # a stop or park under way
+        periods = min(CHUNK, extra)
+        raw = np.repeat(last[:, :3], periods // every + 1, axis=0)
+        park_at = 0 if park_now else -1
+        ran = recorder.advance(raw, last, periods=periods, park_at=park_at, every=every, until_settled=True)
+        extra -= ran
+        park_now = False
+        if ran == 0:
+            break
+    return recorder.arrays()
+
+
 ROW_BYTES = 8 * (sum(_kernels.RECORD_WIDTHS.values()) + 3)  # a recorded row, and its raw pose
 
 
@@ -340,23 +369,102 @@ def _rows_that_fit(rows: int) -> int:
 
 
 class _Recorder:
-    """The recorded rows of a run: arrays allocated once, which the C loop writes chunk by chunk."""
+    """The recorded rows of a run, which the C loop writes chunk by chunk.
 
-    def __init__(self, run: Any, capacity: int):
-        self.run, self.rows = run, 0
+    In memory: arrays allocated once for the whole run. Streamed (``stream``): one chunk's
+    rows, appended to a ``.npy`` file per array after each chunk, so that memory does not
+    grow with the run's length; ``arrays()`` then maps the files.
+    """
+
+    def __init__(self, run: Any, capacity: int, every: int, rate: float, stream: _Stream | None = None):
+        self.run, self.rows, self.every, self.rate, self.stream = run, 0, every, rate, stream
         self.store = {name: np.empty((capacity, width)) for name, width in _kernels.RECORD_WIDTHS.items()}
-        self.raw = np.empty((capacity, 3))
+        self.store["raw"] = np.empty((capacity, 3))
+        self.store["t"] = np.empty(capacity)  # row r is period r·every: t = r every / rate
 
     def advance(self, raw: np.ndarray, commands: np.ndarray, **options: Any) -> int:
         """``Run.advance`` into the arrays; ``raw`` are the periods' raw poses. Returns the periods run."""
-        chunk = self.run.advance(commands, into=self.store, row=self.rows, **options)
-        end = self.rows + chunk["recorded"]
-        self.raw[self.rows : end] = raw[: chunk["recorded"]]
-        self.rows = end
+        row = 0 if self.stream else self.rows
+        chunk = self.run.advance(commands, into=self.store, row=row, **options)
+        count = chunk["recorded"]
+        self.store["raw"][row : row + count] = raw[:count]
+        self.store["t"][row : row + count] = np.arange(self.rows, self.rows + count) * self.every / self.rate
+        if self.stream:
+            self.stream.append({name: rows[:count] for name, rows in self.store.items()})
+        self.rows += count
         return int(chunk["periods"])
 
     def arrays(self) -> tuple[dict[str, np.ndarray], np.ndarray]:
-        return {name: rows[: self.rows] for name, rows in self.store.items()}, self.raw[: self.rows]
+        arrays = self.stream.close() if self.stream else {name: rows[: self.rows] for name, rows in self.store.items()}
+        return arrays, arrays.pop("raw")
+
+
+NPY_HEADER = 128  # bytes: a .npy (format 1.0) header with room for any row count, completed on close
+
+
+class _Stream:
+    """The recorded arrays appended as ``NAME.npy`` files in ``folder`` as a run advances.
+
+    The files are written in a hidden folder next to the final ones and moved into place
+    when the run ends, so that ``folder`` never holds a half-written array; a run that fails
+    leaves nothing behind.
+    """
+
+    def __init__(self, folder: str | os.PathLike[str], rows: int, row_bytes: int):
+        import shutil
+        import tempfile
+        from pathlib import Path
+
+        self.folder = Path(folder)
+        if not self.folder.is_dir():
+            raise ValueError(f"record_to: {self.folder} is not a folder")
+        free = shutil.disk_usage(self.folder).free
+        if rows * row_bytes > free:
+            raise ValueError(
+                f"record_to: the run would write {rows * row_bytes / 1e9:.3g} GB into {self.folder}, which has "
+                f"{free / 1e9:.3g} GB free; record fewer rows with record_hz"
+            )
+        self.partial = Path(tempfile.mkdtemp(prefix=".record-", dir=self.folder))
+        self.files: dict[str, Any] = {}
+        self.row_shapes: dict[str, tuple[int, ...]] = {}
+        self.rows = 0
+
+    def append(self, chunk: dict[str, np.ndarray]) -> None:
+        for name, rows in chunk.items():
+            if name not in self.files:
+                self.files[name] = open(self.partial / f"{name}.npy", "wb")  # closed in close() or discard()
+                self.files[name].write(b"\0" * NPY_HEADER)
+                self.row_shapes[name] = rows.shape[1:]
+            self.files[name].write(np.ascontiguousarray(rows, dtype=np.float64).tobytes())
+        self.rows += len(next(iter(chunk.values())))
+
+    def close(self) -> dict[str, np.ndarray]:
+        """Complete the headers, move the files into ``folder``; the arrays as read-only memory maps."""
+        arrays = {}
+        for name, file in self.files.items():
+            file.seek(0)
+            file.write(_npy_header((self.rows, *self.row_shapes[name])))
+            file.close()
+            target = self.folder / f"{name}.npy"
+            os.replace(self.partial / f"{name}.npy", target)
+            arrays[name] = np.load(target, mmap_mode="r")
+        self.partial.rmdir()
+        return arrays
+
+    def discard(self) -> None:
+        """Remove what a failed run wrote."""
+        import shutil
+
+        for file in self.files.values():
+            file.close()
+        shutil.rmtree(self.partial, ignore_errors=True)
+
+
+def _npy_header(shape: tuple[int, ...]) -> bytes:
+    """The NPY_HEADER bytes of a C-ordered float64 .npy file (numpy.lib.format, version 1.0)."""
+    text = f"{{'descr': '{np.dtype(np.float64).str}', 'fortran_order': False, 'shape': {shape}, }}"
+    text = text.ljust(NPY_HEADER - 10 - 1) + "\n"  # magic (6), version (2), length (2); ends in a newline
+    return b"\x93NUMPY\x01\x00" + len(text).to_bytes(2, "little") + text.encode("latin1")
 
 
 LONG_RUN = 60.0  # s: longer runs are recorded at params.simulation.record_hz by default
@@ -393,12 +501,12 @@ def _check_inside(x: np.ndarray, params: Params) -> None:
             )
 
 
-def _stop_record(run: Any, arrays: dict[str, np.ndarray], recorded: np.ndarray, rate: float) -> dict[str, Any]:
+def _stop_record(run: Any, arrays: dict[str, np.ndarray], every: int, rate: float) -> dict[str, Any]:
     """What the controlled stop after a fault did: when, why, and whether it is verified parked."""
     status = arrays["info"][:, 10].astype(np.int64)
     parked = np.flatnonzero(status & _kernels.STATUS_PARKED)
     k = run.fault_period
-    parked_at = float(recorded[parked[0]] / rate) if parked.size else None
+    parked_at = float(parked[0] * every / rate) if parked.size else None
     return {
         "time": float(k / rate),
         "status": decode(int(run.fault)),

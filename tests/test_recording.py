@@ -1,0 +1,82 @@
+"""Recording a run: in memory chunk by chunk, at a chosen rate, or streamed to .npy files (issue 14)."""
+
+import numpy as np
+import pytest
+
+import motionbase as mb
+from motionbase.simulate import SensorFault, simulate
+
+FIELDS = ("t", "x", "xd", "x_cmd", "l", "ld", "F_a", "i", "v", "x_hat", "fk_residual", "status", "command", "x_raw")
+
+
+def _same(a, b):
+    for name in FIELDS:
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+
+
+@pytest.mark.parametrize("record_hz", [None, 300.0])
+def test_streamed_run_equals_the_run_in_memory(params, tmp_path, record_hz):
+    """Over two chunks into C, at every period and at a rate that does not divide the chunks."""
+    duration = 2.0 * (1 << 14) / params.control.rate_hz + 0.05
+    in_memory = simulate(params, "paper", duration=duration, record_hz=record_hz)
+    streamed = simulate(params, "paper", duration=duration, record_hz=record_hz, record_to=tmp_path)
+    _same(in_memory, streamed)
+    assert isinstance(streamed.x, np.memmap) and not streamed.x.flags.writeable
+    state = np.load(tmp_path / "state.npy")  # plain .npy files, readable without motionbase
+    assert np.array_equal(state, np.column_stack([in_memory.x, in_memory.xd, in_memory.i]))
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
+        f"{name}.npy" for name in [*mb._kernels.RECORD_WIDTHS, "raw", "t"]
+    )
+
+
+def test_streamed_stop_and_park(params, tmp_path):
+    """A fault's stop runs past the scenario's end: its rows are streamed too."""
+    fault = [SensorFault(leg=2, start=0.2, duration=0.1)]
+    in_memory = simulate(params, "paper", duration=0.5, sensor_faults=fault)
+    streamed = simulate(params, "paper", duration=0.5, sensor_faults=fault, record_to=tmp_path)
+    assert in_memory.fault is not None and len(in_memory.t) > 5000  # ran past the end
+    _same(in_memory, streamed)
+    assert streamed.fault == in_memory.fault
+
+
+def test_a_failed_run_leaves_the_earlier_files(params, tmp_path):
+    simulate(params, "paper", duration=0.1, record_to=tmp_path)
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+
+    class Broken:
+        name = "broken"
+
+        def command(self, t):
+            if t[0] > 0:
+                raise RuntimeError("the command source failed")
+            return np.zeros((len(t), 9))
+
+    with pytest.raises(RuntimeError, match="command source failed"):
+        simulate(params, Broken(), duration=4.0, record_to=tmp_path)
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before  # no partial folder either
+
+
+def test_record_to_must_be_a_folder(params, tmp_path):
+    with pytest.raises(ValueError, match="record_to: .* is not a folder"):
+        simulate(params, "paper", duration=0.1, record_to=tmp_path / "missing")
+    (tmp_path / "file").write_text("")
+    with pytest.raises(ValueError, match="is not a folder"):
+        simulate(params, "paper", duration=0.1, record_to=tmp_path / "file")
+
+
+def test_advance_into_checks_the_arrays(params):
+    """The binding writes into the caller's arrays only when they fit."""
+    platform, plant = mb.Platform(params), mb.Plant(params)
+    state = plant.equilibrium(np.zeros(3))
+    run = mb._kernels.Run(platform._model, "operational", state, np.zeros(9), True, 1, plant=plant._model)
+    commands = np.zeros((10, 9))
+    into = {name: np.empty((11, width)) for name, width in mb._kernels.RECORD_WIDTHS.items()}
+    assert run.advance(commands, into=into, row=0) == {"recorded": 10, "periods": 10}
+    with pytest.raises(ValueError, match="no room for 11 rows from row 1"):
+        run.advance(commands, into=into, row=1)
+    with pytest.raises(ValueError, match=r"into\['info'\] must be"):
+        run.advance(commands, into={**into, "info": np.empty((11, 3))})
+    with pytest.raises(ValueError, match=r"into\['state'\] must be"):
+        run.advance(commands, into={**into, "state": np.empty((11, 9), dtype=">f8")})
+    with pytest.raises(TypeError, match="into must be a dict"):
+        run.advance(commands, into=[])
