@@ -378,7 +378,9 @@ class _Recorder:
 
     def __init__(self, run: Any, capacity: int, every: int, rate: float, stream: _Stream | None = None):
         self.run, self.rows, self.every, self.rate, self.stream = run, 0, every, rate, stream
-        self.store = {name: np.empty((capacity, width)) for name, width in _kernels.RECORD_WIDTHS.items()}
+        self.store: dict[str, np.ndarray] = {
+            name: np.empty((capacity, width)) for name, width in _kernels.RECORD_WIDTHS.items()
+        }
         self.store["raw"] = np.empty((capacity, 3))
         self.store["t"] = np.empty(capacity)  # row r is period r·every: t = r every / rate
 
