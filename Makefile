@@ -49,15 +49,8 @@ docs: venv
 demo: venv
 	$(VENV)/bin/motionbase simulate --scenario paper --out results
 
-# the benchmarks' own dependencies: pyproject.toml's `bench` extra (MuJoCo), read from there and
-# installed alone, so that the compiled extension is not rebuilt
-BENCH_DEPS := $(shell sed -n 's/^bench = \[\(.*\)\]/\1/p' pyproject.toml)
-$(VENV)/.bench: pyproject.toml $(STAMP)
-	$(PY) -m pip install --quiet $(BENCH_DEPS)
-	touch $@
-
 # timings against peers in one process; results in benchmarks/results.json
-bench: venv $(VENV)/.bench
+bench: venv
 	$(PY) benchmarks/bench_kernels.py
 	$(PY) benchmarks/bench_controller.py
 	$(PY) benchmarks/bench_scenario.py
