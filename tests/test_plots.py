@@ -84,6 +84,27 @@ def test_intervals_merge_the_closest():
     assert plots.intervals(t, np.zeros(10, dtype=bool)) == []
 
 
+def _drawn(line, t, values):
+    """The line's points are samples of the series, in time order, its extremes among them."""
+    x, y = np.asarray(line.get_xdata()), np.asarray(line.get_ydata())
+    index = np.searchsorted(t, x)
+    assert np.array_equal(t[index], x) and np.all(np.diff(x) >= 0)  # a flat bucket: its min is its max
+    assert np.allclose(y, values[index])
+    assert y.max() == pytest.approx(values.max()) and y.min() == pytest.approx(values.min())
+
+
+def test_long_series_are_drawn_as_their_envelope(rng):
+    """An hour at 1 kHz is drawn with at most 2 points per bucket, and a one-sample spike survives."""
+    t = np.arange(3_600_000) * 1e-3
+    y = rng.normal(size=t.size)
+    y[1_234_567] = 50.0
+    x, drawn = plots._envelope(t, y)
+    assert len(x) < 3 * plots.PLOT_BUCKETS and np.all(np.diff(x) > 0)  # min and max per bucket, and the rest
+    assert drawn.max() == 50.0 and drawn.min() == y.min()
+    short = np.arange(100.0)
+    assert plots._envelope(short, short)[1] is short  # short series are drawn as they are
+
+
 def test_actuator_figure_draws_the_limits(params):
     real = mb.Params.preset("realistic")
     run = mb.simulate(real, "paper", duration=0.3)
@@ -92,7 +113,7 @@ def test_actuator_figure_draws_the_limits(params):
     current, voltage = axes[1, 0], axes[2, 2]
     levels = {round(line.get_ydata()[0], 6) for line in voltage.lines if line.get_linestyle() == "--"}
     assert levels == {real.limits.voltage, -real.limits.voltage}
-    assert np.allclose(current.lines[0].get_ydata(), run.i[:, 0])
-    assert np.allclose(axes[3, 1].lines[0].get_ydata(), 1e-3 * run.v[:, 1] * run.i[:, 1])
+    _drawn(current.lines[0], run.t, run.i[:, 0])
+    _drawn(axes[3, 1].lines[0], run.t, 1e-3 * run.v[:, 1] * run.i[:, 1])
     paper = plots.actuator_figure(mb.simulate(params, "paper", duration=0.05))
     assert all(line.get_linestyle() != "--" for a in paper.axes for line in a.lines)  # the paper's drives: none

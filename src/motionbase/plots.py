@@ -42,6 +42,7 @@ EVENT_KINDS = (
 )
 DRIVE_LIMIT = "drive limit: i_max, v_max, K_a r i_max, v_max i_max"
 MAX_SPANS = 60  # shaded intervals per kind at most: closer ones merge (a chattering limit)
+PLOT_BUCKETS = 2000  # a drawn line keeps each bucket's smallest and largest sample: at most 4,000 points
 DPI = 120
 
 
@@ -157,6 +158,29 @@ def _quiet(ax: Axes, values: Sequence[np.ndarray], span: float, unit: str) -> No
         ax.text(0.01, 0.04, f"quiet: moves {high - low:.2g} {unit}", transform=ax.transAxes, fontsize=7, color="gray")
 
 
+def _envelope(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``t, y`` thinned to each of PLOT_BUCKETS buckets' smallest and largest samples, in time order.
+
+    At a figure's resolution the line looks the same (its peaks are kept), and an hour's run
+    costs what a second's does.
+    """
+    n = len(t)
+    if n <= 2 * PLOT_BUCKETS:
+        return t, y
+    size = n // PLOT_BUCKETS
+    whole = size * PLOT_BUCKETS
+    blocks = np.asarray(y[:whole]).reshape(PLOT_BUCKETS, size)
+    start = np.arange(PLOT_BUCKETS)[:, None] * size
+    extremes = np.sort(np.column_stack([blocks.argmin(axis=1), blocks.argmax(axis=1)]) + start, axis=1)
+    index = np.concatenate([extremes.ravel(), np.arange(whole, n)])
+    return np.asarray(t)[index], np.asarray(y)[index]
+
+
+def _line(draw: Any, result: Result, values: np.ndarray, shown: slice, *style: Any, **options: Any) -> None:
+    """``draw`` (``ax.plot``, ``ax.semilogy``) the visible part of a per-row series, thinned (``_envelope``)."""
+    draw(*_envelope(np.asarray(result.t)[shown], np.asarray(values)[shown]), *style, **options)
+
+
 def _visible(result: Result, window: tuple[float, float]) -> slice:
     t = np.asarray(result.t)
     return slice(int(np.searchsorted(t, window[0])), int(np.searchsorted(t, window[1], side="right")))
@@ -198,10 +222,11 @@ def response_figure(
     shown = _visible(result, window)
     for k, (a, (_, label, scale)) in enumerate(zip(axes, LABELS)):
         command, response = scale * result.x_cmd[:, k], scale * result.x[:, k]
-        a.plot(result.t, command, "k--", lw=1.2, label="command (governed)")
+        _line(a.plot, result, command, shown, "k--", lw=1.2, label="command (governed)")
         if result.x_raw is not None and not np.array_equal(result.x_raw[:, k], result.x_cmd[:, k]):
-            a.plot(result.t, scale * result.x_raw[:, k], ":", color="gray", lw=1.0, label="command as given")
-        a.plot(result.t, response, lw=1.0, label="response")
+            raw = scale * result.x_raw[:, k]
+            _line(a.plot, result, raw, shown, ":", color="gray", lw=1.0, label="command as given")
+        _line(a.plot, result, response, shown, lw=1.0, label="response")
         mark_events(a, result)
         a.set_ylabel(label)
         a.grid(alpha=0.3)
@@ -240,7 +265,7 @@ def error_figure(
     e = np.abs(result.error)
     for k, (a, (_, label, scale)) in enumerate(zip(axes, LABELS)):
         values = np.maximum(scale * e[:, k], 1e-12)
-        a.semilogy(result.t, values, lw=1.0, label="|e|")
+        _line(a.semilogy, result, values, shown, lw=1.0, label="|e|")
         a.axvline(0.1, color="gray", ls=":", lw=1, label="0.1 s (the paper's settling time)")
         mark_events(a, result)
         a.set_ylabel(f"|e| {label.split(' ', 1)[1]}")
@@ -284,6 +309,7 @@ def actuator_figure(
     """
     fig, axes = _axes(ax, (4, 3), (13, 9), sharex=True, sharey="row")
     window = time_window(result) if window is None else window
+    shown = _visible(result, window)
     p = result.params
     v_max, i_max = p.limits.voltage, p.limits.current
     force_max = p.motor.torque_constant * p.motor.screw_ratio * i_max
@@ -297,7 +323,7 @@ def actuator_figure(
     for row, (label, values, scale, limit) in enumerate(rows):
         for leg in range(3):
             a = axes[row, leg]
-            a.plot(result.t, scale * values[:, leg], lw=0.9, color=f"C{leg}", label=f"leg {leg + 1}")
+            _line(a.plot, result, scale * values[:, leg], shown, lw=0.9, color=f"C{leg}", label=f"leg {leg + 1}")
             if math.isfinite(limit):
                 for sign in (1, -1):
                     a.axhline(sign * scale * limit, color="k", ls="--", lw=0.9, label=DRIVE_LIMIT)

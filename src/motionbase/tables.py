@@ -41,13 +41,15 @@ COLUMNS: tuple[tuple[str, str], ...] = (
 CSV_HEADER = ",".join(f"{name} [{unit}]" for name, unit in COLUMNS)
 
 
-def columns(result: Result) -> list[tuple[str, str, np.ndarray]]:
-    """The run's columns as ``(name, unit, values)``, one row per control period.
+def columns(result: Result, rows: slice = slice(None)) -> list[tuple[str, str, np.ndarray]]:
+    """The run's columns as ``(name, unit, values)``, one row per recorded period.
 
     Parameters
     ----------
     result : Result
         A run of ``motionbase.simulate``.
+    rows : slice
+        The rows wanted; default all.
 
     Returns
     -------
@@ -57,22 +59,28 @@ def columns(result: Result) -> list[tuple[str, str, np.ndarray]]:
         ``v1..v3``; the pose rates ``zd, phid, thetad``; the status word ``status`` and one 0/1
         column per status bit, named as in ``STATUS_BITS``.
     """
-    out: list[tuple[str, str, np.ndarray]] = [("t", "s", np.asarray(result.t, dtype=np.float64))]
-    out += [(name, unit, result.x[:, k]) for k, (name, unit) in enumerate(zip(POSE, POSE_UNITS))]
-    out += [(f"{name}_cmd", unit, result.x_cmd[:, k]) for k, (name, unit) in enumerate(zip(POSE, POSE_UNITS))]
+    out: list[tuple[str, str, np.ndarray]] = [("t", "s", np.asarray(result.t[rows], dtype=np.float64))]
+    out += [(name, unit, result.x[rows, k]) for k, (name, unit) in enumerate(zip(POSE, POSE_UNITS))]
+    out += [(f"{name}_cmd", unit, result.x_cmd[rows, k]) for k, (name, unit) in enumerate(zip(POSE, POSE_UNITS))]
     legs = (("l", "m", result.l), ("F", "N", result.F_a), ("i", "A", result.i), ("v", "V", result.v))
     for symbol, unit, values in legs:
-        out += [(f"{symbol}{k + 1}", unit, values[:, k]) for k in range(3)]
-    out += [(f"{name}d", unit, result.xd[:, k]) for k, (name, unit) in enumerate(zip(POSE, RATE_UNITS))]
-    status = np.asarray(result.status).astype(np.int64)
+        out += [(f"{symbol}{k + 1}", unit, values[rows, k]) for k in range(3)]
+    out += [(f"{name}d", unit, result.xd[rows, k]) for k, (name, unit) in enumerate(zip(POSE, RATE_UNITS))]
+    status = np.asarray(result.status[rows]).astype(np.int64)
     out.append(("status", "-", status))
     out += [(name, "-", ((status & bit) != 0).astype(np.int64)) for name, bit in STATUS_BITS.items()]
     assert [(name, unit) for name, unit, _ in out] == list(COLUMNS)
     return out
 
 
+CSV_BLOCK = 1 << 15  # rows formatted at a time: memory does not grow with the run's length
+
+
 def write_timeseries(result: Result, path: Path) -> None:
     """Write ``timeseries.csv``: the columns of ``columns`` at ``[simulation] record_hz``.
+
+    The result's rows are at ``settings["record_hz"]`` (every control period for short runs);
+    they are thinned to ``[simulation] record_hz`` when faster, and written block by block.
 
     Parameters
     ----------
@@ -81,12 +89,14 @@ def write_timeseries(result: Result, path: Path) -> None:
     path : Path
         The file written (the caller makes the write atomic).
     """
-    every = max(1, int(round(result.params.control.rate_hz / result.params.simulation.record_hz)))
-    cols = columns(result)
-    table = np.column_stack([values for _, _, values in cols])[::every]
-    integer = [unit == "-" for _, unit, _ in cols]
-    fmt = ["%d" if flag else "%.10g" for flag in integer]
-    np.savetxt(path, table, delimiter=",", header=CSV_HEADER, comments="", fmt=fmt)
+    rows_hz = result.settings.get("record_hz", result.params.control.rate_hz)
+    every = max(1, int(round(rows_hz / result.params.simulation.record_hz)))
+    fmt = ["%d" if unit == "-" else "%.10g" for _, unit in COLUMNS]
+    with open(path, "w", encoding="ascii") as file:
+        file.write(CSV_HEADER + "\n")
+        for first in range(0, len(result.t), CSV_BLOCK * every):
+            block = columns(result, slice(first, first + CSV_BLOCK * every, every))
+            np.savetxt(file, np.column_stack([values for _, _, values in block]), delimiter=",", fmt=fmt)
 
 
 def to_dataframe(result: Result, unit_labels: bool = False) -> pd.DataFrame:
