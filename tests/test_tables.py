@@ -58,6 +58,21 @@ def test_timeseries_csv_round_trips_with_units(tmp_path, step_run):
     assert (read["status"].to_numpy() == frame["status"].to_numpy()).all()
 
 
+@pytest.mark.parametrize("record_hz", [2000.0, 500.0])
+def test_timeseries_csv_is_at_record_hz_of_the_recorded_rows(tmp_path, record_hz, monkeypatch):
+    """Rows recorded at 2 kHz are thinned to the 1 kHz of [simulation]; slower rows are kept all,
+    across several of the writer's blocks."""
+    monkeypatch.setattr(tables, "CSV_BLOCK", 300)
+    run = mb.simulate(mb.Params.preset("paper"), "paper", duration=1.0, record_hz=record_hz)
+    path = tmp_path / "timeseries.csv"
+    tables.write_timeseries(run, path)
+    read = tables.read_timeseries(path)
+    step = 1 / min(record_hz, run.params.simulation.record_hz)
+    assert len(read) == round(1.0 / step) and np.allclose(np.diff(read.index.to_numpy()), step)
+    every = round(step * record_hz)
+    assert np.allclose(read["z"].to_numpy(), run.x[::every, 0], rtol=1e-9, atol=1e-15)
+
+
 def test_step_metrics_are_those_of_the_governed_move(step_run):
     metrics = tables.step_metrics(step_run)
     assert metrics["axis"] == "phi" and metrics["amplitude"] == 0.1 and "governed" in metrics["note"]
