@@ -689,8 +689,10 @@ class Session:
         self.socket.settimeout(0.005)
         next_status, packets_this_second, interrupted = 1.0, 0, False
         try:
-            while not self.runner.done:
-                try:
+            while True:
+                try:  # the loop's test too: a Ctrl-C between two passes must park, not escape
+                    if self.runner.done:
+                        break
                     self._receive_some()
                     now = self.now()
                     packets_this_second += self._received_now
