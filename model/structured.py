@@ -5,11 +5,12 @@ Kane's form in ``factory.kane`` gets each body term's A = ∂w/∂ẋ and the ve
 kinematics written out, which CasADi cannot find by itself, and every term is reduced to the
 deck joints before anything is summed:
 
-- the deck turns with the spatial rate ω = φ̇ R e_x + θ̇ e_y (R = Ry(θ) Rx(φ)); a deck-fixed
-  point r = R a moves with ṙ = ż e_z + ω × r, so its Jacobian is A_r = [e_z, R e_x × r, e_y × r],
-  and accelerates with ω × (ω × r) + α₀ × r at ẍ = 0, α₀ = φ̇ θ̇ (e_y × R e_x);
-- the body rates ω^m = [φ̇, θ̇ cos φ, −θ̇ sin φ] (A.3a) and their ẍ = 0 rate b_ω (A.3c) carry the
-  payload's rotation, with the gyroscopic ω^m × I_c ω^m;
+- the deck turns with the spatial rate ω = φ̇ R e_x + θ̇ e_y (R = Ry(θ) Rx(φ)); the point p + r of
+  a deck-fixed offset r = R a moves with ż e_z + ω × r, so its Jacobian is
+  A_r = [e_z, R e_x × r, e_y × r], and accelerates with ω × (ω × r) + α₀ × r at ẍ = 0,
+  α₀ = φ̇ θ̇ (e_y × R e_x);
+- the body rates ω^m = [φ̇, θ̇ cos φ, −θ̇ sin φ] and their ẍ = 0 rate b_ω carry the payload's
+  rotation, with the gyroscopic ω^m × I_c ω^m (A.3a and A.3c as corrected: docs/conventions.md §4);
 - leg i (n = (u − b)/l, P = I − n nᵀ, l̇ = nᵀu̇, ṅ = P u̇ / l): its swing (W = t, w = ṅ) and its
   rod (W = m_rod, w = u̇ − c_rod ṅ) are, with A_n = P A_u / l and P² = P,
 
@@ -19,8 +20,10 @@ deck joints before anything is summed:
   its rotor (W = J_m, w = r l̇) adds J_m r² J_iᵀ J_i; the velocity products follow from
   ü₀ (the joint's acceleration at ẍ = 0), l̈₀ = nᵀü₀ + |ṅ|² l and n̈₀ = (P ü₀ − 2 l̇ ṅ)/l − |ṅ|² n.
 
-``tests/test_structured.py`` checks M, V + G + F and J̇ẋ against Kane's and Lagrange's forms
-at all three levels; the plant's right-hand side takes a third of Kane's operations.
+``tests/test_dynamics.py`` checks M, V, G and F against Kane's form at all three levels, on the
+preset and on randomised parameters (``test_structured_equals_kane``), against Lagrange's
+(``test_lagrange_equals_structured``), and l, J and J̇ẋ against the differentiated geometry; the
+plant's right-hand side takes a third fewer operations than Kane's (1,164 against 1,805).
 """
 
 from __future__ import annotations

@@ -191,6 +191,15 @@ def test_sustained_forward_acceleration_is_felt_by_tilt(realistic):
     assert run.summary["governor"]["periods"] == 0  # the cue itself stays within [safety]
 
 
+def test_a_flight_over_a_minute_is_scored_at_record_hz(realistic):
+    """A closed loop over a minute is recorded at record_hz already: the scores use those rows, not a tenth."""
+    record = synthetic("surge", 61.0, lambda t: [0.5 * (t >= 1.0), 0.0, -G])
+    run = mb.cue(realistic, record)
+    assert run.result.row_rate == realistic.simulation.record_hz  # the simulation thinned the rows itself
+    assert np.allclose(np.diff(run.t), 1 / realistic.simulation.record_hz)
+    assert len(run.t) == len(run.result.t) and len(run.platform[0]) == len(run.t)
+
+
 def test_vertical_onset_right_sign_then_washes_out(realistic):
     """2 m/s² upward onset: felt with the right sign for at least 0.5 s, back to neutral, inside the workspace."""
     onset = 0.5

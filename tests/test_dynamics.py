@@ -40,19 +40,46 @@ def test_lagrange_equals_structured(model, params, p, level):
     assert worst < 1e-12
 
 
+def _asymmetric(p: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """The preset's parameters made generic: a full inertia tensor, the CoM off every axis, joints
+    and leg masses moved. The preset is symmetric (diagonal I_c, CoM on z, legs vertical at
+    neutral), which could hide a wrong term that vanishes there."""
+    from model.layout import PARAM_OFFSETS
+
+    q = p.copy()
+
+    def at(key):
+        offset, shape = PARAM_OFFSETS[key]
+        return slice(offset, offset + int(np.prod(shape)))
+
+    inertia = q[at("payload.inertia")].reshape(3, 3)
+    twist = rng.normal(scale=0.3, size=(3, 3))
+    q[at("payload.inertia")] = (inertia + 0.2 * np.trace(inertia) * (twist @ twist.T) / 3).ravel()
+    q[at("payload.com_offset")] += rng.normal(scale=0.2, size=3)
+    for key in ("geometry.platform_joints", "geometry.base_joints"):
+        q[at(key)] += rng.normal(scale=0.05, size=9)
+    masses = ("legs.cylinder_mass", "legs.rod_mass", "legs.cylinder_com", "legs.rod_com", "synchronizer.inertia_mass")
+    for key in masses:
+        q[at(key)] *= rng.uniform(0.5, 1.5)
+    return q
+
+
+@pytest.mark.parametrize("generic", [False, True], ids=["preset", "randomised"])
 @pytest.mark.parametrize("level", LEVELS)
-def test_structured_equals_kane(model, params, p, level):
+def test_structured_equals_kane(model, params, p, level, generic):
     """The kernels' form (rigid-body kinematics written out) against Kane's (automatic differentiation)."""
     from model.factory import dynamics
 
+    rng = np.random.default_rng(7)
+    q = _asymmetric(p, rng) if generic else p
     kane = dynamics(**{"rotors": False, "legs": False, **LEVELS[level]}, form="kane")
     ours = _casadi_level(model, level)
     worst = 0.0
-    for x, xd, _ in zip(*random_states(params, np.random.default_rng(7), 200)):
-        for name, args in (("mass_matrix", (x, p)), ("velocity_terms", (x, xd, p)), ("gravity", (x, p))):
+    for x, xd, _ in zip(*random_states(params, rng, 200)):
+        for name, args in (("mass_matrix", (x, q)), ("velocity_terms", (x, xd, q)), ("gravity", (x, q))):
             a, b = (np.array(getattr(d, name)(*args)) for d in (ours, kane))
             worst = max(worst, rel_diff(a, b))
-        worst = max(worst, rel_diff(np.array(ours.friction(x, xd, p)), np.array(kane.friction(x, xd, p))))
+        worst = max(worst, rel_diff(np.array(ours.friction(x, xd, q)), np.array(kane.friction(x, xd, q))))
     assert worst < 1e-12
 
 

@@ -101,6 +101,12 @@ def test_long_series_are_drawn_as_their_envelope(rng):
     x, drawn = plots._envelope(t, y)
     assert len(x) < 3 * plots.PLOT_BUCKETS and np.all(np.diff(x) > 0)  # min and max per bucket, and the rest
     assert drawn.max() == 50.0 and drawn.min() == y.min()
+    size = len(t) // plots.PLOT_BUCKETS
+    y[:size] = np.nan  # the first bucket all NaN: drawn as a gap
+    y[size : size + size // 2] = np.nan  # the second half NaN: its largest sample is still drawn
+    y[size + size * 3 // 4] = 40.0
+    x, drawn = plots._envelope(t, y)
+    assert np.isnan(drawn[0]) and 40.0 in drawn and np.nanmax(drawn) == 50.0
     short = np.arange(100.0)
     assert plots._envelope(short, short)[1] is short  # short series are drawn as they are
 

@@ -39,6 +39,17 @@ def test_streamed_stop_and_park(params, tmp_path):
     assert streamed.fault == in_memory.fault
 
 
+def test_the_fault_record_does_not_depend_on_the_recorded_rate():
+    """When the stop ended parked comes from the loop, not from the first recorded row that says so."""
+    realistic = mb.Params.preset("realistic")
+    fault = [SensorFault(leg=2, start=0.2, duration=0.1)]
+    every_period = simulate(realistic, "paper", duration=0.5, sensor_faults=fault)
+    assert every_period.fault["parked_at"] is not None
+    for record_hz in (1000.0, 300.0):
+        thinned = simulate(realistic, "paper", duration=0.5, sensor_faults=fault, record_hz=record_hz)
+        assert thinned.fault == every_period.fault
+
+
 def test_a_failed_run_leaves_the_earlier_files(params, tmp_path):
     simulate(params, "paper", duration=0.1, record_to=tmp_path)
     before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
@@ -80,3 +91,7 @@ def test_advance_into_checks_the_arrays(params):
         run.advance(commands, into={**into, "state": np.empty((11, 9), dtype=">f8")})
     with pytest.raises(TypeError, match="into must be a dict"):
         run.advance(commands, into=[])
+    with pytest.raises(ValueError, match=r"into\['force'\] shares memory with another array"):
+        run.advance(commands, into={**into, "voltage": into["force"]})
+    with pytest.raises(ValueError, match=r"into\['command'\] shares memory"):
+        run.advance(into["command"][:10], into=into)  # the commands would be overwritten as they are read

@@ -339,6 +339,7 @@ static void begin_stop(mb_loop *L, int fault) {
     L->mode = MB_MODE_STOPPING;
     L->fault = fault;
     L->fault_period = L->period;
+    L->parked_period = -1;
     L->stop_trusted = 1;
     stop_target(L);
 }
@@ -395,6 +396,7 @@ void mb_loop_command(const mb_loop *L, double command[9]) {
 int mb_loop_init(mb_loop *L, const double *p, int controller, int use_filter, int stop_mask, const double l[3],
                  const double ld[3], const double *command, int on_trajectory) {
     memset(L, 0, sizeof *L);
+    L->parked_period = -1;
     if (controller < MB_CONTROLLER_OPERATIONAL || controller > MB_CONTROLLER_PD) return MB_ERROR_ARGUMENT;
     for (int k = 0; k < MB_N_PARAMS; ++k)
         if (isnan(p[k])) return MB_ERROR_ARGUMENT; /* inf: an absent drive limit */
@@ -578,6 +580,7 @@ int mb_loop_step(mb_loop *L, const double l_in[3], const double ld_in[3], const 
                     x <= L->p[WORKSPACE[k] + 1];
         }
         L->mode = rest ? MB_MODE_PARKED : MB_MODE_PARKING;
+        if (rest && L->parked_period < 0) L->parked_period = L->period;
     }
     static const int MODE_BITS[] = {0, MB_STATUS_STOPPING, MB_STATUS_PARKING, MB_STATUS_PARKED};
     status |= MODE_BITS[L->mode];

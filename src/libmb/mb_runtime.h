@@ -68,6 +68,7 @@ typedef struct {
     int status;     /* the last step's status bits */
     int fault;      /* the status that started the stop (0: none, or a requested park) */
     long fault_period;
+    long parked_period; /* the first period verified parked since the stop began (-1: not yet) */
     int stop_trusted; /* every period of the stop on trusted readings */
     /* scratch of the kernels, sized by the generated contract */
     double w[MB_MAX_SZ_W + 1];

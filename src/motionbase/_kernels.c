@@ -448,12 +448,14 @@ LOOP_GETTER(fault, PyLong_FromLong(L->fault))
 LOOP_GETTER(stop_trusted, PyBool_FromLong(L->stop_trusted))
 LOOP_GETTER(period, PyLong_FromLong(L->period))
 LOOP_GETTER(fault_period, PyLong_FromLong(L->mode == MB_MODE_RUN && L->fault == 0 ? -1 : L->fault_period))
+LOOP_GETTER(parked_period, PyLong_FromLong(L->parked_period))
 
 #define LOOP_GETSETS                                                                               \
     {"status", loop_get_status, NULL, "the last period's status bits", NULL},                      \
         {"mode", loop_get_mode, NULL, "the supervisor's mode (an index into MODES)", NULL},        \
         {"fault", loop_get_fault, NULL, "the status that started the stop (0: none, or a requested park)", NULL}, \
         {"fault_period", loop_get_fault_period, NULL, "the period the stop started (-1: none)", NULL},  \
+        {"parked_period", loop_get_parked_period, NULL, "the first period verified parked (-1: none)", NULL}, \
         {"stop_trusted", loop_get_stop_trusted, NULL, "every period of the stop on trusted readings", NULL}, \
         {"period", loop_get_period, NULL, "periods run so far", NULL}
 
@@ -593,6 +595,14 @@ static PyObject *run_advance(PyObject *self_obj, PyObject *args, PyObject *kwarg
     const npy_intp capacity = n / every + 1;
     if (into != Py_None) { /* straight into the caller's arrays: no copy, no fresh pages per chunk */
         if (record_into(into, row, capacity, arrays) < 0) goto done;
+        for (int k = 0; k < N_RECORDS; ++k) { /* written while the others and the inputs are read */
+            int shared = overlap(arrays[k], commands) || (faults != NULL && overlap(arrays[k], faults));
+            for (int j = 0; j < k && !shared; ++j) shared = overlap(arrays[k], arrays[j]);
+            if (shared) {
+                PyErr_Format(PyExc_ValueError, "advance: into['%s'] shares memory with another array", RECORD_NAMES[k]);
+                goto done;
+            }
+        }
     } else {
         row = 0;
         for (int k = 0; k < N_RECORDS; ++k) {

@@ -58,6 +58,7 @@ class Run:
     status: int
     fault: int
     fault_period: int
+    parked_period: int
     stop_trusted: bool
     def __init__(
         self,
@@ -93,6 +94,7 @@ class Loop:
     mode: int
     fault: int
     fault_period: int
+    parked_period: int
     stop_trusted: bool
     period: int
     def __init__(

@@ -87,7 +87,7 @@ def write_outputs(result: Any, out: Path) -> list[str]:
     from motionbase.cli import write_timeseries
 
     run = result.result
-    every = max(1, int(round(run.params.control.rate_hz / run.params.simulation.record_hz)))
+    every = run.stride(run.params.simulation.record_hz)
     t = run.t[::every]
     rows = result.command.command(t)
 

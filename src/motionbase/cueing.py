@@ -589,8 +589,8 @@ def cue(
     result = None
     if closed_loop:
         result = simulate(params, command, derivatives="exact", duration=flight.duration, start="neutral")
-        every = max(1, int(round(params.control.rate_hz / rate)))
-        rate = params.control.rate_hz / every
+        every = result.stride(rate)  # the recorded rows are already at record_hz for a long flight
+        rate = result.row_rate / every
         from motionbase.platform import Plant
 
         plant = Plant(params)

@@ -42,7 +42,7 @@ EVENT_KINDS = (
 )
 DRIVE_LIMIT = "drive limit: i_max, v_max, K_a r i_max, v_max i_max"
 MAX_SPANS = 60  # shaded intervals per kind at most: closer ones merge (a chattering limit)
-PLOT_BUCKETS = 2000  # a drawn line keeps each bucket's smallest and largest sample: at most 4,000 points
+PLOT_BUCKETS = 2000  # a drawn line keeps each bucket's smallest and largest sample: under 6,000 points
 DPI = 120
 
 
@@ -162,7 +162,8 @@ def _envelope(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``t, y`` thinned to each of PLOT_BUCKETS buckets' smallest and largest samples, in time order.
 
     At a figure's resolution the line looks the same (its peaks are kept), and an hour's run
-    costs what a second's does.
+    costs what a second's does; the samples past the last whole bucket are kept as they are. A
+    NaN does not hide its bucket's extremes (a bucket of NaN only is drawn as a gap).
     """
     n = len(t)
     if n <= 2 * PLOT_BUCKETS:
@@ -170,8 +171,10 @@ def _envelope(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     size = n // PLOT_BUCKETS
     whole = size * PLOT_BUCKETS
     blocks = np.asarray(y[:whole]).reshape(PLOT_BUCKETS, size)
+    missing = np.isnan(blocks)
+    low, high = np.where(missing, np.inf, blocks).argmin(axis=1), np.where(missing, -np.inf, blocks).argmax(axis=1)
     start = np.arange(PLOT_BUCKETS)[:, None] * size
-    extremes = np.sort(np.column_stack([blocks.argmin(axis=1), blocks.argmax(axis=1)]) + start, axis=1)
+    extremes = np.sort(np.column_stack([low, high]) + start, axis=1)
     index = np.concatenate([extremes.ravel(), np.arange(whole, n)])
     return np.asarray(t)[index], np.asarray(y)[index]
 

@@ -50,6 +50,15 @@ class Result:
     fault: dict[str, Any] | None = None  # the fault that started a controlled stop, if any
 
     @property
+    def row_rate(self) -> float:
+        """The rate of the recorded rows, Hz: every control period, or ``record_hz``."""
+        return float(self.settings.get("record_hz", self.params.control.rate_hz))
+
+    def stride(self, hz: float) -> int:
+        """Rows per sample that thin the recorded rows to about ``hz`` (1 when they are no faster)."""
+        return max(1, int(round(self.row_rate / hz)))
+
+    @property
     def error(self) -> np.ndarray:
         """Tracking error e = x_c − x."""
         return self.x_cmd - self.x
@@ -274,19 +283,20 @@ def simulate(
         ungoverned=not governed,
     )
     extra = int(round(MAX_STOP_TIME * rate)) if stop_on_fault or park else 0
-    # each call into C may record one row more than its share: room for one per chunk
-    rows = (n + extra) // every + (n + extra) // CHUNK + 4
+    # rows are the periods at multiples of every, ceil((n + extra) / every) at most; a call into C
+    # asks for room for its own share plus one: a few rows to spare
+    rows = (n + extra) // every + 4
+    capacity = CHUNK + 1 if record_to is not None else _rows_that_fit(rows)  # a call: <= CHUNK + 1 rows
     stream = None if record_to is None else _Stream(record_to, rows, ROW_BYTES)
-    capacity = CHUNK + 1 if stream else _rows_that_fit(rows)  # a call into C records <= CHUNK + 1 rows
-    recorder = _Recorder(run, capacity, every, rate, stream)
     try:
+        recorder = _Recorder(run, capacity, every, rate, stream)
         arrays, raw = _advance(run, recorder, command, n, rate, every, faults, extra, park)
     except BaseException:
         if stream:
             stream.discard()
         raise
     t = arrays.pop("t")
-    fault_record = _stop_record(run, arrays, every, rate) if run.fault_period >= 0 and run.fault else None
+    fault_record = _stop_record(run, rate) if run.fault_period >= 0 and run.fault else None
     s, info = arrays["state"], arrays["info"]
     return Result(
         t=t,
@@ -353,7 +363,7 @@ def _advance(
     return recorder.arrays()
 
 
-ROW_BYTES = 8 * (sum(_kernels.RECORD_WIDTHS.values()) + 3)  # a recorded row, and its raw pose
+ROW_BYTES = 8 * (sum(_kernels.RECORD_WIDTHS.values()) + 3 + 1)  # a recorded row, its raw pose and t
 
 
 def _rows_that_fit(rows: int) -> int:
@@ -503,12 +513,10 @@ def _check_inside(x: np.ndarray, params: Params) -> None:
             )
 
 
-def _stop_record(run: Any, arrays: dict[str, np.ndarray], every: int, rate: float) -> dict[str, Any]:
+def _stop_record(run: Any, rate: float) -> dict[str, Any]:
     """What the controlled stop after a fault did: when, why, and whether it is verified parked."""
-    status = arrays["info"][:, 10].astype(np.int64)
-    parked = np.flatnonzero(status & _kernels.STATUS_PARKED)
     k = run.fault_period
-    parked_at = float(parked[0] * every / rate) if parked.size else None
+    parked_at = run.parked_period / rate if run.parked_period >= 0 else None  # exact, whatever was recorded
     return {
         "time": float(k / rate),
         "status": decode(int(run.fault)),

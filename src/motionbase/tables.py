@@ -89,8 +89,7 @@ def write_timeseries(result: Result, path: Path) -> None:
     path : Path
         The file written (the caller makes the write atomic).
     """
-    rows_hz = result.settings.get("record_hz", result.params.control.rate_hz)
-    every = max(1, int(round(rows_hz / result.params.simulation.record_hz)))
+    every = result.stride(result.params.simulation.record_hz)
     fmt = ["%d" if unit == "-" else "%.10g" for _, unit in COLUMNS]
     with open(path, "w", encoding="ascii") as file:
         file.write(CSV_HEADER + "\n")
