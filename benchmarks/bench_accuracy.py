@@ -8,7 +8,8 @@ period (issue 14 asks for a reference at 4x the substeps):
 - the closed loop, ``simulate(..., substeps=4)`` against the default: what a user sees.
 
 The observed order of convergence, from h, h/4 and h/16 on the plant alone, shows which
-scheme is running (about 4 for classical Runge-Kutta, until the error reaches rounding).
+scheme is running (about 4 for Runge–Kutta–Nyström 4 where the run is smooth, until the error
+reaches rounding; less where it is not: docs/performance.md).
 """
 
 from __future__ import annotations

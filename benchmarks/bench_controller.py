@@ -3,7 +3,7 @@
 The C figures come from benchmarks/bench_loop.c (libmb's streaming interface), compiled here
 with the extension's flags and run on the paper scenario's commands: the controller kernel
 alone, the supervised step (mb_loop_step: checks, governor, controller), and the whole period
-with the plant's RK4 step. They are the floor the Python path is measured against.
+with the plant's integrator step. They are the floor the Python path is measured against.
 """
 
 from __future__ import annotations
@@ -67,9 +67,9 @@ def main() -> None:
     if loop:
         times["controller kernel from a C loop (bench_loop.c)"] = loop["controller_step_ns"]
         times["supervised step from C (mb_loop_step)"] = loop["loop_step_ns"]
-        times["whole period from C: sensors, mb_loop_step, RK4"] = loop["period_ns"]
+        times["whole period from C: sensors, mb_loop_step, plant step"] = loop["period_ns"]
     rows = print_table("controller step, one call", times, reference="mb.Controller.step(out=) from Python")
-    print("targets: <= 1 µs from Python, <= 0.3 µs for the controller kernel from C")
+    print("targets: <= 1 µs from Python, <= 0.2 µs for the controller kernel from C (issue 14)")
     save("controller", rows)
 
 

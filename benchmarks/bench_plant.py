@@ -1,18 +1,19 @@
 """The complete plant against the same plant in MuJoCo (``mujoco_plant.py``): agreement and speed.
 
 Agreement: the paper scenario's closed loop (``mb.simulate``) records the voltages of every
-control period; ``mb.Plant.step`` and the MuJoCo closed chain are both driven alone with
-them, RK4 at the control period, from the same state, over three windows of one second each:
-from rest at t = 0 (the paper's violent start, currents up to 34 kA), from the loop's state at
-t = 1 s (tracking), and from rest with realistic drives (750 V, 150 A: the voltage clip and the
-current limit at work). The largest differences of z, φ, θ and of the currents are printed,
-with the chain's largest gap (rod end to deck joint). MuJoCo keeps a closed chain closed by
-Baumgarte stabilization of the connect constraints: the gap is the spring's offset, set by the
-velocity-product acceleration of the joint points (J̇ q̇, not in MuJoCo's reference acceleration)
-times the time constant squared. Two more runs show it: at twice the time constant errors and
-gap grow fourfold; with J̇ q̇ added to the reference acceleration (``velocity_product``, a
-diagnostic, not MuJoCo's model) they fall by one to two orders of magnitude, so what remains
-of the difference is not the mapping of the bodies, friction or motors.
+control period; ``mb.Plant.step`` and the MuJoCo closed chain are both driven alone with them, a
+4th-order step at the control period (motionbase's Runge–Kutta–Nyström, MuJoCo's RK4), from the
+same state, over three windows of one second each: from rest at t = 0 (the paper's violent
+start, currents up to 34 kA), from the loop's state at t = 1 s (tracking), and from rest with
+realistic drives (750 V, 150 A: the voltage clip and the current limit at work). The largest
+differences of z, φ, θ and of the currents are printed, with the chain's largest gap (rod end to
+deck joint). MuJoCo keeps a closed chain closed by Baumgarte stabilization of the connect
+constraints: the gap is the spring's offset, set by the velocity-product acceleration of the
+joint points (J̇ q̇, not in MuJoCo's reference acceleration) times the time constant squared.
+Two more runs show it: at twice the time constant errors and gap grow fourfold; with J̇ q̇ added
+to the reference acceleration (``velocity_product``, a diagnostic, not MuJoCo's model) they fall
+by one to two orders of magnitude, so what remains of the difference is not the mapping of the
+bodies, friction or motors.
 
 Speed: seconds per simulated second of each, in interleaved rounds in one process
 (``common.time_per_call``), both plants stepped from a Python loop period by period; beside
@@ -146,7 +147,8 @@ def main() -> None:
     run = mb.simulate(params, "paper", duration=TRACKING_START + WINDOW, record_hz=rate)
     T = 1.0 / rate
 
-    print(f"\ncomplete plant: motionbase against MuJoCo {mujoco.__version__}, both RK4 at {T:g} s, driven alone")
+    print(f"\ncomplete plant: motionbase (RKN4) against MuJoCo {mujoco.__version__} (RK4), both at {T:g} s,")
+    print("driven alone", end=" ")
     print("by the paper scenario's recorded voltages (largest differences over each window)")
     print(f"{'window, peer':<44} {'τ (s)':>7} {'|Δz| m':>9} {'|Δφ| rad':>9} {'|Δθ| rad':>9} ", end="")
     print(f"{'|Δi| A':>9} {'gap m':>9}")

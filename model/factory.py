@@ -221,27 +221,46 @@ class Model:
         self.plant_outputs = kernel(
             "mb_plant_outputs", {"state": state, "v": v, "p": p}, {"l": self.l(x, p), "ld": rates, "F_a": F_a}
         )
-        # RK4's first stage also gives the actuator force at the screws, from the same kinematics
+        # The step: Runge–Kutta–Nyström of order 4 (Nyström 1925; Hairer, Nørsett & Wanner, Solving
+        # ODEs I, §II.14) for ẍ = f(x, ẋ, i), the currents taken as the rates of a coordinate
+        # nothing depends on. Its stages 2 and 3 share one configuration,
+        #   X = x + h/2 ẋ + h²/8 f₁,
+        # so one function evaluates both with the configuration's terms (trig, legs, M and its
+        # factors, G) once: 1,833 operations against 2,328 (docs/performance.md). Stage 1 also
+        # gives the actuator force at the screws, from the same kinematics. Inlining all stages
+        # into one expression made the C slower (it spills), so the step calls these functions.
         first_stage = kernel("plant_first_stage", {"state": state, "v": v, "p": p}, {"state_dot": rhs, "F_a": F_a})
-        # RK4 as a function calling the generated right-hand side four times: inlining the four
-        # stages into one expression made the C slower (it spills), not faster
+        f1, h = _sym("f1", 6), _sym("h", 1)  # f1: stage 1's [ẍ, di/dt]
+
+        def rates_of(position: ca.SX, velocity: ca.SX) -> ca.SX:
+            """[ẍ, di/dt] at the configuration ``position`` and the rates ``velocity`` = [ẋ, i]."""
+            return self.plant_rhs(ca.vertcat(position, velocity), v, p)[3:9]
+
+        middle = state[0:3] + h / 2 * state[3:6] + h**2 / 8 * f1[0:3]
+        k2 = rates_of(middle, state[3:9] + h / 2 * f1)
+        k3 = rates_of(middle, state[3:9] + h / 2 * k2)
+        middle_stages = kernel(
+            "plant_middle_stages", {"state": state, "f1": f1, "v": v, "h": h, "p": p}, {"k2": k2, "k3": k3}
+        )
         xs, vs, hs, ps = ca.MX.sym("state", STATE_SIZE), ca.MX.sym("v", 3), ca.MX.sym("h", 1), ca.MX.sym("p", N_PARAMS)
+        x0, rates0 = xs[0:3], xs[3:9]
         k1, force = first_stage(xs, vs, ps)
-        k2 = self.plant_rhs(xs + hs / 2 * k1, vs, ps)
-        k3 = self.plant_rhs(xs + hs / 2 * k2, vs, ps)
-        k4 = self.plant_rhs(xs + hs * k3, vs, ps)
-        stepped = xs + hs / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        f1s = k1[3:9]
+        k2s, k3s = middle_stages(xs, f1s, vs, hs, ps)
+        k4s = self.plant_rhs(ca.vertcat(x0 + hs * xs[3:6] + hs**2 / 2 * k3s[0:3], rates0 + hs * k3s), vs, ps)[3:9]
+        x_next = x0 + hs * xs[3:6] + hs**2 / 6 * (f1s[0:3] + k2s[0:3] + k3s[0:3])
+        rates_next = rates0 + hs / 6 * (f1s + 2 * k2s + 2 * k3s + k4s)
         # the drive's current loop holds |i| <= i_max: the right-hand side stops di at the limit, and
         # the step must not carry the current past it between its stages
         i_limit = ps[PARAM_OFFSETS["limits.current"][0]]
-        stepped = ca.vertcat(stepped[0:6], ca.fmin(ca.fmax(stepped[6:9], -i_limit), i_limit))
+        stepped = ca.vertcat(x_next, rates_next[0:3], ca.fmin(ca.fmax(rates_next[3:6], -i_limit), i_limit))
         self.plant_step = ca.Function(
             "mb_plant_step",
             [xs, vs, hs, ps],
             [stepped, force],
             ["state", "v", "h", "p"],
             ["state_next", "F_a"],
-        )  # classical Runge-Kutta 4 with the voltage held over the step (zero-order hold)
+        )  # the voltage held over the step (zero-order hold)
         self.leg_sensors = kernel("mb_leg_sensors", {"state": state, "p": p}, {"l": self.l(x, p), "ld": rates})
 
     def _build_controllers(self, p: ca.SX) -> None:

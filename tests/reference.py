@@ -1,7 +1,7 @@
 """Every kernel re-implemented from SymPy's Lagrange matrices, lambdified to NumPy.
 
 The third leg of the kernel check: compiled C = interpreted CasADi = this. The
-compositions (Newton iterations, RK4, the control laws) are written again here in
+compositions (Newton iterations, the Runge–Kutta–Nyström step, the control laws) are written again here in
 NumPy, from the paper's equations, so they check the kernels' logic as well.
 """
 
@@ -91,12 +91,20 @@ class SymPyReference:
         return np.concatenate([xd, self._xdd(state), di])
 
     def plant_step(self, state, v, h):
+        """Runge–Kutta–Nyström 4 on [x | ẋ, i]: stages 2 and 3 at one configuration."""
         h = float(np.ravel(h)[0])
-        k1 = self.plant_rhs(state, v)
-        k2 = self.plant_rhs(state + h / 2 * k1, v)
-        k3 = self.plant_rhs(state + h / 2 * k2, v)
-        k4 = self.plant_rhs(state + h * k3, v)
-        return state + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4), self.plant_outputs(state, v)[2]
+        x, rates = state[:3], state[3:]
+
+        def f(position, velocity):
+            return self.plant_rhs(np.concatenate([position, velocity]), v)[3:]
+
+        f1 = f(x, rates)
+        middle = x + h / 2 * rates[:3] + h**2 / 8 * f1[:3]
+        f2 = f(middle, rates + h / 2 * f1)
+        f3 = f(middle, rates + h / 2 * f2)
+        f4 = f(x + h * rates[:3] + h**2 / 2 * f3[:3], rates + h * f3)
+        x_next = x + h * rates[:3] + h**2 / 6 * (f1[:3] + f2[:3] + f3[:3])
+        return np.concatenate([x_next, rates + h / 6 * (f1 + 2 * f2 + 2 * f3 + f4)]), self.plant_outputs(state, v)[2]
 
     def plant_outputs(self, state, v):
         x, xd, i = state[:3], state[3:6], state[6:]

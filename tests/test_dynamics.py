@@ -100,6 +100,31 @@ def test_structured_leg_kinematics_equal_differentiated(model, params, p):
         assert rel_diff(np.array(model.Jdot_xd(x0, xd0, p)), Jdot_xd) < 1e-12
 
 
+def test_plant_step_converges_at_fourth_order(params):
+    """Runge–Kutta–Nyström 4 (mb_plant_step): over 0.2 s from a moving state with the voltages held,
+    halving the step cuts the error at least 2⁴-fold, against a step 256 times finer.
+
+    The Coulomb laws' tanh is widened to 0.1 m/s: at 1 mm/s a leg rate's sign change is sharper
+    than these steps resolve, and any scheme's order drops there (RK4's as this one's,
+    docs/performance.md)."""
+    smooth = params.replace(**{"legs.coulomb_smoothing": 0.1, "pneumatic.coulomb_smoothing": 0.1})
+    plant = mb.Plant(smooth)
+    state = plant.state_for(np.array([0.05, 0.1, -0.08]), np.array([0.1, -0.3, 0.2]), np.array([0.5, -1.0, 1.0]))
+    v = np.array([100.0, -50.0, 80.0])
+
+    def advance(h):
+        s = state.copy()
+        for _ in range(int(round(0.2 / h))):
+            s = plant.step(s, v, h)
+        return s[:3]
+
+    reference = advance(1.6e-3 / 256)
+    errors = [np.max(np.abs(advance(h) - reference)) for h in (1.6e-3, 8e-4)]
+    print(f"plant step errors at h = 1.6 ms, 0.8 ms: {errors[0]:.3g}, {errors[1]:.3g} m")
+    assert errors[0] > 1e-12  # above rounding, so that the ratio means something
+    assert errors[0] / errors[1] >= 2**4
+
+
 def test_newton_euler_equals_lagrange(model, params, p):
     from model.newton_euler import newton_euler_acceleration
 

@@ -1,10 +1,11 @@
 """The complete plant against MuJoCo building it as a closed chain (benchmarks/mujoco_plant.py).
 
-Both are driven alone with the same held voltages from the same moving states, RK4 at the
-control period. MuJoCo's constraint stabilization leaves the chain open by about τ² J̇ q̇
-(benchmarks/bench_plant.py); with J̇ q̇ added to its reference acceleration (the diagnostic
-``velocity_product``) the two must agree to rounding of that gap, which checks the mapping of
-every body, friction law and motor; MuJoCo's own model must stay within 1e-6.
+Both are driven alone with the same held voltages from the same moving states, 4th-order steps
+(motionbase's Runge–Kutta–Nyström, MuJoCo's RK4) at the control period. MuJoCo's constraint
+stabilization leaves the chain open by about τ² J̇ q̇ (benchmarks/bench_plant.py); with J̇ q̇
+added to its reference acceleration (the diagnostic ``velocity_product``) the two must agree to
+rounding of that gap, which checks the mapping of every body, friction law and motor; MuJoCo's
+own model must stay within 1e-6.
 """
 
 from __future__ import annotations

@@ -99,7 +99,7 @@ void mb_loop_command(const mb_loop *loop, double command[9]);
 typedef struct {
     double p[MB_N_PARAMS]; /* may differ from the controller's (another payload) */
     double state[MB_STATE_SIZE];
-    int substeps; /* RK4 steps per control period */
+    int substeps; /* Runge-Kutta-Nystrom 4 steps per control period */
     double w[MB_MAX_SZ_W + 1];
     casadi_int iw[MB_MAX_SZ_IW + 1];
 } mb_plant;

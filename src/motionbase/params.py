@@ -149,7 +149,7 @@ def _check_value(key: str, value: Any, kind: str) -> Any:
 # and the kernels overflow (a 1e200 rad/s natural frequency, a 1e308 kg payload)
 MAX_MAGNITUDE = 1e9
 MIN_POSITIVE = 1e-9
-MAX_COUNT = 10_000  # RK4 substeps per control period: 1 is the paper's, 10,000 is 1 MHz at 100 Hz
+MAX_COUNT = 10_000  # integrator substeps per control period: 1 is the paper's, 10,000 is 1 MHz at 100 Hz
 MAX_NESTING = 8  # a TOML value nested deeper is not a platform's (and recursion must not blow up)
 MAX_REPR = 80  # characters of a bad value quoted in an error message
 
@@ -289,7 +289,7 @@ class Simulation(_Section):
     """How the closed loop is integrated."""
 
     section: ClassVar[str] = "simulation"
-    substeps: int = param("n", "-", "chosen: RK4 steps of the plant per control period", "count")
+    substeps: int = param("n", "-", "chosen: Runge–Kutta–Nyström 4 steps of the plant per control period", "count")
     record_hz: float = param("f_rec", "Hz", "chosen: rate of the written time series")
 
 

@@ -106,7 +106,7 @@ class Plant(_Compiled):
         return self._model.plant_rhs(state, v, out=out)
 
     def step(self, state, v, h):
-        """The state after one classical Runge-Kutta step of ``h`` seconds, ``v`` held."""
+        """The state after one Runge–Kutta–Nyström 4 step of ``h`` seconds, ``v`` held (docs/performance.md)."""
         if isinstance(h, (bool, np.bool_)) or not isinstance(h, (numbers.Real, np.floating, np.integer)):
             raise TypeError(f"plant_step: h must be a number of seconds, got {type(h).__name__} {h!r:.40}")
         return self._model.plant_step(state, v, np.full(1, h, dtype=np.float64))[0]

@@ -1,10 +1,11 @@
 """The closed loop: the model-based controller (Fig. 2) on the complete plant (section 4).
 
 The loop is libmb's (``src/libmb/``, the same C code a real-time target runs), called through
-``_kernels.Model.simulate``: per control period the sensors read the leg lengths and rates, the
+``_kernels.Run``: per control period the sensors read the leg lengths and rates, the
 supervisor checks them, the governor bounds the command, the controller step turns them into
 three voltages, held over the period (zero-order hold) while the plant advances by ``substeps``
-RK4 steps. After a fault (or at the end of a parked run) the loop brakes to rest and parks.
+steps of Runge–Kutta–Nyström 4 (docs/performance.md). After a fault (or at the end of a parked
+run) the loop brakes to rest and parks.
 """
 
 from __future__ import annotations
