@@ -67,6 +67,26 @@ def test_a_failed_run_leaves_the_earlier_files(params, tmp_path):
     assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before  # no partial folder either
 
 
+def test_a_run_that_fails_while_its_files_move_in_leaves_the_earlier_ones(params, tmp_path, monkeypatch):
+    """A failure (here the fifth rename) as the files move into place: the earlier run's files come back."""
+    import os
+
+    simulate(params, "paper", duration=0.1, record_to=tmp_path)
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    replace, calls = os.replace, []
+
+    def failing(source, target):
+        calls.append(source)
+        if len(calls) == 5 + len(before):  # all set aside, four moved in
+            raise OSError("disk gone")
+        replace(source, target)
+
+    monkeypatch.setattr(os, "replace", failing)
+    with pytest.raises(OSError, match="disk gone"):
+        simulate(params, "paper", duration=0.2, record_to=tmp_path)
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before
+
+
 def test_record_to_must_be_a_folder(params, tmp_path):
     with pytest.raises(ValueError, match="record_to: .* is not a folder"):
         simulate(params, "paper", duration=0.1, record_to=tmp_path / "missing")

@@ -452,17 +452,35 @@ class _Stream:
         self.rows += len(next(iter(chunk.values())))
 
     def close(self) -> dict[str, np.ndarray]:
-        """Complete the headers, move the files into ``folder``; the arrays as read-only memory maps."""
-        arrays = {}
+        """Complete the headers, move the files into ``folder``; the arrays as read-only memory maps.
+
+        Older files of the same names are first moved aside into the hidden folder, and put back
+        if any move fails (a Ctrl-C included), so that ``folder`` holds one run's files or the
+        other's, never a mix.
+        """
         for name, file in self.files.items():
             file.seek(0)
             file.write(_npy_header((self.rows, *self.row_shapes[name])))
             file.close()
-            target = self.folder / f"{name}.npy"
-            os.replace(self.partial / f"{name}.npy", target)
-            arrays[name] = np.load(target, mmap_mode="r")
+        targets = {name: self.folder / f"{name}.npy" for name in self.files}
+        older = {name: self.partial / f"{name}.older" for name in self.files}
+        try:
+            for name, target in targets.items():
+                if target.exists():
+                    os.replace(target, older[name])
+            for name, target in targets.items():
+                os.replace(self.partial / f"{name}.npy", target)
+        except BaseException:
+            for name, target in targets.items():
+                if older[name].exists():
+                    os.replace(older[name], target)
+                elif target.exists() and not (self.partial / f"{name}.npy").exists():
+                    target.unlink()  # moved in already, with nothing of the earlier run to restore
+            raise
+        for path in older.values():
+            path.unlink(missing_ok=True)
         self.partial.rmdir()
-        return arrays
+        return {name: np.load(target, mmap_mode="r") for name, target in targets.items()}
 
     def discard(self) -> None:
         """Remove what a failed run wrote."""
