@@ -65,6 +65,27 @@ def _done(fig: Figure, path: str | Path | None) -> Figure:
     return fig
 
 
+def _time_figure(
+    result: Result, ax: Any, shape: tuple[int, int], figsize: tuple[float, float], window: Any, **subplots: Any
+) -> tuple[Figure, np.ndarray, tuple[float, float], slice]:
+    """A figure of time plots sharing their t axis: its axes, the time window and the rows shown in it."""
+    fig, axes = _axes(ax, shape, figsize, sharex=True, **subplots)
+    window = time_window(result) if window is None else window
+    return fig, axes, window, _visible(result, window)
+
+
+def _time_figure_done(
+    fig: Figure, axes: np.ndarray, window: tuple[float, float], title: str, path: str | Path | None
+) -> Figure:
+    """The bottom row's t axis set to ``window``, the legend below, the title; saved to ``path``."""
+    for a in axes[-1]:
+        a.set_xlabel("t [s]")
+        a.set_xlim(*window)
+    _outside_legend(fig, list(axes.ravel()))
+    fig.suptitle(title)
+    return _done(fig, path)
+
+
 def intervals(t: np.ndarray, on: np.ndarray, max_spans: int = MAX_SPANS) -> list[tuple[float, float]]:
     """The time intervals where ``on`` holds, as (start, end); at most ``max_spans``, the closest merged.
 
@@ -219,11 +240,8 @@ def response_figure(
     -------
     matplotlib.figure.Figure
     """
-    fig, axes = _axes(ax, (3, 1), (8, 7.5), sharex=True)
-    axes = axes[:, 0]
-    window = time_window(result) if window is None else window
-    shown = _visible(result, window)
-    for k, (a, (_, label, scale)) in enumerate(zip(axes, LABELS)):
+    fig, grid, window, shown = _time_figure(result, ax, (3, 1), (8, 7.5), window)
+    for k, (a, (_, label, scale)) in enumerate(zip(grid[:, 0], LABELS)):
         command, response = scale * result.x_cmd[:, k], scale * result.x[:, k]
         _line(a.plot, result, command, shown, "k--", lw=1.2, label="command (governed)")
         if result.x_raw is not None and not np.array_equal(result.x_raw[:, k], result.x_cmd[:, k]):
@@ -234,11 +252,7 @@ def response_figure(
         a.set_ylabel(label)
         a.grid(alpha=0.3)
         _quiet(a, [command[shown], response[shown]], QUIET_SPAN[k], label.split("[")[1].rstrip("]"))
-    axes[-1].set_xlim(*window)
-    axes[-1].set_xlabel("t [s]")
-    _outside_legend(fig, list(axes))
-    fig.suptitle(f"{result.scenario.name}: {result.controller}")
-    return _done(fig, path)
+    return _time_figure_done(fig, grid, window, f"{result.scenario.name}: {result.controller}", path)
 
 
 def error_figure(
@@ -261,12 +275,9 @@ def error_figure(
     -------
     matplotlib.figure.Figure
     """
-    fig, axes = _axes(ax, (3, 1), (8, 7.5), sharex=True)
-    axes = axes[:, 0]
-    window = time_window(result) if window is None else window
-    shown = _visible(result, window)
+    fig, grid, window, shown = _time_figure(result, ax, (3, 1), (8, 7.5), window)
     e = np.abs(result.error)
-    for k, (a, (_, label, scale)) in enumerate(zip(axes, LABELS)):
+    for k, (a, (_, label, scale)) in enumerate(zip(grid[:, 0], LABELS)):
         values = np.maximum(scale * e[:, k], 1e-12)
         _line(a.semilogy, result, values, shown, lw=1.0, label="|e|")
         a.axvline(0.1, color="gray", ls=":", lw=1, label="0.1 s (the paper's settling time)")
@@ -279,11 +290,7 @@ def error_figure(
         if peak < top:
             unit = label.split("[")[1].rstrip("]")
             a.text(0.01, 0.04, f"quiet: peak |e| {peak:.2g} {unit}", transform=a.transAxes, fontsize=7, color="gray")
-    axes[-1].set_xlim(*window)
-    axes[-1].set_xlabel("t [s]")
-    _outside_legend(fig, list(axes))
-    fig.suptitle(f"tracking error, {result.controller}")
-    return _done(fig, path)
+    return _time_figure_done(fig, grid, window, f"tracking error, {result.controller}", path)
 
 
 def actuator_figure(
@@ -310,9 +317,7 @@ def actuator_figure(
     -------
     matplotlib.figure.Figure
     """
-    fig, axes = _axes(ax, (4, 3), (13, 9), sharex=True, sharey="row")
-    window = time_window(result) if window is None else window
-    shown = _visible(result, window)
+    fig, axes, window, shown = _time_figure(result, ax, (4, 3), (13, 9), window, sharey="row")
     p = result.params
     v_max, i_max = p.limits.voltage, p.limits.current
     force_max = p.motor.torque_constant * p.motor.screw_ratio * i_max
@@ -335,13 +340,8 @@ def actuator_figure(
             if row == 0:
                 a.set_title(f"leg {leg + 1}")
         axes[row, 0].set_ylabel(label)
-    for a in axes[-1]:
-        a.set_xlabel("t [s]")
-        a.set_xlim(*window)
     limits = "no drive limits ([limits] inf)" if not math.isfinite(v_max * i_max) else f"{v_max:g} V, {i_max:g} A"
-    _outside_legend(fig, list(axes.ravel()))
-    fig.suptitle(f"actuators, {result.scenario.name}: {limits}")
-    return _done(fig, path)
+    return _time_figure_done(fig, axes, window, f"actuators, {result.scenario.name}: {limits}", path)
 
 
 def bode_figure(
