@@ -553,16 +553,16 @@ static int record_into(PyObject *into, npy_intp row, npy_intp capacity, PyArrayO
     return 0;
 }
 
-/* advance(commands, periods=None, sensor_faults=None, park_at=-1, every=1, until_settled=False, into=None, row=0) */
+/* advance(commands, into, periods=None, sensor_faults=None, park_at=-1, every=1, until_settled=False, row=0) */
 static PyObject *run_advance(PyObject *self_obj, PyObject *args, PyObject *kwargs) {
     RunObject *self = (RunObject *)self_obj;
-    static char *keywords[] = {"commands", "periods", "sensor_faults", "park_at", "every", "until_settled",
-                               "into", "row", NULL};
-    PyObject *commands_obj, *periods_obj = Py_None, *faults_obj = Py_None, *into = Py_None;
+    static char *keywords[] = {"commands", "into", "periods", "sensor_faults", "park_at", "every", "until_settled",
+                               "row", NULL};
+    PyObject *commands_obj, *into, *periods_obj = Py_None, *faults_obj = Py_None;
     Py_ssize_t park_at = -1, every = 1, row = 0;
     int until_settled = 0;
-    if (!PyArg_ParseTupleAndKeywords(args, kwargs, "O|OOnnpOn:advance", keywords, &commands_obj, &periods_obj,
-                                     &faults_obj, &park_at, &every, &until_settled, &into, &row))
+    if (!PyArg_ParseTupleAndKeywords(args, kwargs, "OO|OOnnpn:advance", keywords, &commands_obj, &into, &periods_obj,
+                                     &faults_obj, &park_at, &every, &until_settled, &row))
         return NULL;
     if (self->loop == NULL) {
         PyErr_SetString(PyExc_RuntimeError, "Run: not initialised");
@@ -573,7 +573,7 @@ static PyObject *run_advance(PyObject *self_obj, PyObject *args, PyObject *kwarg
         return NULL;
     }
     PyArrayObject *commands = NULL, *faults = NULL, *arrays[N_RECORDS] = {NULL};
-    PyObject *result = NULL, *recorded_dict = NULL;
+    PyObject *result = NULL;
     npy_intp rows = -1, n;
     if ((commands = rows_argument(commands_obj, 9, "commands", &rows)) == NULL) goto done;
     if (rows < 1) {
@@ -593,21 +593,14 @@ static PyObject *run_advance(PyObject *self_obj, PyObject *args, PyObject *kwarg
         if ((faults = rows_argument(faults_obj, 6, "sensor_faults", &fault_rows)) == NULL) goto done;
     }
     const npy_intp capacity = n / every + 1;
-    if (into != Py_None) { /* straight into the caller's arrays: no copy, no fresh pages per chunk */
-        if (record_into(into, row, capacity, arrays) < 0) goto done;
-        for (int k = 0; k < N_RECORDS; ++k) { /* written while the others and the inputs are read */
-            int shared = overlap(arrays[k], commands) || (faults != NULL && overlap(arrays[k], faults));
-            for (int j = 0; j < k && !shared; ++j) shared = overlap(arrays[k], arrays[j]);
-            if (shared) {
-                PyErr_Format(PyExc_ValueError, "advance: into['%s'] shares memory with another array", RECORD_NAMES[k]);
-                goto done;
-            }
-        }
-    } else {
-        row = 0;
-        for (int k = 0; k < N_RECORDS; ++k) {
-            npy_intp dims[2] = {capacity, RECORD_WIDTHS[k]};
-            if ((arrays[k] = (PyArrayObject *)PyArray_SimpleNew(2, dims, NPY_DOUBLE)) == NULL) goto done;
+    /* straight into the caller's arrays: no copy, no fresh pages per chunk */
+    if (record_into(into, row, capacity, arrays) < 0) goto done;
+    for (int k = 0; k < N_RECORDS; ++k) { /* written while the others and the inputs are read */
+        int shared = overlap(arrays[k], commands) || (faults != NULL && overlap(arrays[k], faults));
+        for (int j = 0; j < k && !shared; ++j) shared = overlap(arrays[k], arrays[j]);
+        if (shared) {
+            PyErr_Format(PyExc_ValueError, "advance: into['%s'] shares memory with another array", RECORD_NAMES[k]);
+            goto done;
         }
     }
     double *at[N_RECORDS];
@@ -624,22 +617,8 @@ static PyObject *run_advance(PyObject *self_obj, PyObject *args, PyObject *kwarg
                      first - 1 - ran);
         goto done;
     }
-    if (into != Py_None) {
-        result = Py_BuildValue("{snsn}", "recorded", (Py_ssize_t)recorded, "periods", (Py_ssize_t)ran);
-        goto done;
-    }
-    if ((recorded_dict = PyDict_New()) == NULL) goto done;
-    for (int k = 0; k < N_RECORDS; ++k) { /* the rows recorded: a view of the first `recorded` */
-        PyObject *view = PySequence_GetSlice((PyObject *)arrays[k], 0, recorded);
-        if (view == NULL || PyDict_SetItemString(recorded_dict, RECORD_NAMES[k], view) < 0) {
-            Py_XDECREF(view);
-            goto done;
-        }
-        Py_DECREF(view);
-    }
-    result = Py_BuildValue("{sOsn}", "arrays", recorded_dict, "periods", (Py_ssize_t)ran);
+    result = Py_BuildValue("{snsn}", "recorded", (Py_ssize_t)recorded, "periods", (Py_ssize_t)ran);
 done:
-    Py_XDECREF(recorded_dict);
     Py_XDECREF(commands);
     Py_XDECREF(faults);
     for (int k = 0; k < N_RECORDS; ++k) Py_XDECREF(arrays[k]);
@@ -648,12 +627,11 @@ done:
 
 static PyMethodDef run_methods[] = {
     {"advance", (PyCFunction)(void (*)(void))run_advance, METH_VARARGS | METH_KEYWORDS,
-     "advance(commands, periods=None, sensor_faults=None, park_at=-1, every=1, until_settled=False, into=None,\n"
+     "advance(commands, into, periods=None, sensor_faults=None, park_at=-1, every=1, until_settled=False,\n"
      "row=0) -> dict\n"
      "Run `periods` (default: the commands' rows; the last row repeats) without the GIL (mb_run); every\n"
-     "`every`-th period recorded. park_at: the period of this call at which to park. Returns the recorded\n"
-     "arrays; with `into` (a dict of arrays named as those) they are written there from `row` on, and\n"
-     "the dict holds the counts `recorded` and `periods`."},
+     "`every`-th period recorded into `into` (a dict of arrays named as RECORD_WIDTHS) from `row` on.\n"
+     "park_at: the period of this call at which to park. Returns the counts `recorded` and `periods`."},
     {NULL, NULL, 0, NULL},
 };
 

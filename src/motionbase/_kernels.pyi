@@ -77,14 +77,14 @@ class Run:
     def advance(
         self,
         commands: Any,
+        into: dict[str, np.ndarray],
         periods: int | None = None,
         sensor_faults: Any = None,
         park_at: int = -1,
         every: int = 1,
         until_settled: bool = False,
-        into: dict[str, np.ndarray] | None = None,
         row: int = 0,
-    ) -> dict[str, Any]: ...
+    ) -> dict[str, int]: ...
 
 class Loop:
     state: np.ndarray

@@ -11,7 +11,10 @@ run) the loop brakes to rest and parks.
 from __future__ import annotations
 
 import os
+import shutil
+import tempfile
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -408,7 +411,7 @@ class _Recorder:
         return int(chunk["periods"])
 
     def arrays(self) -> tuple[dict[str, np.ndarray], np.ndarray]:
-        arrays = self.stream.close() if self.stream else {name: rows[: self.rows] for name, rows in self.store.items()}
+        arrays = self.stream.close(self.rows) if self.stream else {n: r[: self.rows] for n, r in self.store.items()}
         return arrays, arrays.pop("raw")
 
 
@@ -424,10 +427,6 @@ class _Stream:
     """
 
     def __init__(self, folder: str | os.PathLike[str], rows: int, row_bytes: int):
-        import shutil
-        import tempfile
-        from pathlib import Path
-
         self.folder = Path(folder)
         if not self.folder.is_dir():
             raise ValueError(f"record_to: {self.folder} is not a folder")
@@ -440,7 +439,6 @@ class _Stream:
         self.partial = Path(tempfile.mkdtemp(prefix=".record-", dir=self.folder))
         self.files: dict[str, Any] = {}
         self.row_shapes: dict[str, tuple[int, ...]] = {}
-        self.rows = 0
 
     def append(self, chunk: dict[str, np.ndarray]) -> None:
         for name, rows in chunk.items():
@@ -449,10 +447,9 @@ class _Stream:
                 self.files[name].write(b"\0" * NPY_HEADER)
                 self.row_shapes[name] = rows.shape[1:]
             self.files[name].write(np.ascontiguousarray(rows, dtype=np.float64).tobytes())
-        self.rows += len(next(iter(chunk.values())))
 
-    def close(self) -> dict[str, np.ndarray]:
-        """Complete the headers, move the files into ``folder``; the arrays as read-only memory maps.
+    def close(self, rows: int) -> dict[str, np.ndarray]:
+        """Complete the headers (``rows`` rows), move the files into ``folder``; the arrays as memory maps.
 
         Older files of the same names are first moved aside into the hidden folder, and put back
         if any move fails (a Ctrl-C included), so that ``folder`` holds one run's files or the
@@ -460,7 +457,7 @@ class _Stream:
         """
         for name, file in self.files.items():
             file.seek(0)
-            file.write(_npy_header((self.rows, *self.row_shapes[name])))
+            file.write(_npy_header((rows, *self.row_shapes[name])))
             file.close()
         targets = {name: self.folder / f"{name}.npy" for name in self.files}
         older = {name: self.partial / f"{name}.older" for name in self.files}
@@ -484,8 +481,6 @@ class _Stream:
 
     def discard(self) -> None:
         """Remove what a failed run wrote."""
-        import shutil
-
         for file in self.files.values():
             file.close()
         shutil.rmtree(self.partial, ignore_errors=True)
