@@ -119,8 +119,7 @@ def dynamics(*, rotors: bool, legs: bool, form: str = "structured") -> Dynamics:
         G = ca.gradient(U, x)
         F = friction(x, xd, P, CASADI, rotors=rotors)
     elif form == "structured":
-        terms = structured.dynamics(x, xd, P, rotors=rotors, legs=legs)
-        M, V, G, F = terms["M"], terms["V"], terms["G"], terms["F"]
+        M, V, G, F = structured.dynamics(x, xd, P, rotors=rotors, legs=legs)
     else:
         raise ValueError(f"dynamics: form must be 'structured' or 'kane', got {form!r}")
     return Dynamics(

@@ -28,8 +28,6 @@ plant's right-hand side takes a third fewer operations than Kane's (1,164 agains
 
 from __future__ import annotations
 
-from typing import Any
-
 import casadi as ca
 
 from model.geometry import CASADI, Parameters, cross, friction_forces, rotation
@@ -83,7 +81,7 @@ class Legs:
     """The three legs at (x, ẋ): lengths, unit vectors, the Jacobian J (eq. 2) and J̇ẋ."""
 
     def __init__(self, deck: Deck, P: Parameters):
-        self.u, self.A, self.u_rate, self.u_acc0 = [], [], [], []
+        self.A, self.u_acc0 = [], []
         self.lengths, self.units, self.J_rows, self.rates, self.n_rates, self.acc0 = [], [], [], [], [], []
         for i in range(3):
             u, A, u_rate, u_acc0 = deck.point(P["geometry.platform_joints"][i, :].T)
@@ -92,9 +90,7 @@ class Legs:
             n = leg / length
             rate = _dot(n, u_rate)
             n_rate = (u_rate - rate * n) / length
-            self.u.append(u)
             self.A.append(A)
-            self.u_rate.append(u_rate)
             self.u_acc0.append(u_acc0)
             self.lengths.append(length)
             self.units.append(n)
@@ -108,18 +104,15 @@ class Legs:
         self.Jdot_xd = ca.vertcat(*self.acc0)
 
 
-def dynamics(x: ca.SX, xd: ca.SX, P: Parameters, *, rotors: bool, legs: bool) -> dict[str, Any]:
-    """M, V + G + F_fr (eq. 1; with motors, eq. 8; the complete plant, §3), and the legs' J, J̇ẋ.
-
-    Returns a dict with ``M``, ``bias``, ``V``, ``G``, ``F``, ``J``, ``l``, ``ld`` and ``Jdot_xd``.
-    """
+def dynamics(x: ca.SX, xd: ca.SX, P: Parameters, *, rotors: bool, legs: bool) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
+    """M, V, G and F_fr of eq. 1 (with motors, eq. 8; the complete plant, §3)."""
     deck = Deck(x, xd)
     kinematics = Legs(deck, P)
     g = P["gravity"]
     m, I_c = P["payload.mass"], P["payload.inertia"]
 
     # payload translation: W = m I, w = the CoM's velocity
-    com, A_c, _, a_c0 = deck.point(P["payload.com_offset"])
+    _, A_c, _, a_c0 = deck.point(P["payload.com_offset"])
     M = m * _gram(A_c)
     V = m * (A_c.T @ a_c0)
     G = -m * g * A_c[2, :].T  # ∂U/∂x of −m g com_z (z down)
@@ -159,15 +152,4 @@ def dynamics(x: ca.SX, xd: ca.SX, P: Parameters, *, rotors: bool, legs: bool) ->
             # gravity on the cylinder (CoM b + c_cyl n) and the rod (CoM u − c_rod n)
             n_z_row = (A[2, :].T - n[2] * J_i) / length  # ∂n_z/∂x = (A_u row z − n_z J_i)/l
             G -= g * (m_cyl * c_cyl * n_z_row + m_rod * (A[2, :].T - c_rod * n_z_row))
-    F = friction_forces(kinematics.J, kinematics.ld, xd, P, CASADI, rotors=rotors)
-    return {
-        "M": M,
-        "bias": V + G + F,
-        "V": V,
-        "G": G,
-        "F": F,
-        "J": kinematics.J,
-        "l": kinematics.l,
-        "ld": kinematics.ld,
-        "Jdot_xd": kinematics.Jdot_xd,
-    }
+    return M, V, G, friction_forces(kinematics.J, kinematics.ld, xd, P, CASADI, rotors=rotors)
