@@ -11,6 +11,9 @@ from setuptools import Extension, setup
 from setuptools.command.build_py import build_py
 
 GENERATED = Path("generated")
+# libmb and the kernels; mb_kernels_v3.c compiles them again for CPUs with AVX2 and FMA, chosen
+# at load (mb_runtime.h), so the build stays portable: no -march=native
+LIBMB = ["src/libmb/mb_runtime.c", "generated/mb_kernels.c", "src/libmb/mb_kernels_v3.c"]
 
 
 class BuildWithSources(build_py):
@@ -29,13 +32,13 @@ setup(
     ext_modules=[
         Extension(
             "motionbase._kernels",
-            sources=["src/motionbase/_kernels.c", "src/libmb/mb_runtime.c", "generated/mb_kernels.c"],
+            sources=["src/motionbase/_kernels.c", *LIBMB],
             include_dirs=["generated", "src/libmb", numpy.get_include()],
-            extra_compile_args=["-O3", "-std=c99", "-fno-math-errno", "-fvisibility=hidden"],  # portable: no -march=native
+            extra_compile_args=["-O3", "-std=c99", "-fno-math-errno", "-fvisibility=hidden"],
         ),
         Extension(  # the live runner (docs/live.md): a real-time thread over libmb
             "motionbase._live",
-            sources=["src/motionbase/_live.c", "src/libmb/mb_live.c", "src/libmb/mb_runtime.c", "generated/mb_kernels.c"],
+            sources=["src/motionbase/_live.c", "src/libmb/mb_live.c", *LIBMB],
             include_dirs=["generated", "src/libmb"],
             extra_compile_args=["-O3", "-std=c99", "-fno-math-errno", "-fvisibility=hidden", "-pthread"],
             extra_link_args=["-pthread"],

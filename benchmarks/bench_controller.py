@@ -38,6 +38,7 @@ def c_loop(params: mb.Params) -> dict[str, float]:
         np.savetxt(data, np.concatenate([p, p, state, commands.ravel()]), fmt="%.17g")
         exe = Path(tmp) / "bench_loop"
         sources = [ROOT / "benchmarks/bench_loop.c", ROOT / "src/libmb/mb_runtime.c", ROOT / "generated/mb_kernels.c"]
+        sources.append(ROOT / "src/libmb/mb_kernels_v3.c")  # as the extension: x86-64-v3 where the CPU has it
         include = [f"-I{ROOT / 'generated'}", f"-I{ROOT / 'src/libmb'}"]
         subprocess.run([compiler, *FLAGS, *include, *map(str, sources), "-lm", "-o", str(exe)], check=True)
         output = subprocess.run([str(exe), str(data), str(PERIODS)], check=True, capture_output=True, text=True).stdout

@@ -2,7 +2,7 @@
  * it on a real-time target (docs/c-interface.md), and the benchmark of its cost per period.
  *
  *   cc -O3 -fno-math-errno -std=c99 -Igenerated -Isrc/libmb benchmarks/bench_loop.c \
- *      src/libmb/mb_runtime.c generated/mb_kernels.c -lm
+ *      src/libmb/mb_runtime.c generated/mb_kernels.c src/libmb/mb_kernels_v3.c -lm
  *   ./a.out INPUT PERIODS [TRACE]
  *
  * INPUT holds whitespace-separated numbers: the controller's p (MB_N_PARAMS), the plant's p

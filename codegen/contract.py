@@ -90,6 +90,7 @@ def stub(kernels: list[tuple[str, list[str], list[str]]]) -> str:
         "INFO_SIZE: int",
         "FK_TOLERANCE: float",
         "STATUS_FAULTS: int",
+        "KERNEL_BUILD: str",
     ]
     lines += [f"STATUS_{name.upper()}: int" for name, _, _ in STATUS_BITS]
     lines += ["", "class Model:", "    p: np.ndarray", "    def __init__(self, p: Any) -> None: ..."]

@@ -67,6 +67,11 @@
     X(controller_step_joint, 1, "controller_step_joint(l, ld, command, use_filter, controller_state, out=None) -> (v, controller_state_next, info)") \
     X(controller_step_pd, 1, "controller_step_pd(l, ld, command, use_filter, controller_state, out=None) -> (v, controller_state_next, info)") \
 
+/* a kernel's index in MB_KERNELS order, and its signature: CasADi's calling convention */
+#define MB_KERNEL_INDEX(name, checks_outputs, signature) MB_KERNEL_##name,
+enum { MB_KERNELS(MB_KERNEL_INDEX) MB_N_KERNELS };
+typedef int (*mb_kernel_fn)(const double **arg, double **res, long long int *iw, double *w, int mem);
+
 /* offsets of the named parts of the controller state and of the step's info */
 #define MB_CSTATE_X_HAT 0
 #define MB_CSTATE_XD_HAT 3

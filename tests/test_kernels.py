@@ -1,6 +1,7 @@
 """The compiled kernels: agreement three ways, staleness, strict compilation, the binding's checks."""
 
 import difflib
+import os
 import shutil
 import subprocess
 import sys
@@ -253,3 +254,53 @@ def test_controller_kernels_clamp_and_limit_as_the_reference(name, model, rng, r
         statuses |= int(ours[2][10])
         assert np.all(np.abs(ours[0]) <= realistic.limits.voltage)
     assert statuses & _kernels.STATUS_COMMAND_LIMITED and statuses & _kernels.STATUS_VOLTAGE_LIMITED
+
+
+def _cpu_runs_x86_64_v3() -> bool:
+    """AVX2 and FMA in /proc/cpuinfo's flags (Linux on x86-64), the CPU side of mb_kernels_v3.c's check."""
+    try:
+        flags = next(line for line in Path("/proc/cpuinfo").read_text().splitlines() if line.startswith("flags"))
+    except (OSError, StopIteration):
+        return False
+    return {"avx2", "fma"} <= set(flags.split())
+
+
+RUN_ONE_SECOND = """
+import sys, numpy as np, motionbase as mb
+r = mb.simulate(mb.Params.preset("paper"), "paper", duration=1.0)
+np.save(sys.argv[1], np.hstack([r.x, r.xd, r.i, r.v, r.status[:, None]]))
+print(mb._kernels.KERNEL_BUILD)
+"""
+
+
+def _run_one_second(tmp_path: Path, build: str | None) -> tuple[str, np.ndarray]:
+    env = {k: v for k, v in os.environ.items() if k != "MB_KERNEL_BUILD"}
+    if build is not None:
+        env["MB_KERNEL_BUILD"] = build
+    out = tmp_path / f"{build}.npy"
+    run = subprocess.run([sys.executable, "-c", RUN_ONE_SECOND, str(out)], env=env, capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    return run.stdout.strip(), np.load(out)
+
+
+@pytest.mark.slow  # two fresh interpreters
+def test_kernel_builds_agree_to_rounding(tmp_path):
+    """The x86-64-v3 build runs where the CPU has AVX2 and FMA, MB_KERNEL_BUILD=baseline keeps the
+    baseline; the paper's first second (34 kA at the start) agrees between the two to rounding."""
+    default, fast = _run_one_second(tmp_path, None)
+    baseline, slow = _run_one_second(tmp_path, "baseline")
+    on_x86_64_gcc = sys.platform == "linux" and os.uname().machine == "x86_64"
+    assert default == ("x86-64-v3" if on_x86_64_gcc and _cpu_runs_x86_64_v3() else "baseline")
+    assert baseline == "baseline"
+    np.testing.assert_array_equal(fast[:, -1], slow[:, -1])  # the statuses
+    # x, ẋ, i, v: each column's largest difference against its largest magnitude
+    worst = np.max(np.abs(fast[:, :-1] - slow[:, :-1]), axis=0) / np.max(np.abs(slow[:, :-1]), axis=0)
+    print(f"{default} vs baseline: |Δx| {np.max(np.abs(fast[:, :3] - slow[:, :3])):.1e} m, worst {worst.max():.1e}")
+    assert worst.max() < 1e-12
+
+
+def test_an_unknown_kernel_build_is_refused():
+    env = {**os.environ, "MB_KERNEL_BUILD": "avx512"}
+    run = subprocess.run([sys.executable, "-c", "import motionbase"], env=env, capture_output=True, text=True)
+    assert run.returncode != 0
+    assert "MB_KERNEL_BUILD=avx512: the only choice is 'baseline'" in run.stderr

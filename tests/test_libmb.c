@@ -1,6 +1,7 @@
 /* C tests of the supervised loop (src/libmb/), without Python: every path of the supervisor.
  *
- *   cc -std=c99 -Igenerated -Isrc/libmb tests/test_libmb.c src/libmb/mb_runtime.c generated/mb_kernels.c -lm
+ *   cc -std=c99 -Igenerated -Isrc/libmb tests/test_libmb.c src/libmb/mb_runtime.c generated/mb_kernels.c \
+ *      src/libmb/mb_kernels_v3.c -lm
  *   ./a.out PAPER_P REALISTIC_P
  *
  * PAPER_P and REALISTIC_P hold the parameter vectors of the two presets (tests/test_libmb.py

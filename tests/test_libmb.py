@@ -23,7 +23,7 @@ from motionbase.scenarios import paper
 ROOT = Path(__file__).resolve().parents[1]
 COMPILER = shutil.which("cc") or shutil.which("gcc")
 FLAGS = ["-O3", "-std=c99", "-fno-math-errno", "-Wall", "-Wextra", "-Werror"]  # setup.py's, strictly
-SOURCES = [ROOT / "src/libmb/mb_runtime.c", ROOT / "generated/mb_kernels.c"]
+SOURCES = [ROOT / "src/libmb/mb_runtime.c", ROOT / "generated/mb_kernels.c", ROOT / "src/libmb/mb_kernels_v3.c"]
 pytestmark = pytest.mark.skipif(COMPILER is None, reason="needs a C compiler")
 
 

@@ -464,7 +464,7 @@ def test_runner_in_c(realistic, tmp_path):
     np.savetxt(config, np.concatenate([np.array(head, dtype=np.float64)] + [numbers(k) for k in keys]), fmt="%.17g")
     exe = tmp_path / "test_mb_live"
     sources = [root / "tests/test_mb_live.c", root / "src/libmb/mb_live.c", root / "src/libmb/mb_runtime.c"]
-    sources.append(root / "generated/mb_kernels.c")
+    sources += [root / "generated/mb_kernels.c", root / "src/libmb/mb_kernels_v3.c"]
     flags = ["-O2", "-std=c99", "-fno-math-errno", "-Wall", "-Wextra", "-Werror", "-pthread"]
     flags += os.environ.get("SANITIZE_CFLAGS", "").split()
     include = [f"-I{root / 'generated'}", f"-I{root / 'src/libmb'}"]

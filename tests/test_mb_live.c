@@ -2,7 +2,7 @@
  * virtual time (inputs, a loss, the park, the resume, the end) and a short real-time run.
  *
  *   cc -std=c99 -pthread -Igenerated -Isrc/libmb tests/test_mb_live.c src/libmb/mb_live.c \
- *      src/libmb/mb_runtime.c generated/mb_kernels.c -lm && ./a.out CONFIG
+ *      src/libmb/mb_runtime.c generated/mb_kernels.c src/libmb/mb_kernels_v3.c -lm && ./a.out CONFIG
  *
  * CONFIG holds, as numbers: n, every, h, knee, washout, ramp and end periods, decimate, then p,
  * the plant's state, the propagators (phi, f1, f2, phi_j, f1_j, f2_j), outputs, low, high

@@ -240,9 +240,9 @@ static void send_drive(mb_live *L, long period, const double governed[9], const 
     double lc[3], J[9];
     const double *arg[MB_MAX_SZ_ARG + 1] = {governed, L->cfg.p};
     double *res[MB_MAX_SZ_RES + 1] = {lc};
-    mb_leg_lengths(arg, res, L->loop.iw, L->loop.w, 0);
+    mb_kernels()[MB_KERNEL_leg_lengths](arg, res, L->loop.iw, L->loop.w, 0);
     res[0] = J;
-    mb_jacobian(arg, res, L->loop.iw, L->loop.w, 0);
+    mb_kernels()[MB_KERNEL_jacobian](arg, res, L->loop.iw, L->loop.w, 0);
     unsigned char b[MB_LIVE_DRIVE_SIZE];
     put_u32(b, MB_LIVE_DRIVE_MAGIC);
     put_u32(b + 4, MB_LIVE_DRIVE_VERSION);

@@ -20,20 +20,38 @@
 
 static const int WORKSPACE[3] = {MB_P_WORKSPACE_HEAVE, MB_P_WORKSPACE_ROLL, MB_P_WORKSPACE_PITCH};
 
-/* Call a kernel with argument and result slots for the largest kernel: CasADi functions use the
- * slots past their own inputs and outputs as scratch (mb_plant_step calls mb_plant_rhs). */
-typedef int (*kernel_fn)(const casadi_real **, casadi_real **, casadi_int *, casadi_real *, int);
+/* The kernels: generated/mb_kernels.c as compiled here, or the same code compiled for x86-64-v3
+ * (mb_kernels_v3.c) when that file is linked in and the CPU runs it. */
+#if defined(__GNUC__)
+const mb_kernel_fn *mb_kernels_v3(void) __attribute__((weak));
+#else
+static const mb_kernel_fn *(*const mb_kernels_v3)(void) = 0;
+#endif
 
-static void call(kernel_fn fn, const double *const *arg, int n_arg, double *const *res, int n_res, casadi_int *iw,
+#define BASELINE_ENTRY(name, checks_outputs, signature) mb_##name,
+static const mb_kernel_fn BASELINE[MB_N_KERNELS] = {MB_KERNELS(BASELINE_ENTRY)};
+
+const mb_kernel_fn *mb_kernels(void) {
+    const mb_kernel_fn *v3 = mb_kernels_v3 ? mb_kernels_v3() : NULL;
+    return v3 ? v3 : BASELINE;
+}
+
+const char *mb_kernels_build(void) { return mb_kernels() == BASELINE ? "baseline" : "x86-64-v3"; }
+
+/* Call a kernel (MB_KERNEL_<name>) with argument and result slots for the largest kernel: CasADi
+ * functions use the slots past their own inputs and outputs as scratch (mb_plant_step calls
+ * mb_plant_rhs). */
+static void call(int kernel, const double *const *arg, int n_arg, double *const *res, int n_res, casadi_int *iw,
                  double *w) {
     const double *arg_slots[MB_MAX_SZ_ARG + 1] = {NULL};
     double *res_slots[MB_MAX_SZ_RES + 1] = {NULL};
     for (int k = 0; k < n_arg; ++k) arg_slots[k] = arg[k];
     for (int k = 0; k < n_res; ++k) res_slots[k] = res[k];
-    fn(arg_slots, res_slots, iw, w, 0);
+    mb_kernels()[kernel](arg_slots, res_slots, iw, w, 0);
 }
 
-static const kernel_fn CONTROLLER_KERNELS[3] = {mb_controller_step, mb_controller_step_joint, mb_controller_step_pd};
+static const int CONTROLLER_KERNELS[3] = {MB_KERNEL_controller_step, MB_KERNEL_controller_step_joint,
+                                          MB_KERNEL_controller_step_pd};
 
 static double clamp(double value, double low, double high) { return value < low ? low : (value > high ? high : value); }
 
@@ -413,13 +431,13 @@ int mb_loop_init(mb_loop *L, const double *p, int controller, int use_filter, in
     {
         const double *arg[] = {l, neutral, L->p};
         double *res[] = {x, &residual};
-        call(mb_forward_kinematics, arg, 3, res, 2, L->iw, L->w);
+        call(MB_KERNEL_forward_kinematics, arg, 3, res, 2, L->iw, L->w);
     }
     if (!(residual <= MB_FK_TOLERANCE) || !all_finite(x, 3)) return MB_ERROR_READINGS;
     {
         const double *arg[] = {x, L->p};
         double *res[] = {J};
-        call(mb_jacobian, arg, 2, res, 1, L->iw, L->w);
+        call(MB_KERNEL_jacobian, arg, 2, res, 1, L->iw, L->w);
     }
     if (!solve3(J, ld, xd)) return MB_ERROR_READINGS;
 
@@ -462,12 +480,12 @@ int mb_loop_init(mb_loop *L, const double *p, int controller, int use_filter, in
         {
             const double *arg[] = {reference, L->p};
             double *res[] = {cs + MB_CSTATE_REFERENCE};
-            call(mb_leg_lengths, arg, 2, res, 1, L->iw, L->w);
+            call(MB_KERNEL_leg_lengths, arg, 2, res, 1, L->iw, L->w);
             double *res_j[] = {Jc};
-            call(mb_jacobian, arg, 2, res_j, 1, L->iw, L->w);
+            call(MB_KERNEL_jacobian, arg, 2, res_j, 1, L->iw, L->w);
             const double *arg_r[] = {reference, reference + 3, L->p};
             double *res_r[] = {jdot};
-            call(mb_jacobian_rate, arg_r, 3, res_r, 1, L->iw, L->w);
+            call(MB_KERNEL_jacobian_rate, arg_r, 3, res_r, 1, L->iw, L->w);
         }
         for (int r = 0; r < 3; ++r) {
             double rate = 0, acc = on_trajectory ? jdot[r] : 0;
@@ -480,7 +498,7 @@ int mb_loop_init(mb_loop *L, const double *p, int controller, int use_filter, in
         double v[3];
         const double *arg[] = {x, xd, reference + 6, L->p};
         double *res[] = {cs + MB_CSTATE_CURRENT, v};
-        call(mb_motor_inverse_dynamics, arg, 4, res, 2, L->iw, L->w);
+        call(MB_KERNEL_motor_inverse_dynamics, arg, 4, res, 2, L->iw, L->w);
     }
     if (!all_finite(cs, MB_CONTROLLER_STATE_SIZE)) return MB_ERROR_READINGS;
     memcpy(L->last_l, l, sizeof L->last_l);
@@ -497,9 +515,9 @@ static void command_legs(mb_loop *L, const double governed[9], double lc[3], dou
     double J[9];
     const double *arg[] = {governed, L->p};
     double *res[] = {lc};
-    call(mb_leg_lengths, arg, 2, res, 1, L->iw, L->w);
+    call(MB_KERNEL_leg_lengths, arg, 2, res, 1, L->iw, L->w);
     double *res_j[] = {J};
-    call(mb_jacobian, arg, 2, res_j, 1, L->iw, L->w);
+    call(MB_KERNEL_jacobian, arg, 2, res_j, 1, L->iw, L->w);
     for (int r = 0; r < 3; ++r) ldc[r] = J[3 * r] * governed[3] + J[3 * r + 1] * governed[4] + J[3 * r + 2] * governed[5];
 }
 
@@ -535,7 +553,7 @@ int mb_loop_step(mb_loop *L, const double l_in[3], const double ld_in[3], const 
         }
     }
 
-    const kernel_fn controller = CONTROLLER_KERNELS[L->controller];
+    const int controller = CONTROLLER_KERNELS[L->controller];
     const double *arg[] = {l, ld, governed, &L->use_filter, L->cstate, L->p};
     double *res[] = {v, next, info};
     call(controller, arg, 6, res, 3, L->iw, L->w);
@@ -545,7 +563,7 @@ int mb_loop_step(mb_loop *L, const double l_in[3], const double ld_in[3], const 
         for (int j = 0; j < 3; ++j) guess[j] = L->cstate[MB_CSTATE_X_HAT + j] + T * L->cstate[MB_CSTATE_XD_HAT + j];
         const double *fk_arg[] = {l, guess, L->p};
         double *fk_res[] = {pose, &residual};
-        call(mb_forward_kinematics, fk_arg, 3, fk_res, 2, L->iw, L->w);
+        call(MB_KERNEL_forward_kinematics, fk_arg, 3, fk_res, 2, L->iw, L->w);
         if (!(status & MB_STATUS_SENSOR_FAULT) && residual <= MB_FK_TOLERANCE && in_strokes(L->p, l)) {
             /* found: restart the estimate there */
             for (int j = 0; j < 3; ++j) L->cstate[MB_CSTATE_X_HAT + j] = pose[j] - T * L->cstate[MB_CSTATE_XD_HAT + j];
@@ -595,7 +613,7 @@ int mb_loop_step(mb_loop *L, const double l_in[3], const double ld_in[3], const 
 void mb_plant_sensors(mb_plant *plant, double l[3], double ld[3]) {
     const double *arg[] = {plant->state, plant->p};
     double *res[] = {l, ld};
-    call(mb_leg_sensors, arg, 2, res, 2, plant->iw, plant->w);
+    call(MB_KERNEL_leg_sensors, arg, 2, res, 2, plant->iw, plant->w);
 }
 
 void mb_plant_advance(mb_plant *plant, const double v[3], double period, double force[3]) {
@@ -604,7 +622,7 @@ void mb_plant_advance(mb_plant *plant, const double v[3], double period, double 
     for (int s = 0; s < plant->substeps; ++s) {
         const double *arg[] = {plant->state, v, &h, plant->p};
         double *res[] = {stepped, (s == 0 && force != NULL) ? force : scratch};
-        call(mb_plant_step, arg, 4, res, 2, plant->iw, plant->w);
+        call(MB_KERNEL_plant_step, arg, 4, res, 2, plant->iw, plant->w);
         memcpy(plant->state, stepped, sizeof stepped);
     }
 }

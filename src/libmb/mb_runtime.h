@@ -20,6 +20,14 @@
 #include "mb_kernels.h"
 #include "mb_layout.h"
 
+/* The kernels libmb calls, indexed by MB_KERNEL_<name> (mb_layout.h): generated/mb_kernels.c as
+ * compiled, or, where src/libmb/mb_kernels_v3.c is linked in (GCC on x86-64) and the CPU has AVX2
+ * and FMA, the same code compiled for x86-64-v3 (docs/performance.md). The two agree to rounding:
+ * FMA rounds a*b + c once. MB_KERNEL_BUILD=baseline in the environment at start-up keeps the first.
+ * mb_kernels_build() names the one in use: "x86-64-v3" or "baseline". */
+const mb_kernel_fn *mb_kernels(void);
+const char *mb_kernels_build(void);
+
 typedef enum { MB_CONTROLLER_OPERATIONAL, MB_CONTROLLER_JOINT, MB_CONTROLLER_PD } mb_controller_kind;
 
 typedef enum {

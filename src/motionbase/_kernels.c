@@ -13,6 +13,7 @@
 #include <numpy/arrayobject.h>
 
 #include <limits.h>
+#include <stdlib.h>
 #include <math.h>
 #include <string.h>
 
@@ -22,7 +23,6 @@
 
 #define MAX_IO (MB_MAX_SZ_ARG > MB_MAX_SZ_RES ? MB_MAX_SZ_ARG : MB_MAX_SZ_RES) /* slots of any kernel */
 
-typedef int (*kernel_fn)(const casadi_real **, casadi_real **, casadi_int *, casadi_real *, int);
 typedef int (*work_fn)(casadi_int *, casadi_int *, casadi_int *, casadi_int *);
 typedef const casadi_int *(*sparsity_fn)(casadi_int);
 typedef casadi_int (*count_fn)(void);
@@ -30,7 +30,6 @@ typedef const char *(*name_fn)(casadi_int);
 
 typedef struct {
     const char *name;
-    kernel_fn fn;
     work_fn work;
     sparsity_fn sparsity_in, sparsity_out;
     count_fn n_in, n_out;
@@ -39,13 +38,10 @@ typedef struct {
 } kernel_def;
 
 #define KERNEL_DEF(n, check, signature)                                                         \
-    {#n, mb_##n, mb_##n##_work, mb_##n##_sparsity_in, mb_##n##_sparsity_out, mb_##n##_n_in,     \
+    {#n, mb_##n##_work, mb_##n##_sparsity_in, mb_##n##_sparsity_out, mb_##n##_n_in,     \
      mb_##n##_n_out, mb_##n##_name_in, mb_##n##_name_out, check},
-#define KERNEL_INDEX(n, check, signature) K_##n,
-
-enum { MB_KERNELS(KERNEL_INDEX) N_KERNELS };
-
-static const kernel_def KERNELS[N_KERNELS] = {MB_KERNELS(KERNEL_DEF)};
+/* the kernels' metadata, in MB_KERNEL_<name> order; their code is mb_kernels()[k] (the build in use) */
+static const kernel_def KERNELS[MB_N_KERNELS] = {MB_KERNELS(KERNEL_DEF)};
 
 /* Shape of a kernel argument: rows x cols of the CasADi sparsity (always dense here). */
 static void io_shape(sparsity_fn sp, casadi_int i, npy_intp *rows, npy_intp *cols) {
@@ -63,7 +59,7 @@ typedef struct {
 
 static casadi_int max_work(casadi_int *sz_iw) {
     casadi_int w = 0, iw = 0;
-    for (int k = 0; k < N_KERNELS; ++k) {
+    for (int k = 0; k < MB_N_KERNELS; ++k) {
         casadi_int a, r, i, d;
         KERNELS[k].work(&a, &r, &i, &d);
         if (d > w) w = d;
@@ -291,7 +287,7 @@ static PyObject *call_kernel(ModelObject *self, int k, PyObject *const *args, Py
         for (casadi_int i = 0; i < n_in; ++i)
             arg_ptr[i] = (const double *)PyArray_DATA(in[i]) + (in_batch[i] < 0 ? 0 : r * in_size[i]);
         for (casadi_int j = 0; j < n_out; ++j) res_ptr[j] = (double *)PyArray_DATA(res[j]) + r * out_size[j];
-        if (kd->fn(arg_ptr, res_ptr, self->iw, self->w, 0) != 0) {
+        if (mb_kernels()[k](arg_ptr, res_ptr, self->iw, self->w, 0) != 0) {
             PyErr_Format(PyExc_RuntimeError, "%s failed", kd->name);
             goto done;
         }
@@ -328,7 +324,7 @@ done:
 #define METHOD(name, check, signature)                                                              \
     static PyObject *model_##name(PyObject *self, PyObject *const *args, Py_ssize_t nargs,          \
                                   PyObject *kwnames) {                                             \
-        return call_kernel((ModelObject *)self, K_##name, args, nargs, kwnames);                    \
+        return call_kernel((ModelObject *)self, MB_KERNEL_##name, args, nargs, kwnames);                    \
     }
 MB_KERNELS(METHOD)
 
@@ -847,7 +843,7 @@ static PyObject *signature_list(const kernel_def *kd, int outputs) {
 
 static PyObject *build_signatures(void) {
     PyObject *d = PyDict_New();
-    for (int k = 0; d != NULL && k < N_KERNELS; ++k) {
+    for (int k = 0; d != NULL && k < MB_N_KERNELS; ++k) {
         PyObject *value = Py_BuildValue("(NN)", signature_list(&KERNELS[k], 0), signature_list(&KERNELS[k], 1));
         if (value == NULL || PyDict_SetItemString(d, KERNELS[k].name, value) < 0) Py_CLEAR(d);
         Py_XDECREF(value);
@@ -935,8 +931,14 @@ static struct PyModuleDef kernels_module = {
 
 PyMODINIT_FUNC PyInit__kernels(void) {
     import_array();
+    const char *build = getenv("MB_KERNEL_BUILD"); /* read by mb_kernels_v3.c at load */
+    if (build != NULL && build[0] != '\0' && strcmp(build, "baseline") != 0) {
+        PyErr_Format(PyExc_ImportError, "MB_KERNEL_BUILD=%s: the only choice is 'baseline' (unset: the fastest the CPU runs)",
+                     build);
+        return NULL;
+    }
     if (PyType_Ready(&ModelType) < 0 || PyType_Ready(&LoopType) < 0 || PyType_Ready(&RunType) < 0) return NULL;
-    for (int k = 0; k < N_KERNELS; ++k) {
+    for (int k = 0; k < MB_N_KERNELS; ++k) {
         casadi_int sz_arg, sz_res, sz_iw, sz_w;
         KERNELS[k].work(&sz_arg, &sz_res, &sz_iw, &sz_w);
         if (sz_arg > MAX_IO || sz_res > MAX_IO) {
@@ -953,6 +955,7 @@ PyMODINIT_FUNC PyInit__kernels(void) {
         PyModule_AddObject(m, "Loop", (PyObject *)&LoopType) < 0 ||
         PyModule_AddObject(m, "Run", (PyObject *)&RunType) < 0 ||
         PyModule_AddIntConstant(m, "STATUS_FAULTS", MB_STATUS_FAULTS) < 0 ||
+        PyModule_AddStringConstant(m, "KERNEL_BUILD", mb_kernels_build()) < 0 ||
         PyModule_AddObject(m, "PARAM_LAYOUT", build_layout()) < 0 ||
         PyModule_AddObject(m, "SIGNATURES", build_signatures()) < 0 ||
         PyModule_AddIntConstant(m, "N_PARAMS", MB_N_PARAMS) < 0 ||

@@ -67,13 +67,19 @@ class Scenario:
 
     def command(self, t: np.ndarray) -> np.ndarray:
         """Rows [x_c, ẋ_c, ẍ_c] at the times ``t`` (N,)."""
-        t = np.asarray(t, dtype=np.float64)[:, None]
         A, w, ph, x0 = (np.array(v) for v in (self.amplitude, self.frequency, self.phase, self.offset))
-        if self.kind == "sines":  # eq. 14
-            arg = w * t + ph
+        if self.kind == "sines":  # eq. 14, an axis per row: NumPy's loops then run along the time
+            arg = np.multiply.outer(w, np.asarray(t, dtype=np.float64))
+            arg += ph[:, None]
             sine, cosine = np.sin(arg), np.cos(arg)
-            x, xd, xdd = x0 + A * sine, A * w * cosine, -A * w**2 * sine
-        elif self.kind == "step":  # from neutral at t < 0 to the amplitude
+            rows = np.empty((9, arg.shape[1]))
+            np.multiply(sine, A[:, None], out=rows[0:3])
+            rows[0:3] += x0[:, None]
+            np.multiply(cosine, (A * w)[:, None], out=rows[3:6])
+            np.multiply(sine, (-A * w**2)[:, None], out=rows[6:9])
+            return np.ascontiguousarray(rows.T)
+        t = np.asarray(t, dtype=np.float64)[:, None]
+        if self.kind == "step":  # from neutral at t < 0 to the amplitude
             x, xd, xdd = x0 + A * (t >= 0), 0 * t * A, 0 * t * A
         else:  # ramp at ramp_rate towards the amplitude, then hold
             direction = np.sign(A)
