@@ -59,6 +59,17 @@ def kernel(name: str, inputs: dict[str, ca.SX], outputs: dict[str, ca.SX]) -> ca
     return ca.Function(name, list(inputs.values()), expressions, list(inputs), list(outputs))
 
 
+def clamp(e: ca.SX, low: ca.SX, high: ca.SX) -> ca.SX:
+    """e limited to [low, high] by comparisons: NaN stays NaN (fmin and fmax would return a
+    bound, which the finiteness checks could not see), and no libm call (docs/performance.md)."""
+    return ca.if_else(e < low, low, ca.if_else(e > high, high, e))
+
+
+def any_of(flags: ca.SX) -> ca.SX:
+    """1 if any entry of the 0/1 vector ``flags`` is 1."""
+    return ca.sum1(flags) > 0
+
+
 def all_finite(e: ca.SX) -> ca.SX:
     """1 if every entry of ``e`` is finite: comparisons with NaN are false, and inf is not < 1e300."""
     return ca.sum1(ca.fabs(e) < 1e300) == e.numel()
@@ -207,7 +218,7 @@ class Model:
         # the screws push with r K_a i (eq. 7); friction, rotor inertia and viscosity are in M and the bias
         xdd = solve_spd(plant.mass_matrix(x, p), J.T @ (r * K_a * i) - plant.bias(x, xd, p))
         v_max, i_max = P["limits.voltage"], P["limits.current"]
-        v_applied = ca.fmin(ca.fmax(v, -v_max), v_max)
+        v_applied = clamp(v, -v_max, v_max)
         di = (v_applied - P["motor.resistance"] * i - self._back_emf(x, xd, p)) / P["motor.inductance"]  # eq. 7
         di = ca.if_else(ca.fabs(i) >= i_max, ca.if_else(i * di > 0, 0, di), di)  # drive's current limit
         rhs = ca.vertcat(xd, xdd, di)
@@ -252,7 +263,7 @@ class Model:
         # the drive's current loop holds |i| <= i_max: the right-hand side stops di at the limit, and
         # the step must not carry the current past it between its stages
         i_limit = ps[PARAM_OFFSETS["limits.current"][0]]
-        stepped = ca.vertcat(x_next, rates_next[0:3], ca.fmin(ca.fmax(rates_next[3:6], -i_limit), i_limit))
+        stepped = ca.vertcat(x_next, rates_next[0:3], clamp(rates_next[3:6], -i_limit, i_limit))
         self.plant_step = ca.Function(
             "mb_plant_step",
             [xs, vs, hs, ps],
@@ -301,7 +312,7 @@ class Model:
         # axis has no rate or acceleration
         low = ca.vertcat(P["workspace.heave"][0], P["workspace.roll"][0], P["workspace.pitch"][0])
         high = ca.vertcat(P["workspace.heave"][1], P["workspace.roll"][1], P["workspace.pitch"][1])
-        x_c = ca.fmin(ca.fmax(command[0:3], low), high)
+        x_c = clamp(command[0:3], low, high)
         clamped = x_c != command[0:3]
         xd_c = ca.if_else(clamped, 0, command[3:6])
         xdd_c = ca.if_else(clamped, 0, command[6:9])
@@ -314,14 +325,14 @@ class Model:
 
         def step(name: str, demand: ca.SX, filter_state: ca.SX, leg_acceleration: ca.SX) -> ca.Function:
             # the drive's limits: currents first, then voltages
-            current = ca.fmin(ca.fmax(demand, -i_max), i_max)
+            current = clamp(demand, -i_max, i_max)
             # v = R_a i* + L_a di*/dt + K_b r l̇ (eq. 7), held over the period: di*/dt by the backward
             # difference, and the back-EMF at the period's midpoint, l̇ + l̈ T/2 with the commanded l̈
             # (with l̇ at the sample, the EMF's lag acts as an extra inertia (K_a K_b r²/R_a) T/2 per leg)
             rate_mid = ld + leg_acceleration * period / 2
             v = P["motor.resistance"] * current + P["motor.back_emf"] * P["motor.screw_ratio"] * rate_mid
             v += P["motor.inductance"] * (current - i_prev) / period
-            v_out = ca.fmin(ca.fmax(v, -v_max), v_max)
+            v_out = clamp(v, -v_max, v_max)
             # readings outside the strokes, or forward kinematics that failed: nothing computed from
             # x̂ is to be trusted. Hold the predicted estimate, short the motors (v = 0): their
             # back-EMF brakes the legs.
@@ -332,10 +343,10 @@ class Model:
             )
             predicted = x_prev + period * xd_prev
             status = (
-                STATUS_COMMAND_LIMITED * ca.mmax(clamped)
+                STATUS_COMMAND_LIMITED * any_of(clamped)
                 + STATUS_FK_FAILED * (1 - trusted)
-                + STATUS_VOLTAGE_LIMITED * ca.mmax(v_out != v)
-                + STATUS_CURRENT_LIMITED * ca.mmax(current != demand)
+                + STATUS_VOLTAGE_LIMITED * any_of(v_out != v)
+                + STATUS_CURRENT_LIMITED * any_of(current != demand)
             )
             return kernel(
                 name,
