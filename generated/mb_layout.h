@@ -14,7 +14,7 @@
 #define MB_MAX_SZ_ARG 9
 #define MB_MAX_SZ_RES 4
 #define MB_MAX_SZ_IW 0
-#define MB_MAX_SZ_W 280
+#define MB_MAX_SZ_W 298
 
 /* status bits of a control period: X(NAME, name, bit) */
 #define MB_STATUS_BITS(X) \

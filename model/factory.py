@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 
@@ -59,9 +60,12 @@ def kernel(name: str, inputs: dict[str, ca.SX], outputs: dict[str, ca.SX]) -> ca
     return ca.Function(name, list(inputs.values()), expressions, list(inputs), list(outputs))
 
 
-def clamp(e: ca.SX, low: ca.SX, high: ca.SX) -> ca.SX:
-    """e limited to [low, high] by comparisons: NaN stays NaN (fmin and fmax would return a
-    bound, which the finiteness checks could not see), and no libm call (docs/performance.md)."""
+def clamp(e: Any, low: Any, high: Any) -> Any:
+    """Limit ``e`` to [low, high] by comparisons.
+
+    NaN stays NaN (fmin and fmax would return a bound, which the finiteness checks could not
+    see), and there is no libm call (docs/performance.md).
+    """
     return ca.if_else(e < low, low, ca.if_else(e > high, high, e))
 
 
@@ -89,20 +93,26 @@ def kane(body_list, x: ca.SX, xd: ca.SX) -> tuple[ca.SX, ca.SX]:
     return M, bias
 
 
-def solve_spd(M: ca.SX, b: ca.SX) -> ca.SX:
-    """Solve M y = b for a symmetric positive definite 3x3 M by Cholesky, M = L Lᵀ."""
-    l00 = ca.sqrt(M[0, 0])
-    l10, l20 = M[1, 0] / l00, M[2, 0] / l00
-    l11 = ca.sqrt(M[1, 1] - l10**2)
-    l21 = (M[2, 1] - l20 * l10) / l11
-    l22 = ca.sqrt(M[2, 2] - l20**2 - l21**2)
-    y0 = b[0] / l00
-    y1 = (b[1] - l10 * y0) / l11
-    y2 = (b[2] - l20 * y0 - l21 * y1) / l22
-    z2 = y2 / l22
-    z1 = (y1 - l21 * z2) / l11
-    z0 = (y0 - l10 * z1 - l20 * z2) / l00
-    return ca.vertcat(z0, z1, z2)
+def solve3(A: ca.SX, b: ca.SX) -> ca.SX:
+    """A⁻¹ b for a 3x3 A by Cramer's rule, A⁻¹ = adj(A) / det A.
+
+    All nine cofactors are independent products, so the solve is a few operations deep where
+    an elimination is a chain of dependent square roots and divisions: the loop's period is a
+    chain of such solves (forward kinematics, the controller, four plant stages), and its time
+    is their latency more than their operation count (docs/performance.md). Solves with A and Aᵀ
+    in one kernel share the cofactors (CSE), and so do the two stages that share a mass matrix.
+    For the leg Jacobian and the SPD mass matrix, well conditioned in the workspace, the error is
+    of the order of cond(A) ulp; a singular A gives inf or NaN, which the callers' finiteness
+    checks catch.
+    """
+    cofactor = ca.SX.zeros(3, 3)
+    for i in range(3):
+        r0, r1 = [k for k in range(3) if k != i]
+        for j in range(3):
+            c0, c1 = [k for k in range(3) if k != j]
+            cofactor[i, j] = (-1) ** (i + j) * (A[r0, c0] * A[r1, c1] - A[r0, c1] * A[r1, c0])
+    det = A[0, 0] * cofactor[0, 0] + A[0, 1] * cofactor[0, 1] + A[0, 2] * cofactor[0, 2]
+    return (cofactor.T @ b) / det
 
 
 @dataclass(frozen=True)
@@ -166,11 +176,11 @@ class Model:
         self.bias = kernel("mb_bias", {"x": x, "xd": xd, "p": p}, {"bias": ctrl.bias(x, xd, p)})
         tau = ctrl.mass_matrix(x, p) @ xdd + ctrl.bias(x, xd, p)  # eq. 1
         self.leg_forces = kernel(
-            "mb_leg_forces", {"x": x, "xd": xd, "xdd": xdd, "p": p}, {"F_a": ca.solve(J.T, tau)}
+            "mb_leg_forces", {"x": x, "xd": xd, "xdd": xdd, "p": p}, {"F_a": solve3(J.T, tau)}
         )  # eq. 4: τ = Jᵀ F_a
         F_a = _sym("F_a", 3)
         self.forward_dynamics = ca.Function(
-            "forward_dynamics", [x, xd, F_a, p], [solve_spd(ctrl.mass_matrix(x, p), J.T @ F_a - ctrl.bias(x, xd, p))]
+            "forward_dynamics", [x, xd, F_a, p], [solve3(ctrl.mass_matrix(x, p), J.T @ F_a - ctrl.bias(x, xd, p))]
         )
         current = self._current_command(x, xd, xdd, p)
         self.motor_inverse_dynamics = kernel(
@@ -191,13 +201,13 @@ class Model:
         """I = J⁻ᵀ τ / (r K_a) with τ from the controller model with motors (eq. 8, 11-13)."""
         mot = self.motor_model
         tau = mot.mass_matrix(x, p) @ xdd + mot.bias(x, xd, p)
-        return ca.solve(self.J(x, p).T, tau) / (self.P["motor.screw_ratio"] * self.P["motor.torque_constant"])
+        return solve3(self.J(x, p).T, tau) / (self.P["motor.screw_ratio"] * self.P["motor.torque_constant"])
 
     def _newton(self, l: ca.SX, guess: ca.SX, p: ca.SX, iterations: int) -> tuple[ca.SX, ca.SX]:
         """Fixed-iteration Newton on l(x) = l; returns x and the residual max |l(x) − l|."""
         x = guess
         for _ in range(iterations):
-            x = x - ca.solve(self.J(x, p), self.l(x, p) - l)
+            x = x - solve3(self.J(x, p), self.l(x, p) - l)
         return x, ca.mmax(ca.fabs(self.l(x, p) - l))
 
     def _build_forward_kinematics(self, p: ca.SX) -> None:
@@ -216,7 +226,7 @@ class Model:
         r, K_a = P["motor.screw_ratio"], P["motor.torque_constant"]
         plant = self.plant_model
         # the screws push with r K_a i (eq. 7); friction, rotor inertia and viscosity are in M and the bias
-        xdd = solve_spd(plant.mass_matrix(x, p), J.T @ (r * K_a * i) - plant.bias(x, xd, p))
+        xdd = solve3(plant.mass_matrix(x, p), J.T @ (r * K_a * i) - plant.bias(x, xd, p))
         v_max, i_max = P["limits.voltage"], P["limits.current"]
         v_applied = clamp(v, -v_max, v_max)
         di = (v_applied - P["motor.resistance"] * i - self._back_emf(x, xd, p)) / P["motor.inductance"]  # eq. 7
@@ -287,7 +297,7 @@ class Model:
         # sensors: leg lengths and rates only; warm-started forward kinematics, ẋ = J⁻¹ l̇ (eq. 2)
         x, residual = self._newton(l, x_prev + period * xd_prev, p, FK_WARM_ITERATIONS)
         J = self.J(x, p)
-        xd = ca.solve(J, ld)
+        xd = solve3(J, ld)
 
         def derivative_filter(u: ca.SX, u_prev: ca.SX, y_prev: ca.SX) -> ca.SX:
             """H(s) = ω_f s/(s + ω_f) by Tustin, s ← (2/T)(z − 1)/(z + 1): exact gain at low frequency.
@@ -373,7 +383,7 @@ class Model:
         self.controller_step = step("mb_controller_step", self._current_command(x, xd, a, p), filt, leg_acc)
 
         a_l, filt_l, e_l, e_l_rate = track(l_c, ld_c, ldd_c, l, ld)  # joint space, Fig. 2b
-        xdd_ref = ca.solve(J, a_l - self.Jdot_xd(x, xd, p))  # eq. 3, 5 (erratum 3)
+        xdd_ref = solve3(J, a_l - self.Jdot_xd(x, xd, p))  # eq. 3, 5 (erratum 3)
         self.controller_step_joint = step(
             "mb_controller_step_joint", self._current_command(x, xd, xdd_ref, p), filt_l, a_l
         )

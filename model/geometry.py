@@ -15,6 +15,7 @@ from typing import Any
 import casadi as ca
 import sympy as sp
 
+from model import trig
 from model.layout import N_PARAMS, PARAM_LAYOUT, PARAM_OFFSETS
 
 
@@ -48,8 +49,8 @@ SYMPY = Backend(
 )
 
 CASADI = Backend(
-    sin=ca.sin,
-    cos=ca.cos,
+    sin=trig.sin,  # written out, no libm call (trig.py)
+    cos=trig.cos,
     sqrt=ca.sqrt,
     tanh=ca.tanh,
     matrix=lambda rows: ca.vertcat(*[ca.horzcat(*r) for r in rows]),

@@ -118,7 +118,7 @@ def dynamics(x: ca.SX, xd: ca.SX, P: Parameters, *, rotors: bool, legs: bool) ->
     G = -m * g * A_c[2, :].T  # ∂U/∂x of −m g com_z (z down)
 
     # payload rotation (A.3a, A.3c): W = I_c in deck axes, body-fixed rates
-    cphi, sphi = ca.cos(x[1]), ca.sin(x[1])
+    cphi, sphi = CASADI.cos(x[1]), CASADI.sin(x[1])
     J_w = ca.vertcat(ca.horzcat(0, 1, 0), ca.horzcat(0, 0, cphi), ca.horzcat(0, 0, -sphi))
     omega_m = J_w @ xd
     b_w = xd[1] * xd[2] * ca.vertcat(0, -sphi, -cphi)

@@ -1,12 +1,14 @@
-/* generated/mb_kernels.c compiled a second time, for x86-64-v3: AVX2's three-operand instructions
- * and FMA, which rounds a*b + c once. libmb calls these kernels instead of the baseline build when
- * the CPU has both (mb_kernels() in mb_runtime.c); they take about a quarter fewer instructions
- * per control period (docs/performance.md). Portable builds stay portable: the CPU is asked at
+/* generated/mb_kernels.c compiled a second time, for x86-64-v3: AVX2's three-operand instructions,
+ * FMA, which rounds a*b + c once, and the divisions by one divisor made one reciprocal and
+ * multiplications (a fifth of the plant's 250 divisions per period remain). libmb calls these
+ * kernels instead of the baseline build when the CPU has AVX2 and FMA (mb_kernels() in
+ * mb_runtime.c): they take about a quarter fewer instructions per control period, and agree with
+ * the baseline to rounding (docs/performance.md). Portable builds stay portable: the CPU is asked at
  * load, and this file compiles to nothing but on GCC for x86-64. Leave it out of a build for
  * another target. MB_KERNEL_BUILD=baseline in the environment at start-up keeps the baseline. */
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
 #pragma GCC target("arch=x86-64-v3")
-#pragma GCC optimize("fp-contract=fast")
+#pragma GCC optimize("fp-contract=fast", "reciprocal-math")
 #pragma GCC diagnostic ignored "-Wunused-function" /* the kernels' CasADi helpers nobody calls */
 
 /* the generated file, its exported functions made static and its helpers renamed */
