@@ -13,6 +13,8 @@ from __future__ import annotations
 import os
 import shutil
 import tempfile
+from collections.abc import Iterator
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -337,6 +339,29 @@ def simulate(
 CHUNK = 1 << 14  # control periods per call into C: about 50 ms, so Ctrl-C is honoured at once
 
 
+def _command_chunks(command: Command, n: int, rate: float) -> Iterator[tuple[int, np.ndarray]]:
+    """The first period and the command rows of each chunk of the ``n`` periods.
+
+    With more than one chunk, a thread evaluates the next chunk's commands while the loop runs
+    the current one in C, without the GIL: the paper scenario's sines took a tenth of the run.
+    """
+    starts = range(0, n, CHUNK)
+
+    def rows(k0: int) -> np.ndarray:
+        return command.command(np.arange(k0, min(n, k0 + CHUNK)) / rate)
+
+    if len(starts) == 1:
+        yield 0, rows(0)
+        return
+    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="motionbase-commands") as pool:
+        ahead = pool.submit(rows, 0)
+        for k0 in starts:
+            current = ahead.result()
+            if k0 + CHUNK < n:
+                ahead = pool.submit(rows, k0 + CHUNK)
+            yield k0, current
+
+
 def _advance(
     run: Any,
     recorder: _Recorder,
@@ -349,8 +374,7 @@ def _advance(
     park: bool,
 ) -> tuple[dict[str, np.ndarray], np.ndarray]:
     """Run the ``n`` periods chunk by chunk, then any stop or park under way; the recorded arrays."""
-    for k0 in range(0, n, CHUNK):  # the commands of each chunk as the loop reaches it
-        commands = command.command(np.arange(k0, min(n, k0 + CHUNK)) / rate)
+    for k0, commands in _command_chunks(command, n, rate):
         rows = None if faults is None else faults[k0 : k0 + len(commands)]
         recorder.advance(commands[-k0 % every :: every, :3], commands, sensor_faults=rows, every=every)
     last = command.command(np.array([(n - 1) / rate]))
