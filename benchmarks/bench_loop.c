@@ -94,7 +94,7 @@ int main(int argc, char **argv) {
     double *res[MB_MAX_SZ_RES + 1] = {v, next, info};
     begin = now();
     for (long k = 0; k < repeats; ++k) {
-        mb_controller_step(arg, res, loop.iw, loop.w, 0);
+        mb_kernels()[MB_KERNEL_controller_step](arg, res, loop.iw, loop.w, 0); /* the build libmb uses */
         sink += v[0];
     }
     double controller = (now() - begin) / (double)repeats;

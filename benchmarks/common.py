@@ -37,7 +37,10 @@ def time_per_call(candidates: dict[str, Callable[[], object]], calls: int, round
 def machine() -> str:
     import os
 
-    return f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}"
+    from motionbase import _kernels
+
+    cpu = platform.processor() or platform.machine()
+    return f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}, kernels {_kernels.KERNEL_BUILD}"
 
 
 def print_table(title: str, times: dict[str, float], reference: str) -> list[dict[str, object]]:
