@@ -23,7 +23,8 @@ deck joints before anything is summed:
 ``tests/test_dynamics.py`` checks M, V, G and F against Kane's form at all three levels, on the
 preset and on randomised parameters (``test_structured_equals_kane``), against Lagrange's
 (``test_lagrange_equals_structured``), and l, J and J̇ẋ against the differentiated geometry; the
-plant's right-hand side takes a third fewer operations than Kane's (1,164 against 1,805).
+plant's right-hand side takes a third fewer operations than Kane's (1,164 against 1,805,
+with libm's sin and cos).
 """
 
 from __future__ import annotations
