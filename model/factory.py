@@ -21,12 +21,12 @@ from typing import Any
 
 import casadi as ca
 
-from model import structured
+from model import structured, trig
 from model.geometry import CASADI, Parameters, bodies, cross, friction, potential_energy
 from model.layout import N_PARAMS, PARAM_OFFSETS
 
 FK_ITERATIONS = 12  # cold start: Newton converges quadratically well within this
-FK_WARM_ITERATIONS = 1  # warm start from the previous period, predicted by x̂ + T x̂̇ (error ~ T² ẍ/2)
+FK_WARM_ITERATIONS = 1  # the controller: one Newton step from the prediction x̂ + T x̂̇ (error ~ T² ẍ/2)
 STATE_SIZE = 9  # plant state [x, ẋ, i]
 # the controller state and the diagnostics of a step, named parts in order (name, size)
 CONTROLLER_STATE_LAYOUT = (
@@ -294,10 +294,29 @@ class Model:
         Kp = P["control.natural_frequency"] ** 2  # eq. 10 (erratum 5)
         Kd = 2 * P["control.damping_ratio"] * P["control.natural_frequency"]
 
-        # sensors: leg lengths and rates only; warm-started forward kinematics, ẋ = J⁻¹ l̇ (eq. 2)
-        x, residual = self._newton(l, x_prev + period * xd_prev, p, FK_WARM_ITERATIONS)
-        J = self.J(x, p)
+        # sensors: leg lengths and rates only; forward kinematics by one Newton step (FK_WARM_ITERATIONS) from the
+        # prediction (its error ~ T² ẍ/2), ẋ = J⁻¹ l̇ (eq. 2). The estimate's sines and cosines come
+        # from the prediction's by angle addition (trig.near): the step is about 1e-8 rad, and a
+        # step beyond trig.NEAR is not trusted (one step from that far never meets FK_TOLERANCE).
+        zero = ca.SX.zeros(3, 1)
+        guess = x_prev + period * xd_prev
+        guess_deck = structured.Deck(guess, zero)
+        at_guess = structured.Legs(guess_deck, P)
+        newton_step = solve3(at_guess.J, at_guess.l - l)
+        x = guess - newton_step
+        s_phi, c_phi, s_theta, c_theta = guess_deck.trig
+        trig_x = (*trig.near(s_phi, c_phi, -newton_step[1]), *trig.near(s_theta, c_theta, -newton_step[2]))
+        near = ca.logic_and(ca.fabs(newton_step[1]) <= trig.NEAR, ca.fabs(newton_step[2]) <= trig.NEAR)
+        at_x = structured.Legs(structured.Deck(x, zero, trig_x), P)
+        residual = ca.mmax(ca.fabs(at_x.l - l))
+        J = at_x.J
         xd = solve3(J, ld)
+        jdot_xd = structured.Legs(structured.Deck(x, xd, trig_x), P).Jdot_xd
+
+        def current_command(xdd: ca.SX) -> ca.SX:
+            """``_current_command`` at the estimate, with its sines and cosines."""
+            M, V, G, F = structured.dynamics(x, xd, P, rotors=True, legs=False, trig=trig_x)
+            return solve3(J.T, M @ xdd + V + G + F) / (P["motor.screw_ratio"] * P["motor.torque_constant"])
 
         def derivative_filter(u: ca.SX, u_prev: ca.SX, y_prev: ca.SX) -> ca.SX:
             """H(s) = ω_f s/(s + ω_f) by Tustin, s ← (2/T)(z − 1)/(z + 1): exact gain at low frequency.
@@ -348,10 +367,10 @@ class Model:
             # back-EMF brakes the legs.
             in_stroke = ca.logic_and(l >= P["geometry.leg_length_min"] - 0.01, l <= P["geometry.leg_length_max"] + 0.01)
             trusted = ca.logic_and(
-                ca.logic_and(residual <= FK_TOLERANCE, ca.sum1(in_stroke) == 3),
+                ca.logic_and(ca.logic_and(residual <= FK_TOLERANCE, near), ca.sum1(in_stroke) == 3),
                 all_finite(ca.vertcat(x, xd, current, v_out)),
             )
-            predicted = x_prev + period * xd_prev
+            predicted = guess
             status = (
                 STATUS_COMMAND_LIMITED * any_of(clamped)
                 + STATUS_FK_FAILED * (1 - trusted)
@@ -379,17 +398,14 @@ class Model:
             )
 
         a, filt, _, _ = track(x_c, xd_c, xdd_c, x, xd)  # operational space, Fig. 2a
-        leg_acc = J @ a + self.Jdot_xd(x, xd, p)
-        self.controller_step = step("mb_controller_step", self._current_command(x, xd, a, p), filt, leg_acc)
+        leg_acc = J @ a + jdot_xd
+        self.controller_step = step("mb_controller_step", current_command(a), filt, leg_acc)
 
         a_l, filt_l, e_l, e_l_rate = track(l_c, ld_c, ldd_c, l, ld)  # joint space, Fig. 2b
-        xdd_ref = solve3(J, a_l - self.Jdot_xd(x, xd, p))  # eq. 3, 5 (erratum 3)
-        self.controller_step_joint = step(
-            "mb_controller_step_joint", self._current_command(x, xd, xdd_ref, p), filt_l, a_l
-        )
+        xdd_ref = solve3(J, a_l - jdot_xd)  # eq. 3, 5 (erratum 3)
+        self.controller_step_joint = step("mb_controller_step_joint", current_command(xdd_ref), filt_l, a_l)
 
         # PD baseline: linear, designed at neutral with the joint-space inertia M* = J⁻ᵀ M J⁻¹ there
-        zero = ca.SX.zeros(3, 1)
         J0 = self.J(zero, p)
         M0 = self.motor_model.mass_matrix(zero, p)
         M_star = ca.solve(J0.T, ca.solve(J0.T, M0).T)  # J0⁻ᵀ M0 J0⁻¹ (M0 symmetric)

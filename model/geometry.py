@@ -108,7 +108,11 @@ class Parameters:
 
 def rotation(phi: Any, theta: Any, be: Backend) -> Any:
     """R = Ry(θ) Rx(φ): pitch about the slider-fixed y axis, then roll about the deck x axis."""
-    cphi, sphi, cth, sth = be.cos(phi), be.sin(phi), be.cos(theta), be.sin(theta)
+    return rotation_of(be.sin(phi), be.cos(phi), be.sin(theta), be.cos(theta), be)
+
+
+def rotation_of(sphi: Any, cphi: Any, sth: Any, cth: Any, be: Backend) -> Any:
+    """``rotation`` from the sines and cosines of φ and θ."""
     roll = be.matrix([[1, 0, 0], [0, cphi, -sphi], [0, sphi, cphi]])
     pitch = be.matrix([[cth, 0, sth], [0, 1, 0], [-sth, 0, cth]])
     return pitch @ roll

@@ -31,8 +31,9 @@ from __future__ import annotations
 
 import casadi as ca
 
-from model.geometry import CASADI, Parameters, cross, friction_forces, rotation
+from model.geometry import CASADI, Parameters, cross, friction_forces, rotation_of
 
+Trig = tuple[ca.SX, ca.SX, ca.SX, ca.SX]  # sin φ, cos φ, sin θ, cos θ
 E_Y = ca.DM([0, 1, 0])
 E_Z = ca.DM([0, 0, 1])
 
@@ -60,11 +61,16 @@ def _outer(a: ca.SX) -> ca.SX:
 
 
 class Deck:
-    """The deck's kinematics at (x, ẋ): rotation, spatial rate and the points fixed to it."""
+    """The deck's kinematics at (x, ẋ): rotation, spatial rate and the points fixed to it.
 
-    def __init__(self, x: ca.SX, xd: ca.SX):
+    ``trig`` gives (sin φ, cos φ, sin θ, cos θ) where they are known another way (the
+    controller's estimate, from its warm start's by angle addition: ``trig.near``).
+    """
+
+    def __init__(self, x: ca.SX, xd: ca.SX, trig: Trig | None = None):
         self.x, self.xd = x, xd
-        self.R = rotation(x[1], x[2], CASADI)
+        self.trig = trig or (CASADI.sin(x[1]), CASADI.cos(x[1]), CASADI.sin(x[2]), CASADI.cos(x[2]))
+        self.R = rotation_of(*self.trig, CASADI)
         self.roll_axis = self.R[:, 0]  # R e_x = [cos θ, 0, −sin θ]
         self.omega = xd[1] * self.roll_axis + xd[2] * E_Y
         self.alpha0 = xd[1] * xd[2] * cross(E_Y, self.roll_axis, CASADI)
@@ -105,9 +111,11 @@ class Legs:
         self.Jdot_xd = ca.vertcat(*self.acc0)
 
 
-def dynamics(x: ca.SX, xd: ca.SX, P: Parameters, *, rotors: bool, legs: bool) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
-    """M, V, G and F_fr of eq. 1 (with motors, eq. 8; the complete plant, §3)."""
-    deck = Deck(x, xd)
+def dynamics(
+    x: ca.SX, xd: ca.SX, P: Parameters, *, rotors: bool, legs: bool, trig: Trig | None = None
+) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
+    """M, V, G and F_fr of eq. 1 (with motors, eq. 8; the complete plant, §3); ``trig`` as for ``Deck``."""
+    deck = Deck(x, xd, trig)
     kinematics = Legs(deck, P)
     g = P["gravity"]
     m, I_c = P["payload.mass"], P["payload.inertia"]
@@ -119,7 +127,7 @@ def dynamics(x: ca.SX, xd: ca.SX, P: Parameters, *, rotors: bool, legs: bool) ->
     G = -m * g * A_c[2, :].T  # ∂U/∂x of −m g com_z (z down)
 
     # payload rotation (A.3a, A.3c): W = I_c in deck axes, body-fixed rates
-    cphi, sphi = CASADI.cos(x[1]), CASADI.sin(x[1])
+    sphi, cphi = deck.trig[0], deck.trig[1]
     J_w = ca.vertcat(ca.horzcat(0, 1, 0), ca.horzcat(0, 0, cphi), ca.horzcat(0, 0, -sphi))
     omega_m = J_w @ xd
     b_w = xd[1] * xd[2] * ca.vertcat(0, -sphi, -cphi)

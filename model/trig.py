@@ -101,6 +101,22 @@ def sin_cos(x: ca.SX) -> tuple[ca.SX, ca.SX]:
     return sin_scale * (sine * b0_not + cosine * b0), cos_scale * (cosine * b0_not + sine * b0)
 
 
+NEAR = 1e-3  # rad: the steps ``near`` is exact for (to rounding)
+
+
+def near(sine: ca.SX, cosine: ca.SX, delta: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """Return sin and cos of a + δ from sin a and cos a, for |δ| ≤ NEAR.
+
+    Angle addition, with sin δ = δ − δ³/6 + δ⁵/120 and cos δ = 1 − δ²/2 + δ⁴/24: the series'
+    remainders are below δ⁶/720 ≤ 1.4e-21, so the result is as accurate as sin a and cos a.
+    Twelve operations, against about seventy for ``sin_cos``. The caller checks |δ| ≤ NEAR.
+    """
+    d2 = delta * delta
+    sin_delta = delta * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0))
+    cos_delta = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0)
+    return sine * cos_delta + cosine * sin_delta, cosine * cos_delta - sine * sin_delta
+
+
 def sin(x: ca.SX) -> ca.SX:
     """The sine of ``sin_cos``; CSE shares the reduction with ``cos`` of the same angle."""
     return sin_cos(x)[0]

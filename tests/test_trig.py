@@ -69,3 +69,15 @@ def test_derivatives_are_cos_and_minus_sin():
     d_sine, d_cosine = (np.array(v).ravel() for v in derivative.map(len(values))(values))
     assert np.max(np.abs(d_sine - np.cos(values))) <= 1e-15
     assert np.max(np.abs(d_cosine + np.sin(values))) <= 1e-15
+
+
+def test_near_adds_small_angles_to_rounding():
+    """The controller's estimate: sin and cos of a + δ from a's, for |δ| ≤ NEAR."""
+    a, delta = ca.SX.sym("a"), ca.SX.sym("delta")
+    near = ca.Function("near", [a, delta], list(trig.near(ca.sin(a), ca.cos(a), delta)))
+    rng = np.random.default_rng(11)
+    angles = rng.uniform(-1.0, 1.0, 5_000)
+    steps = trig.NEAR * rng.uniform(-1.0, 1.0, 5_000)
+    sine, cosine = (np.array(v).ravel() for v in near.map(len(angles))(angles, steps))
+    assert np.max(np.abs(sine - np.sin(angles + steps))) <= 2.3e-16
+    assert np.max(np.abs(cosine - np.cos(angles + steps))) <= 2.3e-16
