@@ -69,8 +69,9 @@ class Deck:
 
     def __init__(self, x: ca.SX, xd: ca.SX, trig: Trig | None = None):
         self.x, self.xd = x, xd
-        self.trig = trig or (CASADI.sin(x[1]), CASADI.cos(x[1]), CASADI.sin(x[2]), CASADI.cos(x[2]))
-        self.R = rotation_of(*self.trig, CASADI)
+        self.trig: Trig = trig or (CASADI.sin(x[1]), CASADI.cos(x[1]), CASADI.sin(x[2]), CASADI.cos(x[2]))
+        sphi, cphi, sth, cth = self.trig
+        self.R = rotation_of(sphi, cphi, sth, cth, CASADI)
         self.roll_axis = self.R[:, 0]  # R e_x = [cos θ, 0, −sin θ]
         self.omega = xd[1] * self.roll_axis + xd[2] * E_Y
         self.alpha0 = xd[1] * xd[2] * cross(E_Y, self.roll_axis, CASADI)
