@@ -13,8 +13,8 @@
 #include <numpy/arrayobject.h>
 
 #include <limits.h>
-#include <stdlib.h>
 #include <math.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "mb_kernels.h"
@@ -37,9 +37,9 @@ typedef struct {
     int check_outputs; /* 0 where an output reports failure itself (forward kinematics) */
 } kernel_def;
 
-#define KERNEL_DEF(n, check, signature)                                                         \
-    {#n, mb_##n##_work, mb_##n##_sparsity_in, mb_##n##_sparsity_out, mb_##n##_n_in,     \
-     mb_##n##_n_out, mb_##n##_name_in, mb_##n##_name_out, check},
+#define KERNEL_DEF(n, check, signature)                                                             \
+    {#n, mb_##n##_work, mb_##n##_sparsity_in, mb_##n##_sparsity_out, mb_##n##_n_in, mb_##n##_n_out, \
+     mb_##n##_name_in, mb_##n##_name_out, check},
 /* the kernels' metadata, in MB_KERNEL_<name> order; their code is mb_kernels()[k] (the build in use) */
 static const kernel_def KERNELS[MB_N_KERNELS] = {MB_KERNELS(KERNEL_DEF)};
 
@@ -324,7 +324,7 @@ done:
 #define METHOD(name, check, signature)                                                              \
     static PyObject *model_##name(PyObject *self, PyObject *const *args, Py_ssize_t nargs,          \
                                   PyObject *kwnames) {                                             \
-        return call_kernel((ModelObject *)self, MB_KERNEL_##name, args, nargs, kwnames);                    \
+        return call_kernel((ModelObject *)self, MB_KERNEL_##name, args, nargs, kwnames);           \
     }
 MB_KERNELS(METHOD)
 
@@ -933,8 +933,8 @@ PyMODINIT_FUNC PyInit__kernels(void) {
     import_array();
     const char *build = getenv("MB_KERNEL_BUILD"); /* read by mb_kernels_v3.c at load */
     if (build != NULL && build[0] != '\0' && strcmp(build, "baseline") != 0) {
-        PyErr_Format(PyExc_ImportError, "MB_KERNEL_BUILD=%s: the only choice is 'baseline' (unset: the fastest the CPU runs)",
-                     build);
+        PyErr_Format(PyExc_ImportError,
+                     "MB_KERNEL_BUILD=%s: the only choice is 'baseline' (unset: the fastest the CPU runs)", build);
         return NULL;
     }
     if (PyType_Ready(&ModelType) < 0 || PyType_Ready(&LoopType) < 0 || PyType_Ready(&RunType) < 0) return NULL;
