@@ -182,7 +182,7 @@ class Model:
         self.forward_dynamics = ca.Function(
             "forward_dynamics", [x, xd, F_a, p], [solve3(ctrl.mass_matrix(x, p), J.T @ F_a - ctrl.bias(x, xd, p))]
         )
-        current = self._current_command(x, xd, xdd, p)
+        current = self._current_command(x, xd, xdd)
         self.motor_inverse_dynamics = kernel(
             "mb_motor_inverse_dynamics",
             {"x": x, "xd": xd, "xdd": xdd, "p": p},
@@ -197,11 +197,15 @@ class Model:
     def _back_emf(self, x: ca.SX, xd: ca.SX, p: ca.SX) -> ca.SX:
         return self.P["motor.back_emf"] * self.P["motor.screw_ratio"] * (self.J(x, p) @ xd)  # K_b r l̇
 
-    def _current_command(self, x: ca.SX, xd: ca.SX, xdd: ca.SX, p: ca.SX) -> ca.SX:
-        """I = J⁻ᵀ τ / (r K_a) with τ from the controller model with motors (eq. 8, 11-13)."""
-        mot = self.motor_model
-        tau = mot.mass_matrix(x, p) @ xdd + mot.bias(x, xd, p)
-        return solve3(self.J(x, p).T, tau) / (self.P["motor.screw_ratio"] * self.P["motor.torque_constant"])
+    def _current_command(self, x: ca.SX, xd: ca.SX, xdd: ca.SX, trig: structured.Trig | None = None) -> ca.SX:
+        """I = J⁻ᵀ τ / (r K_a) with τ from the controller model with motors (eq. 8, 11-13).
+
+        ``trig`` as for ``structured.Deck``: the controller passes its estimate's.
+        """
+        P = self.P
+        M, V, G, F = structured.dynamics(x, xd, P, rotors=True, legs=False, trig=trig)
+        J = structured.Legs(structured.Deck(x, xd, trig), P).J
+        return solve3(J.T, M @ xdd + (V + G + F)) / (P["motor.screw_ratio"] * P["motor.torque_constant"])
 
     def _newton(self, l: ca.SX, guess: ca.SX, p: ca.SX, iterations: int) -> tuple[ca.SX, ca.SX]:
         """Fixed-iteration Newton on l(x) = l; returns x and the residual max |l(x) − l|."""
@@ -313,11 +317,6 @@ class Model:
         xd = solve3(J, ld)
         jdot_xd = structured.Legs(structured.Deck(x, xd, trig_x), P).Jdot_xd
 
-        def current_command(xdd: ca.SX) -> ca.SX:
-            """``_current_command`` at the estimate, with its sines and cosines."""
-            M, V, G, F = structured.dynamics(x, xd, P, rotors=True, legs=False, trig=trig_x)
-            return solve3(J.T, M @ xdd + V + G + F) / (P["motor.screw_ratio"] * P["motor.torque_constant"])
-
         def derivative_filter(u: ca.SX, u_prev: ca.SX, y_prev: ca.SX) -> ca.SX:
             """H(s) = ω_f s/(s + ω_f) by Tustin, s ← (2/T)(z − 1)/(z + 1): exact gain at low frequency.
 
@@ -399,11 +398,13 @@ class Model:
 
         a, filt, _, _ = track(x_c, xd_c, xdd_c, x, xd)  # operational space, Fig. 2a
         leg_acc = J @ a + jdot_xd
-        self.controller_step = step("mb_controller_step", current_command(a), filt, leg_acc)
+        self.controller_step = step("mb_controller_step", self._current_command(x, xd, a, trig_x), filt, leg_acc)
 
         a_l, filt_l, e_l, e_l_rate = track(l_c, ld_c, ldd_c, l, ld)  # joint space, Fig. 2b
         xdd_ref = solve3(J, a_l - jdot_xd)  # eq. 3, 5 (erratum 3)
-        self.controller_step_joint = step("mb_controller_step_joint", current_command(xdd_ref), filt_l, a_l)
+        self.controller_step_joint = step(
+            "mb_controller_step_joint", self._current_command(x, xd, xdd_ref, trig_x), filt_l, a_l
+        )
 
         # PD baseline: linear, designed at neutral with the joint-space inertia M* = J⁻ᵀ M J⁻¹ there
         J0 = self.J(zero, p)
