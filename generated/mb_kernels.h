@@ -195,10 +195,10 @@ const casadi_int* mb_plant_step_sparsity_in(casadi_int i);
 const casadi_int* mb_plant_step_sparsity_out(casadi_int i);
 int mb_plant_step_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int mb_plant_step_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define mb_plant_step_SZ_ARG 9
-#define mb_plant_step_SZ_RES 4
+#define mb_plant_step_SZ_ARG 10
+#define mb_plant_step_SZ_RES 5
 #define mb_plant_step_SZ_IW 0
-#define mb_plant_step_SZ_W 213
+#define mb_plant_step_SZ_W 200
 int mb_plant_outputs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int mb_plant_outputs_checkout(void);
 void mb_plant_outputs_release(int mem);

@@ -11,10 +11,10 @@
 #define MB_FK_TOLERANCE 1e-09
 
 /* the largest argument, result and work sizes of any kernel: buffers that fit them all */
-#define MB_MAX_SZ_ARG 9
-#define MB_MAX_SZ_RES 4
+#define MB_MAX_SZ_ARG 10
+#define MB_MAX_SZ_RES 5
 #define MB_MAX_SZ_IW 0
-#define MB_MAX_SZ_W 298
+#define MB_MAX_SZ_W 293
 
 /* status bits of a control period: X(NAME, name, bit) */
 #define MB_STATUS_BITS(X) \

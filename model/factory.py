@@ -41,6 +41,7 @@ INFO_LAYOUT = (("x_hat", 3), ("xd_hat", 3), ("current", 3), ("fk_residual", 1), 
 CONTROLLER_STATE_SIZE = sum(size for _, size in CONTROLLER_STATE_LAYOUT)
 INFO_SIZE = sum(size for _, size in INFO_LAYOUT)
 FK_TOLERANCE = 1e-9  # m: the largest forward-kinematics residual the controller trusts
+FK_STEP_LIMIT = 1e-3  # rad: the largest angle of the warm start's Newton step the controller trusts
 NO_POSE = 1e300  # the residual reported when forward kinematics produced no number at all
 # status bits of the controller step (info[10])
 STATUS_COMMAND_LIMITED = 1  # the command left the declared workspace and was clamped to it
@@ -221,57 +222,84 @@ class Model:
             "mb_forward_kinematics", {"l": l, "guess": guess, "p": p}, {"x": x, "residual": residual}
         )
 
+    def _plant_rates(self, state: ca.SX, v: ca.SX, p: ca.SX, trig: structured.Trig | None = None) -> ca.SX:
+        """[ẍ, di/dt] of the complete plant of §3 at ``state`` = [x, ẋ, i] and the voltages ``v``.
+
+        ``trig`` as for ``structured.Deck``: the step's later stages pass theirs (``_build_plant``).
+        """
+        P = self.P
+        x, xd, i = state[0:3], state[3:6], state[6:9]
+        M, V, G, F = structured.dynamics(x, xd, P, rotors=True, legs=True, trig=trig)
+        legs = structured.Legs(structured.Deck(x, xd, trig), P)
+        r, K_a = P["motor.screw_ratio"], P["motor.torque_constant"]
+        # the screws push with r K_a i (eq. 7); friction, rotor inertia and viscosity are in M and the bias
+        xdd = solve3(M, legs.J.T @ (r * K_a * i) - (V + G + F))
+        v_max, i_max = P["limits.voltage"], P["limits.current"]
+        v_applied = clamp(v, -v_max, v_max)
+        back_emf = P["motor.back_emf"] * r * legs.ld  # K_b r l̇
+        di = (v_applied - P["motor.resistance"] * i - back_emf) / P["motor.inductance"]  # eq. 7
+        di = ca.if_else(ca.fabs(i) >= i_max, ca.if_else(i * di > 0, 0, di), di)  # drive's current limit
+        return ca.vertcat(xdd, di)
+
     def _build_plant(self, p: ca.SX) -> None:
         """The complete plant of §3: state [x, ẋ, i], input the three voltages."""
         P = self.P
         state, v = _sym("state", STATE_SIZE), _sym("v", 3)
         x, xd, i = state[0:3], state[3:6], state[6:9]
+        rates = self._plant_rates(state, v, p)
+        self.plant_rhs = kernel("mb_plant_rhs", {"state": state, "v": v, "p": p}, {"state_dot": ca.vertcat(xd, rates)})
+        self.plant_energy = ca.Function("plant_energy", [state, p], [self.plant_model.energy(x, xd, p)])
+
         J = self.J(x, p)
         r, K_a = P["motor.screw_ratio"], P["motor.torque_constant"]
-        plant = self.plant_model
-        # the screws push with r K_a i (eq. 7); friction, rotor inertia and viscosity are in M and the bias
-        xdd = solve3(plant.mass_matrix(x, p), J.T @ (r * K_a * i) - plant.bias(x, xd, p))
-        v_max, i_max = P["limits.voltage"], P["limits.current"]
-        v_applied = clamp(v, -v_max, v_max)
-        di = (v_applied - P["motor.resistance"] * i - self._back_emf(x, xd, p)) / P["motor.inductance"]  # eq. 7
-        di = ca.if_else(ca.fabs(i) >= i_max, ca.if_else(i * di > 0, 0, di), di)  # drive's current limit
-        rhs = ca.vertcat(xd, xdd, di)
-        self.plant_rhs = kernel("mb_plant_rhs", {"state": state, "v": v, "p": p}, {"state_dot": rhs})
-        self.plant_energy = ca.Function("plant_energy", [state, p], [plant.energy(x, xd, p)])
-
-        rates = J @ xd
-        lddot = J @ xdd + self.Jdot_xd(x, xd, p)
-        F_a = r * K_a * i - P["motor.rotor_inertia"] * r**2 * lddot - P["motor.viscous"] * r**2 * rates  # eq. 7
+        lddot = J @ rates[0:3] + self.Jdot_xd(x, xd, p)
+        F_a = r * K_a * i - P["motor.rotor_inertia"] * r**2 * lddot - P["motor.viscous"] * r**2 * (J @ xd)  # eq. 7
         self.plant_outputs = kernel(
-            "mb_plant_outputs", {"state": state, "v": v, "p": p}, {"l": self.l(x, p), "ld": rates, "F_a": F_a}
+            "mb_plant_outputs", {"state": state, "v": v, "p": p}, {"l": self.l(x, p), "ld": J @ xd, "F_a": F_a}
         )
         # The step: Runge–Kutta–Nyström of order 4 (Nyström 1925; Hairer, Nørsett & Wanner, Solving
         # ODEs I, §II.14) for ẍ = f(x, ẋ, i), the currents taken as the rates of a coordinate
         # nothing depends on. Its stages 2 and 3 share one configuration,
         #   X = x + h/2 ẋ + h²/8 f₁,
-        # so one function evaluates both with the configuration's terms (trig, legs, M and its
-        # cofactors, G) once: a quarter fewer operations than two stages (docs/performance.md). Stage 1 also
-        # gives the actuator force at the screws, from the same kinematics. Inlining all stages
-        # into one expression made the C slower (it spills), so the step calls these functions.
-        first_stage = kernel("plant_first_stage", {"state": state, "v": v, "p": p}, {"state_dot": rhs, "F_a": F_a})
-        f1, h = _sym("f1", 6), _sym("h", 1)  # f1: stage 1's [ẍ, di/dt]
+        # so one function evaluates both with the configuration's terms (legs, M and its cofactors,
+        # G) once: a quarter fewer operations than two stages (docs/performance.md). Stage 1 also
+        # gives the actuator force at the screws, from the same kinematics, and its sines and
+        # cosines: the later stages' angles are within h ẋ of it, and theirs follow by angle addition
+        # (trig.near), exact to rounding for a step below trig.NEAR (500 rad/s at the 100 µs period).
+        # A faster plant gets NaN, which ends the run with its error. Inlining all stages into one
+        # expression made the C slower (it spills), so the step calls these functions.
+        first_stage = kernel(
+            "plant_first_stage",
+            {"state": state, "v": v, "p": p},
+            {"f1": rates, "F_a": F_a, "trig": ca.vertcat(*structured.Deck(x, xd).trig)},
+        )
+        f1, k3, h, trig1 = _sym("f1", 6), _sym("k3", 6), _sym("h", 1), _sym("trig", 4)
 
-        def rates_of(position: ca.SX, velocity: ca.SX) -> ca.SX:
-            """[ẍ, di/dt] at the configuration ``position`` and the rates ``velocity`` = [ẋ, i]."""
-            return self.plant_rhs(ca.vertcat(position, velocity), v, p)[3:9]
+        def rates_at(step: ca.SX, velocity: ca.SX) -> ca.SX:
+            """[ẍ, di/dt] at the configuration x + ``step`` and the rates ``velocity`` = [ẋ, i]."""
+            shifted = []
+            for k in (1, 2):  # φ, θ: sin and cos moved by the step, NaN beyond trig.NEAR
+                guard = ca.if_else(ca.fabs(step[k]) <= trig.NEAR, 1.0, math.nan)
+                shifted += [guard * value for value in trig.near(trig1[2 * k - 2], trig1[2 * k - 1], step[k])]
+            return self._plant_rates(ca.vertcat(x + step, velocity), v, p, tuple(shifted))
 
-        middle = state[0:3] + h / 2 * state[3:6] + h**2 / 8 * f1[0:3]
-        k2 = rates_of(middle, state[3:9] + h / 2 * f1)
-        k3 = rates_of(middle, state[3:9] + h / 2 * k2)
+        half_step = h / 2 * xd + h**2 / 8 * f1[0:3]  # X − x
+        k2 = rates_at(half_step, state[3:9] + h / 2 * f1)
         middle_stages = kernel(
-            "plant_middle_stages", {"state": state, "f1": f1, "v": v, "h": h, "p": p}, {"k2": k2, "k3": k3}
+            "plant_middle_stages",
+            {"state": state, "f1": f1, "trig": trig1, "v": v, "h": h, "p": p},
+            {"k2": k2, "k3": rates_at(half_step, state[3:9] + h / 2 * k2)},
+        )
+        last_stage = kernel(
+            "plant_last_stage",
+            {"state": state, "k3": k3, "trig": trig1, "v": v, "h": h, "p": p},
+            {"k4": rates_at(h * xd + h**2 / 2 * k3[0:3], state[3:9] + h * k3)},
         )
         xs, vs, hs, ps = ca.MX.sym("state", STATE_SIZE), ca.MX.sym("v", 3), ca.MX.sym("h", 1), ca.MX.sym("p", N_PARAMS)
         x0, rates0 = xs[0:3], xs[3:9]
-        k1, force = first_stage(xs, vs, ps)
-        f1s = k1[3:9]
-        k2s, k3s = middle_stages(xs, f1s, vs, hs, ps)
-        k4s = self.plant_rhs(ca.vertcat(x0 + hs * xs[3:6] + hs**2 / 2 * k3s[0:3], rates0 + hs * k3s), vs, ps)[3:9]
+        f1s, force, trig1s = first_stage(xs, vs, ps)
+        k2s, k3s = middle_stages(xs, f1s, trig1s, vs, hs, ps)
+        k4s = last_stage(xs, k3s, trig1s, vs, hs, ps)
         x_next = x0 + hs * xs[3:6] + hs**2 / 6 * (f1s[0:3] + k2s[0:3] + k3s[0:3])
         rates_next = rates0 + hs / 6 * (f1s + 2 * k2s + 2 * k3s + k4s)
         # the drive's current loop holds |i| <= i_max: the right-hand side stops di at the limit, and
@@ -285,7 +313,7 @@ class Model:
             ["state", "v", "h", "p"],
             ["state_next", "F_a"],
         )  # the voltage held over the step (zero-order hold)
-        self.leg_sensors = kernel("mb_leg_sensors", {"state": state, "p": p}, {"l": self.l(x, p), "ld": rates})
+        self.leg_sensors = kernel("mb_leg_sensors", {"state": state, "p": p}, {"l": self.l(x, p), "ld": J @ xd})
 
     def _build_controllers(self, p: ca.SX) -> None:
         """One control period of Fig. 2a (operational space), Fig. 2b (joint space), and PD."""
@@ -301,7 +329,7 @@ class Model:
         # sensors: leg lengths and rates only; forward kinematics by one Newton step (FK_WARM_ITERATIONS) from the
         # prediction (its error ~ T² ẍ/2), ẋ = J⁻¹ l̇ (eq. 2). The estimate's sines and cosines come
         # from the prediction's by angle addition (trig.near): the step is about 1e-8 rad, and a
-        # step beyond trig.NEAR is not trusted (one step from that far never meets FK_TOLERANCE).
+        # step beyond FK_STEP_LIMIT is not trusted (one step from that far never meets FK_TOLERANCE).
         zero = ca.SX.zeros(3, 1)
         guess = x_prev + period * xd_prev
         guess_deck = structured.Deck(guess, zero)
@@ -309,8 +337,11 @@ class Model:
         newton_step = solve3(at_guess.J, at_guess.l - l)
         x = guess - newton_step
         s_phi, c_phi, s_theta, c_theta = guess_deck.trig
-        trig_x = (*trig.near(s_phi, c_phi, -newton_step[1]), *trig.near(s_theta, c_theta, -newton_step[2]))
-        near = ca.logic_and(ca.fabs(newton_step[1]) <= trig.NEAR, ca.fabs(newton_step[2]) <= trig.NEAR)
+        trig_x = (
+            *trig.near(s_phi, c_phi, -newton_step[1], FK_STEP_LIMIT),
+            *trig.near(s_theta, c_theta, -newton_step[2], FK_STEP_LIMIT),
+        )
+        near = ca.logic_and(ca.fabs(newton_step[1]) <= FK_STEP_LIMIT, ca.fabs(newton_step[2]) <= FK_STEP_LIMIT)
         at_x = structured.Legs(structured.Deck(x, zero, trig_x), P)
         residual = ca.mmax(ca.fabs(at_x.l - l))
         J = at_x.J

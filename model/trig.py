@@ -101,19 +101,30 @@ def sin_cos(x: ca.SX) -> tuple[ca.SX, ca.SX]:
     return sin_scale * (sine * b0_not + cosine * b0), cos_scale * (cosine * b0_not + sine * b0)
 
 
-NEAR = 1e-3  # rad: the steps ``near`` is exact for (to rounding)
+NEAR = 0.05  # rad: the largest step ``near`` takes
+SERIES_REMAINDER = 1e-19  # what ``near``'s series of sin δ and cos δ may leave out: 1e-3 ulp of 1
 
 
-def near(sine: ca.SX, cosine: ca.SX, delta: ca.SX) -> tuple[ca.SX, ca.SX]:
-    """Return sin and cos of a + δ from sin a and cos a, for |δ| ≤ NEAR.
+def near(sine: ca.SX, cosine: ca.SX, delta: ca.SX, bound: float = NEAR) -> tuple[ca.SX, ca.SX]:
+    """Return sin and cos of a + δ from sin a and cos a, for |δ| ≤ ``bound`` ≤ NEAR.
 
-    Angle addition, with sin δ = δ − δ³/6 + δ⁵/120 and cos δ = 1 − δ²/2 + δ⁴/24: the series'
-    remainders are below δ⁶/720 ≤ 1.4e-21, so the result is as accurate as sin a and cos a.
-    Twelve operations, against about seventy for ``sin_cos``. The caller checks |δ| ≤ NEAR.
+    Angle addition, with the series of sin δ and cos δ taken until their remainder at ``bound``
+    is below SERIES_REMAINDER, far below an ulp: the result is as accurate as sin a and cos a.
+    Twelve operations for steps up to 1e-3 rad (the series to δ⁵/5! and δ⁴/4!), twenty up to NEAR
+    (to δ⁹/9! and δ⁸/8!), against about seventy for ``sin_cos``. The caller checks |δ| ≤ bound.
     """
+    if not 0 < bound <= NEAR:
+        raise ValueError(f"near: bound must be in (0, {NEAR}] rad, got {bound!r}")
+    terms = 1  # sin δ to δ^(2 terms + 1), cos δ to δ^(2 terms)
+    while bound ** (2 * terms + 2) / math.factorial(2 * terms + 2) > SERIES_REMAINDER:
+        terms += 1
     d2 = delta * delta
-    sin_delta = delta * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0))
-    cos_delta = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0)
+    sin_delta: Any = 1.0
+    cos_delta: Any = 1.0
+    for k in range(terms, 0, -1):  # nested: 1 − d2/(2·3) (1 − d2/(4·5) (...)), 1 − d2/(1·2) (...)
+        sin_delta = 1.0 - d2 / float((2 * k) * (2 * k + 1)) * sin_delta
+        cos_delta = 1.0 - d2 / float((2 * k - 1) * (2 * k)) * cos_delta
+    sin_delta = delta * sin_delta
     return sine * cos_delta + cosine * sin_delta, cosine * cos_delta - sine * sin_delta
 
 

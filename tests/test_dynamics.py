@@ -125,6 +125,36 @@ def test_plant_step_converges_at_fourth_order(params):
     assert errors[0] / errors[1] >= 2**4
 
 
+def test_plant_step_later_stages_angles(params):
+    """Stages 2 to 4 take stage 1's sines and cosines moved by angle addition (trig.near): a step
+    matches the same Runge–Kutta–Nyström step on mb_plant_rhs, which evaluates sin and cos at every
+    stage, and a rotation beyond trig.NEAR per step gives NaN, not an angle the series misses."""
+    from model import trig
+
+    plant, h = mb.Plant(params), 1e-4
+    v = np.array([100.0, -50.0, 80.0])
+
+    def f(position, rates):
+        return plant.rhs(np.concatenate([position, rates]), v)[3:]
+
+    for rate in (0.5, -40.0, 0.99 * trig.NEAR / h):
+        state = plant.state_for(np.array([0.05, 0.1, -0.08]), np.array([0.1, rate, -rate / 2]), np.zeros(3))
+        x, rates = state[:3], state[3:]
+        f1 = f(x, rates)
+        middle = x + h / 2 * rates[:3] + h**2 / 8 * f1[:3]
+        f2 = f(middle, rates + h / 2 * f1)
+        f3 = f(middle, rates + h / 2 * f2)
+        f4 = f(x + h * rates[:3] + h**2 / 2 * f3[:3], rates + h * f3)
+        expected = np.concatenate(
+            [x + h * rates[:3] + h**2 / 6 * (f1[:3] + f2[:3] + f3[:3]), rates + h / 6 * (f1 + 2 * f2 + 2 * f3 + f4)]
+        )
+        stepped = plant.step(state, v, h)
+        assert np.max(np.abs(stepped - expected) / (1 + np.abs(expected))) < 1e-13, rate
+    fast = plant.state_for(np.zeros(3), np.array([0.0, 1.01 * trig.NEAR / h, 0.0]), np.zeros(3))
+    with pytest.raises(ValueError, match="non-finite state_next .*a rotation faster than the step resolves"):
+        plant.step(fast, np.zeros(3), h)
+
+
 def test_newton_euler_equals_lagrange(model, params, p):
     from model.newton_euler import newton_euler_acceleration
 

@@ -72,7 +72,7 @@ def test_derivatives_are_cos_and_minus_sin():
 
 
 def test_near_adds_small_angles_to_rounding():
-    """The controller's estimate: sin and cos of a + δ from a's, for |δ| ≤ NEAR."""
+    """The controller's estimate and the plant's later stages: sin and cos of a + δ from a's, |δ| ≤ NEAR."""
     a, delta = ca.SX.sym("a"), ca.SX.sym("delta")
     near = ca.Function("near", [a, delta], list(trig.near(ca.sin(a), ca.cos(a), delta)))
     rng = np.random.default_rng(11)

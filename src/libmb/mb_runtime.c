@@ -100,15 +100,13 @@ static int solve3(const double A_in[9], const double b_in[3], double x[3]) {
 
 /* -- the command governor ------------------------------------------------------------------ */
 
-typedef struct {
-    double low, high; /* the workspace, shrunk */
-    double v, a, j;   /* [safety] velocity, acceleration, jerk */
-} axis_limits;
+typedef mb_axis_limits axis_limits;
 
 static axis_limits limits_of(const double *p, int k) {
     double low = p[WORKSPACE[k]], high = p[WORKSPACE[k] + 1], margin = WORKSPACE_SHRINK * (high - low);
-    axis_limits lim = {low + margin, high - margin, p[MB_P_SAFETY_VELOCITY + k], p[MB_P_SAFETY_ACCELERATION + k],
-                       p[MB_P_SAFETY_JERK + k]};
+    double A = p[MB_P_SAFETY_ACCELERATION + k], J = p[MB_P_SAFETY_JERK + k];
+    axis_limits lim = {low + margin, high - margin, p[MB_P_SAFETY_VELOCITY + k], A, J,
+                       1 / J, 1 / (2 * A), 1 / (2 * J), A * A * A / (2 * J * J)};
     return lim;
 }
 
@@ -202,8 +200,8 @@ static int within(double x, double v, double a, const axis_limits *lim, double d
     /* far from every limit, a bound of the stop is enough (the common case, and cheap): its speed
      * never exceeds |v| + a^2/2J; it travels at most that speed for (|a| + A)/J while the
      * acceleration turns, that speed squared over 2A while it is held, and A^3/2J^2 at the end */
-    const double A = lim->a, J = lim->j, speed = fabs(v) + a * a / (2 * J);
-    const double reach = speed * (fabs(a) + A) / J + speed * speed / (2 * A) + A * A * A / (2 * J * J);
+    const double speed = fabs(v) + a * a * lim->inv_2j;
+    const double reach = speed * (fabs(a) + lim->a) * lim->inv_j + speed * speed * lim->inv_2a + lim->final_reach;
     if (speed <= lim->v + dv && x - reach >= lim->low - dx && x + reach <= lim->high + dx) return 1;
     stop_extent s = brake(x, v, a, lim->a, lim->j);
     return s.low >= lim->low - dx && s.high <= lim->high + dx && s.speed <= lim->v + dv;
@@ -289,15 +287,15 @@ static int govern_towards(mb_loop *L, const double xt[3], const double vt[3], co
     mb_governor *g = &L->governor;
     int arrived = 1, infeasible = 0;
     for (int k = 0; k < 3; ++k) {
-        axis_limits lim = limits_of(L->p, k);
+        const axis_limits *lim = &L->limits[k];
         if (fabs(g->x[k] - xt[k]) <= SNAP_POSITION && fabs(g->xd[k] - vt[k]) <= SNAP_RATE &&
-            fabs(g->xdd[k] - at[k]) <= lim.j * T && viable(xt[k], vt[k], at[k], &lim)) {
+            fabs(g->xdd[k] - at[k]) <= lim->j * T && viable(xt[k], vt[k], at[k], lim)) {
             g->x[k] = xt[k], g->xd[k] = vt[k], g->xdd[k] = at[k];
             continue;
         }
         arrived = 0;
-        double j = stop_point_jerk(g->x[k], g->xd[k], g->xdd[k], xt[k], vt[k], at[k], &lim, T);
-        j = safe_jerk(g->x[k], g->xd[k], g->xdd[k], j, &lim, T, &infeasible);
+        double j = stop_point_jerk(g->x[k], g->xd[k], g->xdd[k], xt[k], vt[k], at[k], lim, T);
+        j = safe_jerk(g->x[k], g->xd[k], g->xdd[k], j, lim, T, &infeasible);
         advance(&g->x[k], &g->xd[k], &g->xdd[k], j, T);
     }
     if (infeasible) *status |= MB_STATUS_GOVERNOR_INFEASIBLE;
@@ -306,15 +304,16 @@ static int govern_towards(mb_loop *L, const double xt[3], const double vt[3], co
 
 /* Whether the raw command's row continues the governed command within one period of jerk
  * (the cubic through the last governed state, to the rounding of a sampled smooth command). */
-static int continues(const mb_governor *g, const double xt[3], const double vt[3], const double at[3],
-                     const double *p, double T) {
+static int continues(const mb_loop *L, const double xt[3], const double vt[3], const double at[3]) {
+    const mb_governor *g = &L->governor;
+    const double T = L->period_s;
     for (int k = 0; k < 3; ++k) {
-        axis_limits lim = limits_of(p, k);
+        const axis_limits *lim = &L->limits[k];
         double j = (at[k] - g->xdd[k]) / T, x = g->x[k], v = g->xd[k], a = g->xdd[k];
-        if (!(fabs(j) <= lim.j * (1 + 1e-6))) return 0;
+        if (!(fabs(j) <= lim->j * (1 + 1e-6))) return 0;
         advance(&x, &v, &a, j, T);
-        if (!(fabs(x - xt[k]) <= 1e-9 + lim.j * T * T * T && fabs(v - vt[k]) <= 1e-9 + lim.j * T * T)) return 0;
-        if (!(fabs(vt[k]) <= lim.v && viable(xt[k], vt[k], at[k], &lim))) return 0;
+        if (!(fabs(x - xt[k]) <= 1e-9 + lim->j * T * T * T && fabs(v - vt[k]) <= 1e-9 + lim->j * T * T)) return 0;
+        if (!(fabs(vt[k]) <= lim->v && viable(xt[k], vt[k], at[k], lim))) return 0;
     }
     return 1;
 }
@@ -330,10 +329,10 @@ static int target_of(mb_loop *L, const double command[9], double xt[3], double v
         return status;
     }
     for (int k = 0; k < 3; ++k) {
-        axis_limits lim = limits_of(L->p, k);
-        xt[k] = aim(command[k], &lim, 1.0 / L->p[MB_P_CONTROL_RATE_HZ]);
-        vt[k] = clamp(command[3 + k], -lim.v, lim.v);
-        at[k] = clamp(command[6 + k], -lim.a, lim.a);
+        const axis_limits *lim = &L->limits[k];
+        xt[k] = aim(command[k], lim, L->period_s);
+        vt[k] = clamp(command[3 + k], -lim->v, lim->v);
+        at[k] = clamp(command[6 + k], -lim->a, lim->a);
         if (xt[k] != command[k]) vt[k] = 0, at[k] = 0;
         if (xt[k] != command[k] || vt[k] != command[3 + k] || at[k] != command[6 + k])
             status |= MB_STATUS_COMMAND_GOVERNED;
@@ -345,10 +344,9 @@ static int target_of(mb_loop *L, const double command[9], double xt[3], double v
 /* Where the governed command comes to rest braking at half the limits, inside the workspace. */
 static void stop_target(mb_loop *L) {
     mb_governor *g = &L->governor;
-    const double T = 1.0 / L->p[MB_P_CONTROL_RATE_HZ];
     for (int k = 0; k < 3; ++k) {
-        axis_limits lim = limits_of(L->p, k);
-        g->target[k] = aim(brake(g->x[k], g->xd[k], g->xdd[k], lim.a / 2, lim.j / 2).end, &lim, T);
+        const axis_limits *lim = &L->limits[k];
+        g->target[k] = aim(brake(g->x[k], g->xd[k], g->xdd[k], lim->a / 2, lim->j / 2).end, lim, L->period_s);
     }
     g->locked = 0;
 }
@@ -379,7 +377,7 @@ static int govern(mb_loop *L, const double command[9], double T) {
             break;
         }
         status |= target_of(L, command, xt, vt, at);
-        if (g->locked && !(status & MB_STATUS_COMMAND_GOVERNED) && continues(g, xt, vt, at, L->p, T)) {
+        if (g->locked && !(status & MB_STATUS_COMMAND_GOVERNED) && continues(L, xt, vt, at)) {
             for (int k = 0; k < 3; ++k) g->x[k] = xt[k], g->xd[k] = vt[k], g->xdd[k] = at[k];
         } else {
             g->locked = govern_towards(L, xt, vt, at, T, &status) && !(status & MB_STATUS_COMMAND_GOVERNED);
@@ -389,10 +387,8 @@ static int govern(mb_loop *L, const double command[9], double T) {
     case MB_MODE_STOPPING:
         if (govern_towards(L, g->target, zero, zero, T, &status)) {
             L->mode = MB_MODE_PARKING;
-            for (int k = 0; (!L->hold_after_stop || L->fault == 0) && k < 3; ++k) { /* a requested park parks */
-                axis_limits lim = limits_of(L->p, k);
-                g->target[k] = aim(L->p[MB_P_SAFETY_PARK_POSE + k], &lim, T);
-            }
+            for (int k = 0; (!L->hold_after_stop || L->fault == 0) && k < 3; ++k) /* a requested park parks */
+                g->target[k] = aim(L->p[MB_P_SAFETY_PARK_POSE + k], &L->limits[k], T);
         }
         break;
     case MB_MODE_PARKING:
@@ -419,6 +415,10 @@ int mb_loop_init(mb_loop *L, const double *p, int controller, int use_filter, in
     for (int k = 0; k < MB_N_PARAMS; ++k)
         if (isnan(p[k])) return MB_ERROR_ARGUMENT; /* inf: an absent drive limit */
     memcpy(L->p, p, sizeof L->p);
+    L->period_s = 1.0 / p[MB_P_CONTROL_RATE_HZ];
+    for (int k = 0; k < 3; ++k) L->limits[k] = limits_of(p, k);
+    L->settle_periods = (long)ceil(SETTLE_TIME / L->period_s);
+    L->saturation_periods = (long)lround(p[MB_P_SAFETY_SATURATION_TIME] / L->period_s);
     L->controller = controller;
     L->use_filter = use_filter ? 1.0 : 0.0;
     L->stop_mask = stop_mask;
@@ -452,14 +452,14 @@ int mb_loop_init(mb_loop *L, const double *p, int controller, int use_filter, in
     }
     g->locked = 1;
     for (int k = 0; k < 3; ++k) {
-        axis_limits lim = limits_of(L->p, k);
+        const axis_limits *lim = &L->limits[k];
         if (on_trajectory && (start[k] < p[WORKSPACE[k]] || start[k] > p[WORKSPACE[k] + 1])) return MB_ERROR_COMMAND;
-        g->x[k] = clamp(start[k], lim.low, lim.high);
-        g->xd[k] = clamp(start[3 + k], -lim.v, lim.v);
-        g->xdd[k] = clamp(start[6 + k], -lim.a, lim.a);
-        if (!viable(g->x[k], g->xd[k], g->xdd[k], &lim)) g->xdd[k] = 0;
-        while (!viable(g->x[k], g->xd[k], g->xdd[k], &lim) && fabs(g->xd[k]) > 1e-12) g->xd[k] /= 2;
-        if (!viable(g->x[k], g->xd[k], g->xdd[k], &lim)) g->xd[k] = 0;
+        g->x[k] = clamp(start[k], lim->low, lim->high);
+        g->xd[k] = clamp(start[3 + k], -lim->v, lim->v);
+        g->xdd[k] = clamp(start[6 + k], -lim->a, lim->a);
+        if (!viable(g->x[k], g->xd[k], g->xdd[k], lim)) g->xdd[k] = 0;
+        while (!viable(g->x[k], g->xd[k], g->xdd[k], lim) && fabs(g->xd[k]) > 1e-12) g->xd[k] /= 2;
+        if (!viable(g->x[k], g->xd[k], g->xdd[k], lim)) g->xd[k] = 0;
         if (g->x[k] != start[k] || g->xd[k] != start[3 + k] || g->xdd[k] != start[6 + k]) g->locked = 0;
         L->last_command[k] = g->x[k];
     }
@@ -539,8 +539,7 @@ static void substitute(mb_loop *L, int leg, const double governed[9], double l[3
 }
 
 int mb_loop_step(mb_loop *L, const double l_in[3], const double ld_in[3], const double command[9], double v[3]) {
-    const double T = 1.0 / L->p[MB_P_CONTROL_RATE_HZ];
-    const long settle = (long)ceil(SETTLE_TIME / T);
+    const double T = L->period_s;
     double l[3], ld[3], info[MB_INFO_SIZE], next[MB_CONTROLLER_STATE_SIZE], governed[9];
     int status = govern(L, command, T);
     mb_loop_command(L, governed);
@@ -582,7 +581,7 @@ int mb_loop_step(mb_loop *L, const double l_in[3], const double ld_in[3], const 
     status |= (int)info[MB_INFO_STATUS];
 
     L->saturated = (status & (MB_STATUS_VOLTAGE_LIMITED | MB_STATUS_CURRENT_LIMITED)) ? L->saturated + 1 : 0;
-    if (L->saturated > (long)lround(L->p[MB_P_SAFETY_SATURATION_TIME] / T)) status |= MB_STATUS_SATURATION_FAULT;
+    if (L->saturated > L->saturation_periods) status |= MB_STATUS_SATURATION_FAULT;
     L->trusted = (status & (MB_STATUS_SENSOR_FAULT | MB_STATUS_FK_FAILED)) ? 0 : L->trusted + 1;
     if (L->mode == MB_MODE_RUN && (status & L->stop_mask)) begin_stop(L, status & L->stop_mask);
     if (L->mode != MB_MODE_RUN && L->trusted == 0) L->stop_trusted = 0;
@@ -590,7 +589,7 @@ int mb_loop_step(mb_loop *L, const double l_in[3], const double ld_in[3], const 
     /* parked: the governed command at rest on its target, the platform at rest inside the
      * workspace, on readings trusted for SETTLE_TIME */
     if (L->mode == MB_MODE_PARKING || L->mode == MB_MODE_PARKED) {
-        int rest = L->trusted >= settle;
+        int rest = L->trusted >= L->settle_periods;
         for (int k = 0; k < 3; ++k) {
             double x = L->info[MB_INFO_X_HAT + k];
             rest &= L->governor.x[k] == L->governor.target[k] && L->governor.xd[k] == 0 && L->governor.xdd[k] == 0;

@@ -51,9 +51,21 @@ typedef struct {
     int locked;       /* following the raw command exactly */
 } mb_governor;
 
+/* One axis' limits for the governor, derived from p by mb_loop_init: the declared workspace,
+ * shrunk; [safety]'s velocity, acceleration and jerk; and the constants of its stopping bound. */
+typedef struct {
+    double low, high; /* the workspace, shrunk */
+    double v, a, j;   /* [safety] velocity, acceleration, jerk */
+    double inv_j, inv_2a, inv_2j, final_reach; /* 1/j, 1/2a, 1/2j, a^3/2j^2 */
+} mb_axis_limits;
+
 typedef struct {
     /* configuration, fixed by mb_loop_init */
     double p[MB_N_PARAMS];
+    double period_s;             /* T = 1 / control.rate_hz */
+    mb_axis_limits limits[3];    /* heave, roll, pitch */
+    long settle_periods;         /* SETTLE_TIME in periods, rounded up */
+    long saturation_periods;     /* safety.saturation_time in periods */
     int controller;      /* mb_controller_kind */
     double use_filter;   /* 1: the paper's derivative filter; 0: the command's derivatives */
     int stop_mask;       /* statuses that start a controlled stop (MB_STATUS_FAULTS), 0 to ride through */

@@ -295,8 +295,9 @@ static PyObject *call_kernel(ModelObject *self, int k, PyObject *const *args, Py
             for (casadi_int j = 0; j < n_out; ++j) {
                 if (!all_finite(res_ptr[j], out_size[j])) {
                     PyErr_Format(PyExc_ValueError,
-                                 "%s: non-finite %s%s (a singular pose, or an input far out of range)", kd->name,
-                                 kd->name_out(j), batch < 0 ? "" : " in a batch row");
+                                 "%s: non-finite %s%s (a singular pose, a rotation faster than the step "
+                                 "resolves, or an input far out of range)",
+                                 kd->name, kd->name_out(j), batch < 0 ? "" : " in a batch row");
                     goto done;
                 }
             }
