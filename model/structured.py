@@ -18,7 +18,11 @@ deck joints before anything is summed:
 
   so M_i = (m_rod + β) A_uᵀ A_u − β J_iᵀ J_i with J_i = nᵀ A_u, the row of the leg Jacobian;
   its rotor (W = J_m, w = r l̇) adds J_m r² J_iᵀ J_i; the velocity products follow from
-  ü₀ (the joint's acceleration at ẍ = 0), l̈₀ = nᵀü₀ + |ṅ|² l and n̈₀ = (P ü₀ − 2 l̇ ṅ)/l − |ṅ|² n.
+  ü₀ (the joint's acceleration at ẍ = 0), l̈₀ = nᵀü₀ + |ṅ|² l and n̈₀ = (P ü₀ − 2 l̇ ṅ)/l − |ṅ|² n:
+  the swing's and the rod's, A_nᵀ f_n + A_uᵀ f_u with f_n = t n̈₀ − m_rod c_rod (ü₀ − c_rod n̈₀) and
+  f_u = m_rod (ü₀ − c_rod n̈₀), collect (with P ṅ = ṅ) into one force at the joint,
+
+      A_uᵀ [(m_rod + β) ü₀ − 2 l̇ (β + m_rod c_rod / l) ṅ + (m_rod c_rod |ṅ|² − β nᵀü₀) n].
 
 ``tests/test_dynamics.py`` checks M, V, G and F against Kane's form at all three levels, on the
 preset and on randomised parameters (``test_structured_equals_kane``), against Lagrange's
@@ -139,10 +143,12 @@ def dynamics(
     M[0, 0] += P["synchronizer.inertia_mass"]
     G[0] += P["pneumatic.force"] - P["synchronizer.gravity_mass"] * g
 
+    # the rotors' and the legs' terms in J_iᵀ J_i, summed per leg before they are added to M
+    outer_weights = [0.0, 0.0, 0.0]
     if rotors:
         rotor = P["motor.rotor_inertia"] * P["motor.screw_ratio"] ** 2  # J_m r²: w = r l̇
-        for J_i, acc0 in zip(kinematics.J_rows, kinematics.acc0):
-            M += rotor * _outer(J_i)
+        for i, (J_i, acc0) in enumerate(zip(kinematics.J_rows, kinematics.acc0)):
+            outer_weights[i] += rotor
             V += rotor * acc0 * J_i
     if legs:
         t = P["legs.cylinder_mass"] * P["legs.cylinder_com"] ** 2 + P["legs.cylinder_inertia"] + P["legs.rod_inertia"]
@@ -152,14 +158,20 @@ def dynamics(
             A, n, length, J_i = kinematics.A[i], kinematics.units[i], kinematics.lengths[i], kinematics.J_rows[i]
             n_rate, rate, u_acc0 = kinematics.n_rates[i], kinematics.rates[i], kinematics.u_acc0[i]
             beta = (t + m_rod * c_rod**2) / length**2 - 2 * m_rod * c_rod / length
-            M += (m_rod + beta) * _gram(A) - beta * _outer(J_i)
-            # n̈ at ẍ = 0, and the two terms' W (∂w/∂x) ẋ reduced to the joint: A_nᵀ f_n + A_uᵀ f_u
-            n_acc0 = (u_acc0 - _dot(n, u_acc0) * n - 2 * rate * n_rate) / length - _dot(n_rate, n_rate) * n
-            f_n = t * n_acc0 - m_rod * c_rod * (u_acc0 - c_rod * n_acc0)  # on w = ṅ: swing, and the rod's −c_rod ṅ
-            f_u = m_rod * (u_acc0 - c_rod * n_acc0)
-            f_n_perp = f_n - _dot(n, f_n) * n  # A_nᵀ f = A_uᵀ P f / l
-            V += A.T @ (f_u + f_n_perp / length)
+            M += (m_rod + beta) * _gram(A)
+            outer_weights[i] -= beta
+            # the two terms' W (∂w/∂x) ẋ reduced to the joint (module docstring): A_uᵀ g with
+            # g = (m_rod + β) ü₀ − 2 l̇ (β + m_rod c_rod / l) ṅ + (m_rod c_rod |ṅ|² − β nᵀü₀) n
+            g_joint = (
+                (m_rod + beta) * u_acc0
+                - 2 * rate * (beta + m_rod * c_rod / length) * n_rate
+                + (m_rod * c_rod * _dot(n_rate, n_rate) - beta * _dot(n, u_acc0)) * n
+            )
+            V += A.T @ g_joint
             # gravity on the cylinder (CoM b + c_cyl n) and the rod (CoM u − c_rod n)
             n_z_row = (A[2, :].T - n[2] * J_i) / length  # ∂n_z/∂x = (A_u row z − n_z J_i)/l
-            G -= g * (m_cyl * c_cyl * n_z_row + m_rod * (A[2, :].T - c_rod * n_z_row))
+            G -= g * (m_rod * A[2, :].T + (m_cyl * c_cyl - m_rod * c_rod) * n_z_row)
+    if rotors or legs:
+        for weight, J_i in zip(outer_weights, kinematics.J_rows):
+            M += weight * _outer(J_i)
     return M, V, G, friction_forces(kinematics.J, kinematics.ld, xd, P, CASADI, rotors=rotors)

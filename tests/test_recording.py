@@ -24,9 +24,7 @@ def test_streamed_run_equals_the_run_in_memory(params, tmp_path, record_hz):
     assert isinstance(streamed.x, np.memmap) and not streamed.x.flags.writeable
     state = np.load(tmp_path / "state.npy")  # plain .npy files, readable without motionbase
     assert np.array_equal(state, np.column_stack([in_memory.x, in_memory.xd, in_memory.i]))
-    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
-        f"{name}.npy" for name in [*mb._kernels.RECORD_WIDTHS, "raw", "t"]
-    )
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(f"{name}.npy" for name in mb._kernels.RECORD_WIDTHS)
 
 
 def test_streamed_stop_and_park(params, tmp_path):

@@ -645,8 +645,14 @@ long mb_run(mb_loop *L, mb_plant *plant, long n, const double *commands, long ro
             }
         const int keep = every <= 1 || L->period % every == 0;
         const long row = *recorded;
-        if (keep) record(out.state, row, plant->state, MB_STATE_SIZE);
-        mb_loop_step(L, l, ld, commands + 9 * (k < rows ? k : rows - 1), v);
+        const double *command = commands + 9 * (k < rows ? k : rows - 1);
+        if (keep) {
+            const double time = (double)L->period / L->p[MB_P_CONTROL_RATE_HZ];
+            record(out.state, row, plant->state, MB_STATE_SIZE);
+            record(out.raw, row, command, 3);
+            record(out.time, row, &time, 1);
+        }
+        mb_loop_step(L, l, ld, command, v);
         mb_plant_advance(plant, v, T, keep ? force : NULL);
         if (keep) {
             mb_loop_command(L, governed);

@@ -137,6 +137,8 @@ typedef struct {
     double *lengths, *rates; /* 3 each: what the controller was given (readings or substitutes) */
     double *info;    /* MB_INFO_SIZE */
     double *command; /* 9: the governed command */
+    double *raw;     /* 3: the raw command's pose */
+    double *time;    /* 1: the period's start, s (period / control.rate_hz) */
 } mb_trace;
 
 /* Run up to `n` periods; period k's raw command is row min(k, rows - 1) of `commands` (9 each),

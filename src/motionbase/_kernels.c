@@ -520,9 +520,10 @@ static void run_dealloc(PyObject *self_obj) {
     Py_TYPE(self_obj)->tp_free(self_obj);
 }
 
-static const char *const RECORD_NAMES[] = {"state", "voltage", "force", "lengths", "rates", "info", "command"};
-static const npy_intp RECORD_WIDTHS[] = {MB_STATE_SIZE, 3, 3, 3, 3, MB_INFO_SIZE, 9};
-#define N_RECORDS 7
+static const char *const RECORD_NAMES[] = {"state", "voltage", "force", "lengths", "rates",
+                                           "info",  "command", "raw",   "t"};
+static const npy_intp RECORD_WIDTHS[] = {MB_STATE_SIZE, 3, 3, 3, 3, MB_INFO_SIZE, 9, 3, 1};
+#define N_RECORDS (int)(sizeof RECORD_WIDTHS / sizeof RECORD_WIDTHS[0])
 
 /* The caller's record arrays (`into`, a dict of the names above) from row `row` on, with room for
  * `capacity` rows: new references to each, or NULL with an exception naming what is wrong. */
@@ -602,7 +603,7 @@ static PyObject *run_advance(PyObject *self_obj, PyObject *args, PyObject *kwarg
     }
     double *at[N_RECORDS];
     for (int k = 0; k < N_RECORDS; ++k) at[k] = (double *)PyArray_DATA(arrays[k]) + row * RECORD_WIDTHS[k];
-    mb_trace trace = {at[0], at[1], at[2], at[3], at[4], at[5], at[6]};
+    mb_trace trace = {at[0], at[1], at[2], at[3], at[4], at[5], at[6], at[7], at[8]};
     long ran, recorded = 0, first = self->loop->period;
     const double *cmd = PyArray_DATA(commands), *sf = faults == NULL ? NULL : PyArray_DATA(faults);
     Py_BEGIN_ALLOW_THREADS

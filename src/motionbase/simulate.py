@@ -295,7 +295,7 @@ def simulate(
     capacity = CHUNK + 1 if record_to is not None else _rows_that_fit(rows)  # a call: <= CHUNK + 1 rows
     stream = None if record_to is None else _Stream(record_to, rows, ROW_BYTES)
     try:
-        recorder = _Recorder(run, capacity, every, rate, stream)
+        recorder = _Recorder(run, capacity, stream)
         arrays, raw = _advance(run, recorder, command, n, rate, every, faults, extra, park)
     except BaseException:
         if stream:
@@ -336,30 +336,45 @@ def simulate(
     )
 
 
-CHUNK = 1 << 14  # control periods per call into C: about 50 ms, so Ctrl-C is honoured at once
+CHUNK = 1 << 14  # control periods per call into C: about 20 ms, so Ctrl-C is honoured at once
+FIRST_CHUNK = 1 << 10  # the first call's periods: the loop starts after a sixteenth of a chunk's commands
+
+
+def _chunks(n: int) -> list[tuple[int, int]]:
+    """The first and end period of each call into C: FIRST_CHUNK, then four times the last, up to CHUNK.
+
+    The loop waits only for the first chunk's commands; each later chunk's are evaluated while the
+    loop runs the one before, which takes longer than they do (the paper's sines: about 35 ns a
+    period, the loop about 1 µs).
+    """
+    bounds, k0, size = [], 0, FIRST_CHUNK
+    while k0 < n:
+        bounds.append((k0, min(n, k0 + size)))
+        k0, size = k0 + size, min(CHUNK, 4 * size)
+    return bounds
 
 
 def _command_chunks(command: Command, n: int, rate: float) -> Iterator[tuple[int, np.ndarray]]:
-    """The first period and the command rows of each chunk of the ``n`` periods.
+    """The first period and the command rows of each chunk of the ``n`` periods (``_chunks``).
 
     With more than one chunk, a thread evaluates the next chunk's commands while the loop runs
     the current one in C, without the GIL: the paper scenario's sines took a tenth of the run.
     """
-    starts = range(0, n, CHUNK)
+    chunks = _chunks(n)
 
-    def rows(k0: int) -> np.ndarray:
-        return command.command(np.arange(k0, min(n, k0 + CHUNK)) / rate)
+    def rows(chunk: tuple[int, int]) -> np.ndarray:
+        return command.command(np.arange(*chunk) / rate)
 
-    if len(starts) == 1:
-        yield 0, rows(0)
+    if len(chunks) == 1:
+        yield 0, rows(chunks[0])
         return
     with ThreadPoolExecutor(max_workers=1, thread_name_prefix="motionbase-commands") as pool:
-        ahead = pool.submit(rows, 0)
-        for k0 in starts:
+        ahead = pool.submit(rows, chunks[0])
+        for j, chunk in enumerate(chunks):
             current = ahead.result()
-            if k0 + CHUNK < n:
-                ahead = pool.submit(rows, k0 + CHUNK)
-            yield k0, current
+            if j + 1 < len(chunks):
+                ahead = pool.submit(rows, chunks[j + 1])
+            yield chunk[0], current
 
 
 def _advance(
@@ -376,14 +391,13 @@ def _advance(
     """Run the ``n`` periods chunk by chunk, then any stop or park under way; the recorded arrays."""
     for k0, commands in _command_chunks(command, n, rate):
         rows = None if faults is None else faults[k0 : k0 + len(commands)]
-        recorder.advance(commands[-k0 % every :: every, :3], commands, sensor_faults=rows, every=every)
+        recorder.advance(commands, sensor_faults=rows, every=every)
     last = command.command(np.array([(n - 1) / rate]))
     park_now = park  # the park at the end of a parked run
     while extra > 0 and (park_now or run.mode not in (RUNNING, PARKED)):  # a stop or park under way
         periods = min(CHUNK, extra)
-        raw = np.repeat(last[:, :3], periods // every + 1, axis=0)
         park_at = 0 if park_now else -1
-        ran = recorder.advance(raw, last, periods=periods, park_at=park_at, every=every, until_settled=True)
+        ran = recorder.advance(last, periods=periods, park_at=park_at, every=every, until_settled=True)
         extra -= ran
         park_now = False
         if ran == 0:
@@ -391,7 +405,7 @@ def _advance(
     return recorder.arrays()
 
 
-ROW_BYTES = 8 * (sum(_kernels.RECORD_WIDTHS.values()) + 3 + 1)  # a recorded row, its raw pose and t
+ROW_BYTES = 8 * sum(_kernels.RECORD_WIDTHS.values())  # a recorded row, its raw pose and t included
 
 
 def _rows_that_fit(rows: int) -> int:
@@ -414,32 +428,36 @@ class _Recorder:
     grow with the run's length; ``arrays()`` then maps the files.
     """
 
-    def __init__(self, run: Any, capacity: int, every: int, rate: float, stream: _Stream | None = None):
-        self.run, self.rows, self.every, self.rate, self.stream = run, 0, every, rate, stream
+    def __init__(self, run: Any, capacity: int, stream: _Stream | None = None):
+        self.run, self.rows, self.stream = run, 0, stream
         # every array in one block: one allocation, large enough for transparent huge pages, takes
-        # 1,300 page faults for the paper's 10 s where nine took 3,400 (about 3 ms of 130)
-        widths = {**_kernels.RECORD_WIDTHS, "raw": 3}  # raw: the raw command's pose
-        block = np.empty(capacity * (sum(widths.values()) + 1))
+        # 1,300 page faults for the paper's 10 s where nine took 3,400 (about 3 ms of 130); the C
+        # loop writes every one of them, the raw command's pose and the time included
+        block = np.empty(capacity * sum(_kernels.RECORD_WIDTHS.values()))
         self.store: dict[str, np.ndarray] = {}
-        for name, width in widths.items():
+        for name, width in _kernels.RECORD_WIDTHS.items():
             self.store[name], block = block[: capacity * width].reshape(capacity, width), block[capacity * width :]
-        self.store["t"] = block  # row r is period r·every: t = r every / rate
 
-    def advance(self, raw: np.ndarray, commands: np.ndarray, **options: Any) -> int:
-        """``Run.advance`` into the arrays; ``raw`` are the periods' raw poses. Returns the periods run."""
+    def advance(self, commands: np.ndarray, **options: Any) -> int:
+        """``Run.advance`` into the arrays. Returns the periods run."""
         row = 0 if self.stream else self.rows
-        chunk = self.run.advance(commands, into=self.store, row=row, **options)
-        count = chunk["recorded"]
-        self.store["raw"][row : row + count] = raw[:count]
-        self.store["t"][row : row + count] = np.arange(self.rows, self.rows + count) * self.every / self.rate
+        count = (chunk := self.run.advance(commands, into=self.store, row=row, **options))["recorded"]
         if self.stream:
-            self.stream.append({name: rows[:count] for name, rows in self.store.items()})
+            self.stream.append({name: _shown(name, rows[:count]) for name, rows in self.store.items()})
         self.rows += count
         return int(chunk["periods"])
 
     def arrays(self) -> tuple[dict[str, np.ndarray], np.ndarray]:
-        arrays = self.stream.close(self.rows) if self.stream else {n: r[: self.rows] for n, r in self.store.items()}
+        if self.stream:
+            arrays = self.stream.close(self.rows)
+        else:
+            arrays = {name: _shown(name, rows[: self.rows]) for name, rows in self.store.items()}
         return arrays, arrays.pop("raw")
+
+
+def _shown(name: str, rows: np.ndarray) -> np.ndarray:
+    """A recorded array as the result holds it: the time as a vector, the others row by row."""
+    return rows[:, 0] if name == "t" else rows
 
 
 NPY_HEADER = 128  # bytes: a .npy (format 1.0) header with room for any row count, completed on close
