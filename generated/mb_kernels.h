@@ -198,7 +198,7 @@ int mb_plant_step_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int 
 #define mb_plant_step_SZ_ARG 10
 #define mb_plant_step_SZ_RES 5
 #define mb_plant_step_SZ_IW 0
-#define mb_plant_step_SZ_W 207
+#define mb_plant_step_SZ_W 204
 int mb_plant_outputs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int mb_plant_outputs_checkout(void);
 void mb_plant_outputs_release(int mem);

@@ -14,7 +14,7 @@
 #define MB_MAX_SZ_ARG 10
 #define MB_MAX_SZ_RES 5
 #define MB_MAX_SZ_IW 0
-#define MB_MAX_SZ_W 300
+#define MB_MAX_SZ_W 297
 
 /* status bits of a control period: X(NAME, name, bit) */
 #define MB_STATUS_BITS(X) \

@@ -143,13 +143,13 @@ def dynamics(
     M[0, 0] += P["synchronizer.inertia_mass"]
     G[0] += P["pneumatic.force"] - P["synchronizer.gravity_mass"] * g
 
-    # the rotors' and the legs' terms in J_iᵀ J_i, summed per leg before they are added to M
-    outer_weights = [0.0, 0.0, 0.0]
+    # the rotors' and the legs' terms along J_i (J_iᵀ J_i in M, J_i in V), summed per leg
+    outer_weights, row_weights = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]
     if rotors:
         rotor = P["motor.rotor_inertia"] * P["motor.screw_ratio"] ** 2  # J_m r²: w = r l̇
-        for i, (J_i, acc0) in enumerate(zip(kinematics.J_rows, kinematics.acc0)):
+        for i, acc0 in enumerate(kinematics.acc0):
             outer_weights[i] += rotor
-            V += rotor * acc0 * J_i
+            row_weights[i] += rotor * acc0
     if legs:
         t = P["legs.cylinder_mass"] * P["legs.cylinder_com"] ** 2 + P["legs.cylinder_inertia"] + P["legs.rod_inertia"]
         m_rod, c_rod = P["legs.rod_mass"], P["legs.rod_com"]
@@ -160,18 +160,14 @@ def dynamics(
             beta = (t + m_rod * c_rod**2) / length**2 - 2 * m_rod * c_rod / length
             M += (m_rod + beta) * _gram(A)
             outer_weights[i] -= beta
-            # the two terms' W (∂w/∂x) ẋ reduced to the joint (module docstring): A_uᵀ g with
-            # g = (m_rod + β) ü₀ − 2 l̇ (β + m_rod c_rod / l) ṅ + (m_rod c_rod |ṅ|² − β nᵀü₀) n
-            g_joint = (
-                (m_rod + beta) * u_acc0
-                - 2 * rate * (beta + m_rod * c_rod / length) * n_rate
-                + (m_rod * c_rod * _dot(n_rate, n_rate) - beta * _dot(n, u_acc0)) * n
-            )
-            V += A.T @ g_joint
+            # the two terms' W (∂w/∂x) ẋ reduced to the joint (module docstring), A_uᵀ n = J_i
+            V += A.T @ ((m_rod + beta) * u_acc0 - 2 * rate * (beta + m_rod * c_rod / length) * n_rate)
+            row_weights[i] += m_rod * c_rod * _dot(n_rate, n_rate) - beta * _dot(n, u_acc0)
             # gravity on the cylinder (CoM b + c_cyl n) and the rod (CoM u − c_rod n)
             n_z_row = (A[2, :].T - n[2] * J_i) / length  # ∂n_z/∂x = (A_u row z − n_z J_i)/l
             G -= g * (m_rod * A[2, :].T + (m_cyl * c_cyl - m_rod * c_rod) * n_z_row)
     if rotors or legs:
-        for weight, J_i in zip(outer_weights, kinematics.J_rows):
-            M += weight * _outer(J_i)
+        for outer_weight, row_weight, J_i in zip(outer_weights, row_weights, kinematics.J_rows):
+            M += outer_weight * _outer(J_i)
+            V += row_weight * J_i
     return M, V, G, friction_forces(kinematics.J, kinematics.ld, xd, P, CASADI, rotors=rotors)

@@ -15,6 +15,13 @@
 #include "mb_runtime.h"
 
 #include "mb_check.h"
+#include "mb_tanh.h"
+
+#if defined(__GNUC__)
+double mb_kernels_v3_tanh(double x) __attribute__((weak)); /* mb_kernels_v3.c, where it is built */
+#else
+static double (*const mb_kernels_v3_tanh)(double) = 0;
+#endif
 
 static double paper[MB_N_PARAMS], realistic[MB_N_PARAMS];
 static mb_loop loop;
@@ -243,6 +250,30 @@ static void test_saturation_times_out(void) {
     CHECK(loop.mode == MB_MODE_PARKED || loop.mode == MB_MODE_PARKING, "mode %d", loop.mode);
 }
 
+/* mb_tanh against libm's tanh: within 3 ulp of it over the whole range (each within 1-2 ulp of the
+ * exact value), +-1 beyond 22, the sign of zero, NaN; as compiled here and in mb_kernels_v3.c */
+static void test_tanh_matches_libm(double (*tanh_of)(double), const char *build) {
+    double worst = 0, worst_at = 0;
+    int exact_beyond_22 = 1;
+    for (long k = -3000000; k <= 3000000; ++k) {
+        const double x = k * 1e-5 * (1 + 1e-9 * (k % 7)); /* [-30, 30], off the decimal grid */
+        const double want = tanh(x), got = tanh_of(x);
+        const double ulps = fabs(got - want) / (nextafter(fabs(want), INFINITY) - fabs(want));
+        if (ulps > worst) worst = ulps, worst_at = x;
+        if (fabs(x) > 22 && got != want) exact_beyond_22 = 0;
+    }
+    for (int e = -1074; e < 0; ++e) { /* small arguments, down to the subnormal */
+        const double x = ldexp(1.0, e) * 1.37, want = tanh(x), got = tanh_of(x);
+        const double ulps = fabs(got - want) / (nextafter(fabs(want), INFINITY) - fabs(want));
+        if (ulps > worst) worst = ulps, worst_at = x;
+    }
+    printf("%s tanh: at most %.2f ulp from libm's (at %.17g)\n", build, worst, worst_at);
+    CHECK(worst <= 3, "%s tanh: %.2f ulp from libm's at %.17g", build, worst, worst_at);
+    CHECK(exact_beyond_22, "%s tanh: not exactly libm's +-1 beyond 22", build);
+    CHECK(tanh_of(INFINITY) == 1 && tanh_of(-INFINITY) == -1 && isnan(tanh_of(NAN)), "%s tanh: inf, NaN", build);
+    CHECK(tanh_of(0.0) == 0 && !signbit(tanh_of(0.0)) && signbit(tanh_of(-0.0)), "%s tanh: signed zeros", build);
+}
+
 int main(int argc, char **argv) {
     if (argc < 3 || read_vector(argv[1], paper) || read_vector(argv[2], realistic)) {
         fprintf(stderr, "usage: %s PAPER_P REALISTIC_P (the presets' parameter vectors)\n", argv[0]);
@@ -259,6 +290,8 @@ int main(int argc, char **argv) {
     test_lost_reading();
     test_readings_no_pose_has();
     test_saturation_times_out();
+    test_tanh_matches_libm(mb_tanh, "mb_tanh.h");
+    if (mb_kernels_v3_tanh != NULL) test_tanh_matches_libm(mb_kernels_v3_tanh, "the x86-64-v3 build's");
     printf("%d passed, %d failed\n", passed, failed);
     return failed != 0;
 }

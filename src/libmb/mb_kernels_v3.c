@@ -11,17 +11,8 @@
 #pragma GCC optimize("fp-contract=fast", "reciprocal-math")
 #pragma GCC diagnostic ignored "-Wunused-function" /* the kernels' CasADi helpers nobody calls */
 
-/* tanh where it is ±1 without a call. The kernels' Coulomb laws take tanh(v / v_s) of the leg and
- * actuator rates (v_s = 1 mm/s): 20 calls a period, nearly all with |v| > 22 v_s, where libm's tanh
- * is ±1 to rounding (fdlibm's, glibc's and musl's return exactly that). A call makes the compiler
- * store every live floating-point value around it (the System V ABI preserves no XMM register);
- * with the call on a branch taken rarely, that cost goes with it (docs/performance.md). Other
- * arguments, NaN among them, go to libm, so the results are libm's bit for bit. */
-#include <math.h>
-static inline double mb_tanh(double x) {
-    if (__builtin_expect(fabs(x) > 22.0, 1)) return copysign(1.0, x);
-    return tanh(x);
-}
+/* tanh without a libm call (mb_tanh.h): the kernels' Coulomb laws call it 20 times a period */
+#include "mb_tanh.h"
 #define tanh mb_tanh
 
 /* the generated file, its exported functions made static and its helpers renamed */
@@ -49,6 +40,10 @@ __attribute__((constructor)) static void probe(void) {
 }
 
 const mb_kernel_fn *mb_kernels_v3(void) { return usable ? V3 : NULL; }
+
+/* mb_tanh as compiled here, under this file's options: what tests/test_libmb.c checks */
+double mb_kernels_v3_tanh(double x);
+double mb_kernels_v3_tanh(double x) { return mb_tanh(x); }
 #else
 typedef int mb_kernels_v3_absent; /* ISO C: a translation unit declares something */
 #endif
