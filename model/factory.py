@@ -407,23 +407,18 @@ class Model:
                 + STATUS_VOLTAGE_LIMITED * any_of(v_out != v)
                 + STATUS_CURRENT_LIMITED * any_of(current != demand)
             )
+            # what trust decides, chosen once (a choice is four operations an entry)
+            x_out, xd_out, current_out = (
+                ca.if_else(trusted, value, held) for value, held in ((x, predicted), (xd, xd_prev), (current, i_prev))
+            )
+            reported_residual = ca.if_else(ca.logic_or(trusted, all_finite(residual)), residual, NO_POSE)
             return kernel(
                 name,
                 inputs,
                 {
                     "v": ca.if_else(trusted, v_out, 0),
-                    "controller_state_next": ca.if_else(
-                        trusted,
-                        ca.vertcat(x, xd, filter_state, current),
-                        ca.vertcat(predicted, xd_prev, filter_state, i_prev),
-                    ),
-                    "info": ca.if_else(
-                        trusted,
-                        ca.vertcat(x, xd, current, residual, status),
-                        ca.vertcat(
-                            predicted, xd_prev, i_prev, ca.if_else(all_finite(residual), residual, NO_POSE), status
-                        ),
-                    ),
+                    "controller_state_next": ca.vertcat(x_out, xd_out, filter_state, current_out),
+                    "info": ca.vertcat(x_out, xd_out, current_out, reported_residual, status),
                 },
             )
 
