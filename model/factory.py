@@ -238,8 +238,8 @@ class Model:
         v_applied = clamp(v, -v_max, v_max)
         back_emf = P["motor.back_emf"] * r * legs.ld  # K_b r l̇
         di = (v_applied - P["motor.resistance"] * i - back_emf) / P["motor.inductance"]  # eq. 7
-        di = ca.if_else(ca.fabs(i) >= i_max, ca.if_else(i * di > 0, 0, di), di)  # drive's current limit
-        return ca.vertcat(xdd, di)
+        at_limit = ca.logic_and(ca.fabs(i) >= i_max, i * di > 0)  # the drive's current limit
+        return ca.vertcat(xdd, ca.if_else(at_limit, 0, di))
 
     def _build_plant(self, p: ca.SX) -> None:
         """The complete plant of §3: state [x, ẋ, i], input the three voltages."""
