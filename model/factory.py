@@ -277,11 +277,13 @@ class Model:
 
         def rates_at(step: ca.SX, velocity: ca.SX) -> ca.SX:
             """[ẍ, di/dt] at the configuration x + ``step`` and the rates ``velocity`` = [ẋ, i]."""
-            shifted = []
-            for k in (1, 2):  # φ, θ: sin and cos moved by the step, NaN beyond trig.NEAR
+
+            def moved(k: int) -> tuple[ca.SX, ca.SX]:  # sin and cos of angle k moved by the step, NaN beyond trig.NEAR
                 guard = ca.if_else(ca.fabs(step[k]) <= trig.NEAR, 1.0, math.nan)
-                shifted += [guard * value for value in trig.near(trig1[2 * k - 2], trig1[2 * k - 1], step[k])]
-            return self._plant_rates(ca.vertcat(x + step, velocity), v, p, tuple(shifted))
+                sine, cosine = trig.near(trig1[2 * k - 2], trig1[2 * k - 1], step[k])
+                return guard * sine, guard * cosine
+
+            return self._plant_rates(ca.vertcat(x + step, velocity), v, p, (*moved(1), *moved(2)))
 
         half_step = h / 2 * xd + h**2 / 8 * f1[0:3]  # X − x
         k2 = rates_at(half_step, state[3:9] + h / 2 * f1)
