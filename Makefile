@@ -36,7 +36,7 @@ lint: venv
 # regenerate the C kernels from model/ (and docs/matrices.md), then rebuild the extension
 codegen: $(STAMP)
 	$(PY) -m codegen.generate
-	$(PY) -m model.report > docs/matrices.md
+	$(PY) -m model.report > docs/matrices.md.tmp && mv docs/matrices.md.tmp docs/matrices.md
 	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
 	touch $(BUILT)
 
