@@ -13,7 +13,7 @@ from __future__ import annotations
 import os
 import shutil
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -354,15 +354,20 @@ def _chunks(n: int) -> list[tuple[int, int]]:
     return bounds
 
 
-def _command_chunks(command: Command, n: int, rate: float) -> Iterator[tuple[int, np.ndarray]]:
+def _command_chunks(
+    command: Command, n: int, rate: float, prepare: Callable[[int, int], None] | None = None
+) -> Iterator[tuple[int, np.ndarray]]:
     """The first period and the command rows of each chunk of the ``n`` periods (``_chunks``).
 
     With more than one chunk, a thread evaluates the next chunk's commands while the loop runs
     the current one in C, without the GIL: the paper scenario's sines took a tenth of the run.
+    ``prepare(first, end)``, if given, runs first, in the same thread (``_Recorder.prefault``).
     """
     chunks = _chunks(n)
 
     def rows(chunk: tuple[int, int]) -> np.ndarray:
+        if prepare is not None:
+            prepare(*chunk)
         return command.command(np.arange(*chunk) / rate)
 
     if len(chunks) == 1:
@@ -389,7 +394,7 @@ def _advance(
     park: bool,
 ) -> tuple[dict[str, np.ndarray], np.ndarray]:
     """Run the ``n`` periods chunk by chunk, then any stop or park under way; the recorded arrays."""
-    for k0, commands in _command_chunks(command, n, rate):
+    for k0, commands in _command_chunks(command, n, rate, lambda first, end: recorder.prefault(first, end, every)):
         rows = None if faults is None else faults[k0 : k0 + len(commands)]
         recorder.advance(commands, sensor_faults=rows, every=every)
     last = command.command(np.array([(n - 1) / rate]))
@@ -429,7 +434,7 @@ class _Recorder:
     """
 
     def __init__(self, run: Any, capacity: int, stream: _Stream | None = None):
-        self.run, self.rows, self.stream = run, 0, stream
+        self.run, self.rows, self.capacity, self.stream = run, 0, capacity, stream
         # every array in one block: one allocation, large enough for transparent huge pages, takes
         # 1,300 page faults for the paper's 10 s where nine took 3,400 (about 3 ms of 130); the C
         # loop writes every one of them, the raw command's pose and the time included
@@ -437,6 +442,17 @@ class _Recorder:
         self.store: dict[str, np.ndarray] = {}
         for name, width in _kernels.RECORD_WIDTHS.items():
             self.store[name], block = block[: capacity * width].reshape(capacity, width), block[capacity * width :]
+
+    def prefault(self, first: int, end: int, every: int) -> None:
+        """Write zeros into the rows that periods [first, end) will record (in memory: ``every``-th periods).
+
+        The first write to a page makes the kernel map and clear it. Done here, on the commands'
+        thread ahead of the loop, that is not the loop's time: 5 to 8 ms of the paper's 10 s.
+        """
+        if self.stream is None:
+            begin, stop = -(-first // every), min(self.capacity, -(-end // every))
+            for rows in self.store.values():
+                rows[begin:stop] = 0.0
 
     def advance(self, commands: np.ndarray, **options: Any) -> int:
         """``Run.advance`` into the arrays. Returns the periods run."""
