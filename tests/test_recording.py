@@ -16,7 +16,7 @@ def _same(a, b):
 
 @pytest.mark.parametrize("record_hz", [None, 300.0])
 def test_streamed_run_equals_the_run_in_memory(params, tmp_path, record_hz):
-    """Over several chunks into C (1,024 periods, then 4,096, 16,384, ...), at every period and at a
+    """Over several chunks into C (1,024 periods, then 2,048, 4,096, ...), at every period and at a
     rate that does not divide them: the in-memory run's rows are faulted in ahead of the loop."""
     duration = 2.0 * (1 << 14) / params.control.rate_hz + 0.05
     in_memory = simulate(params, "paper", duration=duration, record_hz=record_hz)

@@ -341,16 +341,17 @@ FIRST_CHUNK = 1 << 10  # the first call's periods: the loop starts after a sixte
 
 
 def _chunks(n: int) -> list[tuple[int, int]]:
-    """The first and end period of each call into C: FIRST_CHUNK, then four times the last, up to CHUNK.
+    """The first and end period of each call into C: FIRST_CHUNK, then twice the last, up to CHUNK.
 
-    The loop waits only for the first chunk's commands; each later chunk's are evaluated while the
-    loop runs the one before, which takes longer than they do (the paper's sines: about 35 ns a
-    period, the loop about 1 µs).
+    The loop waits only for the first chunk's commands; each later chunk's are evaluated (and its
+    rows faulted in) while the loop runs the one before. That must take longer: the paper's sines
+    take about 0.2 µs a period and the rows' first writes 0.04 µs, the loop about 1 µs, so a chunk
+    may be at most about three times the last; twice leaves room for a busy core.
     """
     bounds, k0, size = [], 0, FIRST_CHUNK
     while k0 < n:
         bounds.append((k0, min(n, k0 + size)))
-        k0, size = k0 + size, min(CHUNK, 4 * size)
+        k0, size = k0 + size, min(CHUNK, 2 * size)
     return bounds
 
 
