@@ -187,7 +187,7 @@ class Model:
         self.motor_inverse_dynamics = kernel(
             "mb_motor_inverse_dynamics",
             {"x": x, "xd": xd, "xdd": xdd, "p": p},
-            {"i": current, "v": P["motor.resistance"] * current + self._back_emf(x, xd, p)},
+            {"i": current, "v": P["motor.resistance"] * current + self._back_emf(J @ xd)},
         )  # eq. 7-8 at steady current: L_a di/dt needs the jerk, see the controller step
         self._build_forward_kinematics(p)
         self._build_plant(p)
@@ -195,8 +195,9 @@ class Model:
 
     # -- building blocks ---------------------------------------------------------------------
 
-    def _back_emf(self, x: ca.SX, xd: ca.SX, p: ca.SX) -> ca.SX:
-        return self.P["motor.back_emf"] * self.P["motor.screw_ratio"] * (self.J(x, p) @ xd)  # K_b r l̇
+    def _back_emf(self, leg_rates: ca.SX) -> ca.SX:
+        """The motors' back-EMF K_b r l̇ at the leg rates l̇ (eq. 7)."""
+        return self.P["motor.back_emf"] * self.P["motor.screw_ratio"] * leg_rates
 
     def _current_command(self, x: ca.SX, xd: ca.SX, xdd: ca.SX, trig: structured.Trig | None = None) -> ca.SX:
         """I = J⁻ᵀ τ / (r K_a) with τ from the controller model with motors (eq. 8, 11-13).
@@ -236,8 +237,7 @@ class Model:
         xdd = solve3(M, legs.J.T @ (r * K_a * i) - (V + G + F))
         v_max, i_max = P["limits.voltage"], P["limits.current"]
         v_applied = clamp(v, -v_max, v_max)
-        back_emf = P["motor.back_emf"] * r * legs.ld  # K_b r l̇
-        di = (v_applied - P["motor.resistance"] * i - back_emf) / P["motor.inductance"]  # eq. 7
+        di = (v_applied - P["motor.resistance"] * i - self._back_emf(legs.ld)) / P["motor.inductance"]  # eq. 7
         at_limit = ca.logic_and(ca.fabs(i) >= i_max, i * di > 0)  # the drive's current limit
         return ca.vertcat(xdd, ca.if_else(at_limit, 0, di))
 
@@ -391,7 +391,7 @@ class Model:
             # difference, and the back-EMF at the period's midpoint, l̇ + l̈ T/2 with the commanded l̈
             # (with l̇ at the sample, the EMF's lag acts as an extra inertia (K_a K_b r²/R_a) T/2 per leg)
             rate_mid = ld + leg_acceleration * period / 2
-            v = P["motor.resistance"] * current + P["motor.back_emf"] * P["motor.screw_ratio"] * rate_mid
+            v = P["motor.resistance"] * current + self._back_emf(rate_mid)
             v += P["motor.inductance"] * (current - i_prev) / period
             v_out = clamp(v, -v_max, v_max)
             # readings outside the strokes, or forward kinematics that failed: nothing computed from
