@@ -26,9 +26,9 @@ deck joints before anything is summed:
 
 ``tests/test_dynamics.py`` checks M, V, G and F against Kane's form at all three levels, on the
 preset and on randomised parameters (``test_structured_equals_kane``), against Lagrange's
-(``test_lagrange_equals_structured``), and l, J and J̇ẋ against the differentiated geometry; the
-plant's right-hand side takes a third fewer operations than Kane's (1,164 against 1,805,
-with libm's sin and cos).
+(``test_lagrange_equals_structured``), and l, J and J̇ẋ against the differentiated geometry. The
+complete plant's M and bias take 1,038 operations here against Kane's 2,576 (both with the
+written-out sin and cos of ``trig.py``).
 """
 
 from __future__ import annotations
