@@ -63,7 +63,6 @@ int mb_live_init(mb_live *L, const mb_live_config *cfg) {
     L->loop.hold_after_stop = cfg->hold_after_stop;
     L->park_at = -1;
     L->end_at = -1;
-    L->period_s = 1.0 / cfg->p[MB_P_CONTROL_RATE_HZ];
     return MB_OK;
 }
 
@@ -247,7 +246,7 @@ static void send_drive(mb_live *L, long period, const double governed[9], const 
     put_u32(b, MB_LIVE_DRIVE_MAGIC);
     put_u32(b + 4, MB_LIVE_DRIVE_VERSION);
     put_u64(b + 8, (unsigned long long)period);
-    put_f64(b + 16, (double)period * L->period_s);
+    put_f64(b + 16, (double)period * L->loop.period_s);
     for (int k = 0; k < 3; ++k) {
         put_f64(b + 24 + 8 * k, lc[k]);
         put_f64(b + 48 + 8 * k, J[3 * k] * governed[3] + J[3 * k + 1] * governed[4] + J[3 * k + 2] * governed[5]);
@@ -305,7 +304,7 @@ static void step(mb_live *L, int virtual_time) {
     if (row != NULL) memcpy(row + MB_LIVE_ROW_STATE, L->plant.state, sizeof L->plant.state);
     mb_plant_sensors(&L->plant, l, ld);
     int status = mb_loop_step(&L->loop, l, ld, command, v);
-    mb_plant_advance(&L->plant, v, L->period_s, force);
+    mb_plant_advance(&L->plant, v, L->loop.period_s, force);
     if (row != NULL || (!virtual_time && L->cfg.drive_fd >= 0)) mb_loop_command(&L->loop, governed);
     if (!virtual_time && L->cfg.drive_fd >= 0) send_drive(L, p, governed, v, status);
     if (row != NULL) {
@@ -348,7 +347,7 @@ static void *run_thread(void *arg) {
     prctl(PR_SET_TIMERSLACK, 1UL, 0, 0, 0);
     struct sched_param sp = {.sched_priority = sched_get_priority_min(SCHED_FIFO) + 10};
     L->realtime_policy = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp) == 0;
-    const long long period_ns = (long long)llround(L->period_s * 1e9);
+    const long long period_ns = (long long)llround(L->loop.period_s * 1e9);
     long long deadline = now_ns() + 1000000LL; /* 1 ms to settle */
     L->start_ns = deadline;
     while (!LOAD(L->stop_requested) && !L->done) {

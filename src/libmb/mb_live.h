@@ -107,7 +107,6 @@ typedef struct {
     mb_live_stats stats;
     int stop_requested, running, realtime_policy;
     long long start_ns; /* CLOCK_MONOTONIC of period 0's deadline */
-    double period_s;
     pthread_t thread;
 } mb_live;
 

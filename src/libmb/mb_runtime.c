@@ -282,9 +282,9 @@ static double safe_jerk(double x, double v, double a, double wanted, const axis_
 /* Move the governed command one period towards (xt, vt, at) on every axis; 1 when every axis is
  * on it. An axis within SNAP_POSITION, SNAP_RATE and one period of jerk of it is set onto it: the
  * discrete approach would otherwise circle the target at the jerk limit. */
-static int govern_towards(mb_loop *L, const double xt[3], const double vt[3], const double at[3], double T,
-                          int *status) {
+static int govern_towards(mb_loop *L, const double xt[3], const double vt[3], const double at[3], int *status) {
     mb_governor *g = &L->governor;
+    const double T = L->period_s;
     int arrived = 1, infeasible = 0;
     for (int k = 0; k < 3; ++k) {
         const axis_limits *lim = &L->limits[k];
@@ -365,7 +365,7 @@ void mb_loop_park(mb_loop *L) {
 }
 
 /* One period of the governor in the loop's mode. */
-static int govern(mb_loop *L, const double command[9], double T) {
+static int govern(mb_loop *L, const double command[9]) {
     mb_governor *g = &L->governor;
     static const double zero[3] = {0, 0, 0};
     double xt[3], vt[3], at[3];
@@ -380,20 +380,20 @@ static int govern(mb_loop *L, const double command[9], double T) {
         if (g->locked && !(status & MB_STATUS_COMMAND_GOVERNED) && continues(L, xt, vt, at)) {
             for (int k = 0; k < 3; ++k) g->x[k] = xt[k], g->xd[k] = vt[k], g->xdd[k] = at[k];
         } else {
-            g->locked = govern_towards(L, xt, vt, at, T, &status) && !(status & MB_STATUS_COMMAND_GOVERNED);
+            g->locked = govern_towards(L, xt, vt, at, &status) && !(status & MB_STATUS_COMMAND_GOVERNED);
             status |= MB_STATUS_COMMAND_GOVERNED;
         }
         break;
     case MB_MODE_STOPPING:
-        if (govern_towards(L, g->target, zero, zero, T, &status)) {
+        if (govern_towards(L, g->target, zero, zero, &status)) {
             L->mode = MB_MODE_PARKING;
             for (int k = 0; (!L->hold_after_stop || L->fault == 0) && k < 3; ++k) /* a requested park parks */
-                g->target[k] = aim(L->p[MB_P_SAFETY_PARK_POSE + k], &L->limits[k], T);
+                g->target[k] = aim(L->p[MB_P_SAFETY_PARK_POSE + k], &L->limits[k], L->period_s);
         }
         break;
     case MB_MODE_PARKING:
     case MB_MODE_PARKED:
-        govern_towards(L, g->target, zero, zero, T, &status);
+        govern_towards(L, g->target, zero, zero, &status);
         break;
     }
     return status;
@@ -541,7 +541,7 @@ static void substitute(mb_loop *L, int leg, const double governed[9], double l[3
 int mb_loop_step(mb_loop *L, const double l_in[3], const double ld_in[3], const double command[9], double v[3]) {
     const double T = L->period_s;
     double l[3], ld[3], info[MB_INFO_SIZE], next[MB_CONTROLLER_STATE_SIZE], governed[9];
-    int status = govern(L, command, T);
+    int status = govern(L, command);
     mb_loop_command(L, governed);
     for (int j = 0; j < 3; ++j) { /* never hand a NaN to the controller */
         l[j] = l_in[j];
@@ -632,7 +632,7 @@ static void record(double *rows, long k, const double *values, int width) {
 
 long mb_run(mb_loop *L, mb_plant *plant, long n, const double *commands, long rows, const double *sensor_faults,
             long park_at, int until_settled, long every, mb_trace out, long *recorded) {
-    const double T = 1.0 / L->p[MB_P_CONTROL_RATE_HZ];
+    const double T = L->period_s;
     double l[3], ld[3], v[3], force[3], governed[9];
     for (long k = 0; k < n; ++k) {
         if (k == park_at) mb_loop_park(L);

@@ -210,7 +210,7 @@ static PyObject *Runner_stats(Runner *self, PyObject *Py_UNUSED(ignored)) {
         "overflow_rows", s->overflow_rows, "drive_sent", s->drive_sent, "drive_errors", s->drive_errors, "worst_lateness", s->worst_lateness, "worst_compute", s->worst_compute,
         "mean_compute", s->periods ? s->sum_compute / (double)s->periods : 0.0, "p999_lateness",
         mb_live_percentile(s->lateness, 0.999), "p999_compute", mb_live_percentile(s->compute, 0.999),
-        "p50_lateness", mb_live_percentile(s->lateness, 0.5), "period_s", L->period_s, "realtime_policy",
+        "p50_lateness", mb_live_percentile(s->lateness, 0.5), "period_s", L->loop.period_s, "realtime_policy",
         L->realtime_policy, "start_ns", (long long)L->start_ns, "lateness_us", histogram_list(s->lateness),
         "compute_us", histogram_list(s->compute));
 }
