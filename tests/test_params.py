@@ -9,7 +9,7 @@ import pytest
 
 import motionbase as mb
 from motionbase import _kernels
-from motionbase.params import ParameterError
+from motionbase.params import SECTIONS, ParameterError
 
 
 def test_paper_preset_values(params):
@@ -48,6 +48,18 @@ def test_replace_dotted(params):
     assert params.replace(**{"motor.resistance": 0.6}).motor.resistance == 0.6
     with pytest.raises(ParameterError, match="did you mean"):
         params.replace(**{"motor.resistanse": 0.6})
+
+
+def test_replace_builds_only_the_changed_sections(params):
+    """The unchanged sections are the same (frozen, checked) objects; the changed one is checked again,
+    and so are the checks across sections."""
+    changed = params.replace(**{"payload.mass": 4200.0, "payload.com_offset": np.array([0.01, 0.0, 0.0])})
+    assert changed.payload.com_offset == (0.01, 0.0, 0.0) and changed.payload.inertia == params.payload.inertia
+    assert all(getattr(changed, name) is getattr(params, name) for name in SECTIONS if name != "payload")
+    with pytest.raises(ParameterError, match="payload.inertia: must be positive definite"):
+        params.replace(**{"payload.inertia": -np.eye(3)})
+    with pytest.raises(ParameterError, match="control.filter_hz: .* below half of control.rate_hz"):
+        params.replace(**{"control.filter_hz": 6000.0})
 
 
 def test_unknown_preset():

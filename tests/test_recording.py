@@ -38,6 +38,18 @@ def test_streamed_stop_and_park(params, tmp_path):
     assert streamed.fault == in_memory.fault
 
 
+@pytest.mark.parametrize("options", [{"park": True}, {"sensor_faults": [SensorFault(leg=1, start=3.2, duration=0.1)]}])
+def test_a_run_without_look_ahead_equals_the_run_with_it(params, options):
+    """Chunks of 16,384 periods evaluated in the loop's own thread (as a sweep runs them), against
+    1,024, 2,048, ... evaluated ahead: the same rows, a stop or park past the end grown into."""
+    duration = 2.0 * (1 << 14) / params.control.rate_hz + 0.05
+    ahead = simulate(params, "paper", duration=duration, **options)
+    inline = simulate(params, "paper", duration=duration, look_ahead=False, **options)
+    assert len(ahead.t) > duration * params.control.rate_hz  # ran past the end
+    _same(ahead, inline)
+    assert inline.fault == ahead.fault
+
+
 def test_the_fault_record_does_not_depend_on_the_recorded_rate():
     """When the stop ended parked comes from the loop, not from the first recorded row that says so."""
     realistic = mb.Params.preset("realistic")

@@ -567,22 +567,38 @@ class Params:
         return value
 
     def replace(self, **changes: Any) -> Params:
-        """A copy with dotted keys changed, e.g. ``params.replace(**{"payload.mass": 4200.0})``."""
-        data = self.to_dict()
+        """A copy with dotted keys changed, e.g. ``params.replace(**{"payload.mass": 4200.0})``.
+
+        Only the sections that change are built again, and so checked again; the others are
+        frozen and were checked when this platform was, and the checks across sections run as
+        for any platform. Errors name the key: the caller knows where the change came from.
+        """
         keys = _all_keys()
+        top: dict[str, Any] = {}
+        tables: dict[str, dict[str, Any]] = {}
         for key, value in changes.items():
             if key not in keys:  # also a key one level too deep ("payload.mass.x") or a section
                 raise ParameterError(f"{key}: unknown key{_nearest(key, keys)}")
-            *sections, name = key.split(".")
-            table = data
-            for part in sections:
-                table = table[part]
-            table[name] = value
-        return Params._from_dict(data)  # errors name the key: the caller knows where the change came from
+            name, _, inner = key.partition(".")
+            if inner:
+                tables.setdefault(name, {})[inner] = value
+            else:
+                top[name] = value
+        sections = {name: dataclasses.replace(getattr(self, name), **table) for name, table in tables.items()}
+        return dataclasses.replace(self, **top, **sections)
 
     def vector(self, layout: tuple[tuple[str, int, int], ...]) -> np.ndarray:
         """The flat kernel parameter vector in ``layout`` order (matrices row by row)."""
-        return np.concatenate([np.ravel(np.asarray(self.get(key), dtype=np.float64)) for key, _, _ in layout])
+        values: list[float] = []
+        for key, _, _ in layout:
+            value = self.get(key)  # a float, or tuples of floats (checked when the section was built)
+            if not isinstance(value, tuple):
+                values.append(value)
+            elif isinstance(value[0], tuple):
+                values.extend(v for row in value for v in row)
+            else:
+                values.extend(value)
+        return np.array(values, dtype=np.float64)
 
 
 WORKSPACE_CONDITION = 1e3  # the largest condition number of J accepted over the declared workspace

@@ -185,6 +185,7 @@ def simulate(
     governed: bool = True,
     record_hz: float | None = None,
     record_to: str | os.PathLike[str] | None = None,
+    look_ahead: bool = True,
     **scenario_options: Any,
 ) -> Result:
     """Simulate the closed loop and return its arrays.
@@ -232,6 +233,11 @@ def simulate(
         ``command``, ``raw``), and the result's arrays are read-only memory maps of them, so
         memory no longer grows with the run's length. Earlier files of those names are replaced
         when the run ends, not before.
+    look_ahead : bool
+        Evaluate the next chunk's commands, and write its rows' pages, on a second thread while
+        the loop runs the current chunk in C. That overlaps them with the loop when a core is
+        free; a batch that keeps every core busy with runs turns it off (``motionbase.sweep``):
+        the threads would only take turns at the GIL.
     """
     check_simulate_arguments(
         params,
@@ -290,13 +296,14 @@ def simulate(
     )
     extra = int(round(MAX_STOP_TIME * rate)) if stop_on_fault or park else 0
     # rows are the periods at multiples of every, ceil((n + extra) / every) at most; a call into C
-    # asks for room for its own share plus one: a few rows to spare
+    # asks for room for its own share plus one: a few rows to spare. In memory, the rows of the
+    # n periods are allocated first, and those of a stop or park only once one runs past the end.
     rows = (n + extra) // every + 4
-    capacity = CHUNK + 1 if record_to is not None else _rows_that_fit(rows)  # a call: <= CHUNK + 1 rows
+    capacity = CHUNK + 1 if record_to is not None else min(_rows_that_fit(rows), n // every + 4)
     stream = None if record_to is None else _Stream(record_to, rows, ROW_BYTES)
     try:
         recorder = _Recorder(run, capacity, stream)
-        arrays, raw = _advance(run, recorder, command, n, rate, every, faults, extra, park)
+        arrays, raw = _advance(run, recorder, command, n, rate, every, faults, extra, park, look_ahead, rows)
     except BaseException:
         if stream:
             stream.discard()
@@ -356,23 +363,26 @@ def _chunks(n: int) -> list[tuple[int, int]]:
 
 
 def _command_chunks(
-    command: Command, n: int, rate: float, prepare: Callable[[int, int], None] | None = None
+    command: Command, n: int, rate: float, prepare: Callable[[int, int], None] | None = None, look_ahead: bool = True
 ) -> Iterator[tuple[int, np.ndarray]]:
-    """The first period and the command rows of each chunk of the ``n`` periods (``_chunks``).
+    """The first period and the command rows of each chunk of the ``n`` periods.
 
-    With more than one chunk, a thread evaluates the next chunk's commands while the loop runs
-    the current one in C, without the GIL: the paper scenario's sines took a tenth of the run.
-    ``prepare(first, end)``, if given, runs first, in the same thread (``_Recorder.prefault``).
+    ``look_ahead``: the chunks are ``_chunks``, and with more than one, a thread evaluates the
+    next chunk's commands while the loop runs the current one in C, without the GIL (the paper
+    scenario's sines took a tenth of the run). Otherwise each chunk is CHUNK periods, evaluated
+    in this thread before the loop runs it. ``prepare(first, end)``, if given, runs first, in the
+    same thread as the commands (``_Recorder.prefault``).
     """
-    chunks = _chunks(n)
+    chunks = _chunks(n) if look_ahead else [(k, min(n, k + CHUNK)) for k in range(0, n, CHUNK)]
 
     def rows(chunk: tuple[int, int]) -> np.ndarray:
         if prepare is not None:
             prepare(*chunk)
         return command.command(np.arange(*chunk) / rate)
 
-    if len(chunks) == 1:
-        yield 0, rows(chunks[0])
+    if len(chunks) == 1 or not look_ahead:
+        for chunk in chunks:
+            yield chunk[0], rows(chunk)
         return
     with ThreadPoolExecutor(max_workers=1, thread_name_prefix="motionbase-commands") as pool:
         ahead = pool.submit(rows, chunks[0])
@@ -393,14 +403,24 @@ def _advance(
     faults: np.ndarray | None,
     extra: int,
     park: bool,
+    look_ahead: bool,
+    rows_at_most: int,
 ) -> tuple[dict[str, np.ndarray], np.ndarray]:
-    """Run the ``n`` periods chunk by chunk, then any stop or park under way; the recorded arrays."""
-    for k0, commands in _command_chunks(command, n, rate, lambda first, end: recorder.prefault(first, end, every)):
+    """Run the ``n`` periods chunk by chunk, then any stop or park under way; the recorded arrays.
+
+    ``rows_at_most``: the rows the run may record, a stop or park to its end included.
+    """
+
+    def prefault(first: int, end: int) -> None:  # on the look-ahead thread: the loop's first writes are cheap
+        recorder.prefault(first, end, every)
+
+    for k0, commands in _command_chunks(command, n, rate, prefault if look_ahead else None, look_ahead):
         rows = None if faults is None else faults[k0 : k0 + len(commands)]
         recorder.advance(commands, sensor_faults=rows, every=every)
     last = command.command(np.array([(n - 1) / rate]))
     park_now = park  # the park at the end of a parked run
     while extra > 0 and (park_now or run.mode not in (RUNNING, PARKED)):  # a stop or park under way
+        recorder.make_room(rows_at_most)
         periods = min(CHUNK, extra)
         park_at = 0 if park_now else -1
         ran = recorder.advance(last, periods=periods, park_at=park_at, every=every, until_settled=True)
@@ -439,10 +459,23 @@ class _Recorder:
         # every array in one block: one allocation, large enough for transparent huge pages, takes
         # 1,300 page faults for the paper's 10 s where nine took 3,400 (about 3 ms of 130); the C
         # loop writes every one of them, the raw command's pose and the time included
+        self.store = self._allocate(capacity)
+
+    @staticmethod
+    def _allocate(capacity: int) -> dict[str, np.ndarray]:
         block = np.empty(capacity * sum(_kernels.RECORD_WIDTHS.values()))
-        self.store: dict[str, np.ndarray] = {}
+        store: dict[str, np.ndarray] = {}
         for name, width in _kernels.RECORD_WIDTHS.items():
-            self.store[name], block = block[: capacity * width].reshape(capacity, width), block[capacity * width :]
+            store[name], block = block[: capacity * width].reshape(capacity, width), block[capacity * width :]
+        return store
+
+    def make_room(self, capacity: int) -> None:
+        """In memory: room for ``capacity`` rows, the rows so far moved into a larger block if needed."""
+        if self.stream is None and capacity > self.capacity:
+            store = self._allocate(capacity)
+            for name, rows in self.store.items():
+                store[name][: self.rows] = rows[: self.rows]
+            self.store, self.capacity = store, capacity
 
     def prefault(self, first: int, end: int, every: int) -> None:
         """Write zeros into the rows that periods [first, end) will record (in memory: ``every``-th periods).

@@ -194,7 +194,8 @@ class Sweep:
 
 
 def _simulate(sweep: Sweep, params: Params, plant: Params | None, **overrides: Any):
-    options = {**sweep.scenario, **overrides}
+    # the runs keep every core busy: a look-ahead thread per run would only take turns at the GIL
+    options = {"look_ahead": False, **sweep.scenario, **overrides}
     name = options.pop("name")
     options.pop("flight", None)
     if sweep.flight is None:
