@@ -14,7 +14,7 @@ from pathlib import Path
 
 import casadi as ca
 
-from codegen import contract
+from codegen import contract, selects
 from model.factory import CONTROLLER_STATE_SIZE, FK_TOLERANCE, INFO_SIZE, STATE_SIZE, Model
 from model.layout import N_PARAMS, PARAM_LAYOUT, PARAM_OFFSETS
 
@@ -128,6 +128,8 @@ def generate(out_dir: Path) -> list[Path]:
         generator.generate(tmp + "/")
         for name in (f"{BASENAME}.c", f"{BASENAME}.h"):
             text = (Path(tmp) / name).read_text()
+            if name.endswith(".c"):
+                text = selects.splice(text, kernels)  # each if_else one select (codegen/selects.py)
             target = out_dir / name
             target.write_text((SOURCE_BANNER if name.endswith(".c") else BANNER) + text)
             written.append(target)

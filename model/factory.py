@@ -76,8 +76,16 @@ def any_of(flags: ca.SX) -> ca.SX:
 
 
 def all_finite(e: ca.SX) -> ca.SX:
-    """1 if every entry of ``e`` is finite: comparisons with NaN are false, and inf is not < 1e300."""
-    return ca.sum1(ca.fabs(e) < 1e300) == e.numel()
+    """1 if every entry of ``e`` is finite (and below 1e300 in magnitude).
+
+    The magnitudes' sum is below 1e300 only if each is: NaN makes it NaN and inf makes it inf,
+    and comparisons with NaN are false. It is summed in pairs, a few additions deep, because
+    the trust in the controller's estimate waits for it (docs/performance.md).
+    """
+    terms = [ca.fabs(e[k]) for k in range(e.numel())]
+    while len(terms) > 1:
+        terms = [terms[k] + terms[k + 1] if k + 1 < len(terms) else terms[k] for k in range(0, len(terms), 2)]
+    return terms[0] < 1e300
 
 
 def kane(body_list, x: ca.SX, xd: ca.SX) -> tuple[ca.SX, ca.SX]:
@@ -199,13 +207,16 @@ class Model:
         """The motors' back-EMF K_b r l̇ at the leg rates l̇ (eq. 7)."""
         return self.P["motor.back_emf"] * self.P["motor.screw_ratio"] * leg_rates
 
-    def _current_command(self, x: ca.SX, xd: ca.SX, xdd: ca.SX, trig: structured.Trig | None = None) -> ca.SX:
+    def _current_command(
+        self, x: ca.SX, xd: ca.SX, xdd: ca.SX, trig: structured.Trig | None = None, leg_rates: ca.SX | None = None
+    ) -> ca.SX:
         """I = J⁻ᵀ τ / (r K_a) with τ from the controller model with motors (eq. 8, 11-13).
 
-        ``trig`` as for ``structured.Deck``: the controller passes its estimate's.
+        ``trig`` and ``leg_rates`` as for ``structured.dynamics``: the controller passes its
+        estimate's sines and cosines, and the leg rates it measures.
         """
         P = self.P
-        M, V, G, F = structured.dynamics(x, xd, P, rotors=True, legs=False, trig=trig)
+        M, V, G, F = structured.dynamics(x, xd, P, rotors=True, legs=False, trig=trig, leg_rates=leg_rates)
         J = structured.Legs(structured.Deck(x, xd, trig), P).J
         return solve3(J.T, M @ xdd + (V + G + F)) / (P["motor.screw_ratio"] * P["motor.torque_constant"])
 
@@ -426,12 +437,12 @@ class Model:
 
         a, filt, _, _ = track(x_c, xd_c, xdd_c, x, xd)  # operational space, Fig. 2a
         leg_acc = J @ a + jdot_xd
-        self.controller_step = step("mb_controller_step", self._current_command(x, xd, a, trig_x), filt, leg_acc)
+        self.controller_step = step("mb_controller_step", self._current_command(x, xd, a, trig_x, ld), filt, leg_acc)
 
         a_l, filt_l, e_l, e_l_rate = track(l_c, ld_c, ldd_c, l, ld)  # joint space, Fig. 2b
         xdd_ref = solve3(J, a_l - jdot_xd)  # eq. 3, 5 (erratum 3)
         self.controller_step_joint = step(
-            "mb_controller_step_joint", self._current_command(x, xd, xdd_ref, trig_x), filt_l, a_l
+            "mb_controller_step_joint", self._current_command(x, xd, xdd_ref, trig_x, ld), filt_l, a_l
         )
 
         # PD baseline: linear, designed at neutral with the joint-space inertia M* = J⁻ᵀ M J⁻¹ there

@@ -117,9 +117,19 @@ class Legs:
 
 
 def dynamics(
-    x: ca.SX, xd: ca.SX, P: Parameters, *, rotors: bool, legs: bool, trig: Trig | None = None
+    x: ca.SX,
+    xd: ca.SX,
+    P: Parameters,
+    *,
+    rotors: bool,
+    legs: bool,
+    trig: Trig | None = None,
+    leg_rates: ca.SX | None = None,
 ) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
-    """M, V, G and F_fr of eq. 1 (with motors, eq. 8; the complete plant, §3); ``trig`` as for ``Deck``."""
+    """M, V, G and F_fr of eq. 1 (with motors, eq. 8; the complete plant, §3); ``trig`` as for ``Deck``.
+
+    ``leg_rates``: l̇ = J ẋ where it is known another way (the controller measures it).
+    """
     deck = Deck(x, xd, trig)
     kinematics = Legs(deck, P)
     g = P["gravity"]
@@ -170,4 +180,5 @@ def dynamics(
         for outer_weight, row_weight, J_i in zip(outer_weights, row_weights, kinematics.J_rows):
             M += outer_weight * _outer(J_i)
             V += row_weight * J_i
-    return M, V, G, friction_forces(kinematics.J, kinematics.ld, xd, P, CASADI, rotors=rotors)
+    rates = kinematics.ld if leg_rates is None else leg_rates
+    return M, V, G, friction_forces(kinematics.J, rates, xd, P, CASADI, rotors=rotors)

@@ -126,6 +126,71 @@ def test_generated_c_compiles_strictly(tmp_path):
         assert f"mb_{name}" in symbols, f"mb_{name} not exported"
 
 
+def test_selects_prints_each_operation_as_casadi():
+    """codegen/selects.py's C form of each operation is CasADi's own printing of it (its C helpers
+    carry the casadi_ prefix), so the rewritten kernels do the same arithmetic."""
+    import casadi as ca
+
+    from codegen import selects
+
+    a, b = ca.SX.sym("a"), ca.SX.sym("b")
+    printed = {op: (str(ca.SX.binary(op, a, b)), t.format("a", "b")) for op, t in selects.BINARY.items()}
+    printed |= {op: (str(ca.SX.unary(op, a)), t.format("a")) for op, t in selects.UNARY.items()}
+    for op, (theirs, ours) in printed.items():
+        assert ours.removeprefix("casadi_") == theirs, op
+
+
+@pytest.mark.slow  # gcc on two copies of the SX kernels
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
+def test_selects_compute_what_casadi_writes(tmp_path, model, params, platform, p, rng):
+    """codegen/selects.py writes each if_else as one select: every SX kernel compiled from its
+    output and from CasADi's own C gives the same numbers (±0 aside), NaN and inf inputs too."""
+    import ctypes
+
+    import casadi as ca
+
+    from codegen import selects
+
+    kernels = [f for f in model.kernels() if f.is_a("SXFunction")]
+    generator = ca.CodeGenerator("kernels.c", {"casadi_real": "double", "casadi_int": "long long int"})
+    for f in kernels:
+        generator.add(f)
+    generator.generate(f"{tmp_path}/")
+    theirs = (tmp_path / "kernels.c").read_text()
+    libraries = {}
+    for name, text in (("casadi", theirs), ("selects", selects.splice(theirs, kernels))):
+        (tmp_path / f"{name}.c").write_text(text)
+        command = ["gcc", "-O1", "-std=c99", "-fno-math-errno", "-shared", "-fPIC", f"{tmp_path}/{name}.c"]
+        subprocess.run([*command, "-o", f"{tmp_path}/{name}.so", "-lm"], check=True)
+        libraries[name] = ctypes.CDLL(str(tmp_path / f"{name}.so"))
+    doubles = ctypes.POINTER(ctypes.c_double)
+    extremes = np.array([np.nan, np.inf, -np.inf, 0.0, -0.0, 1e6, -1e6])
+
+    def call(library, f, arguments):
+        outputs = [np.zeros(f.nnz_out(k)) for k in range(f.n_out())]
+        arg = (doubles * max(f.sz_arg(), 1))(*(a.ctypes.data_as(doubles) for a in arguments))
+        res = (doubles * max(f.sz_res(), 1))(*(o.ctypes.data_as(doubles) for o in outputs))
+        iw, w = (ctypes.c_longlong * max(f.sz_iw(), 1))(), (ctypes.c_double * max(f.sz_w(), 1))()
+        assert getattr(library, f.name())(arg, res, iw, w, 0) == 0
+        return outputs
+
+    for f in kernels:
+        for case in range(40):
+            arguments = [
+                np.ascontiguousarray(a, dtype=np.float64).ravel() for a in _inputs(f.name()[3:], params, platform, rng)
+            ]
+            arguments.append(p.copy())
+            if case % 2:  # far from the plausible: limits, untrusted readings, and every choice's other side
+                for a in arguments[:-1]:
+                    a *= rng.choice([1.0, 30.0, -30.0], size=a.size)
+            if case % 4 == 3:
+                a = arguments[int(rng.integers(len(arguments) - 1))]
+                a[int(rng.integers(a.size))] = rng.choice(extremes)
+            ours, casadi = call(libraries["selects"], f, arguments), call(libraries["casadi"], f, arguments)
+            for a, b in zip(ours, casadi):
+                np.testing.assert_array_equal(a, b, err_msg=f"{f.name()}, case {case}")
+
+
 @pytest.mark.slow  # a fresh interpreter imports the runtime
 def test_runtime_needs_neither_casadi_nor_sympy():
     code = """
