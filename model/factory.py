@@ -102,8 +102,10 @@ def kane(body_list, x: ca.SX, xd: ca.SX) -> tuple[ca.SX, ca.SX]:
     return M, bias
 
 
-def solve3(A: ca.SX, b: ca.SX) -> ca.SX:
-    """A⁻¹ b for a 3x3 A by Cramer's rule, A⁻¹ = adj(A) / det A.
+def solve3(A: ca.SX, b: ca.SX, scale: Any = 1) -> ca.SX:
+    """A⁻¹ b / ``scale`` for a 3x3 A by Cramer's rule, A⁻¹ = adj(A) / det A.
+
+    ``scale`` joins the determinant's division rather than adding one of its own after it.
 
     All nine cofactors are independent products, so the solve is a few operations deep where
     an elimination is a chain of dependent square roots and divisions: the loop's period is a
@@ -121,7 +123,17 @@ def solve3(A: ca.SX, b: ca.SX) -> ca.SX:
             c0, c1 = [k for k in range(3) if k != j]
             cofactor[i, j] = (-1) ** (i + j) * (A[r0, c0] * A[r1, c1] - A[r0, c1] * A[r1, c0])
     det = A[0, 0] * cofactor[0, 0] + A[0, 1] * cofactor[0, 1] + A[0, 2] * cofactor[0, 2]
-    return (cofactor.T @ b) / det
+    return (cofactor.T @ b) / (det * scale)
+
+
+def solve_J(legs: structured.Legs, b: ca.SX) -> ca.SX:
+    """J⁻¹ b at ``legs`` as U⁻¹ (l ⊙ b), U = diag(l) J."""
+    return solve3(legs.U, legs.l * b)
+
+
+def solve_JT(legs: structured.Legs, b: ca.SX, scale: Any = 1) -> ca.SX:
+    """J⁻ᵀ b / ``scale`` at ``legs`` as l ⊙ U⁻ᵀ b / ``scale``."""
+    return legs.l * solve3(legs.U.T, b, scale)
 
 
 @dataclass(frozen=True)
@@ -217,8 +229,8 @@ class Model:
         """
         P = self.P
         M, V, G, F = structured.dynamics(x, xd, P, rotors=True, legs=False, trig=trig, leg_rates=leg_rates)
-        J = structured.Legs(structured.Deck(x, xd, trig), P).J
-        return solve3(J.T, M @ xdd + (V + G + F)) / (P["motor.screw_ratio"] * P["motor.torque_constant"])
+        legs = structured.Legs(structured.Deck(x, xd, trig), P)
+        return solve_JT(legs, M @ xdd + (V + G + F), P["motor.screw_ratio"] * P["motor.torque_constant"])
 
     def _newton(self, l: ca.SX, guess: ca.SX, p: ca.SX, iterations: int) -> tuple[ca.SX, ca.SX]:
         """Fixed-iteration Newton on l(x) = l; returns x and the residual max |l(x) − l|."""
@@ -347,7 +359,7 @@ class Model:
         guess = x_prev + period * xd_prev
         guess_deck = structured.Deck(guess, zero)
         at_guess = structured.Legs(guess_deck, P)
-        newton_step = solve3(at_guess.J, at_guess.l - l)
+        newton_step = solve_J(at_guess, at_guess.l - l)
         x = guess - newton_step
         s_phi, c_phi, s_theta, c_theta = guess_deck.trig
         trig_x = (
@@ -358,7 +370,7 @@ class Model:
         at_x = structured.Legs(structured.Deck(x, zero, trig_x), P)
         residual = ca.mmax(ca.fabs(at_x.l - l))
         J = at_x.J
-        xd = solve3(J, ld)
+        xd = solve_J(at_x, ld)
         jdot_xd = structured.Legs(structured.Deck(x, xd, trig_x), P).Jdot_xd
 
         def derivative_filter(u: ca.SX, u_prev: ca.SX, y_prev: ca.SX) -> ca.SX:
@@ -414,11 +426,11 @@ class Model:
                 all_finite(ca.vertcat(x, xd, current, v_out)),
             )
             predicted = guess
-            status = (
+            status = (  # summed in the order the bits are known
                 STATUS_COMMAND_LIMITED * any_of(clamped)
-                + STATUS_FK_FAILED * (1 - trusted)
-                + STATUS_VOLTAGE_LIMITED * any_of(v_out != v)
                 + STATUS_CURRENT_LIMITED * any_of(current != demand)
+                + STATUS_VOLTAGE_LIMITED * any_of(v_out != v)
+                + STATUS_FK_FAILED * (1 - trusted)
             )
             # what trust decides, chosen once (a choice is four operations an entry)
             x_out, xd_out, current_out = (
@@ -440,7 +452,7 @@ class Model:
         self.controller_step = step("mb_controller_step", self._current_command(x, xd, a, trig_x, ld), filt, leg_acc)
 
         a_l, filt_l, e_l, e_l_rate = track(l_c, ld_c, ldd_c, l, ld)  # joint space, Fig. 2b
-        xdd_ref = solve3(J, a_l - jdot_xd)  # eq. 3, 5 (erratum 3)
+        xdd_ref = solve_J(at_x, a_l - jdot_xd)  # eq. 3, 5 (erratum 3)
         self.controller_step_joint = step(
             "mb_controller_step_joint", self._current_command(x, xd, xdd_ref, trig_x, ld), filt_l, a_l
         )

@@ -95,6 +95,7 @@ class Legs:
     def __init__(self, deck: Deck, P: Parameters):
         self.A, self.u_acc0 = [], []
         self.lengths, self.units, self.J_rows, self.rates, self.n_rates, self.acc0 = [], [], [], [], [], []
+        U_rows = []
         for i in range(3):
             u, A, u_rate, u_acc0 = deck.point(P["geometry.platform_joints"][i, :].T)
             leg = u - P["geometry.base_joints"][i, :].T
@@ -107,11 +108,13 @@ class Legs:
             self.lengths.append(length)
             self.units.append(n)
             self.J_rows.append(A.T @ n)  # J_i = nᵀ A_u, as a column
+            U_rows.append(A.T @ leg)  # l_i J_i, without the square root and the division
             self.rates.append(rate)
             self.n_rates.append(n_rate)
             self.acc0.append(_dot(n, u_acc0) + _dot(n_rate, n_rate) * length)  # l̈ at ẍ = 0
         self.l = ca.vertcat(*self.lengths)
         self.J = ca.horzcat(*self.J_rows).T
+        self.U = ca.horzcat(*U_rows).T  # diag(l) J
         self.ld = ca.vertcat(*self.rates)
         self.Jdot_xd = ca.vertcat(*self.acc0)
 
