@@ -73,7 +73,7 @@ sanitize: $(STAMP)
 	LD_PRELOAD="$$(gcc -print-file-name=libasan.so) $$(gcc -print-file-name=libubsan.so)"; \
 	$(PY) -c "import motionbase._kernels as k; assert '$(SAN)' in k.__file__, k.__file__" && \
 	$(PY) -m pytest -q -p no:cacheprovider tests/test_kernels.py tests/test_safety.py tests/test_fuzz.py tests/test_supervisor.py tests/test_recording.py \
-		-k "not generated_code_is_current and not codegen_is_deterministic"  # CasADi's codegen dlopens with RTLD_DEEPBIND, which ASan refuses
+		-k "not generated_code_is_current and not codegen_is_deterministic and not selects_compute_what_casadi_writes"  # CasADi's codegen dlopens with RTLD_DEEPBIND, which ASan refuses
 	SANITIZE_CFLAGS="$(SANFLAGS)" $(PY) -m pytest -q -p no:cacheprovider tests/test_libmb.py tests/test_live.py \
 		-k "supervisor_paths or runner_in_c"
 
