@@ -119,7 +119,8 @@ DESTINATIONS["_kernels.pyi"] = "src/motionbase"
 def generate(out_dir: Path) -> list[Path]:
     """Write ``mb_kernels.c``, ``mb_kernels.h``, ``mb_layout.h`` and ``_kernels.pyi`` into ``out_dir``."""
     out_dir.mkdir(parents=True, exist_ok=True)
-    generator = ca.CodeGenerator(f"{BASENAME}.c", {"with_header": True, "casadi_real": REAL, "casadi_int": INT})
+    types = {"casadi_real": REAL, "casadi_int": INT}
+    generator = ca.CodeGenerator(f"{BASENAME}.c", {"with_header": True, **types})
     kernels = Model().kernels()
     for function in kernels:
         generator.add(function)
@@ -129,7 +130,7 @@ def generate(out_dir: Path) -> list[Path]:
         for name in (f"{BASENAME}.c", f"{BASENAME}.h"):
             text = (Path(tmp) / name).read_text()
             if name.endswith(".c"):
-                text = selects.splice(text, kernels)  # each if_else one select (codegen/selects.py)
+                text = selects.splice(text, kernels, types)  # each if_else one select (codegen/selects.py)
             target = out_dir / name
             target.write_text((SOURCE_BANNER if name.endswith(".c") else BANNER) + text)
             written.append(target)

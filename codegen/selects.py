@@ -138,26 +138,47 @@ FUNCTION = re.compile(
     r"int mem\) \{\n)(.*?)(  return 0;\n\}\n)",
     re.S,
 )
-ENTRY = re.compile(r"CASADI_SYMBOL_EXPORT int (\w+)\(const casadi_real\*\* arg, [^)]*\)\{\n  return (casadi_f\d+)\(")
 
 
-def splice(source: str, kernels: list[ca.Function]) -> str:
-    """CasADi's C file with the bodies of the SX kernels replaced by ``body``'s."""
-    implementation = {name: inner for name, inner in ENTRY.findall(source)}
-    functions = {f.name(): f for f in kernels if f.is_a("SXFunction")}
-    replaced = {implementation[name]: f for name, f in functions.items()}
-    if len(replaced) != len(functions):
-        raise ValueError("codegen/selects.py: an SX kernel has no casadi_f* function in CasADi's C file")
+def splice(source: str, kernels: list[ca.Function], options: dict[str, str]) -> str:
+    """CasADi's C file with the bodies of its SX functions replaced by ``body``'s.
+
+    Those are the SX kernels and the SX functions the MX kernels call (the plant step's stages).
+    Each is found by its body as CasADi writes it alone (``options`` as for the whole file), so
+    that no function is rewritten with another's statements; one that is not found is an error.
+    """
+    functions: dict[str, ca.Function] = {}  # CasADi's body of each SX function -> the function
+    for f in _sx_functions(kernels):
+        generator = ca.CodeGenerator("one.c", options)
+        generator.add(f)
+        alone = FUNCTION.findall(generator.dump())
+        if len(alone) != 1:
+            raise ValueError(f"codegen/selects.py: CasADi wrote {len(alone)} functions for {f.name()}, not one")
+        functions[alone[0][2]] = f
     done = set()
 
     def rewrite(match: re.Match[str]) -> str:
-        f = replaced.get(match[2])
+        f = functions.get(match[3])
         if f is None:
             return match[0]
-        done.add(match[2])
+        done.add(match[3])
         return match[1] + "\n".join(body(f)) + "\n" + match[4]
 
     out = FUNCTION.sub(rewrite, source)
-    if done != set(replaced):
-        raise ValueError("codegen/selects.py: CasADi's C file changed shape; a kernel's body was not found")
+    missing = sorted(f.name() for text, f in functions.items() if text not in done)
+    if missing:
+        raise ValueError(f"codegen/selects.py: CasADi's C file changed shape; no body found for {', '.join(missing)}")
     return out
+
+
+def _sx_functions(kernels: list[ca.Function]) -> list[ca.Function]:
+    """The SX functions among ``kernels`` and among the functions the MX ones call, each once."""
+    found: dict[str, ca.Function] = {}
+    todo = list(kernels)
+    while todo:
+        f = todo.pop()
+        if f.is_a("SXFunction"):
+            found.setdefault(f.name(), f)
+            continue
+        todo += [f.instruction_MX(k).which_function() for k in range(f.n_instructions()) if f.instruction_MX(k).is_call()]
+    return list(found.values())

@@ -143,22 +143,24 @@ def test_selects_prints_each_operation_as_casadi():
 @pytest.mark.slow  # gcc on two copies of the SX kernels
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
 def test_selects_compute_what_casadi_writes(tmp_path, model, params, platform, p, rng):
-    """codegen/selects.py writes each if_else as one select: every SX kernel compiled from its
-    output and from CasADi's own C gives the same numbers (±0 aside), NaN and inf inputs too."""
+    """codegen/selects.py writes each if_else as one select: every kernel compiled from its output
+    and from CasADi's own C gives the same numbers (±0 aside), NaN and inf inputs too; the plant
+    step's SX stages, which CasADi calls from the MX step, are rewritten as well."""
     import ctypes
 
     import casadi as ca
 
     from codegen import selects
 
-    kernels = [f for f in model.kernels() if f.is_a("SXFunction")]
-    generator = ca.CodeGenerator("kernels.c", {"casadi_real": "double", "casadi_int": "long long int"})
+    kernels = model.kernels()
+    types = {"casadi_real": "double", "casadi_int": "long long int"}
+    generator = ca.CodeGenerator("kernels.c", types)
     for f in kernels:
         generator.add(f)
     generator.generate(f"{tmp_path}/")
     theirs = (tmp_path / "kernels.c").read_text()
     libraries = {}
-    for name, text in (("casadi", theirs), ("selects", selects.splice(theirs, kernels))):
+    for name, text in (("casadi", theirs), ("selects", selects.splice(theirs, kernels, types))):
         (tmp_path / f"{name}.c").write_text(text)
         command = ["gcc", "-O1", "-std=c99", "-fno-math-errno", "-shared", "-fPIC", f"{tmp_path}/{name}.c"]
         subprocess.run([*command, "-o", f"{tmp_path}/{name}.so", "-lm"], check=True)
