@@ -180,5 +180,6 @@ def _sx_functions(kernels: list[ca.Function]) -> list[ca.Function]:
         if f.is_a("SXFunction"):
             found.setdefault(f.name(), f)
             continue
-        todo += [f.instruction_MX(k).which_function() for k in range(f.n_instructions()) if f.instruction_MX(k).is_call()]
+        calls = (f.instruction_MX(k) for k in range(f.n_instructions()))
+        todo += [call.which_function() for call in calls if call.is_call()]
     return list(found.values())
