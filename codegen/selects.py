@@ -1,16 +1,17 @@
-"""The bodies of the SX kernels written again, each ``if_else`` as one C select (``make codegen``).
+"""The bodies of the SX functions written again, each ``if_else`` as one C select (``make codegen``).
 
 CasADi's SX has no select: ``if_else(c, a, b)`` is ``if_else_zero(c, a) + if_else_zero(!c, b)``,
 which its C code writes as ``t=(c?a:0); c=(!c); u=(c?b:0); r=(t+u);``. GCC turns that into
-branches and additions with zero, and the controller makes about sixty such choices (the limits,
-the filter's switch, the trust in the estimate: docs/performance.md). Here the same instruction
-list (``Function.instruction_*``) is written out again, one C variable per instruction, and each
-sum of two ``if_else_zero`` under opposite conditions becomes ``r=(c?a:b);``: a comparison and a
-blend. Every other instruction is printed as CasADi prints it, so the arithmetic is the same
-operation for operation. The result differs from CasADi's in one case only: a chosen value of
--0 stays -0, where CasADi's sum makes it +0 (``tests/test_kernels.py`` compares the two builds).
+branches on a double's truth and additions with zero, and the controller makes about sixty such
+choices (the limits, the filter's switch, the trust in the estimate: docs/performance.md). Here
+the same instruction list (``Function.instruction_*``) is written out again, one C variable per
+instruction, and each sum of two ``if_else_zero`` under opposite conditions becomes
+``r=((x<y)?a:b);``, its comparison tested where it is made: a comparison and a blend. Every other
+instruction is printed as CasADi prints it, so the arithmetic is the same operation for
+operation. The result differs from CasADi's in one case only: a chosen value of -0 stays -0,
+where CasADi's sum makes it +0 (``tests/test_kernels.py`` runs both builds).
 
-The kernels that call other functions (MX) are left as CasADi writes them.
+The MX plant step is left as CasADi writes it; the SX stages it calls are written again.
 """
 
 from __future__ import annotations
