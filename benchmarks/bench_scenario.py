@@ -92,8 +92,8 @@ def casadi_peer(params, p):
 def main() -> None:
     params = mb.Params.preset("paper")
     p = params.vector(mb._kernels.PARAM_LAYOUT)
-    mb.simulate(params, duration=0.1)
-    ours = wall(lambda: mb.simulate(params, "paper", duration=10.0))
+    mb.simulate(params, "paper", duration=10.0)  # the first run of a process also pays for its pages
+    ours = wall(lambda: mb.simulate(params, "paper", duration=10.0), repeats=9)  # this machine is shared
     ours_short = mb.simulate(params, "paper", duration=PEER_HORIZON).x
     print(f"\npaper scenario, 10 s at 10 kHz, complete plant  ({machine()})")
     periods = 10.0 * params.control.rate_hz

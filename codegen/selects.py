@@ -8,8 +8,8 @@ the same instruction list (``Function.instruction_*``) is written out again, one
 instruction, and each sum of two ``if_else_zero`` under opposite conditions becomes
 ``r=((x<y)?a:b);``, its comparison tested where it is made: a comparison and a blend. Every other
 instruction is printed as CasADi prints it, so the arithmetic is the same operation for
-operation. The result differs from CasADi's in one case only: a chosen value of -0 stays -0,
-where CasADi's sum makes it +0 (``tests/test_kernels.py`` runs both builds).
+operation. The result differs from CasADi's at a select in one case only: a chosen value of -0
+stays -0, where CasADi's sum makes it +0 (``tests/test_kernels.py`` runs both builds).
 
 The MX plant step is left as CasADi writes it; the SX stages it calls are written again.
 """
@@ -179,7 +179,9 @@ def _sx_functions(kernels: list[ca.Function]) -> list[ca.Function]:
     while todo:
         f = todo.pop()
         if f.is_a("SXFunction"):
-            found.setdefault(f.name(), f)
+            if f.name() in found and str(found[f.name()].serialize()) != str(f.serialize()):
+                raise ValueError(f"codegen/selects.py: two different SX functions are named {f.name()}")
+            found[f.name()] = f
             continue
         calls = (f.instruction_MX(k) for k in range(f.n_instructions()))
         todo += [call.which_function() for call in calls if call.is_call()]

@@ -76,11 +76,13 @@ def any_of(flags: ca.SX) -> ca.SX:
 
 
 def all_finite(e: ca.SX) -> ca.SX:
-    """1 if every entry of ``e`` is finite (and below 1e300 in magnitude).
+    """1 only if every entry of ``e`` is finite: if the sum of their magnitudes is below 1e300.
 
-    The magnitudes' sum is below 1e300 only if each is: NaN makes it NaN and inf makes it inf,
-    and comparisons with NaN are false. It is summed in pairs, a few additions deep, because
-    the trust in the controller's estimate waits for it (docs/performance.md).
+    NaN makes the sum NaN and inf makes it inf, and comparisons with NaN are false; the terms
+    are not negative, so no entry of 1e300 or more passes either. Finite entries whose sum
+    reaches 1e300 count as not finite, as nothing the controller computes may. It is summed in
+    pairs, a few additions deep, because the trust in the controller's estimate waits for it
+    (docs/performance.md).
     """
     terms = [ca.fabs(e[k]) for k in range(e.numel())]
     while len(terms) > 1:

@@ -126,6 +126,17 @@ def test_generated_c_compiles_strictly(tmp_path):
         assert f"mb_{name}" in symbols, f"mb_{name} not exported"
 
 
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
+@pytest.mark.parametrize("flag", ["-ffast-math", "-ffinite-math-only"])
+def test_generated_c_refuses_fast_math(flag):
+    """The limits keep NaN and trust is a finiteness check: a build without IEEE NaN and inf is refused."""
+    command = ["gcc", "-std=c99", flag, "-E", str(ROOT / "generated/mb_kernels.c"), "-o", os.devnull]
+    result = subprocess.run(command, capture_output=True, text=True)
+    assert result.returncode != 0 and "needs IEEE NaN and inf" in result.stderr
+    plain = subprocess.run(command[:2] + command[3:], capture_output=True, text=True)
+    assert plain.returncode == 0, plain.stderr
+
+
 def test_selects_prints_each_operation_as_casadi():
     """codegen/selects.py's C form of each operation is CasADi's own printing of it (its C helpers
     carry the casadi_ prefix), so the rewritten kernels do the same arithmetic."""

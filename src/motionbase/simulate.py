@@ -299,7 +299,12 @@ def simulate(
     # asks for room for its own share plus one: a few rows to spare. In memory, the rows of the
     # n periods are allocated first, and those of a stop or park only once one runs past the end.
     rows = (n + extra) // every + 4
-    capacity = CHUNK + 1 if record_to is not None else min(_rows_that_fit(rows), n // every + 4)
+    first = n // every + 4  # the rows of the n periods
+    if record_to is None:
+        _rows_that_fit(rows + (first if rows > first else 0))  # growing for a stop holds both blocks a moment
+        capacity = first
+    else:
+        capacity = CHUNK + 1  # a call: <= CHUNK + 1 rows
     stream = None if record_to is None else _Stream(record_to, rows, ROW_BYTES)
     try:
         recorder = _Recorder(run, capacity, stream)
@@ -449,9 +454,10 @@ def _rows_that_fit(rows: int) -> int:
 class _Recorder:
     """The recorded rows of a run, which the C loop writes chunk by chunk.
 
-    In memory: arrays allocated once for the whole run. Streamed (``stream``): one chunk's
-    rows, appended to a ``.npy`` file per array after each chunk, so that memory does not
-    grow with the run's length; ``arrays()`` then maps the files.
+    In memory: arrays for the run's periods, moved into larger ones if a stop or park runs
+    past the end (``make_room``). Streamed (``stream``): one chunk's rows, appended to a
+    ``.npy`` file per array after each chunk, so that memory does not grow with the run's
+    length; ``arrays()`` then maps the files.
     """
 
     def __init__(self, run: Any, capacity: int, stream: _Stream | None = None):
