@@ -352,11 +352,11 @@ CHUNK = 1 << 14  # control periods per call into C: about 20 ms, so Ctrl-C is ho
 FIRST_CHUNK = 1 << 10  # the first call's periods: the loop starts after a sixteenth of a chunk's commands
 
 
-def _chunks(n: int) -> list[tuple[int, int]]:
-    """The first and end period of each call into C: FIRST_CHUNK, then twice the last, up to CHUNK.
+def _chunks(n: int, first: int = FIRST_CHUNK) -> list[tuple[int, int]]:
+    """The first and end period of each call into C: ``first``, then twice the last, up to CHUNK.
 
-    The loop waits only for the first chunk's commands; each later chunk's are evaluated (and its
-    rows faulted in) while the loop runs the one before. That must take longer: the paper's sines
+    Looking ahead, the loop waits only for the first chunk's commands; each later chunk's are
+    evaluated (and its rows faulted in) while the loop runs the one before. That must take longer: the paper's sines
     take about 0.2 µs a period and the rows' first writes 0.04 µs, the loop about 1 µs, so a chunk
     may be at most about three times the last; twice leaves room for a busy core.
     """
@@ -372,29 +372,32 @@ def _command_chunks(
 ) -> Iterator[tuple[int, np.ndarray]]:
     """The first period and the command rows of each chunk of the ``n`` periods.
 
-    ``look_ahead``: the chunks are ``_chunks``, and with more than one, a thread evaluates the
-    next chunk's commands while the loop runs the current one in C, without the GIL (the paper
-    scenario's sines took a tenth of the run). Otherwise each chunk is CHUNK periods, evaluated
-    in this thread before the loop runs it. ``prepare(first, end)``, if given, runs first, in the
-    same thread as the commands (``_Recorder.prefault``).
+    ``look_ahead``: the chunks start at FIRST_CHUNK periods (``_chunks``), and with more than
+    one, a thread evaluates the next chunk's commands while the loop runs the current one in C,
+    without the GIL (the paper scenario's sines took a tenth of the run); ``prepare(first, end)``,
+    if given, runs first on that thread (``_Recorder.prefault``). Otherwise each chunk is CHUNK
+    periods, evaluated in this thread before the loop runs it.
     """
-    chunks = _chunks(n) if look_ahead else [(k, min(n, k + CHUNK)) for k in range(0, n, CHUNK)]
+    chunks = _chunks(n, FIRST_CHUNK if look_ahead else CHUNK)
 
     def rows(chunk: tuple[int, int]) -> np.ndarray:
+        return command.command(np.arange(*chunk) / rate)
+
+    def rows_ahead(chunk: tuple[int, int]) -> np.ndarray:
         if prepare is not None:
             prepare(*chunk)
-        return command.command(np.arange(*chunk) / rate)
+        return rows(chunk)
 
     if len(chunks) == 1 or not look_ahead:
         for chunk in chunks:
             yield chunk[0], rows(chunk)
         return
     with ThreadPoolExecutor(max_workers=1, thread_name_prefix="motionbase-commands") as pool:
-        ahead = pool.submit(rows, chunks[0])
+        ahead = pool.submit(rows_ahead, chunks[0])
         for j, chunk in enumerate(chunks):
             current = ahead.result()
             if j + 1 < len(chunks):
-                ahead = pool.submit(rows, chunks[j + 1])
+                ahead = pool.submit(rows_ahead, chunks[j + 1])
             yield chunk[0], current
 
 
@@ -419,7 +422,7 @@ def _advance(
     def prefault(first: int, end: int) -> None:  # on the look-ahead thread: the loop's first writes are cheap
         recorder.prefault(first, end, every)
 
-    for k0, commands in _command_chunks(command, n, rate, prefault if look_ahead else None, look_ahead):
+    for k0, commands in _command_chunks(command, n, rate, prefault, look_ahead):
         rows = None if faults is None else faults[k0 : k0 + len(commands)]
         recorder.advance(commands, sensor_faults=rows, every=every)
     last = command.command(np.array([(n - 1) / rate]))
