@@ -108,6 +108,20 @@ def test_held_first_sample_gives_no_motion(planner):
     assert abs(rows[0, 2]) > np.radians(3)  # tilted to the sustained force from the start
 
 
+def test_stepper_one_step_at_a_time_is_the_run(planner):
+    """A live session's use: one row of inputs per step, the state at each boundary, the stats at the end."""
+    record = surge()
+    command = planner.run(record)
+    _, inputs = planner.vehicle_inputs(record)
+    stepper = planner.stepper(inputs[0])
+    np.testing.assert_array_equal(stepper.state, command.grid[0])
+    for k in range(len(command.jerks)):
+        np.testing.assert_array_equal(stepper.step(inputs[k]), command.jerks[k])
+        np.testing.assert_array_equal(stepper.state, command.grid[k + 1])
+    assert stepper.stats()["solves"] == 3 * len(command.jerks) == command.stats["solves"]
+    assert stepper.stats()["failed"] == command.stats["failed"]
+
+
 def test_qp_against_an_independent_solver(realistic):
     """The C ADMM's answer on a small problem with active constraints against Clarabel's interior point."""
     import clarabel

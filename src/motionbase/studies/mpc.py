@@ -342,129 +342,57 @@ class Mpc:
         s[3 : 3 + no] = np.linalg.solve(np.eye(no) - Ao, bo) * coef[0] * pose  # adapted to the tilt's force
         return s
 
+    def reference(self, inputs: np.ndarray) -> np.ndarray:
+        """The vehicle's perceived signals (K + 1, 3, 2) of its inputs (K + 1, 3, 2) (:meth:`vehicle_inputs`).
+
+        From the steady state of the first sample, the heave's force relative to the first
+        sample's (as :class:`MpcStepper` takes it); the rate channel of the heave is 0. The
+        reference a preview knows (``MpcStepper.step``'s ``future``).
+        """
+        u_in = np.array(inputs, dtype=np.float64)
+        u_in[:, 0, 0] -= u_in[0, 0, 0]
+        out = np.zeros(u_in.shape)
+        for axis, model in enumerate(self.models):
+            for ch, (ad, bd, c) in enumerate(model.vehicle):
+                x = _steady(ad, bd, u_in[0, axis, ch])
+                xs = np.zeros((len(u_in), len(bd)))
+                for k in range(len(u_in)):
+                    if k > 0:
+                        x = ad @ x + bd * u_in[k, axis, ch]
+                    xs[k] = x
+                out[:, axis, ch] = xs @ c
+        return out
+
+    def stepper(self, first_inputs: np.ndarray, *, fail: bool = False) -> MpcStepper:
+        """The receding-horizon MPC one step at a time (:class:`MpcStepper`), from the first sample's steady state.
+
+        ``first_inputs``: (3, 2) per axis [force deviation, rate], a row of :meth:`vehicle_inputs`.
+        ``fail``: every solve is made to fail (the test of the fallback).
+        """
+        return MpcStepper(self, first_inputs, fail=fail)
+
     def run(self, flight: Flight, *, preview: bool = False, fail: bool = False) -> MpcCommand:
-        """The receding-horizon MPC over a flight: solve, apply the first jerk, shift, warm start.
+        """The receding-horizon MPC over a flight (:class:`MpcStepper` at every grid point).
 
         ``preview``: the vehicle's future perceived signals over the horizon are known (a recorded
         flight); otherwise the last input is held over the horizon (a live session). ``fail``:
         every solve is made to fail (the test of the fallback).
         """
-        st = self.settings
-        N = st.horizon
+        N = self.settings.horizon
         t, u_in = self.vehicle_inputs(flight)
         K = len(t) - 1
-        dt = 1.0 / st.rate_hz
-        u_in[:, 0, 0] -= u_in[0, 0, 0]  # the heave cannot hold a sustained f_z: the pilot adapted to the first
+        ref = self.reference(u_in) if preview else None
+        stepper = self.stepper(u_in[0], fail=fail)
         pva = np.zeros((K + 1, 3, 3))
         jerks = np.zeros((K, 3))
-        statuses = np.zeros((K, 3), dtype=np.int64)
-        iterations = np.zeros((K, 3), dtype=np.int64)
-        seconds = np.zeros((K, 3))
-        cpu_seconds = np.zeros((K, 3))
-        fallback = np.zeros((K, 3), dtype=bool)
-        for axis, model in enumerate(self.models):
-            nc = len(model.vehicle)
-            # the vehicle's perception on the grid, from the steady state of the first sample
-            vstates, vout = [], np.zeros((K + 1, nc))
-            for ch, (ad, bd, c) in enumerate(model.vehicle):
-                x = np.linalg.solve(np.eye(len(bd)) - ad, bd) * u_in[0, axis, ch]
-                xs = np.zeros((K + 1, len(bd)))
-                for k in range(K + 1):
-                    if k > 0:
-                        x = ad @ x + bd * u_in[k, axis, ch]
-                    xs[k] = x
-                vstates.append(xs)
-                vout[:, ch] = xs @ c
-            s = self._start(model, axis, u_in[0, axis])
-            qp = model.qp
-            n, m = N, qp["G"].shape[0]
-            u, z, y = np.zeros(n), np.zeros(m), np.zeros(m)
-            work = np.zeros(2 * n + 2 * m)
-            plan: np.ndarray | None = None  # the last accepted plan of jerks, shifted at each step
-            pva[0, axis] = s[:3]
-            for k in range(K):
-                if preview:
-                    idx = np.minimum(np.arange(k + 1, k + N + 1), K)
-                    r = vout[idx].T.ravel()
-                else:
-                    r = np.concatenate(
-                        [hx @ vstates[ch][k] + hu * u_in[k, axis, ch] for ch, (hx, hu) in enumerate(model.hold)]
-                    )
-                if fail:
-                    r = np.full_like(r, np.nan)
-                r = np.ascontiguousarray(r)
-                status, its, _, _, _, secs, cpu = _mpc.solve(
-                    qp["Minv"],
-                    qp["H"],
-                    qp["G"],
-                    qp["first"],
-                    qp["last"],
-                    qp["Fx"],
-                    qp["Fr"],
-                    qp["Gx"],
-                    qp["lo"],
-                    qp["hi"],
-                    qp["rho"],
-                    s,
-                    r,
-                    u,
-                    z,
-                    y,
-                    work,
-                    st.sigma,
-                    st.alpha,
-                    st.eps,
-                    st.max_iter,
-                    st.accept,
-                    N,
-                    st.checked_steps,
-                )
-                statuses[k, axis], iterations[k, axis], seconds[k, axis] = status, its, secs
-                cpu_seconds[k, axis] = cpu
-                if status == FAILED:
-                    fallback[k, axis] = True
-                    if plan is not None and len(plan) > 0:
-                        j = float(plan[0])
-                        plan = plan[1:]
-                    else:
-                        j = self._brake(model, s)
-                        plan = None
-                    u[:], z[:], y[:] = 0.0, 0.0, 0.0  # a cold start at the next solve
-                else:
-                    plan = u[1:] * model.jerk_scale
-                    j = float(u[0] * model.jerk_scale)
-                    if st.warm_start:
-                        # the warm start: the plan shifted by one step, its multipliers too; z = G u of the shifted
-                        # plan (z is the plan's forced response: shifting z itself would be inconsistent with it,
-                        # as part of the old forced response becomes the new state's free response)
-                        u[:-1], u[-1] = u[1:].copy(), 0.0
-                        for block in range(m // N):
-                            b = slice(block * N, (block + 1) * N)
-                            y[b][:-1], y[b][-1] = y[b][1:].copy(), 0.0
-                        z[:] = qp["G"] @ u
-                    else:
-                        u[:], z[:], y[:] = 0.0, 0.0, 0.0
-                j = self._safe(model, s, j, dt)
-                jerks[k, axis] = j
-                s = model.Ad @ s + model.Bd * j
-                pva[k + 1, axis] = s[:3]
-        stats = {
-            "rate_hz": st.rate_hz,
-            "horizon_steps": N,
-            "horizon_s": N / st.rate_hz,
-            "preview": preview,
-            "solves": int(statuses.size),
-            "solved": int(np.sum(statuses == 0)),
-            "inaccurate": int(np.sum(statuses == 1)),
-            "failed": int(np.sum(statuses == FAILED)),
-            "fallbacks": int(np.sum(fallback)),
-            "iterations_median": float(np.median(iterations)) if iterations.size else 0.0,
-            "iterations_max": int(np.max(iterations)) if iterations.size else 0,
-            "step_seconds": _timing(seconds.sum(axis=1)),  # the three axes' solves of one step, wall
-            "step_cpu_seconds": _timing(cpu_seconds.sum(axis=1)),  # and the thread's CPU time (no preemption)
-            "limits": self.limits,
-        }
-        return MpcCommand(f"mpc{' preview' if preview else ''} {flight.name}", st.rate_hz, pva, jerks, stats)
+        pva[0] = stepper.state
+        for k in range(K):
+            future = None if ref is None else ref[np.minimum(np.arange(k + 1, k + N + 1), K)]
+            jerks[k] = stepper.step(u_in[k], future)
+            pva[k + 1] = stepper.state
+        stats = stepper.stats()
+        stats["preview"] = preview
+        return MpcCommand(f"mpc{' preview' if preview else ''} {flight.name}", self.settings.rate_hz, pva, jerks, stats)
 
     @staticmethod
     def _safe(model: AxisModel, s: np.ndarray, j: float, dt: float) -> float:
@@ -512,6 +440,170 @@ class Mpc:
         """The fallback with no plan: a jerk that brings the axis to rest at neutral (triple pole at 2 rad/s)."""
         w = 2.0
         return float(-(3 * w * s[2] + 3 * w**2 * s[1] + w**3 * s[0]))
+
+
+def _steady(ad: np.ndarray, bd: np.ndarray, u: float) -> np.ndarray:
+    """The steady state of x' = ad x + bd u."""
+    return np.linalg.solve(np.eye(len(bd)) - ad, bd) * u
+
+
+class MpcStepper:
+    """The receding-horizon MPC one step at a time (:meth:`Mpc.stepper`), as a live session runs it.
+
+    At each step (every 1/``rate_hz`` s) :meth:`step` takes the vehicle's inputs averaged over
+    the step before, advances the vehicle's perception models by them, predicts the perceived
+    reference over the horizon (held at the input, or the ``future`` given), solves the three
+    axes' QPs warm started from the last plan shifted by one step, falls back on a failed solve
+    (the last accepted plan, shifted; with none, a brake to neutral), passes each jerk through
+    the safety filter (:meth:`Mpc._safe`) and advances the axes' models by it. :attr:`state` is
+    the platform's pose, rate and acceleration per axis at the current step boundary; the
+    per-step statuses, iterations, times and fallbacks are kept for :meth:`stats`.
+    """
+
+    def __init__(self, mpc: Mpc, first_inputs: np.ndarray, *, fail: bool = False) -> None:
+        first = np.array(first_inputs, dtype=np.float64).reshape(3, 2)
+        self.mpc, self.fail = mpc, fail
+        self.f0 = float(first[0, 0])  # the heave cannot hold a sustained f_z: the pilot adapted to the first
+        first[0, 0] -= self.f0
+        N = mpc.settings.horizon
+        self._k = 0
+        self.s: list[np.ndarray] = []
+        self.vehicle: list[list[np.ndarray]] = []  # per axis and channel: the vehicle's perception state
+        self._buffers: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []  # u, z, y, work
+        self.plans: list[np.ndarray | None] = [None, None, None]  # the last accepted plans of jerks, shifted
+        for axis, model in enumerate(mpc.models):
+            self.vehicle.append([_steady(ad, bd, first[axis, ch]) for ch, (ad, bd, _) in enumerate(model.vehicle)])
+            self.s.append(mpc._start(model, axis, first[axis]))
+            m = model.qp["G"].shape[0]
+            self._buffers.append((np.zeros(N), np.zeros(m), np.zeros(m), np.zeros(2 * N + 2 * m)))
+        self.statuses: list[np.ndarray] = []
+        self.iterations: list[np.ndarray] = []
+        self.seconds: list[np.ndarray] = []  # per step and axis: the solve's wall time in C
+        self.cpu_seconds: list[np.ndarray] = []  # and its thread's CPU time
+        self.fallback: list[np.ndarray] = []
+
+    @property
+    def state(self) -> np.ndarray:
+        """(3, 3): per axis (heave, roll, pitch) pose, rate and acceleration at the current step boundary."""
+        return np.array([s[:3] for s in self.s])
+
+    def step(self, inputs: np.ndarray, future: np.ndarray | None = None) -> np.ndarray:
+        """The safe-filtered jerks (3,) over the next 1/``rate_hz`` s for this step's averaged inputs (3, 2).
+
+        ``future``: (N, 3, nchannels) the vehicle's perceived signals over the horizon (a
+        preview, as :meth:`Mpc.reference` gives them), or None: the input held.
+        """
+        mpc = self.mpc
+        st = mpc.settings
+        N = st.horizon
+        dt = 1.0 / st.rate_hz
+        u_in = np.array(inputs, dtype=np.float64).reshape(3, 2)
+        u_in[0, 0] -= self.f0
+        jerks = np.zeros(3)
+        status_row, its_row = np.zeros(3, dtype=np.int64), np.zeros(3, dtype=np.int64)
+        secs_row, cpu_row, fallback_row = np.zeros(3), np.zeros(3), np.zeros(3, dtype=bool)
+        for axis, model in enumerate(mpc.models):
+            vstates = self.vehicle[axis]
+            if self._k > 0:  # at the first step the perception is the first sample's steady state
+                for ch, (ad, bd, _) in enumerate(model.vehicle):
+                    vstates[ch] = ad @ vstates[ch] + bd * u_in[axis, ch]
+            if future is not None:
+                r = np.asarray(future)[:, axis, : len(model.vehicle)].T.ravel()
+            else:
+                r = np.concatenate([hx @ vstates[ch] + hu * u_in[axis, ch] for ch, (hx, hu) in enumerate(model.hold)])
+            if self.fail:
+                r = np.full_like(r, np.nan)
+            r = np.ascontiguousarray(r)
+            s = self.s[axis]
+            u, z, y, work = self._buffers[axis]
+            qp = model.qp
+            m = qp["G"].shape[0]
+            status, its, _, _, _, secs, cpu = _mpc.solve(
+                qp["Minv"],
+                qp["H"],
+                qp["G"],
+                qp["first"],
+                qp["last"],
+                qp["Fx"],
+                qp["Fr"],
+                qp["Gx"],
+                qp["lo"],
+                qp["hi"],
+                qp["rho"],
+                s,
+                r,
+                u,
+                z,
+                y,
+                work,
+                st.sigma,
+                st.alpha,
+                st.eps,
+                st.max_iter,
+                st.accept,
+                N,
+                st.checked_steps,
+            )
+            status_row[axis], its_row[axis], secs_row[axis], cpu_row[axis] = status, its, secs, cpu
+            plan = self.plans[axis]
+            if status == FAILED:
+                fallback_row[axis] = True
+                if plan is not None and len(plan) > 0:
+                    j = float(plan[0])
+                    plan = plan[1:]
+                else:
+                    j = mpc._brake(model, s)
+                    plan = None
+                u[:], z[:], y[:] = 0.0, 0.0, 0.0  # a cold start at the next solve
+            else:
+                plan = u[1:] * model.jerk_scale
+                j = float(u[0] * model.jerk_scale)
+                if st.warm_start:
+                    # the warm start: the plan shifted by one step, its multipliers too; z = G u of the shifted
+                    # plan (z is the plan's forced response: shifting z itself would be inconsistent with it,
+                    # as part of the old forced response becomes the new state's free response)
+                    u[:-1], u[-1] = u[1:].copy(), 0.0
+                    for block in range(m // N):
+                        b = slice(block * N, (block + 1) * N)
+                        y[b][:-1], y[b][-1] = y[b][1:].copy(), 0.0
+                    z[:] = qp["G"] @ u
+                else:
+                    u[:], z[:], y[:] = 0.0, 0.0, 0.0
+            self.plans[axis] = plan
+            j = mpc._safe(model, s, j, dt)
+            jerks[axis] = j
+            self.s[axis] = model.Ad @ s + model.Bd * j
+        self._k += 1
+        self.statuses.append(status_row)
+        self.iterations.append(its_row)
+        self.seconds.append(secs_row)
+        self.cpu_seconds.append(cpu_row)
+        self.fallback.append(fallback_row)
+        return jerks
+
+    def stats(self) -> dict[str, Any]:
+        """The solver's statistics over the steps so far: solves, failures, fallbacks, iterations and times."""
+        st = self.mpc.settings
+        statuses = np.array(self.statuses, dtype=np.int64).reshape(-1, 3)
+        iterations = np.array(self.iterations, dtype=np.int64).reshape(-1, 3)
+        seconds = np.array(self.seconds).reshape(-1, 3)
+        cpu_seconds = np.array(self.cpu_seconds).reshape(-1, 3)
+        fallback = np.array(self.fallback, dtype=bool).reshape(-1, 3)
+        return {
+            "rate_hz": st.rate_hz,
+            "horizon_steps": st.horizon,
+            "horizon_s": st.horizon / st.rate_hz,
+            "solves": int(statuses.size),
+            "solved": int(np.sum(statuses == 0)),
+            "inaccurate": int(np.sum(statuses == 1)),
+            "failed": int(np.sum(statuses == FAILED)),
+            "fallbacks": int(np.sum(fallback)),
+            "iterations_median": float(np.median(iterations)) if iterations.size else 0.0,
+            "iterations_max": int(np.max(iterations)) if iterations.size else 0,
+            "step_seconds": _timing(seconds.sum(axis=1)),  # the three axes' solves of one step, wall
+            "step_cpu_seconds": _timing(cpu_seconds.sum(axis=1)),  # and the thread's CPU time (no preemption)
+            "limits": self.mpc.limits,
+        }
 
 
 def _timing(seconds: np.ndarray) -> dict[str, float]:
@@ -576,21 +668,15 @@ def optimum(params: Params, flight: Flight, settings: Settings | None = None) ->
     mpc = Mpc.from_params(params, settings)
     st = mpc.settings
     t, u_in = mpc.vehicle_inputs(flight)
-    u_in[:, 0, 0] -= u_in[0, 0, 0]  # as Mpc.run: the heave relative to the first sample's f_z
     K = len(t) - 1
     pva = np.zeros((K + 1, 3, 3))
     jerks = np.zeros((K, 3))
     info: dict[str, Any] = {"solver": "clarabel " + clarabel.__version__, "status": []}
+    ref = mpc.reference(u_in)
+    u_in[:, 0, 0] -= u_in[0, 0, 0]  # as the stepper: the heave relative to the first sample's f_z
     for axis, model in enumerate(mpc.models):
         s0 = mpc._start(model, axis, u_in[0, axis])
-        vout = np.zeros((K + 1, len(model.vehicle)))
-        for ch, (ad, bd, c) in enumerate(model.vehicle):
-            x = np.linalg.solve(np.eye(len(bd)) - ad, bd) * u_in[0, axis, ch]
-            for k in range(K + 1):
-                if k > 0:
-                    x = ad @ x + bd * u_in[k, axis, ch]
-                vout[k, ch] = c @ x
-        jerk, sol = _full_qp(model, st, s0, vout[1:], sparse, clarabel)
+        jerk, sol = _full_qp(model, st, s0, ref[1:, axis, : len(model.vehicle)], sparse, clarabel)
         info["status"].append(sol)
         jerks[:, axis] = np.clip(jerk, -model.bounds[3], model.bounds[3])
         s = s0
