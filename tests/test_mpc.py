@@ -57,7 +57,7 @@ def surge() -> flight.Flight:
 
 
 def matrices(qp):
-    return [qp[k] for k in ("Minv", "H", "G", "first", "last", "Fx", "Fr", "Gx", "lo", "hi", "rho")]
+    return [qp[k] for k in ("Minv", "H", "A", "b", "scale", "Fx", "Fr", "Gx", "lo", "hi", "rho")]
 
 
 def assert_within(params, command, planner):

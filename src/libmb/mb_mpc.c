@@ -25,21 +25,34 @@ static void matvec_add(const double *A, int rows, int cols, const double *x, dou
     for (int i = 0; i < rows; ++i) y[i] += dot(A + (long)i * cols, x, cols);
 }
 
-/* y = G x over each row's band */
-static void band_matvec(const mb_mpc_qp *qp, const double *x, double *y) {
-    for (int i = 0; i < qp->m; ++i) {
-        const int a = qp->first[i];
-        y[i] = dot(qp->G + (long)i * qp->n + a, x + a, qp->last[i] - a);
+/* y = G x: the triple integrator's forced response, scaled per row, then the jerks (mb_mpc.h) */
+static void g_matvec(const mb_mpc_qp *qp, const double *x, double *y) {
+    const int n = qp->n;
+    const double *A = qp->A, *b = qp->b, *sc = qp->scale;
+    double p = 0.0, v = 0.0, a = 0.0;
+    for (int i = 0; i < n; ++i) {
+        const double pn = A[0] * p + A[1] * v + A[2] * a + b[0] * x[i];
+        const double vn = A[3] * p + A[4] * v + A[5] * a + b[1] * x[i];
+        const double an = A[6] * p + A[7] * v + A[8] * a + b[2] * x[i];
+        p = pn, v = vn, a = an;
+        y[i] = sc[0] * p;
+        y[n + i] = sc[1] * v;
+        y[2 * n + i] = sc[2] * a;
+        y[3 * n + i] = x[i];
     }
 }
 
-/* y += G^T x over each row's band */
-static void band_matvec_t_add(const mb_mpc_qp *qp, const double *x, double *y) {
-    for (int i = 0; i < qp->m; ++i) {
-        const double *g = qp->G + (long)i * qp->n;
-        const double xi = x[i];
-        if (xi == 0.0) continue;
-        for (int j = qp->first[i]; j < qp->last[i]; ++j) y[j] += g[j] * xi;
+/* y += G^T x: the adjoint recursion, backwards over the horizon (mb_mpc.h) */
+static void g_matvec_t_add(const mb_mpc_qp *qp, const double *x, double *y) {
+    const int n = qp->n;
+    const double *A = qp->A, *b = qp->b, *sc = qp->scale;
+    double l0 = 0.0, l1 = 0.0, l2 = 0.0;
+    for (int j = n - 1; j >= 0; --j) {
+        const double c0 = A[0] * l0 + A[3] * l1 + A[6] * l2 + sc[0] * x[j];
+        const double c1 = A[1] * l0 + A[4] * l1 + A[7] * l2 + sc[1] * x[n + j];
+        const double c2 = A[2] * l0 + A[5] * l1 + A[8] * l2 + sc[2] * x[2 * n + j];
+        l0 = c0, l1 = c1, l2 = c2;
+        y[j] += b[0] * l0 + b[1] * l1 + b[2] * l2 + x[3 * n + j];
     }
 }
 
@@ -66,11 +79,11 @@ int mb_mpc_solve(const mb_mpc_qp *qp, const double *s, const double *r, double *
         /* u~ = Minv (sigma u - q + G^T (rho z - y)) */
         for (i = 0; i < n; ++i) rhs[i] = sigma * u[i] - q[i];
         for (i = 0; i < m; ++i) gu[i] = rho[i] * z[i] - y[i];
-        band_matvec_t_add(qp, gu, rhs);
+        g_matvec_t_add(qp, gu, rhs);
         matvec(qp->Minv, n, n, rhs, gu); /* gu holds u~ for now (n <= m, mb_mpc.h) */
         for (i = 0; i < n; ++i) rhs[i] = gu[i];
         for (i = 0; i < n; ++i) u[i] = alpha * rhs[i] + (1.0 - alpha) * u[i];
-        band_matvec(qp, rhs, gu); /* z~ = G u~ */
+        g_matvec(qp, rhs, gu); /* z~ = G u~ */
         for (i = 0; i < m; ++i) {
             const double free = qp->lo[i] - lo[i];
             const double relaxed = alpha * gu[i] + (1.0 - alpha) * z[i];
@@ -80,7 +93,7 @@ int mb_mpc_solve(const mb_mpc_qp *qp, const double *s, const double *r, double *
         }
         if (k % 5 == 0 || k == qp->max_iter) {
             /* residuals at the current u: primal ||G u - z||, dual ||H u + q + G^T y|| */
-            band_matvec(qp, u, gu);
+            g_matvec(qp, u, gu);
             primal = 0.0;
             for (i = 0; i < m; ++i) {
                 const double d = fabs(gu[i] - z[i]);
@@ -88,7 +101,7 @@ int mb_mpc_solve(const mb_mpc_qp *qp, const double *s, const double *r, double *
             }
             matvec(qp->H, n, n, u, rhs);
             for (i = 0; i < n; ++i) rhs[i] += q[i];
-            band_matvec_t_add(qp, y, rhs);
+            g_matvec_t_add(qp, y, rhs);
             dual = 0.0;
             for (i = 0; i < n; ++i) {
                 const double d = fabs(rhs[i]);
@@ -103,7 +116,7 @@ int mb_mpc_solve(const mb_mpc_qp *qp, const double *s, const double *r, double *
     }
     if (k > qp->max_iter) k = qp->max_iter;
     /* the violation of the bounds by the iterate actually used */
-    band_matvec(qp, u, gu);
+    g_matvec(qp, u, gu);
     double violation = 0.0;
     int finite = 1;
     for (i = 0; i < n; ++i)

@@ -8,8 +8,18 @@
  * and the vestibular models' states), r the vehicle's perceived signals over the horizon. H, G,
  * Fx, Fr, Gx and the factor Minv = (H + σ I + Gᵀ diag(ρ) G)⁻¹ are fixed (built offline by
  * motionbase.studies.mpc), so a solve is matrix-vector products only: ADMM in the form of OSQP
- * (Stellato et al. 2020) with a fixed step ρ per row (ρ_i ∝ 1/‖G_i‖², the rows' equilibration), a bounded number of iterations, warm started from
- * the caller's u, z, y. No allocation: the caller owns every buffer (work: 2 n + 2 m doubles).
+ * (Stellato et al. 2020) with a fixed step ρ per row (ρ_i ∝ 1/‖G_i‖², the rows' equilibration), a bounded number
+ * of iterations, warm started from the caller's u, z, y. No allocation: the caller owns every buffer (work:
+ * 2 n + 2 m doubles).
+ *
+ * G is not stored: its rows are the forced response of the axis' triple integrator (pose, rate, acceleration)
+ * to the jerks over the horizon, each scaled by 1/bound, then the jerks themselves (m = 4 n),
+ *
+ *     G = [S0 Γ0; S1 Γ1; S2 Γ2; I],   (Γk)_ij = (A^(i−j) b)_k for j <= i,
+ *
+ * so G u is the recursion x_(i+1) = A x_i + b u_i (x_0 = 0) and Gᵀ w its adjoint, λ_j = Aᵀ λ_(j+1) + S w_j,
+ * (Gᵀ w)_j = bᵀ λ_j + w_(3n+j): O(n) each instead of the dense band's O(n²) (the condensed QP's structure,
+ * as in the Riccati-based solvers: Frison & Jørgensen 2013; Jerez et al. 2012 for the fixed-factor case).
  * C99, no dependencies beyond libm.
  */
 #ifndef MB_MPC_H
@@ -21,13 +31,14 @@ extern "C" {
 
 typedef struct {
     int n;                 /* decision variables */
-    int m;                 /* constraint rows, m >= n (the jerks' own bounds are rows of G) */
+    int m;                 /* constraint rows, m = 4 n: pose, rate, acceleration over the horizon, the jerks */
     int ns;                /* model state */
     int nr;                /* reference entries */
     const double *Minv;    /* n x n, row-major: (H + sigma I + G^T diag(rho) G)^-1 */
     const double *H;       /* n x n */
-    const double *G;       /* m x n */
-    const int *first, *last; /* m: row i of G is zero outside the columns [first[i], last[i]) (its band) */
+    const double *A;       /* 3 x 3, row-major: the triple integrator's step (pose, rate, acceleration) */
+    const double *b;       /* 3: its response to a unit jerk over the step */
+    const double *scale;   /* 3: the rows' scale (the jerk's scale over the bound of pose, rate, acceleration) */
     const double *Fx;      /* n x ns */
     const double *Fr;      /* n x nr */
     const double *Gx;      /* m x ns */

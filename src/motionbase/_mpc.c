@@ -33,49 +33,28 @@ static int check(PyArrayObject *a, const char *name, npy_intp rows, npy_intp col
     return 1;
 }
 
-static int check_band(PyArrayObject *a, const char *name, npy_intp m, npy_intp n) {
-    if (PyArray_TYPE(a) != NPY_INT || !PyArray_IS_C_CONTIGUOUS(a) || PyArray_SIZE(a) != m) {
-        PyErr_Format(PyExc_TypeError, "%s: a C-contiguous int32 array of %zd elements is needed", name, (Py_ssize_t)m);
-        return 0;
-    }
-    const int *v = PyArray_DATA(a);
-    for (npy_intp i = 0; i < m; ++i)
-        if (v[i] < 0 || v[i] > n) {
-            PyErr_Format(PyExc_ValueError, "%s: column %d out of range", name, v[i]);
-            return 0;
-        }
-    return 1;
-}
-
 static PyObject *solve(PyObject *self, PyObject *args) {
     (void)self;
-    PyArrayObject *Minv, *H, *G, *first, *last, *Fx, *Fr, *Gx, *lo, *hi, *rho, *s, *r, *u, *z, *y, *work;
+    PyArrayObject *Minv, *H, *A, *b, *scale, *Fx, *Fr, *Gx, *lo, *hi, *rho, *s, *r, *u, *z, *y, *work;
     double sigma, alpha, eps, accept;
     int max_iter, block, checked;
     if (!PyArg_ParseTuple(args, "O!O!O!O!O!O!O!O!O!O!O!O!O!O!O!O!O!dddidii", &PyArray_Type, &Minv, &PyArray_Type, &H,
-                          &PyArray_Type, &G, &PyArray_Type, &first, &PyArray_Type, &last, &PyArray_Type, &Fx, &PyArray_Type, &Fr, &PyArray_Type, &Gx,
+                          &PyArray_Type, &A, &PyArray_Type, &b, &PyArray_Type, &scale, &PyArray_Type, &Fx, &PyArray_Type, &Fr, &PyArray_Type, &Gx,
                           &PyArray_Type, &lo, &PyArray_Type, &hi, &PyArray_Type, &rho, &PyArray_Type, &s, &PyArray_Type, &r,
                           &PyArray_Type, &u, &PyArray_Type, &z, &PyArray_Type, &y, &PyArray_Type, &work,
                           &sigma, &alpha, &eps, &max_iter, &accept, &block, &checked))
         return NULL;
     npy_intp n = PyArray_SIZE(u), m = PyArray_SIZE(z), ns = PyArray_SIZE(s), nr = PyArray_SIZE(r);
-    if (m < n) {
-        PyErr_SetString(PyExc_ValueError, "z: at least as many constraint rows as variables are needed");
+    if (m != 4 * n) {
+        PyErr_SetString(PyExc_ValueError, "z: 4 n constraint rows are needed (pose, rate, acceleration, jerk)");
         return NULL;
     }
-    if (!check(Minv, "Minv", n, n, 0) || !check(H, "H", n, n, 0) || !check(G, "G", m, n, 0) ||
+    if (!check(Minv, "Minv", n, n, 0) || !check(H, "H", n, n, 0) || !check(A, "A", 3, 3, 0) || !check(b, "b", 3, -1, 0) || !check(scale, "scale", 3, -1, 0) ||
         !check(Fx, "Fx", n, ns, 0) || !check(Fr, "Fr", n, nr, 0) || !check(Gx, "Gx", m, ns, 0) ||
         !check(lo, "lo", m, -1, 0) || !check(hi, "hi", m, -1, 0) || !check(rho, "rho", m, -1, 0) || !check(s, "s", ns, -1, 0) ||
         !check(r, "r", nr, -1, 0) || !check(u, "u", n, -1, 1) || !check(z, "z", m, -1, 1) ||
         !check(y, "y", m, -1, 1) || !check(work, "work", 2 * n + 2 * m, -1, 1))
         return NULL;
-    if (!check_band(first, "first", m, n) || !check_band(last, "last", m, n)) return NULL;
-    const int *f = PyArray_DATA(first), *l = PyArray_DATA(last);
-    for (npy_intp i = 0; i < m; ++i)
-        if (f[i] > l[i]) {
-            PyErr_SetString(PyExc_ValueError, "first: a band's first column after its last");
-            return NULL;
-        }
     if (max_iter < 1) {
         PyErr_SetString(PyExc_ValueError, "max_iter must be >= 1");
         return NULL;
@@ -86,9 +65,9 @@ static PyObject *solve(PyObject *self, PyObject *args) {
                     (int)nr,
                     PyArray_DATA(Minv),
                     PyArray_DATA(H),
-                    PyArray_DATA(G),
-                    PyArray_DATA(first),
-                    PyArray_DATA(last),
+                    PyArray_DATA(A),
+                    PyArray_DATA(b),
+                    PyArray_DATA(scale),
                     PyArray_DATA(Fx),
                     PyArray_DATA(Fr),
                     PyArray_DATA(Gx),
@@ -119,7 +98,7 @@ static PyObject *solve(PyObject *self, PyObject *args) {
 
 static PyMethodDef methods[] = {
     {"solve", solve, METH_VARARGS,
-     "solve(Minv, H, G, first, last, Fx, Fr, Gx, lo, hi, rho, s, r, u, z, y, work, sigma, alpha, eps, max_iter, accept, block, checked)"
+     "solve(Minv, H, A, b, scale, Fx, Fr, Gx, lo, hi, rho, s, r, u, z, y, work, sigma, alpha, eps, max_iter, accept, block, checked)"
      " -> (status, iterations, primal, dual, violation, seconds, cpu_seconds): one QP of the MPC (mb_mpc_solve), warm "
      "started from u, z, y and writing them back; status 0 solved, 1 inaccurate but within accept (over the rows "
      "i % block < checked; block 0: all), 2 failed"},

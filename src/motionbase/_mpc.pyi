@@ -5,9 +5,9 @@ import numpy as np
 def solve(
     Minv: np.ndarray,
     H: np.ndarray,
-    G: np.ndarray,
-    first: np.ndarray,
-    last: np.ndarray,
+    A: np.ndarray,
+    b: np.ndarray,
+    scale: np.ndarray,
     Fx: np.ndarray,
     Fr: np.ndarray,
     Gx: np.ndarray,

@@ -157,7 +157,7 @@ class AxisModel:
     outputs: np.ndarray  # (nc, ns): the perceived channels (force, and rate on roll and pitch)
     bounds: np.ndarray  # pose, rate, acceleration, jerk: the constraints (after the back-off)
     weights: np.ndarray  # per perceived channel: the error's weight, 1/threshold²
-    qp: dict[str, np.ndarray]  # Minv, H, G, Fx, Fr, Gx, lo, hi, rho: the scaled QP (mb_mpc.h)
+    qp: dict[str, np.ndarray]  # Minv, H, G (and its structure A, b, scale), Fx, Fr, Gx, lo, hi, rho: mb_mpc.h
     jerk_scale: float  # u = jerk / jerk_scale in the QP
     # the vehicle's perception: per channel discrete (Ad, Bd, C) at the step, for the hold prediction
     vehicle: list[tuple[np.ndarray, np.ndarray, np.ndarray]]
@@ -248,10 +248,10 @@ def _model(params: Params, axis: int, settings: Settings, bounds: np.ndarray) ->
         "rho": rho,
     }
     qp = {k: np.ascontiguousarray(v, dtype=np.float64) for k, v in qp.items()}
-    nonzero = np.abs(G) > 0  # each row's band of columns: lower triangular blocks and the identity
-    any_nonzero = nonzero.any(axis=1)
-    qp["first"] = np.where(any_nonzero, np.argmax(nonzero, axis=1), 0).astype(np.int32)
-    qp["last"] = np.where(any_nonzero, N - np.argmax(nonzero[:, ::-1], axis=1), 0).astype(np.int32)
+    # G's structure for the solver (mb_mpc.h): the triple integrator's step, its jerk response, the rows' scale
+    qp["A"] = np.ascontiguousarray(Ad[:3, :3])
+    qp["b"] = np.ascontiguousarray(Bd[:3])
+    qp["scale"] = jerk / np.ascontiguousarray(bounds[:3], dtype=np.float64)
     vehicle, hold = [], []
     for a, b, c in channels:
         ad, bd = _zoh(a, b[:, None], dt)
@@ -521,9 +521,9 @@ class MpcStepper:
             status, its, _, _, _, secs, cpu = _mpc.solve(
                 qp["Minv"],
                 qp["H"],
-                qp["G"],
-                qp["first"],
-                qp["last"],
+                qp["A"],
+                qp["b"],
+                qp["scale"],
                 qp["Fx"],
                 qp["Fr"],
                 qp["Gx"],
