@@ -202,12 +202,18 @@ def test_takeoff_closed_loop(realistic, takeoff_runs, preview):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=True,
-    reason="fz 1.00001: the heave's onsets on top of the drop g (1 - cos) of two tilts at once, which the linear "
-    "model does not see (docs/cueing.md)",
-)
 def test_takeoff_no_channel_worse_than_a_fixed_base(takeoff_runs):
+    """f_z was 1.000002 (held) and 1.000012 (preview) before the heave was told the tilts' f_z drop (tilt_drop)."""
     for run in takeoff_runs.values():
         for name in cueing.CUED_CHANNELS:
             assert run.summary["channels"][name]["ratio"] <= 1.0 + 1e-9, name
+
+
+@pytest.mark.slow
+def test_doublet_held_lateral_force_not_worse_than_a_fixed_base(realistic):
+    """The held input through the pull and push tilted the roll into a lateral force the vehicle has no more (1.029)."""
+    record = flight.from_jsbsim("c172x", "scripts/c172_elevator_doublet.xml", 20.0)
+    run = cueing.cue(realistic, record, cueing="mpc")
+    assert run.summary["governor"]["periods"] == 0
+    for name in ("fy", "fz"):
+        assert run.summary["channels"][name]["ratio"] <= 1.0 + 1e-9, name

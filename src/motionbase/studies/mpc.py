@@ -62,8 +62,11 @@ class Settings:
 
     rate_hz: float = RATE_HZ
     horizon: int = HORIZON
-    false_weight: float = 0.05  # the platform's own perceived signal, against the error's 1 (roll, pitch)
-    heave_false_weight: float = 3.0  # the heave's: its cues are mostly the wrong way (docs/cueing.md)
+    false_weight: float = 0.05  # the platform's own perceived signal, against the error's 1 (pitch)
+    # the roll's: a held lateral force is mostly a transient (a gust, a kick), which the rate-limited roll reaches
+    # late and holds after it is gone (docs/cueing.md: the doublet's f_y 1.029 at 0.05)
+    roll_false_weight: float = 0.15
+    heave_false_weight: float = 12.0  # the heave's: its cues are mostly the wrong way (docs/cueing.md)
     pose_weight: float = 0.005  # (pose / usable pose)², the washout to neutral, roll and pitch
     heave_pose_weight: float = 0.1  # the heave's: its sustained f_z cannot be cued, only its onsets
     velocity_weight: float = 0.02  # (rate / its bound)²
@@ -77,6 +80,7 @@ class Settings:
     max_iter: int = 150
     accept: float = 0.5 * (1.0 - BACKOFF)  # an unconverged iterate is used within half the back-off
     warm_start: bool = True  # from the last plan shifted by one step (its duals too); else from zero
+    tilt_drop: bool = True  # the heave told the f_z drop of the tilts' plans, g (cos φ cos θ − 1) at the head
     checked_steps: int = 20  # over the horizon's first second: the part of a plan a fallback may apply
 
 
@@ -162,6 +166,11 @@ class AxisModel:
     # the vehicle's perception: per channel discrete (Ad, Bd, C) at the step, for the hold prediction
     vehicle: list[tuple[np.ndarray, np.ndarray, np.ndarray]]
     hold: list[tuple[np.ndarray, np.ndarray]]  # per channel: (N, n_c) from the state, (N,) from the held input
+    forced: np.ndarray  # (N, N): the otolith's output over the horizon from a known input sequence (its Toeplitz)
+
+
+def _false_weight(settings: Settings, axis: int) -> float:
+    return (settings.heave_false_weight, settings.roll_false_weight, settings.false_weight)[axis]
 
 
 def _model(params: Params, axis: int, settings: Settings, bounds: np.ndarray) -> AxisModel:
@@ -205,7 +214,7 @@ def _model(params: Params, axis: int, settings: Settings, bounds: np.ndarray) ->
         for j in range(i + 1):
             Gam[i, :, j] = powers[i - j] @ Bd
     weights = 1.0 / np.square(thresholds)
-    false_weight = settings.heave_false_weight if axis == 0 else settings.false_weight
+    false_weight = _false_weight(settings, axis)
     jerk = bounds[3]
     H = settings.jerk_weight / jerk**2 * np.eye(N)
     Fx = np.zeros((N, ns))
@@ -263,7 +272,10 @@ def _model(params: Params, axis: int, settings: Settings, bounds: np.ndarray) ->
             M = ad @ M
             rows_x[i], rows_u[i] = c @ M, c @ acc
         hold.append((rows_x, rows_u))
-    return AxisModel(AXES[axis], Ad, Bd, outputs, bounds, weights, qp, jerk, vehicle, hold)
+    ad, bd, c = vehicle[0]
+    markov = [c @ np.linalg.matrix_power(ad, i) @ bd for i in range(N)]
+    forced = np.array([[markov[i - j] if j <= i else 0.0 for j in range(N)] for i in range(N)])
+    return AxisModel(AXES[axis], Ad, Bd, outputs, bounds, weights, qp, jerk, vehicle, hold, forced)
 
 
 @dataclass(frozen=True)
@@ -333,7 +345,7 @@ class Mpc:
         pose = 0.0
         if axis > 0:  # the steady tilt: min (1 + λ) w (K c θ)² − 2 w K c θ K f0 + q θ²
             q = st.pose_weight / model.bounds[0] ** 2
-            pose = w * gain**2 * coef[0] * u0[0] / ((1 + st.false_weight) * w * (gain * coef[0]) ** 2 + q)
+            pose = w * gain**2 * coef[0] * u0[0] / ((1 + _false_weight(st, axis)) * w * (gain * coef[0]) ** 2 + q)
             pose = float(np.clip(pose, -0.9 * model.bounds[0], 0.9 * model.bounds[0]))
         s = np.zeros(model.Ad.shape[0])
         s[0] = pose
@@ -481,6 +493,9 @@ class MpcStepper:
         self.seconds: list[np.ndarray] = []  # per step and axis: the solve's wall time in C
         self.cpu_seconds: list[np.ndarray] = []  # and its thread's CPU time
         self.fallback: list[np.ndarray] = []
+        self.head = np.array(mpc.params.cueing.head_position, dtype=np.float64)
+        self.drop0 = self._fz(self.state[None])[0]  # the f_z at the head of the start's tilts: the pilot adapted
+        self.drop_state = np.zeros(len(mpc.models[0].vehicle[0][1]))  # the heave's otolith on the tilts' drop
 
     @property
     def state(self) -> np.ndarray:
@@ -502,7 +517,9 @@ class MpcStepper:
         jerks = np.zeros(3)
         status_row, its_row = np.zeros(3, dtype=np.int64), np.zeros(3, dtype=np.int64)
         secs_row, cpu_row, fallback_row = np.zeros(3), np.zeros(3), np.zeros(3, dtype=bool)
-        for axis, model in enumerate(mpc.models):
+        tilt_plans = np.zeros((st.horizon + 1, 3, 3))  # the tilts' predicted pose, rate, acceleration
+        for axis in (1, 2, 0):  # the tilts first: the heave is told their f_z drop
+            model = mpc.models[axis]
             vstates = self.vehicle[axis]
             if self._k > 0:  # at the first step the perception is the first sample's steady state
                 for ch, (ad, bd, _) in enumerate(model.vehicle):
@@ -513,6 +530,8 @@ class MpcStepper:
                 r = np.concatenate([hx @ vstates[ch] + hu * u_in[axis, ch] for ch, (hx, hu) in enumerate(model.hold)])
             if self.fail:
                 r = np.full_like(r, np.nan)
+            if axis == 0 and st.tilt_drop:
+                r = r - (1 + st.heave_false_weight) * self._drop_perceived(tilt_plans)
             r = np.ascontiguousarray(r)
             s = self.s[axis]
             u, z, y, work = self._buffers[axis]
@@ -571,8 +590,13 @@ class MpcStepper:
                     u[:], z[:], y[:] = 0.0, 0.0, 0.0
             self.plans[axis] = plan
             j = mpc._safe(model, s, j, dt)
+            if axis > 0 and st.tilt_drop:
+                tilt_plans[:, axis] = self._predict(model, s, j, plan)
             jerks[axis] = j
             self.s[axis] = model.Ad @ s + model.Bd * j
+        if st.tilt_drop:  # the drop over this step, at its end, into the heave's otolith on it
+            ad, bd, _ = mpc.models[0].vehicle[0]
+            self.drop_state = ad @ self.drop_state + bd * (self._fz(self.state[None])[0] - self.drop0)
         self._k += 1
         self.statuses.append(status_row)
         self.iterations.append(its_row)
@@ -580,6 +604,39 @@ class MpcStepper:
         self.cpu_seconds.append(cpu_row)
         self.fallback.append(fallback_row)
         return jerks
+
+    def _predict(self, model: AxisModel, s: np.ndarray, j: float, plan: np.ndarray | None) -> np.ndarray:
+        """(N + 1, 3): the axis' pose, rate, acceleration from now along the jerk j, then the plan (then none)."""
+        N = self.mpc.settings.horizon
+        jerks = np.zeros(N)
+        jerks[0] = j
+        if plan is not None:
+            jerks[1 : 1 + len(plan[: N - 1])] = plan[: N - 1]
+        A, b = model.qp["A"], model.qp["b"]
+        out = np.zeros((N + 1, 3))
+        out[0] = s[:3]
+        for i in range(N):
+            out[i + 1] = A @ out[i] + b * jerks[i]
+        return out
+
+    def _fz(self, pva: np.ndarray) -> np.ndarray:
+        """The specific force f_z at the head (M,) of the tilts alone (heave at rest): pva (M, 3 axes, 3)."""
+        x, xd, xdd = pva[:, :, 0].copy(), pva[:, :, 1].copy(), pva[:, :, 2].copy()
+        x[:, 0] = xd[:, 0] = xdd[:, 0] = 0.0
+        f, _ = perception.head_motion(x, xd, xdd, self.head, self.mpc.params.gravity)
+        return f[:, FORCE_AXIS[0]]
+
+    def _drop_perceived(self, tilt_plans: np.ndarray) -> np.ndarray:
+        """(N,): the heave's otolith output over the horizon of the tilts' planned f_z change (Reid & Nahon's model).
+
+        Two tilts at once lower f_z at the head by g (1 − cos φ cos θ) (and their rates and
+        accelerations add centripetal terms), which the per-axis linear model does not see; told
+        it, the heave's cost is that of the sum, so it works against the drop's onsets instead of
+        adding to them.
+        """
+        model = self.mpc.models[0]
+        drop = self._fz(tilt_plans[1:]) - self.drop0
+        return model.hold[0][0] @ self.drop_state + model.forced @ drop
 
     def stats(self) -> dict[str, Any]:
         """The solver's statistics over the steps so far: solves, failures, fallbacks, iterations and times."""
@@ -702,7 +759,7 @@ def _full_qp(
     for ch in range(len(model.vehicle)):
         c = model.outputs[ch]
         w = model.weights[ch]
-        false_weight = st.heave_false_weight if model.name == "heave" else st.false_weight
+        false_weight = _false_weight(st, AXES.index(model.name))
         diag_state += (1 + false_weight) * w * np.outer(c, c)
         lin += -w * ref[:, ch, None] * c[None, :]
     motion = [st.heave_pose_weight if model.name == "heave" else st.pose_weight]
