@@ -21,8 +21,13 @@ steps), one condensed QP (docs/cueing.md, "Model-predictive cueing"):
   (:func:`drive_scale`), all with a back-off ``BACKOFF`` for the solver's tolerance and the
   motion between MPC steps.
 
+The axes are coupled once: the tilts' plans are solved first and the f_z they drop at the head,
+g (cos φ cos θ − 1) to first order, which the linear model does not see, is given to the heave's
+QP as a known disturbance (:meth:`MpcStepper._drop_perceived`). :class:`MpcStepper` runs the MPC
+one step at a time (a live session); :meth:`Mpc.run` loops it over a flight.
+
 The solver is C (``src/libmb/mb_mpc.c`` through ``motionbase._mpc``): ADMM with a fixed factor,
-warm started, at most ``max_iter`` iterations, no allocation per solve; a solve that fails
+G's products as the triple integrator's recursion and its adjoint, warm started, at most ``max_iter`` iterations, no allocation per solve; a solve that fails
 (non-finite, or its iterate violating the bounds by more than ``accept``) falls back on the
 previous plan shifted by one step, or with none, on a braking law to neutral; every fallback is
 counted. The vehicle's future: held at the last input (``preview=False``, as in a live session)
