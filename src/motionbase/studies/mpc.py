@@ -27,7 +27,8 @@ QP as a known disturbance (:meth:`MpcStepper._drop_perceived`). :class:`MpcStepp
 one step at a time (a live session); :meth:`Mpc.run` loops it over a flight.
 
 The solver is C (``src/libmb/mb_mpc.c`` through ``motionbase._mpc``): ADMM with a fixed factor,
-G's products as the triple integrator's recursion and its adjoint, warm started, at most ``max_iter`` iterations, no allocation per solve; a solve that fails
+G's products as the triple integrator's recursion and its adjoint, warm started, at most
+``max_iter`` iterations, no allocation per solve; a solve that fails
 (non-finite, or its iterate violating the bounds by more than ``accept``) falls back on the
 previous plan shifted by one step, or with none, on a braking law to neutral; every fallback is
 counted. The vehicle's future: held at the last input (``preview=False``, as in a live session)
