@@ -57,7 +57,7 @@ def surge() -> flight.Flight:
 
 
 def matrices(qp):
-    return [qp[k] for k in ("Minv", "H", "G", "first", "last", "Fx", "Fr", "Gx", "lo", "hi", "rho")]
+    return [qp[k] for k in ("Minv", "H", "A", "b", "scale", "Fx", "Fr", "Gx", "lo", "hi", "rho")]
 
 
 def assert_within(params, command, planner):
@@ -106,6 +106,20 @@ def test_held_first_sample_gives_no_motion(planner):
     assert np.max(np.abs(rows[:, 0] - rows[0, 0])) <= 1e-3
     assert np.max(np.abs(rows[:, 1:3] - rows[0, 1:3])) <= np.radians(0.05)
     assert abs(rows[0, 2]) > np.radians(3)  # tilted to the sustained force from the start
+
+
+def test_stepper_one_step_at_a_time_is_the_run(planner):
+    """A live session's use: one row of inputs per step, the state at each boundary, the stats at the end."""
+    record = surge()
+    command = planner.run(record)
+    _, inputs = planner.vehicle_inputs(record)
+    stepper = planner.stepper(inputs[0])
+    np.testing.assert_array_equal(stepper.state, command.grid[0])
+    for k in range(len(command.jerks)):
+        np.testing.assert_array_equal(stepper.step(inputs[k]), command.jerks[k])
+        np.testing.assert_array_equal(stepper.state, command.grid[k + 1])
+    assert stepper.stats()["solves"] == 3 * len(command.jerks) == command.stats["solves"]
+    assert stepper.stats()["failed"] == command.stats["failed"]
 
 
 def test_qp_against_an_independent_solver(realistic):
@@ -188,12 +202,18 @@ def test_takeoff_closed_loop(realistic, takeoff_runs, preview):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=True,
-    reason="fz 1.00001: the heave's onsets on top of the drop g (1 - cos) of two tilts at once, which the linear "
-    "model does not see (docs/cueing.md)",
-)
 def test_takeoff_no_channel_worse_than_a_fixed_base(takeoff_runs):
+    """f_z was 1.000002 (held) and 1.000012 (preview) before the heave was told the tilts' f_z drop (tilt_drop)."""
     for run in takeoff_runs.values():
         for name in cueing.CUED_CHANNELS:
             assert run.summary["channels"][name]["ratio"] <= 1.0 + 1e-9, name
+
+
+@pytest.mark.slow
+def test_doublet_held_lateral_force_not_worse_than_a_fixed_base(realistic):
+    """The held input through the pull and push tilted the roll into a lateral force the vehicle has no more (1.029)."""
+    record = flight.from_jsbsim("c172x", "scripts/c172_elevator_doublet.xml", 20.0)
+    run = cueing.cue(realistic, record, cueing="mpc")
+    assert run.summary["governor"]["periods"] == 0
+    for name in ("fy", "fz"):
+        assert run.summary["channels"][name]["ratio"] <= 1.0 + 1e-9, name

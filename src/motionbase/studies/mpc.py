@@ -21,8 +21,14 @@ steps), one condensed QP (docs/cueing.md, "Model-predictive cueing"):
   (:func:`drive_scale`), all with a back-off ``BACKOFF`` for the solver's tolerance and the
   motion between MPC steps.
 
+The axes are coupled once: the tilts' plans are solved first and the f_z they drop at the head,
+g (cos φ cos θ − 1) to first order, which the linear model does not see, is given to the heave's
+QP as a known disturbance (:meth:`MpcStepper._drop_perceived`). :class:`MpcStepper` runs the MPC
+one step at a time (a live session); :meth:`Mpc.run` loops it over a flight.
+
 The solver is C (``src/libmb/mb_mpc.c`` through ``motionbase._mpc``): ADMM with a fixed factor,
-warm started, at most ``max_iter`` iterations, no allocation per solve; a solve that fails
+G's products as the triple integrator's recursion and its adjoint, warm started, at most
+``max_iter`` iterations, no allocation per solve; a solve that fails
 (non-finite, or its iterate violating the bounds by more than ``accept``) falls back on the
 previous plan shifted by one step, or with none, on a braking law to neutral; every fallback is
 counted. The vehicle's future: held at the last input (``preview=False``, as in a live session)
@@ -62,8 +68,11 @@ class Settings:
 
     rate_hz: float = RATE_HZ
     horizon: int = HORIZON
-    false_weight: float = 0.05  # the platform's own perceived signal, against the error's 1 (roll, pitch)
-    heave_false_weight: float = 3.0  # the heave's: its cues are mostly the wrong way (docs/cueing.md)
+    false_weight: float = 0.05  # the platform's own perceived signal, against the error's 1 (pitch)
+    # the roll's: a held lateral force is mostly a transient (a gust, a kick), which the rate-limited roll reaches
+    # late and holds after it is gone (docs/cueing.md: the doublet's f_y 1.029 at 0.05)
+    roll_false_weight: float = 0.15
+    heave_false_weight: float = 12.0  # the heave's: its cues are mostly the wrong way (docs/cueing.md)
     pose_weight: float = 0.005  # (pose / usable pose)², the washout to neutral, roll and pitch
     heave_pose_weight: float = 0.1  # the heave's: its sustained f_z cannot be cued, only its onsets
     velocity_weight: float = 0.02  # (rate / its bound)²
@@ -77,6 +86,7 @@ class Settings:
     max_iter: int = 150
     accept: float = 0.5 * (1.0 - BACKOFF)  # an unconverged iterate is used within half the back-off
     warm_start: bool = True  # from the last plan shifted by one step (its duals too); else from zero
+    tilt_drop: bool = True  # the heave told the f_z drop of the tilts' plans, g (cos φ cos θ − 1) at the head
     checked_steps: int = 20  # over the horizon's first second: the part of a plan a fallback may apply
 
 
@@ -157,11 +167,16 @@ class AxisModel:
     outputs: np.ndarray  # (nc, ns): the perceived channels (force, and rate on roll and pitch)
     bounds: np.ndarray  # pose, rate, acceleration, jerk: the constraints (after the back-off)
     weights: np.ndarray  # per perceived channel: the error's weight, 1/threshold²
-    qp: dict[str, np.ndarray]  # Minv, H, G, Fx, Fr, Gx, lo, hi, rho: the scaled QP (mb_mpc.h)
+    qp: dict[str, np.ndarray]  # Minv, H, G (and its structure A, b, scale), Fx, Fr, Gx, lo, hi, rho: mb_mpc.h
     jerk_scale: float  # u = jerk / jerk_scale in the QP
     # the vehicle's perception: per channel discrete (Ad, Bd, C) at the step, for the hold prediction
     vehicle: list[tuple[np.ndarray, np.ndarray, np.ndarray]]
     hold: list[tuple[np.ndarray, np.ndarray]]  # per channel: (N, n_c) from the state, (N,) from the held input
+    forced: np.ndarray  # (N, N): the otolith's output over the horizon from a known input sequence (its Toeplitz)
+
+
+def _false_weight(settings: Settings, axis: int) -> float:
+    return (settings.heave_false_weight, settings.roll_false_weight, settings.false_weight)[axis]
 
 
 def _model(params: Params, axis: int, settings: Settings, bounds: np.ndarray) -> AxisModel:
@@ -205,7 +220,7 @@ def _model(params: Params, axis: int, settings: Settings, bounds: np.ndarray) ->
         for j in range(i + 1):
             Gam[i, :, j] = powers[i - j] @ Bd
     weights = 1.0 / np.square(thresholds)
-    false_weight = settings.heave_false_weight if axis == 0 else settings.false_weight
+    false_weight = _false_weight(settings, axis)
     jerk = bounds[3]
     H = settings.jerk_weight / jerk**2 * np.eye(N)
     Fx = np.zeros((N, ns))
@@ -248,10 +263,10 @@ def _model(params: Params, axis: int, settings: Settings, bounds: np.ndarray) ->
         "rho": rho,
     }
     qp = {k: np.ascontiguousarray(v, dtype=np.float64) for k, v in qp.items()}
-    nonzero = np.abs(G) > 0  # each row's band of columns: lower triangular blocks and the identity
-    any_nonzero = nonzero.any(axis=1)
-    qp["first"] = np.where(any_nonzero, np.argmax(nonzero, axis=1), 0).astype(np.int32)
-    qp["last"] = np.where(any_nonzero, N - np.argmax(nonzero[:, ::-1], axis=1), 0).astype(np.int32)
+    # G's structure for the solver (mb_mpc.h): the triple integrator's step, its jerk response, the rows' scale
+    qp["A"] = np.ascontiguousarray(Ad[:3, :3])
+    qp["b"] = np.ascontiguousarray(Bd[:3])
+    qp["scale"] = jerk / np.ascontiguousarray(bounds[:3], dtype=np.float64)
     vehicle, hold = [], []
     for a, b, c in channels:
         ad, bd = _zoh(a, b[:, None], dt)
@@ -263,7 +278,10 @@ def _model(params: Params, axis: int, settings: Settings, bounds: np.ndarray) ->
             M = ad @ M
             rows_x[i], rows_u[i] = c @ M, c @ acc
         hold.append((rows_x, rows_u))
-    return AxisModel(AXES[axis], Ad, Bd, outputs, bounds, weights, qp, jerk, vehicle, hold)
+    ad, bd, c = vehicle[0]
+    markov = [c @ np.linalg.matrix_power(ad, i) @ bd for i in range(N)]
+    forced = np.array([[markov[i - j] if j <= i else 0.0 for j in range(N)] for i in range(N)])
+    return AxisModel(AXES[axis], Ad, Bd, outputs, bounds, weights, qp, jerk, vehicle, hold, forced)
 
 
 @dataclass(frozen=True)
@@ -333,7 +351,7 @@ class Mpc:
         pose = 0.0
         if axis > 0:  # the steady tilt: min (1 + λ) w (K c θ)² − 2 w K c θ K f0 + q θ²
             q = st.pose_weight / model.bounds[0] ** 2
-            pose = w * gain**2 * coef[0] * u0[0] / ((1 + st.false_weight) * w * (gain * coef[0]) ** 2 + q)
+            pose = w * gain**2 * coef[0] * u0[0] / ((1 + _false_weight(st, axis)) * w * (gain * coef[0]) ** 2 + q)
             pose = float(np.clip(pose, -0.9 * model.bounds[0], 0.9 * model.bounds[0]))
         s = np.zeros(model.Ad.shape[0])
         s[0] = pose
@@ -342,129 +360,57 @@ class Mpc:
         s[3 : 3 + no] = np.linalg.solve(np.eye(no) - Ao, bo) * coef[0] * pose  # adapted to the tilt's force
         return s
 
+    def reference(self, inputs: np.ndarray) -> np.ndarray:
+        """The vehicle's perceived signals (K + 1, 3, 2) of its inputs (K + 1, 3, 2) (:meth:`vehicle_inputs`).
+
+        From the steady state of the first sample, the heave's force relative to the first
+        sample's (as :class:`MpcStepper` takes it); the rate channel of the heave is 0. The
+        reference a preview knows (``MpcStepper.step``'s ``future``).
+        """
+        u_in = np.array(inputs, dtype=np.float64)
+        u_in[:, 0, 0] -= u_in[0, 0, 0]
+        out = np.zeros(u_in.shape)
+        for axis, model in enumerate(self.models):
+            for ch, (ad, bd, c) in enumerate(model.vehicle):
+                x = _steady(ad, bd, u_in[0, axis, ch])
+                xs = np.zeros((len(u_in), len(bd)))
+                for k in range(len(u_in)):
+                    if k > 0:
+                        x = ad @ x + bd * u_in[k, axis, ch]
+                    xs[k] = x
+                out[:, axis, ch] = xs @ c
+        return out
+
+    def stepper(self, first_inputs: np.ndarray, *, fail: bool = False) -> MpcStepper:
+        """The receding-horizon MPC one step at a time (:class:`MpcStepper`), from the first sample's steady state.
+
+        ``first_inputs``: (3, 2) per axis [force deviation, rate], a row of :meth:`vehicle_inputs`.
+        ``fail``: every solve is made to fail (the test of the fallback).
+        """
+        return MpcStepper(self, first_inputs, fail=fail)
+
     def run(self, flight: Flight, *, preview: bool = False, fail: bool = False) -> MpcCommand:
-        """The receding-horizon MPC over a flight: solve, apply the first jerk, shift, warm start.
+        """The receding-horizon MPC over a flight (:class:`MpcStepper` at every grid point).
 
         ``preview``: the vehicle's future perceived signals over the horizon are known (a recorded
         flight); otherwise the last input is held over the horizon (a live session). ``fail``:
         every solve is made to fail (the test of the fallback).
         """
-        st = self.settings
-        N = st.horizon
+        N = self.settings.horizon
         t, u_in = self.vehicle_inputs(flight)
         K = len(t) - 1
-        dt = 1.0 / st.rate_hz
-        u_in[:, 0, 0] -= u_in[0, 0, 0]  # the heave cannot hold a sustained f_z: the pilot adapted to the first
+        ref = self.reference(u_in) if preview else None
+        stepper = self.stepper(u_in[0], fail=fail)
         pva = np.zeros((K + 1, 3, 3))
         jerks = np.zeros((K, 3))
-        statuses = np.zeros((K, 3), dtype=np.int64)
-        iterations = np.zeros((K, 3), dtype=np.int64)
-        seconds = np.zeros((K, 3))
-        cpu_seconds = np.zeros((K, 3))
-        fallback = np.zeros((K, 3), dtype=bool)
-        for axis, model in enumerate(self.models):
-            nc = len(model.vehicle)
-            # the vehicle's perception on the grid, from the steady state of the first sample
-            vstates, vout = [], np.zeros((K + 1, nc))
-            for ch, (ad, bd, c) in enumerate(model.vehicle):
-                x = np.linalg.solve(np.eye(len(bd)) - ad, bd) * u_in[0, axis, ch]
-                xs = np.zeros((K + 1, len(bd)))
-                for k in range(K + 1):
-                    if k > 0:
-                        x = ad @ x + bd * u_in[k, axis, ch]
-                    xs[k] = x
-                vstates.append(xs)
-                vout[:, ch] = xs @ c
-            s = self._start(model, axis, u_in[0, axis])
-            qp = model.qp
-            n, m = N, qp["G"].shape[0]
-            u, z, y = np.zeros(n), np.zeros(m), np.zeros(m)
-            work = np.zeros(2 * n + 2 * m)
-            plan: np.ndarray | None = None  # the last accepted plan of jerks, shifted at each step
-            pva[0, axis] = s[:3]
-            for k in range(K):
-                if preview:
-                    idx = np.minimum(np.arange(k + 1, k + N + 1), K)
-                    r = vout[idx].T.ravel()
-                else:
-                    r = np.concatenate(
-                        [hx @ vstates[ch][k] + hu * u_in[k, axis, ch] for ch, (hx, hu) in enumerate(model.hold)]
-                    )
-                if fail:
-                    r = np.full_like(r, np.nan)
-                r = np.ascontiguousarray(r)
-                status, its, _, _, _, secs, cpu = _mpc.solve(
-                    qp["Minv"],
-                    qp["H"],
-                    qp["G"],
-                    qp["first"],
-                    qp["last"],
-                    qp["Fx"],
-                    qp["Fr"],
-                    qp["Gx"],
-                    qp["lo"],
-                    qp["hi"],
-                    qp["rho"],
-                    s,
-                    r,
-                    u,
-                    z,
-                    y,
-                    work,
-                    st.sigma,
-                    st.alpha,
-                    st.eps,
-                    st.max_iter,
-                    st.accept,
-                    N,
-                    st.checked_steps,
-                )
-                statuses[k, axis], iterations[k, axis], seconds[k, axis] = status, its, secs
-                cpu_seconds[k, axis] = cpu
-                if status == FAILED:
-                    fallback[k, axis] = True
-                    if plan is not None and len(plan) > 0:
-                        j = float(plan[0])
-                        plan = plan[1:]
-                    else:
-                        j = self._brake(model, s)
-                        plan = None
-                    u[:], z[:], y[:] = 0.0, 0.0, 0.0  # a cold start at the next solve
-                else:
-                    plan = u[1:] * model.jerk_scale
-                    j = float(u[0] * model.jerk_scale)
-                    if st.warm_start:
-                        # the warm start: the plan shifted by one step, its multipliers too; z = G u of the shifted
-                        # plan (z is the plan's forced response: shifting z itself would be inconsistent with it,
-                        # as part of the old forced response becomes the new state's free response)
-                        u[:-1], u[-1] = u[1:].copy(), 0.0
-                        for block in range(m // N):
-                            b = slice(block * N, (block + 1) * N)
-                            y[b][:-1], y[b][-1] = y[b][1:].copy(), 0.0
-                        z[:] = qp["G"] @ u
-                    else:
-                        u[:], z[:], y[:] = 0.0, 0.0, 0.0
-                j = self._safe(model, s, j, dt)
-                jerks[k, axis] = j
-                s = model.Ad @ s + model.Bd * j
-                pva[k + 1, axis] = s[:3]
-        stats = {
-            "rate_hz": st.rate_hz,
-            "horizon_steps": N,
-            "horizon_s": N / st.rate_hz,
-            "preview": preview,
-            "solves": int(statuses.size),
-            "solved": int(np.sum(statuses == 0)),
-            "inaccurate": int(np.sum(statuses == 1)),
-            "failed": int(np.sum(statuses == FAILED)),
-            "fallbacks": int(np.sum(fallback)),
-            "iterations_median": float(np.median(iterations)) if iterations.size else 0.0,
-            "iterations_max": int(np.max(iterations)) if iterations.size else 0,
-            "step_seconds": _timing(seconds.sum(axis=1)),  # the three axes' solves of one step, wall
-            "step_cpu_seconds": _timing(cpu_seconds.sum(axis=1)),  # and the thread's CPU time (no preemption)
-            "limits": self.limits,
-        }
-        return MpcCommand(f"mpc{' preview' if preview else ''} {flight.name}", st.rate_hz, pva, jerks, stats)
+        pva[0] = stepper.state
+        for k in range(K):
+            future = None if ref is None else ref[np.minimum(np.arange(k + 1, k + N + 1), K)]
+            jerks[k] = stepper.step(u_in[k], future)
+            pva[k + 1] = stepper.state
+        stats = stepper.stats()
+        stats["preview"] = preview
+        return MpcCommand(f"mpc{' preview' if preview else ''} {flight.name}", self.settings.rate_hz, pva, jerks, stats)
 
     @staticmethod
     def _safe(model: AxisModel, s: np.ndarray, j: float, dt: float) -> float:
@@ -512,6 +458,215 @@ class Mpc:
         """The fallback with no plan: a jerk that brings the axis to rest at neutral (triple pole at 2 rad/s)."""
         w = 2.0
         return float(-(3 * w * s[2] + 3 * w**2 * s[1] + w**3 * s[0]))
+
+
+def _steady(ad: np.ndarray, bd: np.ndarray, u: float) -> np.ndarray:
+    """The steady state of x' = ad x + bd u."""
+    return np.linalg.solve(np.eye(len(bd)) - ad, bd) * u
+
+
+class MpcStepper:
+    """The receding-horizon MPC one step at a time (:meth:`Mpc.stepper`), as a live session runs it.
+
+    At each step (every 1/``rate_hz`` s) :meth:`step` takes the vehicle's inputs averaged over
+    the step before, advances the vehicle's perception models by them, predicts the perceived
+    reference over the horizon (held at the input, or the ``future`` given), solves the three
+    axes' QPs warm started from the last plan shifted by one step, falls back on a failed solve
+    (the last accepted plan, shifted; with none, a brake to neutral), passes each jerk through
+    the safety filter (:meth:`Mpc._safe`) and advances the axes' models by it. :attr:`state` is
+    the platform's pose, rate and acceleration per axis at the current step boundary; the
+    per-step statuses, iterations, times and fallbacks are kept for :meth:`stats`.
+    """
+
+    def __init__(self, mpc: Mpc, first_inputs: np.ndarray, *, fail: bool = False) -> None:
+        first = np.array(first_inputs, dtype=np.float64).reshape(3, 2)
+        self.mpc, self.fail = mpc, fail
+        self.f0 = float(first[0, 0])  # the heave cannot hold a sustained f_z: the pilot adapted to the first
+        first[0, 0] -= self.f0
+        N = mpc.settings.horizon
+        self._k = 0
+        self.s: list[np.ndarray] = []
+        self.vehicle: list[list[np.ndarray]] = []  # per axis and channel: the vehicle's perception state
+        self._buffers: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []  # u, z, y, work
+        self.plans: list[np.ndarray | None] = [None, None, None]  # the last accepted plans of jerks, shifted
+        for axis, model in enumerate(mpc.models):
+            self.vehicle.append([_steady(ad, bd, first[axis, ch]) for ch, (ad, bd, _) in enumerate(model.vehicle)])
+            self.s.append(mpc._start(model, axis, first[axis]))
+            m = model.qp["G"].shape[0]
+            self._buffers.append((np.zeros(N), np.zeros(m), np.zeros(m), np.zeros(2 * N + 2 * m)))
+        self.statuses: list[np.ndarray] = []
+        self.iterations: list[np.ndarray] = []
+        self.seconds: list[np.ndarray] = []  # per step and axis: the solve's wall time in C
+        self.cpu_seconds: list[np.ndarray] = []  # and its thread's CPU time
+        self.fallback: list[np.ndarray] = []
+        self.head = np.array(mpc.params.cueing.head_position, dtype=np.float64)
+        self.drop0 = self._fz(self.state[None])[0]  # the f_z at the head of the start's tilts: the pilot adapted
+        self.drop_state = np.zeros(len(mpc.models[0].vehicle[0][1]))  # the heave's otolith on the tilts' drop
+
+    @property
+    def state(self) -> np.ndarray:
+        """(3, 3): per axis (heave, roll, pitch) pose, rate and acceleration at the current step boundary."""
+        return np.array([s[:3] for s in self.s])
+
+    def step(self, inputs: np.ndarray, future: np.ndarray | None = None) -> np.ndarray:
+        """The safe-filtered jerks (3,) over the next 1/``rate_hz`` s for this step's averaged inputs (3, 2).
+
+        ``future``: (N, 3, nchannels) the vehicle's perceived signals over the horizon (a
+        preview, as :meth:`Mpc.reference` gives them), or None: the input held.
+        """
+        mpc = self.mpc
+        st = mpc.settings
+        N = st.horizon
+        dt = 1.0 / st.rate_hz
+        u_in = np.array(inputs, dtype=np.float64).reshape(3, 2)
+        u_in[0, 0] -= self.f0
+        jerks = np.zeros(3)
+        status_row, its_row = np.zeros(3, dtype=np.int64), np.zeros(3, dtype=np.int64)
+        secs_row, cpu_row, fallback_row = np.zeros(3), np.zeros(3), np.zeros(3, dtype=bool)
+        tilt_plans = np.zeros((st.horizon + 1, 3, 3))  # the tilts' predicted pose, rate, acceleration
+        for axis in (1, 2, 0):  # the tilts first: the heave is told their f_z drop
+            model = mpc.models[axis]
+            vstates = self.vehicle[axis]
+            if self._k > 0:  # at the first step the perception is the first sample's steady state
+                for ch, (ad, bd, _) in enumerate(model.vehicle):
+                    vstates[ch] = ad @ vstates[ch] + bd * u_in[axis, ch]
+            if future is not None:
+                r = np.asarray(future)[:, axis, : len(model.vehicle)].T.ravel()
+            else:
+                r = np.concatenate([hx @ vstates[ch] + hu * u_in[axis, ch] for ch, (hx, hu) in enumerate(model.hold)])
+            if self.fail:
+                r = np.full_like(r, np.nan)
+            if axis == 0 and st.tilt_drop:
+                r = r - (1 + st.heave_false_weight) * self._drop_perceived(tilt_plans)
+            r = np.ascontiguousarray(r)
+            s = self.s[axis]
+            u, z, y, work = self._buffers[axis]
+            qp = model.qp
+            m = qp["G"].shape[0]
+            status, its, _, _, _, secs, cpu = _mpc.solve(
+                qp["Minv"],
+                qp["H"],
+                qp["A"],
+                qp["b"],
+                qp["scale"],
+                qp["Fx"],
+                qp["Fr"],
+                qp["Gx"],
+                qp["lo"],
+                qp["hi"],
+                qp["rho"],
+                s,
+                r,
+                u,
+                z,
+                y,
+                work,
+                st.sigma,
+                st.alpha,
+                st.eps,
+                st.max_iter,
+                st.accept,
+                N,
+                st.checked_steps,
+            )
+            status_row[axis], its_row[axis], secs_row[axis], cpu_row[axis] = status, its, secs, cpu
+            plan = self.plans[axis]
+            if status == FAILED:
+                fallback_row[axis] = True
+                if plan is not None and len(plan) > 0:
+                    j = float(plan[0])
+                    plan = plan[1:]
+                else:
+                    j = mpc._brake(model, s)
+                    plan = None
+                u[:], z[:], y[:] = 0.0, 0.0, 0.0  # a cold start at the next solve
+            else:
+                plan = u[1:] * model.jerk_scale
+                j = float(u[0] * model.jerk_scale)
+                if st.warm_start:
+                    # the warm start: the plan shifted by one step, its multipliers too; z = G u of the shifted
+                    # plan (z is the plan's forced response: shifting z itself would be inconsistent with it,
+                    # as part of the old forced response becomes the new state's free response)
+                    u[:-1], u[-1] = u[1:].copy(), 0.0
+                    for block in range(m // N):
+                        b = slice(block * N, (block + 1) * N)
+                        y[b][:-1], y[b][-1] = y[b][1:].copy(), 0.0
+                    z[:] = qp["G"] @ u
+                else:
+                    u[:], z[:], y[:] = 0.0, 0.0, 0.0
+            self.plans[axis] = plan
+            j = mpc._safe(model, s, j, dt)
+            if axis > 0 and st.tilt_drop:
+                tilt_plans[:, axis] = self._predict(model, s, j, plan)
+            jerks[axis] = j
+            self.s[axis] = model.Ad @ s + model.Bd * j
+        if st.tilt_drop:  # the drop over this step, at its end, into the heave's otolith on it
+            ad, bd, _ = mpc.models[0].vehicle[0]
+            self.drop_state = ad @ self.drop_state + bd * (self._fz(self.state[None])[0] - self.drop0)
+        self._k += 1
+        self.statuses.append(status_row)
+        self.iterations.append(its_row)
+        self.seconds.append(secs_row)
+        self.cpu_seconds.append(cpu_row)
+        self.fallback.append(fallback_row)
+        return jerks
+
+    def _predict(self, model: AxisModel, s: np.ndarray, j: float, plan: np.ndarray | None) -> np.ndarray:
+        """(N + 1, 3): the axis' pose, rate, acceleration from now along the jerk j, then the plan (then none)."""
+        N = self.mpc.settings.horizon
+        jerks = np.zeros(N)
+        jerks[0] = j
+        if plan is not None:
+            jerks[1 : 1 + len(plan[: N - 1])] = plan[: N - 1]
+        A, b = model.qp["A"], model.qp["b"]
+        out = np.zeros((N + 1, 3))
+        out[0] = s[:3]
+        for i in range(N):
+            out[i + 1] = A @ out[i] + b * jerks[i]
+        return out
+
+    def _fz(self, pva: np.ndarray) -> np.ndarray:
+        """The specific force f_z at the head (M,) of the tilts alone (heave at rest): pva (M, 3 axes, 3)."""
+        x, xd, xdd = pva[:, :, 0].copy(), pva[:, :, 1].copy(), pva[:, :, 2].copy()
+        x[:, 0] = xd[:, 0] = xdd[:, 0] = 0.0
+        f, _ = perception.head_motion(x, xd, xdd, self.head, self.mpc.params.gravity)
+        return f[:, FORCE_AXIS[0]]
+
+    def _drop_perceived(self, tilt_plans: np.ndarray) -> np.ndarray:
+        """(N,): the heave's otolith output over the horizon of the tilts' planned f_z change (Reid & Nahon's model).
+
+        Two tilts at once lower f_z at the head by g (1 − cos φ cos θ) (and their rates and
+        accelerations add centripetal terms), which the per-axis linear model does not see; told
+        it, the heave's cost is that of the sum, so it works against the drop's onsets instead of
+        adding to them.
+        """
+        model = self.mpc.models[0]
+        drop = self._fz(tilt_plans[1:]) - self.drop0
+        return model.hold[0][0] @ self.drop_state + model.forced @ drop
+
+    def stats(self) -> dict[str, Any]:
+        """The solver's statistics over the steps so far: solves, failures, fallbacks, iterations and times."""
+        st = self.mpc.settings
+        statuses = np.array(self.statuses, dtype=np.int64).reshape(-1, 3)
+        iterations = np.array(self.iterations, dtype=np.int64).reshape(-1, 3)
+        seconds = np.array(self.seconds).reshape(-1, 3)
+        cpu_seconds = np.array(self.cpu_seconds).reshape(-1, 3)
+        fallback = np.array(self.fallback, dtype=bool).reshape(-1, 3)
+        return {
+            "rate_hz": st.rate_hz,
+            "horizon_steps": st.horizon,
+            "horizon_s": st.horizon / st.rate_hz,
+            "solves": int(statuses.size),
+            "solved": int(np.sum(statuses == 0)),
+            "inaccurate": int(np.sum(statuses == 1)),
+            "failed": int(np.sum(statuses == FAILED)),
+            "fallbacks": int(np.sum(fallback)),
+            "iterations_median": float(np.median(iterations)) if iterations.size else 0.0,
+            "iterations_max": int(np.max(iterations)) if iterations.size else 0,
+            "step_seconds": _timing(seconds.sum(axis=1)),  # the three axes' solves of one step, wall
+            "step_cpu_seconds": _timing(cpu_seconds.sum(axis=1)),  # and the thread's CPU time (no preemption)
+            "limits": self.mpc.limits,
+        }
 
 
 def _timing(seconds: np.ndarray) -> dict[str, float]:
@@ -576,21 +731,15 @@ def optimum(params: Params, flight: Flight, settings: Settings | None = None) ->
     mpc = Mpc.from_params(params, settings)
     st = mpc.settings
     t, u_in = mpc.vehicle_inputs(flight)
-    u_in[:, 0, 0] -= u_in[0, 0, 0]  # as Mpc.run: the heave relative to the first sample's f_z
     K = len(t) - 1
     pva = np.zeros((K + 1, 3, 3))
     jerks = np.zeros((K, 3))
     info: dict[str, Any] = {"solver": "clarabel " + clarabel.__version__, "status": []}
+    ref = mpc.reference(u_in)
+    u_in[:, 0, 0] -= u_in[0, 0, 0]  # as the stepper: the heave relative to the first sample's f_z
     for axis, model in enumerate(mpc.models):
         s0 = mpc._start(model, axis, u_in[0, axis])
-        vout = np.zeros((K + 1, len(model.vehicle)))
-        for ch, (ad, bd, c) in enumerate(model.vehicle):
-            x = np.linalg.solve(np.eye(len(bd)) - ad, bd) * u_in[0, axis, ch]
-            for k in range(K + 1):
-                if k > 0:
-                    x = ad @ x + bd * u_in[k, axis, ch]
-                vout[k, ch] = c @ x
-        jerk, sol = _full_qp(model, st, s0, vout[1:], sparse, clarabel)
+        jerk, sol = _full_qp(model, st, s0, ref[1:, axis, : len(model.vehicle)], sparse, clarabel)
         info["status"].append(sol)
         jerks[:, axis] = np.clip(jerk, -model.bounds[3], model.bounds[3])
         s = s0
@@ -616,7 +765,7 @@ def _full_qp(
     for ch in range(len(model.vehicle)):
         c = model.outputs[ch]
         w = model.weights[ch]
-        false_weight = st.heave_false_weight if model.name == "heave" else st.false_weight
+        false_weight = _false_weight(st, AXES.index(model.name))
         diag_state += (1 + false_weight) * w * np.outer(c, c)
         lin += -w * ref[:, ch, None] * c[None, :]
     motion = [st.heave_pose_weight if model.name == "heave" else st.pose_weight]
