@@ -154,18 +154,21 @@ def test_tilt_bound_rejects_a_fast_tilt(realistic):
 
 
 def test_a_full_tilt_uses_the_whole_rate_budget(realistic):
-    """A sustained 2 m/s² surge: the tilt's rate reaches the 3°/s threshold, never more, and 90 % in under 5 s."""
-    record = synthetic("surge", 15.0, lambda t: [2.0 * (t >= 1.0), 0.0, -G])
+    """A sustained 1.8 m/s² surge: the tilt's rate reaches the 3°/s threshold, never more, and 90 % in under 4 s.
+
+    1.8 m/s² is about the most the pitch tilt shows unlimited (10.0° of the usable 10.8°, docs/cueing.md).
+    """
+    record = synthetic("surge", 15.0, lambda t: [1.8 * (t >= 1.0), 0.0, -G])
     command = cueing.Washout.from_params(realistic).run(record)
     t = np.arange(0, 15000) / 1e3
     rows = command.command(t)
     threshold = realistic.cueing.tilt_rate_threshold
     assert np.max(np.abs(rows[:, 5])) <= threshold * (1 + 1e-9)
     assert np.max(np.abs(rows[:, 5])) >= 0.99 * threshold
-    final = np.arcsin(realistic.cueing.tilt_scale * 2.0 / G)
+    final = np.arcsin(realistic.cueing.tilt_scale * 1.8 / G)
     assert rows[-1, 2] == pytest.approx(final, rel=1e-6)
     reached = t[np.argmax(rows[:, 2] >= 0.9 * final)] - 1.0
-    assert reached < 5.0  # 0.9 × 11.8° at 3°/s is 3.5 s, and 0.5 s of smoothing (a linear filter: 9.8 s)
+    assert reached < 4.0  # 0.9 × 10.0° at 3°/s is 3.0 s, and 0.5 s of smoothing (a linear filter: 9.8 s)
 
 
 def test_impulse_norms_known_answers():
@@ -205,7 +208,7 @@ def test_the_cue_stays_inside_safety_on_any_flight(realistic):
     with pytest.raises(ParameterError, match="cueing.heave_limit"):
         cueing.Washout.from_params(cueing._with_cueing(realistic, heave_limit=3.0))
     with pytest.raises(ParameterError, match="cueing.input_hz: the cue's jerk in roll"):
-        cueing.Washout.from_params(cueing._with_cueing(realistic, input_hz=4.0, heave_scale=0.0))
+        cueing.Washout.from_params(cueing._with_cueing(realistic, input_hz=6.0, heave_scale=0.0))
     with pytest.raises(ParameterError, match="cueing.rate_limit"):
         cueing.Washout.from_params(cueing._with_cueing(realistic, rate_limit=0.6))
 
@@ -422,7 +425,9 @@ def test_jsbsim_takeoff_inside_limits_and_better_than_a_fixed_base(realistic, ta
     assert s["drives"]["peak_voltage"] < realistic.limits.voltage
     assert s["limited_share"] <= 0.01
     ratios = {name: ch["ratio"] for name, ch in s["channels"].items()}
-    assert ratios["fx"] < 0.3 and ratios["fy"] < 0.33, ratios  # the sustained forces, by tilt (docs/cueing.md)
+    # the sustained forces, by tilt: 0.329 and 0.303 (docs/cueing.md); fx was 0.287 before the rotation channel met
+    # the OMCT's targets, its high-pass taking 3.8° of the pitch workspace from the tilt and showing a false fx
+    assert ratios["fx"] < 0.335 and ratios["fy"] < 0.31, ratios
     assert all(ratio <= 1.0 for ratio in ratios.values()), ratios  # no channel worse than a fixed base
 
 
@@ -444,7 +449,7 @@ def test_jsbsim_airliner_flights_inside_safety_and_never_worse_than_a_fixed_base
     assert s["limited_share"] <= 0.01
     ratios = {name: ch["ratio"] for name, ch in s["channels"].items()}
     assert all(ratio <= 1.0 for ratio in ratios.values()), ratios
-    assert ratios["fx"] < 0.8, ratios  # the sustained surge force, by tilt
+    assert ratios["fx"] < 0.72, ratios  # the sustained surge force, by tilt: 0.699 on the turn, 0.284 on the kick
 
 
 @pytest.mark.slow

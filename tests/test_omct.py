@@ -69,6 +69,27 @@ def test_model_matches_the_washout_filters_written_out(realistic):
     assert close(model["sway to roll"][0], -s * tilt / g, 1e-9)
 
 
+def test_default_washout_meets_the_rotational_targets_at_1_rad_s(realistic):
+    """Issue 24's targets for the pitch and roll tests, on the washout's transfer function (the chain follows it).
+
+    The measured chain agrees with the model to 2 % and 2° (test_closed_loop_follows_the_washout_at_low_frequency),
+    and the OMCT's amplitude passes the rate limiter's linear range, so the model's answer is the chain's.
+    """
+    model = omct.washout_model(realistic, np.array([omct.REFERENCE_OMEGA]))
+    for name in ("pitch", "roll"):
+        gain, phase = abs(model[name][0]), np.degrees(np.angle(model[name][0]))
+        target = omct.TARGETS[name]
+        assert gain >= target["gain_min"] and abs(phase) <= target["phase_abs_max"], (name, gain, phase)
+        assert gain == pytest.approx(0.551, abs=5e-4) and phase == pytest.approx(35.0, abs=0.1)  # docs/cueing.md
+    c = realistic.cueing
+    for scale in (c.pitch_scale, c.roll_scale):  # the test's rate, scaled, inside the limiter's identity range
+        assert scale * omct.AMPLITUDES["q"] <= c.soft_knee * c.rate_limit
+    # the price, the pitch's false surge force (gravity through the angle): 6.1 m/s² per rad/s at 1 rad/s
+    assert abs(model["pitch to surge"][0]) == pytest.approx(6.06, abs=0.01)
+    # heave's phase is not met, by construction within [safety] (docs/cueing.md)
+    assert abs(np.degrees(np.angle(model["heave"][0]))) > omct.TARGETS["heave"]["phase_abs_max"]
+
+
 @pytest.mark.parametrize(
     ("channel", "amplitude"),
     [("q", 0.05), ("p", 0.05), ("fz", 0.5), ("fx", 0.05), ("fy", 0.05)],
@@ -166,8 +187,9 @@ def test_full_omct_of_the_default_washout(realistic):
         h, m = result.response(name)[linear], result.model[name][linear]
         assert np.all(np.abs(np.abs(h) / np.abs(m) - 1) < 0.03), name
         assert np.all(np.abs(np.degrees(np.angle(h / m))) < 3.0), name
-    # the targets read at 1 rad/s, as they are (the defaults are not tuned to them here)
+    # the targets read at 1 rad/s: pitch and roll met by the whole chain, heave not (docs/cueing.md)
     targets = result.targets()
     for name in ("pitch", "roll", "heave"):
         gain, phase = result.at(name)
         assert targets[name]["gain"] == gain and targets[name]["phase_deg"] == phase
+    assert targets["pitch"]["met"] and targets["roll"]["met"] and not targets["heave"]["met"]

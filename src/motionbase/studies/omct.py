@@ -48,7 +48,7 @@ CHANNELS = ("fx", "fy", "fz", "p", "q", "r")  # the flight CSV's channels: input
 FREQUENCIES = 0.1 * 10.0 ** (np.arange(12) / 5.0)
 # the vehicle's sine amplitude per input channel (the standard's own amplitudes were not at hand: chosen)
 AMPLITUDES = {"fx": 0.5, "fy": 0.5, "fz": 0.5, "p": 0.05, "q": 0.05, "r": 0.05}  # m/s², rad/s
-SETTLE = 10.0  # s of the sine before the fitted window: the slowest washout pole is 1 rad/s (e^-10)
+SETTLE = 20.0  # s of the sine before the fitted window: the slowest washout poles (0.5 rad/s twice): 11 e^-10
 WINDOW = 5.0  # s at least in the fitted window, always whole periods
 REFERENCE_OMEGA = 1.0  # rad/s: where the targets are read
 CUEINGS = ("washout",)
