@@ -166,9 +166,33 @@ def test_cli_writes_the_files(tmp_path, monkeypatch, capsys):
     assert (out / "omct.png").stat().st_size > 10_000
     printed = capsys.readouterr().out
     assert "target heave" in printed and "wrote" in printed
-    assert main(["omct", "--cueing", "mpc", "--out", str(out)]) == 2  # not an algorithm of this platform yet
+    assert main(["omct", "--cueing", "optimum", "--out", str(out)]) == 2  # the floor is not a cueing that runs live
     assert main(["omct", "--out", ""]) == 2
     assert "--out: must name a folder" in capsys.readouterr().err
+
+
+def test_mpc_measured_like_the_washout_its_rotation_within_the_tilt_threshold(realistic):
+    """--cueing mpc: the MPC (input held) through the same measurement; its rotation never passes 3°/s."""
+    run = omct.measure(realistic, "q", 1.0, cueing="mpc", closed_loop=False)
+    assert not run.tilt_rate_limited and run.limiter_share == 0.0  # no washout stage, no limiter: the QP's constraints
+    # the MPC bounds the platform's rotation rate by the tilt threshold: the fundamental of a signal bounded by
+    # R is at most 4 R / π (a square wave's)
+    assert abs(run.response["q"]) * omct.AMPLITUDES["q"] <= 4 / np.pi * realistic.cueing.tilt_rate_threshold
+    with pytest.raises(ValueError, match="cueing must be one of washout, mpc"):
+        omct.measure(realistic, "q", 1.0, cueing="optimum")
+
+
+def test_cli_runs_the_mpc(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(omct, "FREQUENCIES", np.array([1.0]))
+    monkeypatch.setattr(omct, "SETTLE", 3.0)
+    monkeypatch.setattr(omct, "WINDOW", 2.0)
+    out = tmp_path / "omct"
+    assert main(["omct", "--cueing", "mpc", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["cueing"] == "mpc" and summary["closed_loop"] and summary["governor_share_max"] == 0.0
+    assert all("washout_model" not in t for t in summary["tests"])  # the washout's transfer function is not the MPC's
+    assert len((out / "omct.csv").read_text().splitlines()) == 1 + 9
+    assert "cueing mpc" in capsys.readouterr().out
 
 
 @pytest.mark.slow

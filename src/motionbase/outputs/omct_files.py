@@ -59,7 +59,7 @@ def _unwrapped(h: np.ndarray, omega: np.ndarray) -> np.ndarray:
 
 
 def figure(result: OMCT, path: Path) -> None:
-    """Gain and phase per test: the whole chain measured (markers) and the washout's own transfer function (lines).
+    """Gain and phase per test: the whole chain measured (markers) and, for the washout, its transfer function (lines).
 
     The issue's targets at 1 rad/s are marked where they apply; the standard's own reference
     boundaries were not at hand, and the figure says so rather than draw any.
@@ -101,11 +101,12 @@ def figure(result: OMCT, path: Path) -> None:
         gain_ax.legend(loc="lower center", fontsize=8)
         for ax in (gain_ax, phase_ax):
             ax.grid(True, which="both", alpha=0.3)
-    chain = "whole chain (washout, governor, controller, plant)" if result.closed_loop else "washout alone"
+    chain = f"whole chain ({result.cueing}, governor, controller, plant)" if result.closed_loop else "cueing alone"
+    model = "; dashed the washout's own transfer function (linear)" if result.model else ""
     fig.suptitle(
-        f"Objective motion cueing test, {result.cueing}: markers the {chain}; dashed the washout's own transfer "
-        "function (linear)\n△ and bars: issue 24's targets at 1 rad/s (gain ≥ 0.5, |phase| ≤ 40°; heave |phase| ≤ "
-        "90°), not the standard's; the standard's reference boundaries were not at hand and are not drawn",
+        f"Objective motion cueing test, {result.cueing}: markers the {chain}{model}\n△ and bars: issue 24's targets "
+        "at 1 rad/s (gain ≥ 0.5, |phase| ≤ 40°; heave |phase| ≤ 90°), not the standard's; the standard's reference "
+        "boundaries were not at hand and are not drawn",
         fontsize=10,
     )
     fig.tight_layout()
@@ -115,7 +116,11 @@ def figure(result: OMCT, path: Path) -> None:
 
 def format_table(result: OMCT) -> str:
     """The terminal's table: per test the gain and phase at 1 rad/s, the notes, and the targets."""
-    chain = "the whole chain (washout, governor, controller, complete plant)" if result.closed_loop else "washout alone"
+    chain = (
+        f"the whole chain ({result.cueing}, governor, controller, complete plant)"
+        if result.closed_loop
+        else f"the {result.cueing}'s command alone"
+    )
     lines = [
         f"objective motion cueing test, cueing {result.cueing}, {chain}; at {REFERENCE_OMEGA:g} rad/s "
         f"({len(result.omega)} frequencies {result.omega[0]:.3g}-{result.omega[-1]:.4g} rad/s in omct.csv)",

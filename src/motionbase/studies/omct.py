@@ -7,8 +7,10 @@ driven by sinusoidal vehicle motions at a set of frequencies, and the motion at 
 head is compared with the vehicle's as a gain and a phase per frequency (docs/cueing.md, "The
 objective motion cueing test", for the sources and what could and could not be checked).
 
-Here the chain is the washout (:class:`motionbase.studies.cueing.Washout`), libmb's governor and
-controller and the complete plant with the preset's drives (:func:`motionbase.core.simulate.simulate`);
+Here the chain is the cueing (the washout, :class:`motionbase.studies.cueing.Washout`, or the
+model-predictive cueing, :class:`motionbase.studies.mpc.Mpc` with the vehicle's future held, as
+live), libmb's governor and controller and the complete plant with the preset's drives
+(:func:`motionbase.core.simulate.simulate`);
 the output is the specific force and the angular velocity at the head
 (:func:`motionbase.studies.perception.head_motion`, deck axes), from the plant's own state and
 acceleration. One run per input channel and frequency: the vehicle's motion is a sine on that
@@ -38,8 +40,8 @@ import numpy as np
 from motionbase.core.params import Params
 from motionbase.core.platform import Plant
 from motionbase.core.simulate import simulate
-from motionbase.studies import perception
-from motionbase.studies.cueing import Washout
+from motionbase.studies import mpc, perception
+from motionbase.studies.cueing import CuedCommand, Washout
 from motionbase.studies.flight import Flight
 from motionbase.studies.frequency import cores
 
@@ -51,7 +53,7 @@ AMPLITUDES = {"fx": 0.5, "fy": 0.5, "fz": 0.5, "p": 0.05, "q": 0.05, "r": 0.05} 
 SETTLE = 20.0  # s of the sine before the fitted window: the slowest washout poles (0.5 rad/s twice): 11 e^-10
 WINDOW = 5.0  # s at least in the fitted window, always whole periods
 REFERENCE_OMEGA = 1.0  # rad/s: where the targets are read
-CUEINGS = ("washout",)
+CUEINGS = ("washout", "mpc")  # the washout, the MPC with the input held (as live)
 
 
 @dataclass(frozen=True)
@@ -149,7 +151,7 @@ class Run:
     amplitude: float
     response: dict[str, complex]  # head channel -> output phasor / input phasor
     governor_share: float  # share of the control periods the governor changed the command
-    tilt_rate_limited: bool  # the washout's tilt rate limit acted on the input
+    tilt_rate_limited: bool  # the washout's tilt rate limit acted on the input (never, for the MPC)
     limiter_share: float  # share of the time the workspace's soft limiter acted
     peak_pose: tuple[float, float, float]  # |z|, |φ|, |θ| at most, m and rad
 
@@ -161,7 +163,9 @@ def measure(
     *,
     amplitude: float | None = None,
     closed_loop: bool = True,
+    cueing: str = "washout",
     washout: Washout | None = None,
+    planner: mpc.Mpc | None = None,
 ) -> Run:
     """One OMCT run: a sine on the vehicle's ``channel`` at ``omega`` through the chain; every head channel's response.
 
@@ -176,10 +180,14 @@ def measure(
     amplitude : float, optional
         Of the vehicle's sine (m/s² or rad/s); default :data:`AMPLITUDES`.
     closed_loop : bool
-        The whole chain (washout, governor, controller, complete plant with the preset's drives);
-        otherwise the washout's command alone.
+        The whole chain (cueing, governor, controller, complete plant with the preset's drives);
+        otherwise the cueing's command alone.
+    cueing : {"washout", "mpc"}
+        The washout, or the model-predictive cueing with the vehicle's future held (``preview=False``).
     washout : Washout, optional
-        Built from ``params`` when not given.
+        For the washout; built from ``params`` when not given.
+    planner : Mpc, optional
+        For the MPC; built from ``params`` when not given.
 
     Returns
     -------
@@ -187,16 +195,25 @@ def measure(
         Per head channel (``CHANNELS``) the complex ratio of output to input phasor, and the
         governor's, the tilt rate limit's and the soft limiter's share.
     """
-    washout = Washout.from_params(params) if washout is None else washout
+    if cueing not in CUEINGS:
+        raise ValueError(f"cueing must be one of {', '.join(CUEINGS)}, got {cueing!r}")
     amplitude = AMPLITUDES[channel] if amplitude is None else float(amplitude)
     start, end = window(omega)
     g = params.gravity
-    record = sine_flight(channel, omega, amplitude, end, washout.cueing.rate_hz, g)
-    grid = np.arange(int(round(record.duration * washout.cueing.rate_hz)) + 1) / washout.cueing.rate_hz
-    f_in, omega_in = record.at(grid)
-    raw = washout.inputs(f_in, omega_in)
-    limited = washout.limit_tilt_rate(raw)
-    command = washout.run_inputs(limited, record.name)
+    rate = params.cueing.rate_hz
+    record = sine_flight(channel, omega, amplitude, end, rate, g)
+    command: CuedCommand | mpc.MpcCommand
+    if cueing == "washout":
+        washout = Washout.from_params(params) if washout is None else washout
+        f_in, omega_in = record.at(np.arange(int(round(record.duration * rate)) + 1) / rate)
+        raw = washout.inputs(f_in, omega_in)
+        limited = washout.limit_tilt_rate(raw)
+        command = washout.run_inputs(limited, record.name)
+        rate_limited = bool(np.max(np.abs(limited[:, 3:] - raw[:, 3:])) > 1e-12)
+    else:
+        planner = mpc.Mpc.from_params(params) if planner is None else planner
+        command = planner.run(record, preview=False)
+        rate_limited = False
     governed = 0.0
     if closed_loop:
         result = simulate(params, command, derivatives="exact", duration=record.duration, start="on-trajectory")
@@ -223,7 +240,7 @@ def measure(
         amplitude=amplitude,
         response=response,
         governor_share=float(governed),
-        tilt_rate_limited=bool(np.max(np.abs(limited[:, 3:] - raw[:, 3:])) > 1e-12),
+        tilt_rate_limited=rate_limited,
         limiter_share=float(np.mean(command.limited(t))),
         peak_pose=tuple(float(v) for v in np.max(np.abs(x), axis=0)),  # type: ignore[arg-type]
     )
@@ -340,14 +357,14 @@ def omct(
     ----------
     params : Params
         The platform, its ``[cueing]`` table and drives (``Params.preset("realistic")``).
-    cueing : {"washout"}
-        The cueing algorithm.
+    cueing : {"washout", "mpc"}
+        The cueing algorithm: the washout, or the MPC with the vehicle's future held (as live).
     omega : ndarray, optional
         rad/s; default :data:`FREQUENCIES` (twelve, 0.1 to 15.85 rad/s).
     amplitudes : dict, optional
         The vehicle's sine amplitude per input channel; default :data:`AMPLITUDES`.
     closed_loop : bool
-        The whole chain (default), or the washout's command alone.
+        The whole chain (default), or the cueing's command alone.
     tests : tuple of Test
         Which tests; their inputs decide the runs.
     workers : int, optional
@@ -358,7 +375,7 @@ def omct(
     Returns
     -------
     OMCT
-        Every run and, per test, the gain and phase; with :func:`washout_model` beside them.
+        Every run and, per test, the gain and phase; for the washout, :func:`washout_model` beside them.
     """
     from tqdm import tqdm
 
@@ -366,12 +383,22 @@ def omct(
         raise ValueError(f"cueing must be one of {', '.join(CUEINGS)}, got {cueing!r}")
     omega = FREQUENCIES if omega is None else np.asarray(omega, dtype=np.float64)
     amps = {**AMPLITUDES, **(amplitudes or {})}
-    washout = Washout.from_params(params)
+    washout = Washout.from_params(params)  # for the MPC too: it checks the [cueing] table the MPC shares
+    planner = mpc.Mpc.from_params(params) if cueing == "mpc" else None
     jobs = [(c, float(w)) for c in applicable_inputs(tests) for w in omega]
     jobs.sort(key=lambda job: job[1])  # the longest runs (lowest frequencies) first: the threads end together
 
     def one(job: tuple[str, float]) -> Run:
-        return measure(params, job[0], job[1], amplitude=amps[job[0]], closed_loop=closed_loop, washout=washout)
+        return measure(
+            params,
+            job[0],
+            job[1],
+            amplitude=amps[job[0]],
+            closed_loop=closed_loop,
+            cueing=cueing,
+            washout=washout,
+            planner=planner,
+        )
 
     with ThreadPoolExecutor(max_workers=workers or cores()) as pool:
         results = list(
@@ -384,7 +411,7 @@ def omct(
                 disable=None if progress else True,
             )
         )
-    model = washout_model(params, omega, tests, washout)
+    model = washout_model(params, omega, tests, washout) if cueing == "washout" else {}
     runs = {(r.input, r.omega): r for r in results}
     return OMCT(cueing, closed_loop, omega, {c: amps[c] for c in CHANNELS}, runs, tests, model)
 

@@ -20,7 +20,10 @@ def add_parser(sub: Any) -> None:
     )
     platform_arguments(parser, default="realistic")
     parser.add_argument(
-        "--cueing", choices=omct.CUEINGS, default="washout", help="the cueing algorithm (default washout)"
+        "--cueing",
+        choices=omct.CUEINGS,
+        default="washout",
+        help="the cueing algorithm: washout (default) or mpc (model-predictive, the vehicle's future held, as live)",
     )
     parser.add_argument("--out", type=Path, required=True, help="output folder, created if missing (required)")
     parser.set_defaults(run=run)
