@@ -278,6 +278,32 @@ def test_the_command_writes_the_table_figure_and_provenance(tmp_path, capsys):
     assert main(["sweep", str(path), "--out", str(tmp_path / "out"), "--workers", "0"]) == 2
 
 
+def test_runs_csv_names_each_columns_unit_and_reads_back_exact(tmp_path):
+    """runs.csv's header gives SI units as timeseries.csv does; read_table strips them into attrs, same bits."""
+    import pandas as pd
+
+    text = sweep_file(tmp_path, 2).read_text()
+    path = write(tmp_path / "all.toml", "\n".join(line for line in text.splitlines() if "metrics" not in line))
+    assert main(["sweep", str(path), "--out", str(tmp_path / "out"), "--no-progress"]) == 0
+    raw = pd.read_csv(tmp_path / "out" / "runs.csv")
+    header = list(raw.columns)
+    assert header[:2] == ["run", "seed"] and header[-1] == "error"
+    assert "control.filter_hz [Hz]" in header and "plant.payload.mass [kg]" in header
+    for label in ("legs.peak_current [A]", "legs.peak_voltage [V]", "legs.peak_force [N]", "legs.stroke_used [-]"):
+        assert label in header, header
+    assert any(label.startswith("z.") and label.endswith(" [m]") for label in header)
+    assert any(label.startswith("phi.") and label.endswith(" [rad]") for label in header)
+    assert any(label.startswith("events.") and label.endswith(".time [s]") for label in header)
+    frame = sw.read_table(tmp_path / "out" / "runs.csv")
+    parquet = sw.read_table(tmp_path / "out")
+    assert frame.equals(parquet) and "[" not in "".join(frame.columns)
+    assert frame.attrs["units"] == parquet.attrs["units"]
+    assert frame.attrs["units"]["plant.payload.mass"] == "kg" and "run" not in frame.attrs["units"]
+    old = tmp_path / "old.csv"  # a table written before the units: its plain names read too
+    raw.rename(columns=dict(zip(header, frame.columns))).to_csv(old, index=False, na_rep="nan")
+    assert sw.read_table(old).attrs["units"] == frame.attrs["units"]
+
+
 # the command line in a process that kills itself (SIGKILL, nothing flushed or cleaned up) as its
 # 13th chunk of runs starts: an interruption at a known point, whatever the machine's speed
 KILLED_AT_CHUNK_13 = """

@@ -653,6 +653,16 @@ def _conditions(
         return np.nan_to_num(np.linalg.cond(J), nan=np.inf, posinf=np.inf)
 
 
+def unit_of(key: str) -> str:
+    """The unit of a parameter key (``payload.mass``, ``payload.com_offset[2]``), from its field's documentation."""
+    section, _, name = key.partition("[")[0].rpartition(".")
+    owner = SECTIONS[section] if section in SECTIONS else Params if not section else None
+    for field_ in dataclasses.fields(owner) if owner is not None else ():  # type: ignore[arg-type]
+        if field_.name == name:
+            return str(field_.metadata["unit"])
+    raise LookupError(f"{key}: no such parameter in motionbase.params")
+
+
 def _all_keys() -> list[str]:
     keys = ["gravity"]
     for name, cls in SECTIONS.items():

@@ -9,13 +9,12 @@ shifted vector (docs/c-interface.md).
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import math
 from pathlib import Path
 
 from motionbase import _kernels
-from motionbase.core.params import SECTIONS, Params
+from motionbase.core.params import Params, unit_of
 from motionbase.outputs.staging import write_atomic
 
 # the angular axes of a per-axis safety vector (z, phi, theta) take the second of its two units
@@ -39,16 +38,6 @@ def params_hash(layout: tuple[tuple[str, int, int], ...]) -> int:
     return int(hashlib.sha256(text.encode("ascii")).hexdigest()[:8], 16)
 
 
-def _unit(key: str) -> str:
-    """The unit of a parameter key, from its field's documentation in ``motionbase.params``."""
-    section, _, name = key.rpartition(".")
-    owner = SECTIONS[section] if section else Params
-    for field in dataclasses.fields(owner):  # type: ignore[arg-type]
-        if field.name == name:
-            return str(field.metadata["unit"])
-    raise LookupError(f"{key}: no such parameter in motionbase.params")
-
-
 def _literal(value: float) -> str:
     """A double as C: the shortest decimal that reads back to the same bits, or INFINITY."""
     if math.isnan(value):
@@ -66,7 +55,7 @@ def _entries(params: Params) -> list[tuple[str, str, str]]:
     out: list[tuple[str, str, str]] = []
     offset = 0
     for key, rows, cols in _kernels.PARAM_LAYOUT:
-        unit = _unit(key)
+        unit = unit_of(key)
         units = unit.split(", ")
         for k in range(rows * cols):
             if rows * cols == 1:

@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from motionbase.core import files
-from motionbase.core.params import MAX_FILE_BYTES, ParameterError, Params, preset_names
+from motionbase.core.params import MAX_FILE_BYTES, ParameterError, Params, preset_names, unit_of
 from motionbase.core.platform import WorkspaceError
 from motionbase.core.simulate import simulate
 from motionbase.studies.cueing import Washout
@@ -713,8 +713,46 @@ def table(sweep: Sweep, rows: dict[int, dict[str, Any]]):
     return pd.DataFrame(data)
 
 
+# SI units of the figures of merit (figures_of_merit), by the end of their name; an axis' errors by its axis
+METRIC_UNITS = {
+    "peak_force": "N",
+    "peak_current": "A",
+    "peak_voltage": "V",
+    "stroke_used": "-",
+    "margin_to_stroke_ends": "m",
+    "length_min": "m",
+    "length_max": "m",
+    "periods": "-",
+    "first": "s",
+    "time": "s",
+}
+AXIS_UNITS = {"z": "m", "phi": "rad", "theta": "rad"}
+UNITLESS = ("run", "seed", "error")  # identifiers and the message: no unit in the CSV's header
+
+
+def column_unit(name: str) -> str:
+    """The SI unit of a table's column: a varied parameter key's (``plant.`` too) or a figure of merit's."""
+    head, _, rest = name.partition(".")
+    if head in AXIS_UNITS:
+        return "-" if rest.endswith("_relative") else AXIS_UNITS[head]
+    if name == "max_fk_residual":
+        return "m"  # max |l(x̂) − l| of the controller's forward kinematics
+    if head in ("events", "fault", "legs") or head.startswith("leg"):
+        return METRIC_UNITS[name.rpartition(".")[2]]
+    return unit_of(name.removeprefix("plant."))
+
+
 def write_table(frame, out: Path) -> list[Path]:
-    """``runs.parquet`` and ``runs.csv`` in ``out``, each written atomically."""
+    """``runs.parquet`` and ``runs.csv`` in ``out``, each written atomically.
+
+    The CSV's header names each column's SI unit as ``timeseries.csv`` does (``payload.mass [kg]``,
+    ``-`` for a pure number; ``run``, ``seed`` and ``error`` without); the parquet's columns are
+    the plain names, their units in the frame's ``attrs["units"]``. :func:`read_table` reads
+    either to the plain names and the same bits.
+    """
+    units = {column: column_unit(column) for column in frame.columns if column not in UNITLESS}
+    frame = frame.copy()
+    frame.attrs["units"] = units
     written = []
     for suffix in ("parquet", "csv"):
         path = out / f"{TABLE}.{suffix}"
@@ -722,27 +760,43 @@ def write_table(frame, out: Path) -> list[Path]:
         if suffix == "parquet":
             frame.to_parquet(temporary, index=False)
         else:  # shortest round-trip reprs: the CSV reads back to the same bits
-            frame.to_csv(temporary, index=False, float_format=None, na_rep="nan")
+            labelled = frame.rename(columns={column: f"{column} [{unit}]" for column, unit in units.items()})
+            labelled.to_csv(temporary, index=False, float_format=None, na_rep="nan")
         os.replace(temporary, path)
         written.append(path)
     return written
 
 
 def read_table(path: str | Path):
-    """A sweep's table (``runs.parquet`` or ``runs.csv``, or the folder holding them) as a DataFrame."""
+    """A sweep's table (``runs.parquet`` or ``runs.csv``, or the folder holding them) as a DataFrame.
+
+    The columns are the plain names, their SI units in ``attrs["units"]`` (a CSV's header without
+    units, from before they were written, reads too).
+    """
     import pandas as pd
 
     path = Path(path)
     if path.is_dir():
         path = path / f"{TABLE}.parquet"
-    if path.suffix == ".csv":
-        frame = pd.read_csv(path, dtype={"error": "string"}, keep_default_na=False)
-        for column in frame.columns:
-            if column not in ("run", "seed", "error"):
-                frame[column] = frame[column].astype(np.float64)
-        frame["error"] = frame["error"].fillna("").astype("string")
+    if path.suffix != ".csv":
+        frame = pd.read_parquet(path)
+        frame.attrs["units"] = {c: column_unit(c) for c in frame.columns if c not in UNITLESS}
         return frame
-    return pd.read_parquet(path)
+    frame = pd.read_csv(path, dtype={"error": "string"}, keep_default_na=False)
+    names, units = [], {}
+    for label in frame.columns:
+        match = re.fullmatch(r"(.+?) \[([^\[\]]*)\]", str(label))
+        name = match.group(1) if match else str(label)
+        names.append(name)
+        if name not in UNITLESS:
+            units[name] = match.group(2) if match else column_unit(name)
+    frame.columns = pd.Index(names)
+    for column in frame.columns:
+        if column not in UNITLESS:
+            frame[column] = frame[column].astype(np.float64)
+    frame["error"] = frame["error"].fillna("").astype("string")
+    frame.attrs["units"] = units
+    return frame
 
 
 # -- a sweep into a folder, with resume --------------------------------------------------------
