@@ -540,3 +540,200 @@ def test_cue_cli_bad_input_is_one_line(argv, message, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and message in err, err
+
+
+# -- chunks: memory bounded in the flight's length ---------------------------------------------
+
+
+def wavy(name, duration, rate=50.0):
+    """A flight with motion in every channel, sampled at ``rate``."""
+    return synthetic(
+        name,
+        duration,
+        lambda t: [1.2 * np.sin(0.4 * t), 0.8 * np.sin(0.23 * t + 1), -G + 0.6 * np.sin(1.7 * t)],
+        lambda t: [0.06 * np.sin(0.9 * t), 0.05 * np.sin(0.5 * t), 0.02 * np.sin(0.2 * t)],
+        rate=rate,
+    )
+
+
+def test_the_grid_in_blocks_is_the_grid_in_one_piece(realistic):
+    """The washout's states block by block (and asked for again, out of order) equal one recursion, bit for bit."""
+    washout = cueing.Washout.from_params(realistic)
+    record = wavy("blocks", 2.6 * cueing.BLOCK / realistic.cueing.rate_hz)
+    command = washout.run(record)
+    rate = realistic.cueing.rate_hz
+    grid = np.arange(command.points) / rate
+    u = washout.limit_tilt_rate(washout.inputs(*record.at(grid)))
+    Phi, F1, F2 = cueing._hold_propagators(washout.A, washout.B, 1 / rate)
+    drive = u[:-1] @ F1.T + (u[1:] - u[:-1]) @ F2.T / (1 / rate)
+    states = np.empty((len(u), washout.A.shape[0]))
+    x = states[0] = washout.steady_state(u[0])
+    for k in range(len(u) - 1):
+        x = Phi @ x + drive[k]
+        states[k + 1] = x
+    assert command.grid.blocks == 3
+    assert np.array_equal(command.inputs, u) and np.array_equal(command.states, states)
+    t = np.sort(np.random.default_rng(1).uniform(-0.01, record.duration, 500))
+    early = command.command(t[t < 1.0])  # block 0 again, after the construction left the last ones
+    assert np.array_equal(np.vstack([early, command.command(t[t >= 1.0])]), command.command(t))
+    again = washout.run_inputs(u, "given")  # the inputs given whole: the same grid
+    assert np.array_equal(again.command(t), command.command(t))
+
+
+@pytest.mark.parametrize("closed_loop", [False, True])
+def test_a_cue_in_chunks_is_the_cue_in_one_piece(realistic, monkeypatch, closed_loop):
+    """Chunks of a few hundred rows: perception the same bits, the scores the same to rounding, the run's exact."""
+    record = wavy("chunks", 4.0)
+    whole = mb.cue(realistic, record, closed_loop=closed_loop)
+    monkeypatch.setattr(cueing, "CHUNK_ROWS", 3000 if closed_loop else 300)  # 300 rows of perception each
+    chunked = mb.cue(realistic, record, closed_loop=closed_loop)
+    assert np.array_equal(whole.t, chunked.t)
+    for a, b in ((whole.vehicle, chunked.vehicle), (whole.platform, chunked.platform)):
+        assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+    for name, ch in whole.summary["channels"].items():
+        for key, value in ch.items():
+            if key != "modern":
+                assert chunked.summary["channels"][name][key] == pytest.approx(value, rel=1e-13, abs=1e-300), key
+    for key in ("limited_share", "workspace", "tilt_rotation_above_threshold"):
+        assert chunked.summary[key] == whole.summary[key], key
+    if closed_loop:
+        for key in ("legs", "events", "drives", "governor", "max_tracking_error"):
+            assert chunked.summary[key] == whole.summary[key], key
+        run = whole.result.summary()
+        assert whole.summary["legs"] == run["legs"] and whole.summary["events"] == run["events"]
+
+
+def test_a_streamed_cue_writes_the_same_folder(realistic, tmp_path, monkeypatch):
+    """record_to and a Writer (what the CLI does) write the tables of write_outputs, byte for byte."""
+    from motionbase.outputs import cue_files
+
+    record = wavy("stream", 3.0)
+    kept = mb.cue(realistic, record)
+    (tmp_path / "kept").mkdir()
+    cue_files.write_outputs(kept, tmp_path / "kept")
+    monkeypatch.setattr(cueing, "CHUNK_ROWS", 5000)
+    (tmp_path / "streamed").mkdir()
+    (tmp_path / "records").mkdir()
+    writer = cue_files.Writer(tmp_path / "streamed")
+    streamed = mb.cue(realistic, record, record_to=tmp_path / "records", on_chunk=writer)
+    assert streamed.t is None and streamed.vehicle is None
+    writer.finish(streamed)
+    for name in ("commands.csv", "timeseries.csv", "perception.csv", "flight.csv", "params.toml"):
+        assert (tmp_path / "streamed" / name).read_bytes() == (tmp_path / "kept" / name).read_bytes(), name
+    assert not list((tmp_path / "streamed").glob(".*"))
+
+
+def test_the_figures_envelope_keeps_every_peak():
+    envelope = cueing._Envelope(4)
+    t = np.arange(10.0)
+    values = np.column_stack([np.sin(t), -t])
+    envelope.add("a", t[:8], values[:8])
+    envelope.add("a", t[8:], values[8:])
+    times, kept = envelope.result()["a"]
+    assert len(times) == 6 and kept[:, 0].max() == values[:, 0].max() and kept[:, 1].min() == -9.0
+    assert np.array_equal(times, [0, 3, 4, 7, 8, 9])
+
+
+PEAK_RSS = """
+import resource, sys, tempfile
+import motionbase as mb
+from motionbase.outputs import cue_files
+from motionbase.studies import cueing, flight
+record = flight.read_csv(sys.argv[1])
+with tempfile.TemporaryDirectory() as folder:
+    writer = cue_files.Writer(folder)
+    result = mb.cue(mb.Params.preset("realistic"), record, record_to=folder, on_chunk=writer)
+    writer.finish(result)
+print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+"""
+
+
+@pytest.mark.slow  # two closed loops of minutes at 10 kHz, in children
+def test_a_long_flights_memory_does_not_grow_with_its_length(tmp_path):
+    """Peak memory of a streamed cue: 2 and 6 minutes of flight within 15 % (before: 400 MB and about 1.3 GB)."""
+    import subprocess
+    import sys
+
+    peaks = {}
+    for minutes in (2, 6):
+        path = tmp_path / f"f{minutes}.csv"
+        flight.write_csv(wavy(f"{minutes} min", 60.0 * minutes, rate=20.0), path)
+        done = subprocess.run([sys.executable, "-c", PEAK_RSS, str(path)], capture_output=True, text=True, check=True)
+        peaks[minutes] = int(done.stdout.split()[-1])  # kB
+    assert peaks[6] < 1.15 * peaks[2], peaks
+
+
+# -- tuning over several flights ----------------------------------------------------------------
+
+
+def test_tuning_over_two_flights_reports_progress_and_bounds(realistic):
+    calls = []
+    flights = [wavy("one", 6.0), synthetic("two", 6.0, lambda t: [1.5 * smooth_step(t, 1.0, 1.0), 0.0, -G])]
+    tuned, record = cueing.tune(realistic, flights, evaluations=14, progress=lambda *a: calls.append(a))
+    assert record["flights"] == ["one", "two"] and record["evaluations"] == len(calls)
+    assert [c[0] for c in calls] == list(range(1, len(calls) + 1)) and all(c[1] == 15 for c in calls)
+    bests = [c[2] for c in calls]
+    assert bests == list(np.minimum.accumulate(bests)) and bests[-1] == record["objective_tuned"]
+    assert record["objective_tuned"] <= record["objective_default"]
+    one = cueing.tune(realistic, flights[0], evaluations=1)[1]["objective_default"]
+    two = cueing.tune(realistic, flights[1], evaluations=1)[1]["objective_default"]
+    assert record["objective_default"] == pytest.approx(one + two, rel=1e-12)  # the sum over the flights
+    assert {"tilt_break", "tilt_max"} <= set(record["values"])
+    cueing.Washout.from_params(tuned)
+    for name in record["on_bound"]:
+        low, high = record["bounds"][name]
+        assert min(abs(np.log(record["values"][name] / low)), abs(np.log(record["values"][name] / high))) < 1e-6
+
+
+def test_the_tuned_table_is_refused_where_a_channel_is_worse():
+    def summary(name, errors):
+        return {
+            "flight": name,
+            "channels": {
+                c: {"ratio": e, "rms_error_platform": e, "rms_error_fixed_base": 1.0}
+                for c, e in zip(cueing.CUED_CHANNELS, errors)
+            },
+        }
+
+    default = [summary("a", [0.5, 0.5, 1, 1, 1]), summary("b", [0.4, 0.3, 1, 1, 1])]
+    better = [summary("a", [0.4, 0.5, 1, 1, 1]), summary("b", [0.4, 0.2, 1, 1, 1])]
+    assert cueing.compare(default, better)["accepted"]
+    worse = [summary("a", [0.1, 0.1, 1, 1, 1]), summary("b", [0.4, 0.3, 1.01, 1, 1])]
+    comparison = cueing.compare(default, worse)
+    assert not comparison["accepted"] and comparison["worse"] == ["b fz"]
+    assert len(comparison["channels"]) == 10
+
+
+def test_cue_cli_tunes_over_several_flights(tmp_path, capsys):
+    sources = []
+    for name, record in (
+        ("climb", wavy("climb", 4.0)),
+        ("surge", synthetic("s", 4.0, lambda t: [1.0 * (t > 1), 0, -G])),
+    ):
+        sources.append(tmp_path / f"{name}.csv")
+        flight.write_csv(record, sources[-1])
+    out = tmp_path / "out"
+    argv = ["cue", "--input", *map(str, sources), "--tune", "--evaluations", "6", "--out", str(out)]
+    assert main(argv) == 0
+    captured = capsys.readouterr()
+    assert "tuning [" in captured.err and "best objective" in captured.err
+    summary = json.loads((out / "summary.json").read_text())
+    assert set(summary["flights"]) == {"climb", "surge"}
+    comparison = summary["tuning"]["comparison"]
+    assert len(comparison["channels"]) == 2 * len(cueing.CUED_CHANNELS)
+    used = mb.Params.from_toml(out / "params.toml")
+    assert comparison["accepted"] == summary["tuned"]
+    values = summary["tuning"]["values"] if summary["tuned"] else vars(mb.Params.preset("realistic").cueing)
+    assert all(getattr(used.cueing, name) == values[name] for name in cueing.TUNED)
+    for name in ("climb", "surge"):
+        folder = out / name
+        assert mb.Params.from_toml(folder / "params.toml") == used
+        inner = json.loads((folder / "summary.json").read_text())
+        assert inner["tuned"] == summary["tuned"]
+        row = [r for r in comparison["channels"] if r["flight"] == str(sources[0 if name == "climb" else 1])]
+        chosen = "tuned" if summary["tuned"] else "default"
+        assert [r[chosen] for r in row] == [inner["channels"][c]["ratio"] for c in cueing.CUED_CHANNELS]
+        if comparison["accepted"]:  # never a channel worse than the default
+            assert all(r["tuned"] <= r["default"] * (1 + cueing.ACCEPT_TOLERANCE) + 1e-12 for r in row)
+    assert "default" in captured.out and "tuned" in captured.out and "lower is better" in captured.out
+    assert not list(out.glob(".*")) and not list(tmp_path.glob(".*"))

@@ -768,3 +768,74 @@ def test_hostile_option_values(one_result, pairs):
     if status == 2:
         assert len(lines) == 1 and lines[0].startswith("motionbase: error: "), (argv, lines)
         assert len(lines[0]) < guards.MAX_MESSAGE + 40
+
+
+# -- cue: several flights, tuning (issue 27, kind 5) -------------------------------------------------
+
+
+def _flight_file(path: Path, fz: float = -9.81, seconds: float = 2.0) -> Path:
+    t = np.arange(int(seconds * 50) + 1) / 50
+    rows = np.column_stack([t, 0.2 * np.sin(t), 0 * t, fz + 0 * t, 0 * t, 0 * t, 0 * t])
+    np.savetxt(path, rows, delimiter=",", header="t,fx,fy,fz,p,q,r", comments="", fmt="%.10g")
+    return path
+
+
+@pytest.mark.parametrize(
+    "case, named",
+    [
+        ("missing", "nowhere.csv: cannot read"),
+        ("z up", "up.csv: the specific force's median z is +9.81"),
+        ("same name", "--input: two flights named 'a'"),
+        ("script with input", "--script: only with --jsbsim"),
+        ("evaluations without tune", "--evaluations: only with --tune"),
+        ("tune mpc", "--tune tunes the washout only"),
+    ],
+)
+def test_several_flights_fail_before_any_output(tmp_path, capsys, case, named):
+    """A bad file or option among several flights: one line naming it, exit 2, no folder, nothing half-written."""
+    a = _flight_file(tmp_path / "a.csv")
+    (tmp_path / "sub").mkdir()
+    others = {
+        "missing": [str(tmp_path / "nowhere.csv")],
+        "z up": [str(_flight_file(tmp_path / "up.csv", fz=9.81))],
+        "same name": [str(_flight_file(tmp_path / "sub" / "a.csv"))],
+        "script with input": [str(a), "--script", "scripts/c1723.xml"],
+        "evaluations without tune": [str(a), "--evaluations", "3"],
+        "tune mpc": [str(a), "--tune", "--cueing", "mpc"],
+    }[case]
+    out = tmp_path / "out"
+    extra = [] if case in ("evaluations without tune", "tune mpc", "script with input") else ["--tune"]
+    one_line_error(capsys, ["cue", "--input", str(a), *others, *extra, "--out", str(out)], named)
+    assert not out.exists() and not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
+
+
+def test_several_flights_without_tune_each_get_a_folder(tmp_path, capsys):
+    a, b = _flight_file(tmp_path / "a.csv"), _flight_file(tmp_path / "b.csv", seconds=1.0)
+    out = tmp_path / "out"
+    assert main(["cue", "--input", str(a), str(b), "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["tuned"] is False and summary["tuning"] is None and set(summary["flights"]) == {"a", "b"}
+    assert mb.Params.from_toml(out / "params.toml") == mb.Params.preset("realistic")
+    assert sorted(p.name for p in out.iterdir()) == ["a", "b", "params.toml", "summary.json"]
+    assert json.loads((out / "b" / "summary.json").read_text())["duration"] == 1.0
+
+
+def test_ctrl_c_in_the_second_flight_keeps_the_earlier_folder(tmp_path, monkeypatch, capsys):
+    from motionbase.studies import cueing
+
+    a, b = _flight_file(tmp_path / "a.csv"), _flight_file(tmp_path / "b.csv")
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "earlier.txt").write_text("kept")
+    real, calls = cueing.cue, []
+
+    def interrupted(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(cueing, "cue", interrupted)
+    assert main(["cue", "--input", str(a), str(b), "--out", str(out)]) == 130
+    assert sorted(p.name for p in out.iterdir()) == ["earlier.txt"]
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]

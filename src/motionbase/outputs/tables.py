@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import re
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TextIO
 
 import numpy as np
 
@@ -37,13 +37,22 @@ def write_timeseries(result: Result, path: Path) -> None:
     path : Path
         The file written (the caller makes the write atomic).
     """
-    every = result.stride(result.params.simulation.record_hz)
-    fmt = ["%d" if unit == "-" else "%.10g" for _, unit in COLUMNS]
     with open(path, "w", encoding="ascii") as file:
         file.write(CSV_HEADER + "\n")
-        for first in range(0, len(result.t), CSV_BLOCK * every):
-            block = columns(result, slice(first, first + CSV_BLOCK * every, every))
-            np.savetxt(file, np.column_stack([values for _, _, values in block]), delimiter=",", fmt=fmt)
+        append_timeseries(result, file)
+
+
+def append_timeseries(result: Result, file: TextIO) -> None:
+    """Append the rows of ``write_timeseries`` (no header) to an open file: a run written as it arrives.
+
+    A run given in parts (``Result`` of consecutive rows, each starting at a multiple of the
+    thinning) writes the same file as the whole run.
+    """
+    every = result.stride(result.params.simulation.record_hz)
+    fmt = ["%d" if unit == "-" else "%.10g" for _, unit in COLUMNS]
+    for first in range(0, len(result.t), CSV_BLOCK * every):
+        block = columns(result, slice(first, first + CSV_BLOCK * every, every))
+        np.savetxt(file, np.column_stack([values for _, _, values in block]), delimiter=",", fmt=fmt)
 
 
 def read_timeseries(path: str | Path) -> pd.DataFrame:

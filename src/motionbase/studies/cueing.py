@@ -33,6 +33,10 @@ and the false cues. It takes any two perceived signal sets, so any cueing is sco
 from __future__ import annotations
 
 import dataclasses
+import mmap
+import os
+import threading
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -56,7 +60,10 @@ TUNED = (
     "pitch_scale",
     "pitch_break",
     "tilt_scale",
+    "tilt_break",
+    "tilt_max",
 )
+ACCEPT_TOLERANCE = 1e-3  # a tuned channel's felt error may exceed the default's by this share at most
 AXES = ("heave", "roll", "pitch")
 CUEINGS = ("washout", "mpc", "optimum")  # cue(cueing=...): the washout, the MPC, the full-preview optimum (the floor)
 # the key named when a bound of the command exceeds [safety], per bound and axis: the one that scales it most directly
@@ -280,12 +287,20 @@ class Washout:
         return -np.linalg.solve(self.A, self.B @ np.asarray(u0, dtype=np.float64))
 
     def run(self, flight: Flight) -> CuedCommand:
-        """Filter a flight into the platform's command, from the steady state of its first sample."""
+        """Filter a flight into the platform's command, from the steady state of its first sample.
+
+        The grid's inputs and states are made block by block from the flight when they are
+        needed (:class:`Grid`): memory does not grow with the flight's length.
+        """
         rate = self.cueing.rate_hz
         steps = int(np.ceil(flight.duration * rate - 1e-9))
-        grid = np.arange(steps + 1) / rate
-        f, omega = flight.at(grid)
-        return self.run_inputs(self.limit_tilt_rate(self.inputs(f, omega)), f"cued {flight.name}")
+
+        def inputs(first: int, end: int, tilts: np.ndarray | None) -> np.ndarray:
+            f, omega = flight.at(np.arange(first, end) / rate)
+            u = self.inputs(f, omega)
+            return self._limit_tilts(u, u[0, 3:] if tilts is None else tilts)
+
+        return self._command(Grid(self, steps + 1, inputs), f"cued {flight.name}")
 
     def limit_tilt_rate(self, u: np.ndarray) -> np.ndarray:
         """The inputs ``u`` (K + 1, 5) on the grid with the tilts' slopes limited to the tilt rate threshold.
@@ -296,13 +311,18 @@ class Washout:
         tilt's rate stays below R on any flight, while a full tilt reaches it: the whole budget.
         The first sample is kept (the steady start).
         """
+        u = np.asarray(u, dtype=np.float64)
+        return self._limit_tilts(u, u[0, 3:])
+
+    def _limit_tilts(self, u: np.ndarray, first: np.ndarray) -> np.ndarray:
+        """:meth:`limit_tilt_rate` of a block of the grid whose first point's limited tilts are ``first`` (2,)."""
         c = self.cueing
         step = c.tilt_rate_threshold / c.rate_hz
         out = np.array(u, dtype=np.float64)
-        for column in (3, 4):
+        for column, start in zip((3, 4), first):
             target = out[:, column]
             limited = np.empty_like(target)
-            previous = limited[0] = target[0]
+            previous = limited[0] = start
             for k in range(1, len(target)):  # a first-order nonlinearity: sequential
                 previous += min(max(target[k] - previous, -step), step)
                 limited[k] = previous
@@ -319,24 +339,16 @@ class Washout:
         The input is linear between grid points; :meth:`run` is this on :meth:`inputs` of a
         flight, and a live session (``motionbase.live``) feeds its packets' inputs here offline.
         """
-        rate = self.cueing.rate_hz
-        u = np.asarray(u, dtype=np.float64)
-        steps = len(u) - 1
-        h = 1.0 / rate
-        Phi, F1, F2 = _hold_propagators(self.A, self.B, h)
-        drive = u[:-1] @ F1.T + (u[1:] - u[:-1]) @ F2.T / h
-        states = np.zeros((steps + 1, self.A.shape[0]))
-        x = states[0] = self.steady_state(u[0])
-        for k in range(steps):  # the exact discretisation for an input linear between grid points
-            x = Phi @ x + drive[k]
-            states[k + 1] = x
+        u = np.array(u, dtype=np.float64)
+        return self._command(Grid(self, len(u), lambda first, end, tilts: u[first:end]), name)
+
+    def _command(self, grid: Grid, name: str) -> CuedCommand:
         w = self.params.workspace
         usable = 1.0 - self.cueing.margin
         return CuedCommand(
             name=name,
-            rate=rate,
-            states=states,
-            inputs=u,
+            rate=self.cueing.rate_hz,
+            grid=grid,
             A=self.A,
             B=self.B,
             outputs=np.vstack([self.C, self.C @ self.A, self.C @ self.A @ self.A]),
@@ -344,6 +356,76 @@ class Washout:
             high=usable * np.array([w.heave[1], w.roll[1], w.pitch[1]]),
             knee=self.cueing.soft_knee,
         )
+
+
+BLOCK = 1 << 13  # grid points per block of Grid: 8 s at 1 kHz, 1.4 MB of states
+
+
+class Grid:
+    """The washout's inputs and states on its grid, made block by block when they are needed.
+
+    ``inputs(first, end, tilts)`` gives the inputs of the grid points [first, end), the tilts'
+    rate limit continued from ``tilts`` (the limited tilts at ``first``; None at the first
+    point). One pass over the flight at construction keeps, per block, the state at its first
+    point and the tilts' limited value there (a few numbers per block); a block's states are
+    then propagated again from them when asked for, by the same operations, so they are the
+    same bit for bit. The last blocks asked for are kept (the closed loop asks in time order).
+    """
+
+    KEPT = 3  # blocks kept: the closed loop's chunk of control periods spans at most two
+
+    def __init__(self, washout: Washout, points: int, inputs: Callable[[int, int, np.ndarray | None], np.ndarray]):
+        self.points, self.source = points, inputs
+        h = 1.0 / washout.cueing.rate_hz
+        self.h = h
+        self.Phi, self.F1, self.F2 = _hold_propagators(washout.A, washout.B, h)
+        self.kept: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self.lock = threading.Lock()  # the closed loop evaluates commands on a look-ahead thread
+        u0 = self.source(0, 1, None)[0]
+        self.first_state = washout.steady_state(u0)
+        # per block: the state and the limited tilts at its first point (None: the first sample's own)
+        self.starts: list[tuple[np.ndarray, np.ndarray | None]] = [(self.first_state, None)]
+        for j in range(self.blocks):
+            u, x = self._propagate(j)
+            if j + 1 < self.blocks:
+                self.starts.append((x[BLOCK].copy(), u[BLOCK, 3:].copy()))  # copies: not views of the block
+            self._keep(j, u, x)
+
+    @property
+    def blocks(self) -> int:
+        """Blocks of the grid."""
+        return -(-self.points // BLOCK)
+
+    def _propagate(self, j: int) -> tuple[np.ndarray, np.ndarray]:
+        """The inputs and states of block ``j``'s points and of the next block's first point (if any)."""
+        first = j * BLOCK
+        end = min(self.points, first + BLOCK + 1)
+        x0, tilts = self.starts[j]
+        u = self.source(first, end, tilts)
+        drive = u[:-1] @ self.F1.T + (u[1:] - u[:-1]) @ self.F2.T / self.h
+        states = np.empty((len(u), len(x0)))
+        x = states[0] = x0
+        for k in range(len(u) - 1):  # the exact discretisation for an input linear between grid points
+            x = self.Phi @ x + drive[k]
+            states[k + 1] = x
+        return u, states
+
+    def _keep(self, j: int, u: np.ndarray, x: np.ndarray) -> None:
+        self.kept[j] = (u, x)
+        while len(self.kept) > self.KEPT:
+            self.kept.pop(next(iter(self.kept)))
+
+    def block(self, j: int) -> tuple[np.ndarray, np.ndarray]:
+        """Block ``j``: its points' inputs and states, and the next block's first point's."""
+        with self.lock:
+            if j not in self.kept:
+                self._keep(j, *self._propagate(j))
+            return self.kept[j]
+
+    def all(self) -> tuple[np.ndarray, np.ndarray]:
+        """Every grid point's inputs (K + 1, 5) and states (K + 1, n): memory that grows with the flight."""
+        blocks = [self.block(j) for j in range(self.blocks)]
+        return np.vstack([u[:BLOCK] for u, _ in blocks]), np.vstack([x[:BLOCK] for _, x in blocks])
 
 
 def _powers(E: np.ndarray, x: np.ndarray, count: int) -> np.ndarray:
@@ -504,8 +586,7 @@ class CuedCommand:
 
     name: str
     rate: float  # Hz of the filters' grid
-    states: np.ndarray  # (K + 1, n) at t = k / rate
-    inputs: np.ndarray  # (K + 1, 5), linear between grid points
+    grid: Grid  # the inputs (linear between grid points) and states at t = k / rate, block by block
     A: np.ndarray
     B: np.ndarray
     outputs: np.ndarray  # [C; C A; C A²] (15, n)
@@ -515,30 +596,53 @@ class CuedCommand:
     _cache: dict = field(default_factory=dict, compare=False, repr=False)
 
     @property
+    def points(self) -> int:
+        """Grid points, K + 1."""
+        return self.grid.points
+
+    @property
     def duration(self) -> float:
         """Seconds covered by the grid."""
-        return (len(self.states) - 1) / self.rate
+        return (self.points - 1) / self.rate
+
+    @property
+    def states(self) -> np.ndarray:
+        """The filters' states (K + 1, n) at the grid points (all in memory)."""
+        return self.grid.all()[1]
+
+    @property
+    def inputs(self) -> np.ndarray:
+        """The channels' inputs (K + 1, 5) at the grid points (all in memory)."""
+        return self.grid.all()[0]
 
     def states_at(self, t: np.ndarray) -> np.ndarray:
         """The filters' state (N, n) at the times ``t``: exact propagation from the grid point before."""
         t = np.asarray(t, dtype=np.float64)
-        last = len(self.states) - 1
+        last = self.points - 1
         h = 1.0 / self.rate
         k = np.clip(np.floor(t * self.rate + 1e-9).astype(np.int64), 0, last)
         tau = np.round((t - k * h) * 1e9) / 1e9  # to the nanosecond: the control grid has few distinct offsets
-        slope = np.where((k < last)[:, None], self.inputs[np.minimum(k + 1, last)] - self.inputs[k], 0.0) / h
-        out = np.zeros((len(t), self.states.shape[1]))
+        out = np.zeros((len(t), len(self.grid.first_state)))
         before = tau < 0
-        out[before] = self.states[0]  # before t = 0: at rest in the first sample's steady state
-        for offset in np.unique(tau[~before]):
-            rows = tau == offset
-            if offset == 0:
-                out[rows] = self.states[k[rows]]
-                continue
-            if offset not in self._cache:
-                self._cache[offset] = _hold_propagators(self.A, self.B, float(offset))
-            Phi, F1, F2 = self._cache[offset]
-            out[rows] = self.states[k[rows]] @ Phi.T + self.inputs[k[rows]] @ F1.T + slope[rows] @ F2.T
+        out[before] = self.grid.first_state  # before t = 0: at rest in the first sample's steady state
+        block = k // BLOCK
+        for j in np.unique(block[~before]):
+            inside = ~before & (block == j)
+            inputs, states = self.grid.block(int(j))
+            kj = k[inside]
+            local = kj - j * BLOCK
+            ahead = np.minimum(local + 1, len(inputs) - 1)
+            slope = np.where((kj < last)[:, None], inputs[ahead] - inputs[local], 0.0) / h
+            for offset in np.unique(tau[inside]):
+                rows = tau[inside] == offset
+                where = np.flatnonzero(inside)[rows]
+                if offset == 0:
+                    out[where] = states[local[rows]]
+                    continue
+                if offset not in self._cache:
+                    self._cache[offset] = _hold_propagators(self.A, self.B, float(offset))
+                Phi, F1, F2 = self._cache[offset]
+                out[where] = states[local[rows]] @ Phi.T + inputs[local[rows]] @ F1.T + slope[rows] @ F2.T
         return out
 
     def channels(self, t: np.ndarray) -> np.ndarray:
@@ -556,7 +660,10 @@ class CuedCommand:
 
     def command_and_limited(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The rows of :meth:`command` and the flags of :meth:`limited` in one pass."""
-        y = self.channels(np.asarray(t, dtype=np.float64))
+        return self.limit(self.channels(np.asarray(t, dtype=np.float64)))
+
+    def limit(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The rows of :meth:`command` and the flags of :meth:`limited` from :meth:`channels`' outputs ``y``."""
         raw = np.stack([y[:, :, 0], y[:, :, 1] + y[:, :, 4], y[:, :, 2] + y[:, :, 3]], axis=2)  # (N, 3, 3 axes)
         x, xd, xdd = raw[:, 0], raw[:, 1], raw[:, 2]
         s, slope, curvature = soft_limit(x, self.low, self.high, self.knee)
@@ -567,35 +674,87 @@ class CuedCommand:
 # -- the score ----------------------------------------------------------------------------------
 
 
-def _rms(a: np.ndarray) -> float:
-    return float(np.sqrt(np.mean(a**2)))
-
-
 def felt(signal: np.ndarray, threshold: float | np.ndarray) -> np.ndarray:
     """The perception threshold as a dead zone on a perceived signal: sgn(y) max(|y| − threshold, 0)."""
     return np.sign(signal) * np.maximum(np.abs(signal) - threshold, 0.0)
 
 
-def _channel_score(v: np.ndarray, p: np.ndarray, threshold: float) -> dict[str, float]:
-    """The scores of one channel: the vehicle's and the platform's perceived signals ``v``, ``p``."""
+def _channel_sums(v: np.ndarray, p: np.ndarray, threshold: float) -> dict[str, float]:
+    """What one channel's score adds up over samples: the vehicle's and the platform's perceived ``v``, ``p``."""
     dv, dp = felt(v, threshold), felt(p, threshold)
     vehicle_felt, platform_felt = np.abs(v) > threshold, np.abs(p) > threshold
     false = platform_felt & ~vehicle_felt  # felt on the platform, nothing felt in the vehicle
     wrong = platform_felt & vehicle_felt & (p * v < 0)  # both felt, opposite signs
-    error = dp - dv
-    fixed = _rms(dv)
     return {
-        "rms_error_platform": _rms(error),
+        "error": float(np.sum((dp - dv) ** 2)),
+        "fixed": float(np.sum(dv**2)),
+        "linear": float(np.sum((p - v) ** 2)),
+        "vehicle": float(np.sum(v**2)),
+        "false_cue": float(np.sum(np.where(false | wrong, dp, 0.0) ** 2)),
+        "false": int(np.sum(false)),
+        "wrong": int(np.sum(wrong)),
+        "peak": float(np.max(np.abs(p - v))),
+    }
+
+
+def _channel_score(sums: dict[str, float], count: int, threshold: float) -> dict[str, float]:
+    """The scores of one channel from its sums over ``count`` samples."""
+
+    def rms(key: str) -> float:
+        return float(np.sqrt(sums[key] / count))
+
+    error, fixed = rms("error"), rms("fixed")
+    return {
+        "rms_error_platform": error,
         "rms_error_fixed_base": fixed,
-        "ratio": _rms(error) / fixed if fixed > 0 else (0.0 if _rms(error) == 0 else float("inf")),
-        "rms_linear_error_platform": _rms(p - v),
-        "rms_linear_error_fixed_base": _rms(v),
-        "peak_error_platform": float(np.max(np.abs(p - v))),
-        "false_cue_share": float(np.mean(false)),
-        "wrong_sign_share": float(np.mean(wrong)),
-        "rms_false_cue": _rms(np.where(false | wrong, dp, 0.0)),
+        "ratio": error / fixed if fixed > 0 else (0.0 if error == 0 else float("inf")),
+        "rms_linear_error_platform": rms("linear"),
+        "rms_linear_error_fixed_base": rms("vehicle"),
+        "peak_error_platform": sums["peak"],
+        "false_cue_share": sums["false"] / count,
+        "wrong_sign_share": sums["wrong"] / count,
+        "rms_false_cue": rms("false_cue"),
         "threshold": float(threshold),
     }
+
+
+class Scorer:
+    """:func:`score` of perceived signals that arrive in chunks: each channel's sums carried.
+
+    One chunk gives :func:`score`'s numbers exactly; several give the same up to the rounding
+    of adding the chunks' sums (about 1e-16 relative).
+    """
+
+    THRESHOLDS = (
+        np.concatenate([perception.FORCE_THRESHOLDS, perception.RATE_THRESHOLDS]),
+        np.concatenate([perception.MODERN_FORCE_THRESHOLDS, perception.MODERN_RATE_THRESHOLDS]),
+    )
+
+    def __init__(self) -> None:
+        self.count = 0
+        self.sums: list[list[dict[str, float]]] = [[{} for _ in SCORE_CHANNELS] for _ in self.THRESHOLDS]
+
+    def add(self, vehicle: tuple[np.ndarray, np.ndarray], platform: tuple[np.ndarray, np.ndarray]) -> None:
+        """The next chunk's perceived (f̂, ω̂) of the vehicle and of the platform."""
+        v, p = np.hstack(vehicle), np.hstack(platform)
+        self.count += len(v)
+        for sums, thresholds in zip(self.sums, self.THRESHOLDS):
+            for k, total in enumerate(sums):
+                for key, value in _channel_sums(v[:, k], p[:, k], thresholds[k]).items():
+                    total[key] = max(total.get(key, value), value) if key == "peak" else total.get(key, 0) + value
+
+    def result(self) -> dict[str, dict[str, Any]]:
+        """Per channel: the scores of :func:`score`."""
+        out: dict[str, dict[str, Any]] = {}
+        standard, modern = self.THRESHOLDS
+        for k, name in enumerate(SCORE_CHANNELS):
+            out[name] = _channel_score(self.sums[0][k], self.count, standard[k])
+            sensitivity = _channel_score(self.sums[1][k], self.count, modern[k])
+            out[name]["modern"] = {
+                key: sensitivity[key]
+                for key in ("rms_error_platform", "rms_error_fixed_base", "ratio", "false_cue_share", "threshold")
+            }
+        return out
 
 
 def score(
@@ -615,21 +774,12 @@ def score(
     (``rms_false_cue``, over the whole run); and the same error with the lower thresholds of
     :data:`perception.MODERN_FORCE_THRESHOLDS` and :data:`perception.MODERN_RATE_THRESHOLDS`
     (``modern``: the score's sensitivity to them). Lower is better everywhere; a ``ratio``
-    (platform / fixed base) above 1 is a cue worse than no motion.
+    (platform / fixed base) above 1 is a cue worse than no motion. :class:`Scorer` scores a
+    run that arrives in chunks.
     """
-    v = np.hstack(vehicle)
-    p = np.hstack(platform)
-    thresholds = np.concatenate([perception.FORCE_THRESHOLDS, perception.RATE_THRESHOLDS])
-    modern = np.concatenate([perception.MODERN_FORCE_THRESHOLDS, perception.MODERN_RATE_THRESHOLDS])
-    out: dict[str, dict[str, Any]] = {}
-    for k, name in enumerate(SCORE_CHANNELS):
-        out[name] = _channel_score(v[:, k], p[:, k], thresholds[k])
-        sensitivity = _channel_score(v[:, k], p[:, k], modern[k])
-        out[name]["modern"] = {
-            key: sensitivity[key]
-            for key in ("rms_error_platform", "rms_error_fixed_base", "ratio", "false_cue_share", "threshold")
-        }
-    return out
+    scorer = Scorer()
+    scorer.add(vehicle, platform)
+    return scorer.result()
 
 
 def platform_perception(
@@ -646,34 +796,74 @@ def vehicle_perception(params: Params, flight: Flight, t: np.ndarray, rate: floa
     return perception.perceive(f, omega, rate, params.gravity)
 
 
+class TiltFelt:
+    """How often the canals feel a tilt's rotation, over chunks: :func:`tilt_rotation_share`."""
+
+    def __init__(self, rate: float):
+        self.canals = perception.Stream(perception.canal_tf(), rate)
+        self.count, self.felt, self.peak = 0, np.zeros(2, dtype=np.int64), np.zeros(2)
+
+    def add(self, roll_rate: np.ndarray, pitch_rate: np.ndarray) -> None:
+        """The next chunk's tilt rates in roll and pitch, rad/s."""
+        felt = self.canals(np.column_stack([roll_rate, pitch_rate, np.zeros(len(roll_rate))]))
+        self.count += len(felt)
+        self.felt += [int(np.sum(np.abs(felt[:, k]) > perception.RATE_THRESHOLDS[k])) for k in (0, 1)]
+        self.peak = np.maximum(self.peak, [np.max(np.abs(roll_rate)), np.max(np.abs(pitch_rate))])
+
+    def result(self) -> dict[str, float]:
+        """The shares of time felt and the peak tilt rates, as :func:`tilt_rotation_share`."""
+        return {
+            "roll": int(self.felt[0]) / self.count,
+            "pitch": int(self.felt[1]) / self.count,
+            "peak_tilt_rate_roll": float(self.peak[0]),
+            "peak_tilt_rate_pitch": float(self.peak[1]),
+        }
+
+
 def tilt_rotation_share(command: CuedCommand, t: np.ndarray, rate: float) -> dict[str, float]:
     """Share of time the canals' response to the tilt alone exceeds the roll and pitch thresholds."""
     y = command.channels(t)
-    tilt_rates = np.column_stack([y[:, 1, 4], y[:, 1, 3], np.zeros(len(t))])  # roll tilt, pitch tilt
-    felt = perception.canals(tilt_rates, rate)
-    return {
-        "roll": float(np.mean(np.abs(felt[:, 0]) > perception.RATE_THRESHOLDS[0])),
-        "pitch": float(np.mean(np.abs(felt[:, 1]) > perception.RATE_THRESHOLDS[1])),
-        "peak_tilt_rate_roll": float(np.max(np.abs(y[:, 1, 4]))),
-        "peak_tilt_rate_pitch": float(np.max(np.abs(y[:, 1, 3]))),
-    }
+    share = TiltFelt(rate)
+    share.add(y[:, 1, 4], y[:, 1, 3])  # roll tilt, pitch tilt
+    return share.result()
 
 
 # -- cueing a flight ----------------------------------------------------------------------------
 
 
+CHUNK_ROWS = 1 << 14  # the closed loop's recorded rows handled at a time (every period of a short run): 6 MB
+FIGURE_POINTS = 4000  # buckets of the figures' min/max envelope (a page's width is about 1,300 pixels)
+
+
+@dataclass
+class CueChunk:
+    """Rows of a cued flight at the perception's times, handed on as the cue advances (``cue(on_chunk=...)``)."""
+
+    t: np.ndarray
+    command: np.ndarray  # rows [x_c, ẋ_c, ẍ_c] (N, 9) at t
+    run: Result | None  # the closed loop's recorded rows of this stretch (every period of a short run)
+    vehicle: tuple[np.ndarray, np.ndarray]
+    platform: tuple[np.ndarray, np.ndarray]
+
+
 @dataclass
 class CueResult:
-    """A cued flight: the command, the closed-loop run, perception and the scores (``summary``)."""
+    """A cued flight: the command, the closed-loop run, perception and the scores (``summary``).
+
+    ``t``, ``vehicle`` and ``platform`` are None for a cue streamed with ``record_to`` (memory
+    bounded in the flight's length: the rows went to ``on_chunk``); ``series`` holds, either
+    way, what the figures draw: per name a time vector and columns, thinned to a min/max envelope.
+    """
 
     flight: Flight
     params: Params  # with the [cueing] table used (the tuned one after tune=True)
     command: CuedCommand | mpc.MpcCommand  # the washout's, or the MPC's (or the full-preview optimum's)
     result: Result | None
-    t: np.ndarray  # times of the perception arrays
-    vehicle: tuple[np.ndarray, np.ndarray]
-    platform: tuple[np.ndarray, np.ndarray]
+    t: np.ndarray | None  # times of the perception arrays
+    vehicle: tuple[np.ndarray, np.ndarray] | None
+    platform: tuple[np.ndarray, np.ndarray] | None
     summary: dict[str, Any]
+    series: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
 
 
 def evaluate_command(
@@ -690,7 +880,7 @@ def evaluate_command(
     washout = Washout.from_params(params) if washout is None else washout
     command = washout.run(flight)
     rate = command.rate
-    t = np.arange(len(command.states)) / rate
+    t = np.arange(command.points) / rate
     rows, limited = command.command_and_limited(t)
     x, xd, xdd = rows[:, :3], rows[:, 3:6], rows[:, 6:9]
     if vehicle is None:
@@ -734,16 +924,30 @@ def _with_cueing(params: Params, **changes: Any) -> Params:
     return dataclasses.replace(params, cueing=dataclasses.replace(params.cueing, **changes))
 
 
-def tune(params: Params, flight: Flight, *, evaluations: int = 150) -> tuple[Params, dict[str, Any]]:
-    """Scales and break frequencies that minimise :func:`objective` on ``flight``, from the preset's.
+def tune(
+    params: Params,
+    flights: Flight | Sequence[Flight],
+    *,
+    evaluations: int = 150,
+    progress: Callable[[int, int, float], None] | None = None,
+) -> tuple[Params, dict[str, Any]]:
+    """Scales, limits and break frequencies that minimise :func:`objective` summed over ``flights``, from the preset's.
 
     Nelder–Mead (SciPy) on the logarithms of ``TUNED``, bounded to a factor 4 around the
-    start (scales at most 1), on the command alone; the tilt's break stays where its rate
-    bound holds; the search filters on a grid of ``SEARCH_RATE_HZ``. Returns the tuned
-    parameters and a record of the search.
+    start (scales at most 1), on the command alone; a candidate that breaks a bound of
+    :meth:`Washout.from_params` (the tilt's rate and acceleration thresholds, ``[safety]``,
+    the usable tilt) costs 10⁶ per flight; the search filters on a grid of
+    ``SEARCH_RATE_HZ``. Each flight's objective is its channels' felt error relative to its
+    own fixed base, so a flight counts by how well it is cued, not by how strong its motion is.
+    ``progress(done, total, best)`` is called after each evaluation. Returns the tuned
+    parameters and a record of the search; ``on_bound`` names the parameters that end on a
+    bound of the search (it would have gone further).
     """
     from scipy import optimize
 
+    flights = [flights] if isinstance(flights, Flight) else list(flights)
+    if not flights or not all(isinstance(f, Flight) for f in flights):
+        raise TypeError("flights: expected a motionbase.flight.Flight or a non-empty list of them")
     start = np.array([getattr(params.cueing, name) for name in TUNED], dtype=np.float64)
     start = np.maximum(start, 1e-3)
     low, high = np.log(start / 4), np.log(start * 4)
@@ -759,18 +963,29 @@ def tune(params: Params, flight: Flight, *, evaluations: int = 150) -> tuple[Par
     # the search filters on a coarser grid; the input pre-filter (5 Hz) leaves nothing above it
     search_rate = min(params.cueing.rate_hz, SEARCH_RATE_HZ)
     every = int(round(params.cueing.rate_hz / search_rate))
-    steps = int(np.ceil(flight.duration * search_rate - 1e-9)) + 1  # the search grid's points
-    fine = np.arange(every * (steps - 1) + 1) / params.cueing.rate_hz
-    # the vehicle's perception from the input at the full rate, sampled on the search grid
-    f_hat, omega_hat = vehicle_perception(params, flight, fine, params.cueing.rate_hz)
-    vehicle = (f_hat[::every], omega_hat[::every])
+    vehicles = []
+    for flight in flights:
+        steps = int(np.ceil(flight.duration * search_rate - 1e-9)) + 1  # the search grid's points
+        fine = np.arange(every * (steps - 1) + 1) / params.cueing.rate_hz
+        # the vehicle's perception from the input at the full rate, sampled on the search grid
+        f_hat, omega_hat = vehicle_perception(params, flight, fine, params.cueing.rate_hz)
+        vehicles.append((f_hat[::every], omega_hat[::every]))
+    done, best = 0, np.inf
 
     def cost(z: np.ndarray) -> float:
+        nonlocal done, best
         try:
             trial = candidate(z, rate_hz=search_rate)
-            return objective(evaluate_command(trial, flight, vehicle=vehicle), trial)
+            total = sum(
+                objective(evaluate_command(trial, flight, vehicle=vehicle), trial)
+                for flight, vehicle in zip(flights, vehicles)
+            )
         except ParameterError:
-            return 1e6
+            total = 1e6 * len(flights)
+        done, best = done + 1, min(best, total)
+        if progress is not None:
+            progress(done, evaluations + 1, best)  # the start's, then at most `evaluations` of the search
+        return total
 
     initial = cost(np.log(start))
     found = optimize.minimize(
@@ -785,13 +1000,42 @@ def tune(params: Params, flight: Flight, *, evaluations: int = 150) -> tuple[Par
             "initial_simplex": _simplex(np.log(start), low, high),
         },
     )
-    tuned = candidate(found.x)
+    z = np.clip(found.x, low, high)  # the best vertex: the start is the first simplex's, so never worse
+    tuned = candidate(z)
     return tuned, {
-        "evaluations": int(found.nfev),
+        "flights": [flight.name for flight in flights],
+        "evaluations": done,
         "objective_default": float(initial),
         "objective_tuned": float(found.fun),
         "values": {name: getattr(tuned.cueing, name) for name in TUNED},
+        "bounds": {name: [float(np.exp(lo)), float(np.exp(hi))] for name, lo, hi in zip(TUNED, low, high)},
+        "on_bound": [name for name, zk, lo, hi in zip(TUNED, z, low, high) if hi > lo and min(zk - lo, hi - zk) < 1e-6],
     }
+
+
+def compare(default: list[dict[str, Any]], tuned: list[dict[str, Any]]) -> dict[str, Any]:
+    """Default against tuned, per flight and cued channel, from the closed-loop summaries of :func:`cue`.
+
+    Per flight and channel: the felt error's ratio to the fixed base with each table; the tuned
+    table is ``accepted`` when no channel of any flight is worse than the default's by more than
+    ``ACCEPT_TOLERANCE`` of its felt error (``worse`` lists those that are).
+    """
+    rows, worse = [], []
+    for before, after in zip(default, tuned):
+        for name in CUED_CHANNELS:
+            a, b = before["channels"][name], after["channels"][name]
+            rows.append(
+                {
+                    "flight": before["flight"],
+                    "channel": name,
+                    "default": a["ratio"],
+                    "tuned": b["ratio"],
+                    "fixed_base": a["rms_error_fixed_base"],
+                }
+            )
+            if b["rms_error_platform"] > a["rms_error_platform"] * (1 + ACCEPT_TOLERANCE) + 1e-15:
+                worse.append(f"{before['flight']} {name}")
+    return {"channels": rows, "worse": worse, "accepted": not worse}
 
 
 def _simplex(z0: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
@@ -823,6 +1067,8 @@ def cue(
     cueing: str = "washout",
     preview: bool = False,
     mpc_settings: mpc.Settings | None = None,
+    record_to: str | os.PathLike[str] | None = None,
+    on_chunk: Callable[[CueChunk], None] | None = None,
 ) -> CueResult:
     """Cue a flight: the cueing's command (the washout's by default), the closed loop on it, and the perceived error.
 
@@ -849,6 +1095,13 @@ def cue(
         flight); otherwise the last input is held (as in a live session).
     mpc_settings : Settings, optional
         The MPC's weights and solver settings (:class:`motionbase.studies.mpc.Settings`).
+    record_to : str or path, optional
+        An existing folder: the closed loop's arrays are streamed there (``simulate``'s
+        ``record_to``) and the cue keeps no array that grows with the flight's length: its rows
+        go to ``on_chunk`` as they are scored, and the result's ``t``, ``vehicle`` and
+        ``platform`` are None. Without it they are kept in memory.
+    on_chunk : callable, optional
+        Called with each :class:`CueChunk` in time order (``outputs.cue_files`` writes them).
 
     Returns
     -------
@@ -874,7 +1127,7 @@ def cue(
     if cueing == "washout":
         command = washout.run(flight)
         grid_rate = command.rate
-        grid_points = len(command.states)
+        grid_points = command.points
     else:
         if cueing == "mpc":
             command = mpc.Mpc.from_params(params, mpc_settings).run(flight, preview=preview)
@@ -882,54 +1135,80 @@ def cue(
             command = mpc.optimum(params, flight, mpc_settings)
         grid_rate = params.cueing.rate_hz
         grid_points = int(np.ceil(flight.duration * grid_rate - 1e-9)) + 1
-    rate = params.simulation.record_hz if closed_loop else grid_rate
-    result = None
+    result, every, rate, rows = None, 1, grid_rate, grid_points
     if closed_loop:
         # the platform starts on the command's first pose, at rest: the steady state of the first sample
-        result = simulate(params, command, derivatives="exact", duration=flight.duration, start="on-trajectory")
-        every = result.stride(rate)  # the recorded rows are already at record_hz for a long flight
+        result = simulate(
+            params, command, derivatives="exact", duration=flight.duration, start="on-trajectory", record_to=record_to
+        )
+        every = result.stride(
+            params.simulation.record_hz
+        )  # the recorded rows are already at record_hz for a long flight
         rate = result.row_rate / every
-
-        plant = Plant(params)
-        state = np.hstack([result.x, result.xd, result.i])[::every]
-        xdd = plant.rhs(state, result.v[::every])[:, 3:6]  # ẍ from the plant: no finite differences
-        t = result.t[::every]
-        x, xd = state[:, :3], state[:, 3:6]
-    else:
-        t = np.arange(grid_points) / rate
-        rows = command.command(t)
-        x, xd, xdd = rows[:, :3], rows[:, 3:6], rows[:, 6:9]
-    vehicle = vehicle_perception(params, flight, t, rate)
-    platform = platform_perception(params, x, xd, xdd, rate)
-    channels = score(vehicle, platform, rate)
+        rows = -(-len(result.t) // every)
+    bucket = max(1, -(-rows // FIGURE_POINTS))
+    step = bucket * max(1, CHUNK_ROWS // every // bucket)  # rows at `rate` per chunk, whole buckets
+    g, head = params.gravity, np.array(params.cueing.head_position)
+    plant = Plant(params)
+    vehicle_perceiver, platform_perceiver = perception.Perceiver(rate, g), perception.Perceiver(rate, g)
+    scorer, tilt, envelope, stats = Scorer(), TiltFelt(rate), _Envelope(bucket), _RunStats()
+    limited, pose = 0, np.empty((0, 3))
+    kept: list[tuple[np.ndarray, ...]] = []
+    for first in range(0, rows, step):
+        part = None
+        if result is not None:
+            part = _part(result, slice(first * every, (first + step) * every))
+            state = np.hstack([part.x, part.xd, part.i])[::every]
+            xdd = plant.rhs(state, part.v[::every])[:, 3:6]  # ẍ from the plant: no finite differences
+            t, x, xd = part.t[::every], state[:, :3], state[:, 3:6]
+            stats.add(part)
+            envelope.add("pose", t, np.hstack([x, part.x_cmd[::every]]))
+            envelope.add("legs", t, np.hstack([part.l[::every], part.v[::every], part.i[::every]]))
+        else:
+            t = np.arange(first, min(first + step, rows)) / rate
+        commanded, flags, tilt_rates = _commanded(command, t)
+        if result is None:
+            x, xd, xdd = commanded[:, :3], commanded[:, 3:6], commanded[:, 6:9]
+        vehicle = vehicle_perceiver(*flight.at(t))
+        platform = platform_perceiver(*perception.head_motion(x, xd, xdd, head, g))
+        scorer.add(vehicle, platform)
+        tilt.add(*tilt_rates)
+        limited += int(np.sum(flags))
+        pose = np.vstack([pose, x.min(axis=0), x.max(axis=0)])
+        envelope.add("perception", t, np.hstack([*vehicle, *platform]))
+        if on_chunk is not None:
+            on_chunk(CueChunk(t, commanded, part, vehicle, platform))
+        if record_to is None:
+            kept.append((t, *vehicle, *platform))
+        if result is not None:
+            _release(result)
     summary: dict[str, Any] = {
         "flight": flight.name,
         "duration": flight.duration,
         "cueing_method": cueing + (" preview" if cueing == "mpc" and preview else ""),
         "tuned": tuning is not None,
         "tuning": tuning,
-        "channels": channels,
-        "limited_share": float(np.mean(command.limited(t))),
-        "workspace": _workspace_use(params, x),
+        "channels": scorer.result(),
+        "limited_share": limited / rows,
+        "workspace": _workspace_use(params, pose),
         "cueing": dataclasses.asdict(params.cueing),
+        "tilt_rotation_above_threshold": tilt.result(),
     }
     if isinstance(command, CuedCommand):
-        summary["tilt_rotation_above_threshold"] = tilt_rotation_share(command, t, rate)
         summary["tilt_bounds"] = dict(zip(("rate", "acceleration"), washout.tilt_bounds()))
         summary["tilt_limits"] = dict(zip(("pitch", "roll"), washout.tilt_limits))
         # bounds of the command on any flight, per axis z, φ, θ (command_bounds), below [safety] by construction
         summary["command_bounds"] = {kind: bound.tolist() for kind, bound in command_bounds(params).items()}
     else:
-        summary["tilt_rotation_above_threshold"] = _rotation_share(command, t, rate)
         summary["tilt_bounds"] = {"rate": command.stats["limits"]["velocity"][1], "acceleration": 0.0}
         summary["tilt_bounds"]["acceleration"] = command.stats["limits"]["acceleration"][1]
         summary["mpc"] = command.stats
     if result is not None:
-        run = result.summary()
+        run = stats.summary()
         lim = params.limits
         summary["legs"] = run["legs"]
         summary["events"] = run["events"]
-        summary["fault"] = run["fault"]
+        summary["fault"] = result.fault
         summary["drives"] = {
             "peak_voltage": max(leg["peak_voltage"] for leg in run["legs"].values()),
             "peak_current": max(leg["peak_current"] for leg in run["legs"].values()),
@@ -940,21 +1219,119 @@ def cue(
         }
         governed = run["events"].get("command_governed", {"periods": 0})["periods"]
         summary["governor"] = {"periods": governed, "share": governed / len(result.t)}
-        summary["max_tracking_error"] = np.abs(result.error).max(axis=0).tolist()
-    return CueResult(flight, params, command, result, t, vehicle, platform, summary)
+        summary["max_tracking_error"] = run["max_tracking_error"]
+    out = CueResult(flight, params, command, result, None, None, None, summary, envelope.result())
+    if record_to is None:
+        t, *columns = (np.concatenate(parts) for parts in zip(*kept))
+        out.t, out.vehicle, out.platform = t, (columns[0], columns[1]), (columns[2], columns[3])
+    return out
 
 
-def _rotation_share(command: mpc.MpcCommand, t: np.ndarray, rate: float) -> dict[str, float]:
-    """:func:`tilt_rotation_share` of the MPC's command: its whole rotation is its tilt."""
+def _commanded(
+    command: CuedCommand | mpc.MpcCommand, t: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]]:
+    """The command's rows at ``t``, where its limiter acts, and its tilt rates (roll, pitch).
+
+    The MPC's whole rotation is its tilt; the washout's tilt is its tilt channels'.
+    """
+    if isinstance(command, CuedCommand):
+        y = command.channels(t)
+        rows, limited = command.limit(y)
+        return rows, limited, (y[:, 1, 4], y[:, 1, 3])
     rows = command.command(t)
-    rates = np.column_stack([rows[:, 4], rows[:, 5], np.zeros(len(t))])
-    felt = perception.canals(rates, rate)
-    return {
-        "roll": float(np.mean(np.abs(felt[:, 0]) > perception.RATE_THRESHOLDS[0])),
-        "pitch": float(np.mean(np.abs(felt[:, 1]) > perception.RATE_THRESHOLDS[1])),
-        "peak_tilt_rate_roll": float(np.max(np.abs(rows[:, 4]))),
-        "peak_tilt_rate_pitch": float(np.max(np.abs(rows[:, 5]))),
-    }
+    return rows, command.limited(t), (rows[:, 4], rows[:, 5])
+
+
+def _arrays(result: Result) -> list[str]:
+    """The names of a run's arrays (one row per recorded period)."""
+    return [f.name for f in dataclasses.fields(result) if isinstance(getattr(result, f.name), np.ndarray)]
+
+
+def _part(result: Result, index: slice | np.ndarray) -> Result:
+    """The rows ``index`` of a run, copied out of its arrays (memory maps of a streamed run)."""
+    arrays: dict[str, Any] = {name: np.array(getattr(result, name)[index]) for name in _arrays(result)}
+    return dataclasses.replace(result, **arrays)
+
+
+def _joined(parts: list[Result]) -> Result:
+    """One run of the rows of ``parts``, in order."""
+    arrays: dict[str, Any] = {name: np.concatenate([getattr(p, name) for p in parts]) for name in _arrays(parts[0])}
+    return dataclasses.replace(parts[0], **arrays)
+
+
+def _release(result: Result) -> None:
+    """Let the kernel drop the pages of a streamed run's memory maps read so far (they stay on disk).
+
+    A memory map's pages count in the process's memory once read; ``MADV_DONTNEED`` unmaps
+    them, and a later read maps them again from the file. ``numpy.memmap`` keeps its
+    ``mmap.mmap`` as ``_mmap`` (and its views share it).
+    """
+    for name in _arrays(result):
+        mapped = getattr(getattr(result, name), "_mmap", None)
+        if mapped is not None:
+            mapped.madvise(mmap.MADV_DONTNEED)
+
+
+class _RunStats:
+    """What the cue reports of a run (``Result.summary``'s legs and events, the tracking error), over chunks.
+
+    The legs' numbers are extremes, so ``Result.summary`` of the rows where each chunk's extremes
+    lie gives them exactly; the events' periods add up.
+    """
+
+    def __init__(self) -> None:
+        self.extremes: list[Result] = []
+        self.events: dict[str, dict[str, Any]] = {}
+        self.period = 0.0
+        self.error = np.zeros(3)
+
+    def add(self, part: Result) -> None:
+        """The next rows of the run."""
+        index = set()
+        for values in (part.l, np.abs(part.F_a), np.abs(part.i), np.abs(part.v)):
+            index.update(np.argmin(values, axis=0).tolist() + np.argmax(values, axis=0).tolist())
+        self.extremes.append(_part(part, np.array(sorted(index))))
+        if not self.events and len(part.t) > 1:
+            self.period = float(part.t[1] - part.t[0])
+        for name, event in part.events().items():
+            total = self.events.setdefault(name, {"first": None, "periods": 0, "time": 0.0})
+            total["first"] = event["first"] if total["first"] is None else total["first"]
+            total["periods"] += event["periods"]
+        self.error = np.maximum(self.error, np.abs(part.error).max(axis=0))
+
+    def summary(self) -> dict[str, Any]:
+        """The legs, the events and the largest tracking error per axis of the rows added."""
+        legs = _joined(self.extremes).summary()["legs"]
+        events = {name: {**e, "time": float(e["periods"] * self.period)} for name, e in self.events.items()}
+        return {"legs": legs, "events": events, "max_tracking_error": self.error.tolist()}
+
+
+class _Envelope:
+    """Columns thinned for the figures, chunk by chunk: per bucket of rows its smallest and largest value.
+
+    Drawn as a line, the two points per bucket (at its first and last time) trace the envelope
+    of every sample, so a peak is never lost (min/max decimation); with buckets of one row the
+    columns are kept as they are.
+    """
+
+    def __init__(self, bucket: int):
+        self.bucket = bucket
+        self.parts: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
+
+    def add(self, name: str, t: np.ndarray, values: np.ndarray) -> None:
+        if self.bucket > 1:
+            edges = np.arange(0, len(t), self.bucket)
+            ends = np.minimum(edges + self.bucket - 1, len(t) - 1)
+            t = np.column_stack([t[edges], t[ends]]).ravel()
+            low, high = np.minimum.reduceat(values, edges, axis=0), np.maximum.reduceat(values, edges, axis=0)
+            values = np.stack([low, high], axis=1).reshape(-1, values.shape[1])
+        self.parts.setdefault(name, []).append((t, values))
+
+    def result(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        return {
+            name: (np.concatenate([t for t, _ in parts]), np.vstack([v for _, v in parts]))
+            for name, parts in self.parts.items()
+        }
 
 
 def _workspace_use(params: Params, x: np.ndarray) -> dict[str, Any]:

@@ -64,17 +64,51 @@ def canal_tf() -> tuple[np.ndarray, np.ndarray]:
     return num, den
 
 
+class Stream:
+    """A linear model applied to a signal that arrives in chunks, its state carried from one to the next.
+
+    The first chunk starts the model in the steady state of its first sample (``zi * u[0]``); a
+    signal cut into chunks gives the output of the whole bit for bit (the same difference
+    equations, the state handed on exactly), so a long flight is perceived in bounded memory.
+    """
+
+    def __init__(self, tf: tuple[np.ndarray, np.ndarray], rate: float):
+        from scipy import signal  # on first use: importing perception costs no more than the core
+
+        num, den, _ = signal.cont2discrete(tf, 1.0 / rate, method="foh")
+        self.b, self.a = np.ravel(num), np.ravel(den)
+        self.zi = signal.lfilter_zi(self.b, self.a)
+        self.state: list[np.ndarray] | None = None
+
+    def __call__(self, u: np.ndarray) -> np.ndarray:
+        """The output for the next chunk ``u`` (N, m), each column filtered."""
+        from scipy import signal
+
+        u = np.asarray(u, dtype=np.float64)
+        if self.state is None:
+            self.state = [self.zi * u[0, k] for k in range(u.shape[1])]
+        out = np.empty_like(u)
+        for k in range(u.shape[1]):
+            out[:, k], self.state[k] = signal.lfilter(self.b, self.a, u[:, k], zi=self.state[k])
+        return out
+
+
+class Perceiver:
+    """:func:`perceive` of a motion that arrives in chunks: the otoliths' and canals' states carried."""
+
+    def __init__(self, rate: float, gravity: float):
+        self.otolith, self.canal = Stream(otolith_tf(), rate), Stream(canal_tf(), rate)
+        self.rest = np.array([0.0, 0.0, gravity])
+
+    def __call__(self, f: np.ndarray, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Perceived specific force (deviation from rest) and angular velocity of the next chunk."""
+        deviation = np.asarray(f, dtype=np.float64) + self.rest
+        return self.otolith(deviation), self.canal(omega)
+
+
 def _filter(tf: tuple[np.ndarray, np.ndarray], u: np.ndarray, rate: float) -> np.ndarray:
     """The model ``tf`` applied to each column of ``u`` sampled at ``rate``, from the first sample's steady state."""
-    from scipy import signal  # on first use: importing perception costs no more than the core
-
-    num, den, _ = signal.cont2discrete(tf, 1.0 / rate, method="foh")
-    b, a = np.ravel(num), np.ravel(den)
-    zi = signal.lfilter_zi(b, a)
-    out = np.empty_like(u)
-    for k in range(u.shape[1]):
-        out[:, k], _ = signal.lfilter(b, a, u[:, k], zi=zi * u[0, k])
-    return out
+    return Stream(tf, rate)(u)
 
 
 def canals(omega: np.ndarray, rate: float) -> np.ndarray:
@@ -104,10 +138,7 @@ def perceive(f: np.ndarray, omega: np.ndarray, rate: float, gravity: float) -> t
     omega_hat : ndarray, shape (N, 3)
         The canals' output, rad/s.
     """
-    f = np.asarray(f, dtype=np.float64)
-    omega = np.asarray(omega, dtype=np.float64)
-    deviation = f + np.array([0.0, 0.0, gravity])
-    return _filter(otolith_tf(), deviation, rate), canals(omega, rate)
+    return Perceiver(rate, gravity)(f, omega)
 
 
 def _axis_rotation(axis: int, angle: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -1,19 +1,30 @@
-"""``motionbase cue``: a flight (CSV or JSBSim) through the washout and the closed loop, scored by perception.
+"""``motionbase cue``: flights (CSV or JSBSim) through the washout and the closed loop, scored by perception.
 
-Writes into ``--out`` the files of ``outputs.cue_files`` (tables and figures), all or none.
+Writes into ``--out`` the files of ``outputs.cue_files`` (tables and figures), all or none: for one
+flight into ``--out`` itself; for several, one subfolder per flight (named after its file)
+beside ``summary.json`` (the flights, the tuning and its default-against-tuned table) and
+``params.toml`` (the ``[cueing]`` table used). The tables are written as the cue advances, the
+closed loop's arrays streamed through a temporary folder: memory does not grow with a flight's
+length.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import shutil
+import sys
+import tempfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from motionbase.apps.cli.common import UsageError, params_of, platform_arguments, positive
+from motionbase.core import guards
+from motionbase.core.params import Params
 from motionbase.outputs import cue_files
-from motionbase.outputs.staging import staged
+from motionbase.outputs.staging import staged, write_atomic
 from motionbase.studies import cueing, flight
 
 DEFAULT_SCRIPT = "scripts/c1723.xml"
@@ -28,9 +39,19 @@ def add_parser(sub: Any) -> None:
     )
     platform_arguments(cue, default="realistic")
     source = cue.add_mutually_exclusive_group(required=True)
-    source.add_argument("--input", type=Path, metavar="FLIGHT.csv", help="a flight record t,fx,fy,fz,p,q,r (SI)")
+    source.add_argument(
+        "--input",
+        type=Path,
+        nargs="+",
+        metavar="FLIGHT.csv",
+        help="flight records t,fx,fy,fz,p,q,r (SI); several: one subfolder of --out each (and --tune over all)",
+    )
     source.add_argument("--jsbsim", metavar="AIRCRAFT", help="fly a JSBSim aircraft in process (e.g. c172x)")
-    cue.add_argument("--script", help=f"the JSBSim script, with --jsbsim (default {DEFAULT_SCRIPT}, takeoff and climb)")
+    cue.add_argument(
+        "--script",
+        nargs="+",
+        help=f"the JSBSim scripts, with --jsbsim (default {DEFAULT_SCRIPT}, takeoff and climb); several as --input",
+    )
     cue.add_argument(
         "--duration",
         type=positive,
@@ -49,7 +70,11 @@ def add_parser(sub: Any) -> None:
         help="--cueing mpc: the vehicle's future over the horizon is known (a recorded flight); "
         "otherwise the last input is held, as live",
     )
-    cue.add_argument("--tune", action="store_true", help="first fit the washout to this flight and platform")
+    cue.add_argument(
+        "--tune",
+        action="store_true",
+        help="first fit the washout to these flights and platform (kept only if no channel of any flight is worse)",
+    )
     cue.add_argument("--evaluations", type=int, help="cost evaluations of --tune (default 150)")
     cue.add_argument(
         "--any-convention",
@@ -61,7 +86,7 @@ def add_parser(sub: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> None:
-    """``motionbase cue``: write the run folder and print the scores."""
+    """``motionbase cue``: write the run folders and print the scores."""
     params = params_of(args)
     if args.evaluations is not None and not args.tune:
         raise UsageError("--evaluations: only with --tune (the tuner's evaluations)")
@@ -70,33 +95,146 @@ def run(args: argparse.Namespace) -> None:
     evaluations = DEFAULT_EVALUATIONS if args.evaluations is None else args.evaluations
     if evaluations < 1:
         raise UsageError(f"--evaluations must be >= 1, got {evaluations}")
-    if args.input is not None:
-        record = flight.read_csv(args.input)
-        if args.duration is not None:
-            record = record.until(args.duration)
-    else:
-        record = flight.from_jsbsim(args.jsbsim, args.script or DEFAULT_SCRIPT, args.duration or DEFAULT_DURATION)
-    problem = None if args.any_convention else flight.convention_problem(record, params.gravity)
-    if problem is not None:
-        raise UsageError(f"{args.input or args.jsbsim}: {problem} (--any-convention cues it anyway)")
     if args.tune and args.cueing != "washout":
         raise UsageError("--tune tunes the washout only: drop --tune or use --cueing washout")
     if args.preview and args.cueing != "mpc":
         raise UsageError("--preview is an option of --cueing mpc")
+    sources = args.input if args.input is not None else args.script or [DEFAULT_SCRIPT]
+    names = [Path(source).stem for source in sources]
+    twice = sorted({name for name in names if names.count(name) > 1})
+    if twice:
+        option = "--input" if args.input is not None else "--script"
+        raise UsageError(f"{option}: two flights named {twice[0]!r}: each gets the subfolder of its file's name")
+    flights = [_flight(args, source, params) for source in sources]  # every file read and checked before any work
     cueing.Washout.from_params(params)  # a bad [cueing] table fails before any work
-    result = cueing.cue(
-        params,
-        record,
-        tune_washout=args.tune,
-        evaluations=evaluations,
-        cueing=args.cueing,
-        preview=args.preview,
-    )
+    tuned, tuning = None, None
+    if args.tune:
+        tuned, tuning = cueing.tune(params, flights, evaluations=evaluations, progress=_progress)
+        print(file=sys.stderr)
+    single = len(flights) == 1
     with staged(args.out) as stage:  # all the outputs, or none: an earlier run's stay whole
-        written = cue_files.write_outputs(result, stage.stage)
-    out = args.out
-    print(format_scores(result.summary))
-    print(f"wrote {', '.join(f'{out}/{name}' for name in written)}")
+        runs = []
+        for record, name in zip(flights, names):
+            tables = [params] if tuned is None else [params, tuned]
+            runs.append([_cue(args, table, record, stage.stage / f".{name}.{k}") for k, table in enumerate(tables)])
+        k = 0  # the table used: 0 the default, 1 the tuned one
+        if tuning is not None:
+            comparison = cueing.compare([r[0][0].summary for r in runs], [r[1][0].summary for r in runs])
+            tuning["comparison"] = comparison
+            k = int(comparison["accepted"])
+        used = params if tuned is None or k == 0 else tuned
+        written = []
+        for name, options in zip(names, runs):
+            for j, (_, writer) in enumerate(options):
+                if j != k:
+                    writer.close()
+                    shutil.rmtree(writer.out)
+            result, writer = options[k]
+            result.summary["tuned"], result.summary["tuning"] = k == 1, tuning
+            files = writer.finish(result)
+            folder = stage.stage if single else stage.stage / name
+            if single:
+                for file in files:
+                    (writer.out / file).rename(folder / file)
+                writer.out.rmdir()
+            else:
+                writer.out.rename(folder)
+            written += [str(args.out / file) if single else str(args.out / name / file) for file in files]
+            print(format_scores(result.summary))
+        if not single:
+            summary = {
+                "flights": {name: record.name for name, record in zip(names, flights)},
+                "tuned": k == 1,
+                "tuning": tuning,
+                "cueing": dataclasses.asdict(used.cueing),
+            }
+            write_atomic(stage / "summary.json", lambda p: p.write_text(guards.strict_json(summary)))
+            write_atomic(stage / "params.toml", lambda p: p.write_text(used.to_toml()))
+            written += [str(args.out / "summary.json"), str(args.out / "params.toml")]
+    if tuning is not None:
+        print(format_tuning(tuning))
+    print(f"wrote {', '.join(written)}")
+
+
+def _flight(args: argparse.Namespace, source: Path | str, params: Params) -> flight.Flight:
+    """One flight of ``--input`` or ``--script``, cut to ``--duration`` and checked for its conventions."""
+    if args.input is not None:
+        record = flight.read_csv(source)
+        if args.duration is not None:
+            record = record.until(args.duration)
+    else:
+        record = flight.from_jsbsim(args.jsbsim, source, args.duration or DEFAULT_DURATION)
+    problem = None if args.any_convention else flight.convention_problem(record, params.gravity)
+    if problem is not None:
+        raise UsageError(f"{source}: {problem} (--any-convention cues it anyway)")
+    return record
+
+
+def _cue(
+    args: argparse.Namespace, params: Params, record: flight.Flight, folder: Path
+) -> tuple[cueing.CueResult, cue_files.Writer]:
+    """Cue ``record`` with ``params``, its tables written into ``folder`` as it advances (finished by the caller).
+
+    The closed loop's arrays are streamed through a temporary folder, removed at the end: the
+    result keeps no run (``result`` None), its figures are drawn from its ``series``.
+    """
+    folder.mkdir()
+    writer = cue_files.Writer(folder)
+    records = Path(tempfile.mkdtemp(prefix=".records-", dir=folder))
+    try:
+        result = cueing.cue(
+            params, record, cueing=args.cueing, preview=args.preview, record_to=records, on_chunk=writer
+        )
+    except BaseException:
+        writer.close()
+        raise
+    finally:
+        shutil.rmtree(records)
+    return dataclasses.replace(result, result=None), writer
+
+
+def _progress(done: int, total: int, best: float) -> None:
+    """The tuner's progress bar on stderr: evaluations done of the most, and the best objective so far."""
+    width = 30
+    filled = min(width, width * done // total)
+    print(
+        f"\rtuning [{'#' * filled}{'.' * (width - filled)}] {min(done, total)}/{total} evaluations, "
+        f"best objective {best:.4g}",
+        end="",
+        file=sys.stderr,
+        flush=True,
+    )
+
+
+def format_tuning(tuning: dict[str, Any]) -> str:
+    """The tuning's table for the terminal: per flight and channel, felt error / fixed base's, default and tuned."""
+    comparison = tuning["comparison"]
+    width = max(len("flight"), *(len(row["flight"]) for row in comparison["channels"]))
+    lines = [
+        f"tuning over {len(tuning['flights'])} flight(s): objective {tuning['objective_default']:.4g} -> "
+        f"{tuning['objective_tuned']:.4g} in {tuning['evaluations']} evaluations (the command alone)",
+        "closed loop, felt error / fixed base's per flight and channel; lower is better",
+        f"{'flight':<{width}} {'channel':<8} {'default':>8} {'tuned':>8}",
+    ]
+    for row in comparison["channels"]:
+        flag = "  << worse" if f"{row['flight']} {row['channel']}" in comparison["worse"] else ""
+        lines.append(f"{row['flight']:<{width}} {row['channel']:<8} {row['default']:>8.3f} {row['tuned']:>8.3f}{flag}")
+    bounds = tuning["bounds"]
+    for name in tuning["on_bound"]:
+        value = tuning["values"][name]
+        lines.append(
+            f"warning: {name} ends on a bound of the search ({value:.4g} in [{bounds[name][0]:.4g}, "
+            f"{bounds[name][1]:.4g}]): it would have gone further"
+        )
+    lines.append("tuned values: " + ", ".join(f"{k} {v:.4g}" for k, v in tuning["values"].items()))
+    if comparison["accepted"]:
+        lines.append("the tuned table is used: no channel of any flight is worse than with the default")
+    else:
+        lines.append(
+            f"the tuned table is NOT used: worse than the default on {', '.join(comparison['worse'])}; "
+            "the default table is kept"
+        )
+    return "\n".join(lines)
 
 
 def format_scores(summary: dict[str, Any]) -> str:
@@ -184,7 +322,7 @@ def format_scores(summary: dict[str, Any]) -> str:
             f"99.9 % {1e6 * step['p999']:.0f} us, worst {1e6 * step['max']:.0f} us (wall; CPU worst "
             f"{1e6 * m['step_cpu_seconds']['max']:.0f} us)"
         )
-    if summary["tuning"]:
+    if summary["tuning"] and summary["tuned"]:
         tn = summary["tuning"]
         lines.append(
             f"tuning: objective {tn['objective_default']:.4g} -> {tn['objective_tuned']:.4g} in {tn['evaluations']} "
