@@ -939,7 +939,8 @@ def tune(
     the usable tilt) costs 10⁶ per flight; the search filters on a grid of
     ``SEARCH_RATE_HZ``. Each flight's objective is its channels' felt error relative to its
     own fixed base, so a flight counts by how well it is cued, not by how strong its motion is.
-    ``progress(done, total, best)`` is called after each evaluation. Returns the tuned
+    A channel felt worse than with the default table on any flight adds a penalty
+    (:func:`_worse_than`). ``progress(done, total, best)`` is called after each evaluation. Returns the tuned
     parameters and a record of the search; ``on_bound`` names the parameters that end on a
     bound of the search (it would have gone further).
     """
@@ -971,15 +972,17 @@ def tune(
         f_hat, omega_hat = vehicle_perception(params, flight, fine, params.cueing.rate_hz)
         vehicles.append((f_hat[::every], omega_hat[::every]))
     done, best = 0, np.inf
+    default = candidate(np.log(start), rate_hz=search_rate)
+    baselines = [evaluate_command(default, flight, vehicle=vehicle) for flight, vehicle in zip(flights, vehicles)]
 
     def cost(z: np.ndarray) -> float:
         nonlocal done, best
         try:
             trial = candidate(z, rate_hz=search_rate)
-            total = sum(
-                objective(evaluate_command(trial, flight, vehicle=vehicle), trial)
-                for flight, vehicle in zip(flights, vehicles)
-            )
+            total = 0.0
+            for flight, vehicle, baseline in zip(flights, vehicles, baselines):
+                evaluation = evaluate_command(trial, flight, vehicle=vehicle)
+                total += objective(evaluation, trial) + _worse_than(evaluation, baseline)
         except ParameterError:
             total = 1e6 * len(flights)
         done, best = done + 1, min(best, total)
@@ -1011,6 +1014,23 @@ def tune(
         "bounds": {name: [float(np.exp(lo)), float(np.exp(hi))] for name, lo, hi in zip(TUNED, low, high)},
         "on_bound": [name for name, zk, lo, hi in zip(TUNED, z, low, high) if hi > lo and min(zk - lo, hi - zk) < 1e-6],
     }
+
+
+def _worse_than(evaluation: dict[str, Any], baseline: dict[str, Any]) -> float:
+    """The tuner's penalty for a channel felt worse than with the default table: 100 Σ max(0, (e − e_d) / e_d)².
+
+    e is a channel's felt error, e_d the default table's (at least a tenth of the threshold, as
+    in :func:`objective`).
+
+    The search keeps to tables no worse than the default in any channel of any flight (on the
+    command), the condition the closed loop then checks (:func:`compare`).
+    """
+    cost = 0.0
+    for name in CUED_CHANNELS:
+        ch, base = evaluation["channels"][name], baseline["channels"][name]
+        floor = max(base["rms_error_platform"], 0.1 * base["threshold"])  # as objective(): a channel felt ~0
+        cost += 100.0 * max(0.0, ch["rms_error_platform"] / floor - base["rms_error_platform"] / floor) ** 2
+    return cost
 
 
 def compare(default: list[dict[str, Any]], tuned: list[dict[str, Any]]) -> dict[str, Any]:

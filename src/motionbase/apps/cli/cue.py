@@ -213,12 +213,14 @@ def format_tuning(tuning: dict[str, Any]) -> str:
     lines = [
         f"tuning over {len(tuning['flights'])} flight(s): objective {tuning['objective_default']:.4g} -> "
         f"{tuning['objective_tuned']:.4g} in {tuning['evaluations']} evaluations (the command alone)",
-        "closed loop, felt error / fixed base's per flight and channel; lower is better",
+        "closed loop, felt error / fixed base's per flight and channel; lower is better; "
+        "- where the vehicle feels nothing",
         f"{'flight':<{width}} {'channel':<8} {'default':>8} {'tuned':>8}",
     ]
     for row in comparison["channels"]:
         flag = "  << worse" if f"{row['flight']} {row['channel']}" in comparison["worse"] else ""
-        lines.append(f"{row['flight']:<{width}} {row['channel']:<8} {row['default']:>8.3f} {row['tuned']:>8.3f}{flag}")
+        shown = [f"{row[k]:>8.3f}" if row["fixed_base"] > 0 else f"{'-':>8}" for k in ("default", "tuned")]
+        lines.append(f"{row['flight']:<{width}} {row['channel']:<8} {shown[0]} {shown[1]}{flag}")
     bounds = tuning["bounds"]
     for name in tuning["on_bound"]:
         value = tuning["values"][name]
