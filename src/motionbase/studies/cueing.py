@@ -1016,20 +1016,24 @@ def tune(
     }
 
 
+WORSE_WEIGHT = 10.0  # the tuner's cost per unit of a channel's relative excess over the default's felt error
+
+
 def _worse_than(evaluation: dict[str, Any], baseline: dict[str, Any]) -> float:
-    """The tuner's penalty for a channel felt worse than with the default table: 100 Σ max(0, (e − e_d) / e_d)².
+    """The tuner's penalty for channels felt worse than with the default table: w Σ max(0, (e − e_d) / e_d).
 
-    e is a channel's felt error, e_d the default table's (at least a tenth of the threshold, as
-    in :func:`objective`).
-
-    The search keeps to tables no worse than the default in any channel of any flight (on the
-    command), the condition the closed loop then checks (:func:`compare`).
+    e is a channel's felt error, e_d the default table's (at least a hundredth of the threshold:
+    a channel the default feels nothing of). An ℓ1 (exact) penalty: beyond a finite weight its
+    minimiser satisfies the constraint e ≤ e_d itself, where a quadratic one only approaches it
+    (Nocedal & Wright, *Numerical Optimization*, 2nd ed. 2006, §17.2), so the search keeps to
+    tables no worse than the default in any channel of any flight (on the command), the condition
+    the closed loop then checks (:func:`compare`).
     """
     cost = 0.0
     for name in CUED_CHANNELS:
         ch, base = evaluation["channels"][name], baseline["channels"][name]
-        floor = max(base["rms_error_platform"], 0.1 * base["threshold"])  # as objective(): a channel felt ~0
-        cost += 100.0 * max(0.0, ch["rms_error_platform"] / floor - base["rms_error_platform"] / floor) ** 2
+        floor = max(base["rms_error_platform"], 0.01 * base["threshold"])
+        cost += WORSE_WEIGHT * max(0.0, (ch["rms_error_platform"] - base["rms_error_platform"]) / floor)
     return cost
 
 
