@@ -366,10 +366,10 @@ class Grid:
 
     ``inputs(first, end, tilts)`` gives the inputs of the grid points [first, end), the tilts'
     rate limit continued from ``tilts`` (the limited tilts at ``first``; None at the first
-    point). One pass over the flight at construction keeps, per block, the state at its first
-    point and the tilts' limited value there (a few numbers per block); a block's states are
-    then propagated again from them when asked for, by the same operations, so they are the
-    same bit for bit. The last blocks asked for are kept (the closed loop asks in time order).
+    point). Making a block keeps the state at the next block's first point and the tilts'
+    limited value there (a few numbers per block), so the blocks are made in time order the
+    first time (as the closed loop asks for them), and a block asked for again is propagated
+    from its first point by the same operations: the same bits. The last blocks made are kept.
     """
 
     KEPT = 3  # blocks kept: the closed loop's chunk of control periods spans at most two
@@ -383,13 +383,8 @@ class Grid:
         self.lock = threading.Lock()  # the closed loop evaluates commands on a look-ahead thread
         u0 = self.source(0, 1, None)[0]
         self.first_state = washout.steady_state(u0)
-        # per block: the state and the limited tilts at its first point (None: the first sample's own)
+        # per block made so far and the next: the state and the limited tilts at its first point (None: u0's own)
         self.starts: list[tuple[np.ndarray, np.ndarray | None]] = [(self.first_state, None)]
-        for j in range(self.blocks):
-            u, x = self._propagate(j)
-            if j + 1 < self.blocks:
-                self.starts.append((x[BLOCK].copy(), u[BLOCK, 3:].copy()))  # copies: not views of the block
-            self._keep(j, u, x)
 
     @property
     def blocks(self) -> int:
@@ -415,11 +410,17 @@ class Grid:
         while len(self.kept) > self.KEPT:
             self.kept.pop(next(iter(self.kept)))
 
+    def _make(self, j: int) -> None:
+        u, x = self._propagate(j)
+        if j + 1 == len(self.starts) and j + 1 < self.blocks:
+            self.starts.append((x[BLOCK].copy(), u[BLOCK, 3:].copy()))  # copies: not views of the block
+        self._keep(j, u, x)
+
     def block(self, j: int) -> tuple[np.ndarray, np.ndarray]:
         """Block ``j``: its points' inputs and states, and the next block's first point's."""
         with self.lock:
-            if j not in self.kept:
-                self._keep(j, *self._propagate(j))
+            while j not in self.kept:  # the blocks before it first, if its first point is not known yet
+                self._make(min(j, len(self.starts) - 1))
             return self.kept[j]
 
     def all(self) -> tuple[np.ndarray, np.ndarray]:
