@@ -734,6 +734,6 @@ def test_cue_cli_tunes_over_several_flights(tmp_path, capsys):
         chosen = "tuned" if summary["tuned"] else "default"
         assert [r[chosen] for r in row] == [inner["channels"][c]["ratio"] for c in cueing.CUED_CHANNELS]
         if comparison["accepted"]:  # never a channel worse than the default
-            assert all(r["tuned"] <= r["default"] * (1 + cueing.ACCEPT_TOLERANCE) + 1e-12 for r in row)
+            assert all(r["tuned"] <= r["default"] for r in row)
     assert "default" in captured.out and "tuned" in captured.out and "lower is better" in captured.out
     assert not list(out.glob(".*")) and not list(tmp_path.glob(".*"))

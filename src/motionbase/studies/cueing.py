@@ -63,7 +63,6 @@ TUNED = (
     "tilt_break",
     "tilt_max",
 )
-ACCEPT_TOLERANCE = 1e-3  # a tuned channel's felt error may exceed the default's by this share at most
 AXES = ("heave", "roll", "pitch")
 CUEINGS = ("washout", "mpc", "optimum")  # cue(cueing=...): the washout, the MPC, the full-preview optimum (the floor)
 # the key named when a bound of the command exceeds [safety], per bound and axis: the one that scales it most directly
@@ -1042,8 +1041,8 @@ def compare(default: list[dict[str, Any]], tuned: list[dict[str, Any]]) -> dict[
     """Default against tuned, per flight and cued channel, from the closed-loop summaries of :func:`cue`.
 
     Per flight and channel: the felt error's ratio to the fixed base with each table; the tuned
-    table is ``accepted`` when no channel of any flight is worse than the default's by more than
-    ``ACCEPT_TOLERANCE`` of its felt error (``worse`` lists those that are).
+    table is ``accepted`` when no channel of any flight has a larger felt error than with the
+    default (``worse`` lists those that have).
     """
     rows, worse = [], []
     for before, after in zip(default, tuned):
@@ -1058,7 +1057,7 @@ def compare(default: list[dict[str, Any]], tuned: list[dict[str, Any]]) -> dict[
                     "fixed_base": a["rms_error_fixed_base"],
                 }
             )
-            if b["rms_error_platform"] > a["rms_error_platform"] * (1 + ACCEPT_TOLERANCE) + 1e-15:
+            if b["rms_error_platform"] > a["rms_error_platform"]:
                 worse.append(f"{before['flight']} {name}")
     return {"channels": rows, "worse": worse, "accepted": not worse}
 
@@ -1105,7 +1104,9 @@ def cue(
         The vehicle's motion at the pilot (:func:`motionbase.flight.read_csv`,
         :func:`motionbase.flight.from_jsbsim`).
     tune_washout : bool
-        First fit the washout to this flight and platform (:func:`tune`).
+        First fit the washout to this flight and platform (:func:`tune`), then cue it with the
+        default and with the tuned table and keep the tuned one only if no channel is worse
+        (:func:`compare`, in ``summary["tuning"]["comparison"]``).
     closed_loop : bool
         Score the platform's motion in the closed loop (controller and complete plant, with
         the preset's drive limits); otherwise the command's own motion.
@@ -1144,9 +1145,17 @@ def cue(
         raise ValueError(f"cueing: one of {', '.join(CUEINGS)}, got {cueing!r}")
     if tune_washout and cueing != "washout":
         raise ValueError("tune_washout: only the washout is tuned")
-    tuning = None
     if tune_washout:
-        params, tuning = tune(params, flight, evaluations=evaluations)
+        if on_chunk is not None:
+            raise ValueError("on_chunk: not with tune_washout (the default's and the tuned table's cues would mix)")
+        tuned, tuning = tune(params, flight, evaluations=evaluations)
+        default, candidate = (
+            cue(table, flight, closed_loop=closed_loop, record_to=record_to) for table in (params, tuned)
+        )
+        tuning["comparison"] = compare([default.summary], [candidate.summary])
+        chosen = candidate if tuning["comparison"]["accepted"] else default  # never a channel worse
+        chosen.summary["tuned"], chosen.summary["tuning"] = chosen is candidate, tuning
+        return chosen
     washout = Washout.from_params(params)
     command: CuedCommand | mpc.MpcCommand
     if cueing == "washout":
@@ -1211,8 +1220,8 @@ def cue(
         "flight": flight.name,
         "duration": flight.duration,
         "cueing_method": cueing + (" preview" if cueing == "mpc" and preview else ""),
-        "tuned": tuning is not None,
-        "tuning": tuning,
+        "tuned": False,
+        "tuning": None,
         "channels": scorer.result(),
         "limited_share": limited / rows,
         "workspace": _workspace_use(params, pose),
