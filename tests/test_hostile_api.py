@@ -99,6 +99,17 @@ def test_cue_of_a_string_is_a_type_error():
         cueing.cue(REALISTIC, "flight")  # type: ignore[arg-type]
 
 
+def test_tuning_refuses_what_it_cannot_honour():
+    """tune of no flight or of a string, and a tuned cue into one on_chunk writer: named errors, before any work."""
+    t = np.arange(101) / 50
+    record = flight.Flight("still", t, np.tile([0.0, 0.0, -9.81], (101, 1)), np.zeros((101, 3)))
+    for flights in ([], ["flight"], [record, "flight"]):
+        with pytest.raises(TypeError, match="flights"):
+            cueing.tune(REALISTIC, flights)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="on_chunk: not with tune_washout"):
+        cueing.cue(REALISTIC, record, tune_washout=True, on_chunk=print)  # type: ignore[arg-type]
+
+
 @pytest.mark.parametrize("fps", [0, -1.0, math.nan, math.inf])
 def test_a_view_at_no_frames_per_second_is_refused(fps):
     result = mb.simulate(PAPER, "paper", duration=0.05)
