@@ -50,6 +50,8 @@ from motionbase.studies.flight import Flight
 RATE_HZ = 20.0  # MPC steps per second
 HORIZON = 50  # steps: 2.5 s
 BACKOFF = 0.95  # the constraints at 95 % of the bounds: the solver's tolerance and the motion between steps
+SAMPLES = 50  # samples of the vehicle's input per step averaged into its inputs (1 kHz at 20 Hz)
+BRAKE_RATE = 2.0  # rad/s: the triple pole of the fallback's brake to neutral (Mpc._brake; the live runner's too)
 AXES = ("heave", "roll", "pitch")
 FORCE_AXIS = (2, 1, 0)  # the head's specific-force component each platform axis cues
 RATE_AXIS = (None, 0, 1)  # and its rotation-rate component
@@ -311,7 +313,7 @@ class Mpc:
         """
         rate = self.settings.rate_hz
         steps = int(np.ceil(flight.duration * rate - 1e-9))
-        sub = 50
+        sub = SAMPLES
         fine = np.clip((np.arange(steps * sub + 1) - sub + 1) / (rate * sub), 0.0, flight.duration)
         f, omega = flight.at(fine)
         f = f + np.array([0.0, 0.0, self.params.gravity])
@@ -437,8 +439,8 @@ class Mpc:
         return float(np.clip(j, *brake))
 
     def _brake(self, model: AxisModel, s: np.ndarray) -> float:
-        """The fallback with no plan: a jerk that brings the axis to rest at neutral (triple pole at 2 rad/s)."""
-        w = 2.0
+        """The fallback with no plan: a jerk that brings the axis to rest at neutral (triple pole at BRAKE_RATE)."""
+        w = BRAKE_RATE
         return float(-(3 * w * s[2] + 3 * w**2 * s[1] + w**3 * s[0]))
 
 
