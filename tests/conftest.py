@@ -84,12 +84,15 @@ def rel_diff(a, b) -> float:
 
 
 def write_live_config(params, path):
-    """The live runner's configuration for ``params`` as tests/test_mb_live.c reads it: numbers, one a line."""
+    """The live runner's configuration for ``params`` as tests/test_mb_live.c reads it: numbers, one a line.
+
+    The washout's and the MPC's (its grid and braking bounds at the end): the test runs both cueings.
+    """
     import numpy as np
 
     from motionbase.apps import live
 
-    cfg = live.runner_config(params, live.Settings(record_hz=1000.0))
+    cfg = live.runner_config(params, live.Settings(record_hz=1000.0, cueing="mpc"))
 
     def numbers(key: str) -> np.ndarray:
         return np.frombuffer(cfg[key], dtype=np.float64)
@@ -97,7 +100,13 @@ def write_live_config(params, path):
     head = [cfg["n"], cfg["every"], *numbers("scalars"), cfg["washout_periods"], cfg["ramp_periods"]]
     head += [cfg["end_periods"], cfg["decimate"]]
     keys = ("p", "plant_state", "phi", "f1", "f2", "phi_j", "f1_j", "f2_j", "outputs", "low", "high")
-    np.savetxt(path, np.concatenate([np.array(head, dtype=np.float64)] + [numbers(k) for k in keys]), fmt="%.17g")
+    tail = [cfg["step_periods"], cfg["sample_every"], *numbers("brake_rate")]
+    tail += [*numbers("jerk_bound"), *numbers("acceleration_bound")]
+    np.savetxt(
+        path,
+        np.concatenate([np.array(head, dtype=np.float64)] + [numbers(k) for k in keys] + [np.array(tail)]),
+        fmt="%.17g",
+    )
     return path
 
 

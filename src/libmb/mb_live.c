@@ -28,6 +28,15 @@ int mb_live_init(mb_live *L, const mb_live_config *cfg) {
     const int n = cfg->n, m = MB_LIVE_INPUTS, every = cfg->every;
     if (n < 1 || n > MB_LIVE_MAX_STATES || every < 1 || !(cfg->h > 0) || cfg->decimate < 1 || cfg->substeps < 1)
         return MB_ERROR_ARGUMENT;
+    if (cfg->cueing != MB_LIVE_WASHOUT && cfg->cueing != MB_LIVE_MPC) return MB_ERROR_ARGUMENT;
+    if (cfg->cueing == MB_LIVE_MPC) {
+        int bad = cfg->step_periods < 1 || cfg->sample_every < 1 || cfg->step_periods % cfg->sample_every != 0 ||
+                  !(cfg->brake_rate > 0 && isfinite(cfg->brake_rate));
+        for (int k = 0; k < MB_LIVE_AXES; ++k)
+            bad |= !(cfg->jerk_bound[k] > 0 && isfinite(cfg->jerk_bound[k])) ||
+                   !(cfg->acceleration_bound[k] > 0 && isfinite(cfg->acceleration_bound[k]));
+        if (bad) return MB_ERROR_ARGUMENT;
+    }
     size_t sizes[7] = {(size_t)n * n, (size_t)n * m, (size_t)n * m, (size_t)every * n * n, (size_t)every * n * m,
                        (size_t)every * n * m, (size_t)3 * m * n};
     const double *sources[7] = {cfg->phi, cfg->f1, cfg->f2, cfg->phi_j, cfg->f1_j, cfg->f2_j, cfg->outputs};
@@ -63,6 +72,7 @@ int mb_live_init(mb_live *L, const mb_live_config *cfg) {
     L->loop.hold_after_stop = cfg->hold_after_stop;
     L->park_at = -1;
     L->end_at = -1;
+    L->mpc_starting = cfg->cueing == MB_LIVE_MPC;
     return MB_OK;
 }
 
@@ -102,6 +112,23 @@ long mb_live_drain_applied(mb_live *L, long *out, long max) {
     return k;
 }
 
+int mb_live_push_jerks(mb_live *L, long period, const double jerk[MB_LIVE_AXES]) {
+    long head = L->jerks_head, tail = LOAD(L->jerks_tail);
+    if (head - tail >= MB_LIVE_STEPS) return -1;
+    mb_live_jerks *e = &L->jerks[head & (MB_LIVE_STEPS - 1)];
+    e->period = period;
+    memcpy(e->jerk, jerk, sizeof e->jerk);
+    STORE(L->jerks_head, head + 1);
+    return 0;
+}
+
+long mb_live_drain_steps(mb_live *L, mb_live_step *out, long max) {
+    long tail = L->steps_tail, head = LOAD(L->steps_head), k = 0;
+    for (; tail < head && k < max; ++tail, ++k) out[k] = L->steps[tail & (MB_LIVE_STEPS - 1)];
+    STORE(L->steps_tail, tail);
+    return k;
+}
+
 /* -- one period --------------------------------------------------------------------------------- */
 
 static void apply(mb_live *L, const mb_live_event *e) {
@@ -118,6 +145,7 @@ static void apply(mb_live *L, const mb_live_event *e) {
     case MB_LIVE_LOSS: /* wash out to neutral, then park */
         if (L->ending || L->lost) break;
         L->lost = 1;
+        L->mpc_active = 0; /* the MPC: the braking law from the next boundary */
         L->resume_pending = 0;
         memset(L->u_latest, 0, sizeof L->u_latest);
         L->park_at = p + L->cfg.washout_periods;
@@ -126,6 +154,7 @@ static void apply(mb_live *L, const mb_live_event *e) {
         if (L->ending) break;
         L->ending = 1;
         L->end_at = p;
+        L->mpc_active = 0;
         memset(L->u_latest, 0, sizeof L->u_latest);
         mb_loop_park(&L->loop);
         break;
@@ -223,6 +252,128 @@ static void cue(mb_live *L, double command[9]) {
     }
 }
 
+/* -- the MPC's command (docs/live.md, "MPC cueing") ------------------------------------------------ */
+
+/* pose, rate and acceleration after tau of a constant jerk j from x: the exact cubic
+ * x + v tau + a tau^2 / 2 + j tau^3 / 6 and its derivatives (motionbase.studies.mpc.MpcCommand.command) */
+static void cubic(const double x[3], double j, double tau, double out[3]) {
+    out[0] = x[0] + x[1] * tau + x[2] * tau * tau / 2 + j * tau * tau * tau / 6;
+    out[1] = x[1] + x[2] * tau + j * tau * tau / 2;
+    out[2] = x[2] + j * tau;
+}
+
+/* The braking law of axis k over the next step h: the MPC's fallback without a plan
+ * (motionbase.studies.mpc.Mpc._brake: jerk = -(3 w a + 3 w^2 v + w^3 x), a triple pole at w, to rest at
+ * neutral), with the first two constraints of its safety filter (Mpc._safe): the jerk within its bound and
+ * the acceleration at the next boundary within its bound; where they do not meet, the acceleration's. */
+static double brake(const mb_live *L, int k, double h) {
+    const double w = L->cfg.brake_rate, *x = L->axis[k], J = L->cfg.jerk_bound[k], A = L->cfg.acceleration_bound[k];
+    const double j = -(3 * w * x[2] + 3 * w * w * x[1] + w * w * w * x[0]);
+    double low = fmax(-J, (-A - x[2]) / h), high = fmin(J, (A - x[2]) / h);
+    if (low > high) low = (-A - x[2]) / h, high = (A - x[2]) / h;
+    return fmin(fmax(j, low), high);
+}
+
+/* the jerks queued for the step at `boundary`: those of earlier steps are stale (they came too late) */
+static int take_jerks(mb_live *L, long boundary, double jerk[MB_LIVE_AXES]) {
+    long tail = L->jerks_tail, head = LOAD(L->jerks_head);
+    int found = 0;
+    for (; tail < head; ++tail) {
+        const mb_live_jerks *e = &L->jerks[tail & (MB_LIVE_STEPS - 1)];
+        if (e->period > boundary) break; /* a later step's */
+        if (e->period < boundary) {
+            L->stats.jerks_stale += 1;
+            continue;
+        }
+        memcpy(jerk, e->jerk, sizeof e->jerk);
+        found = 1;
+        ++tail;
+        break;
+    }
+    STORE(L->jerks_tail, tail);
+    return found;
+}
+
+static void publish_step(mb_live *L, long period, const double inputs[MB_LIVE_INPUTS]) {
+    long head = L->steps_head;
+    if (head - LOAD(L->steps_tail) >= MB_LIVE_STEPS) {
+        L->stats.overflow_steps += 1;
+        return;
+    }
+    mb_live_step *r = &L->steps[head & (MB_LIVE_STEPS - 1)];
+    r->period = period;
+    r->source = L->step_source;
+    memcpy(r->jerk, L->jerk, sizeof r->jerk);
+    memcpy(r->inputs, inputs, sizeof r->inputs);
+    STORE(L->steps_head, head + 1);
+}
+
+/* The MPC's cued command of this period (9: x, xd, xdd). Per step: the jerks applied from its boundary,
+ * the axes advanced exactly to it, a record of the step published; between boundaries the cubic. The
+ * input (the latest event's, ramped as the washout's) is sampled every sample_every periods after the
+ * step's start up to its boundary: their mean is the record's, the vehicle's input over the step. */
+static void cue_mpc(mb_live *L, double command[9]) {
+    const long p = L->period, every = L->cfg.step_periods;
+    const double dt = L->loop.period_s, h = (double)every * dt;
+    if (L->mpc_starting) { /* at rest at neutral, the vehicle's input at rest: the MPC's jerk is 0 */
+        memset(L->axis, 0, sizeof L->axis);
+        memset(L->jerk, 0, sizeof L->jerk);
+        memset(L->input_sum, 0, sizeof L->input_sum);
+        const long head = LOAD(L->jerks_head); /* what an earlier start left queued: stale */
+        L->stats.jerks_stale += head - L->jerks_tail;
+        STORE(L->jerks_tail, head);
+        L->mpc_starting = 0;
+        L->mpc_active = 1;
+        L->step_start = p;
+        L->next_boundary = p + every;
+        L->step_source = MB_LIVE_STEP_START;
+        L->stats.steps += 1;
+        publish_step(L, p, L->input_sum);
+    } else {
+        if ((p - L->step_start) % L->cfg.sample_every == 0) {
+            const double ramp = ramp_at(L, p);
+            for (int c = 0; c < MB_LIVE_INPUTS; ++c) L->input_sum[c] += ramp * L->u_latest[c];
+        }
+        if (p == L->next_boundary) {
+            double inputs[MB_LIVE_INPUTS], jerk[MB_LIVE_AXES];
+            const double samples = (double)(every / L->cfg.sample_every);
+            for (int c = 0; c < MB_LIVE_INPUTS; ++c) inputs[c] = L->input_sum[c] / samples;
+            memset(L->input_sum, 0, sizeof L->input_sum);
+            for (int k = 0; k < MB_LIVE_AXES; ++k) {
+                double x[3];
+                cubic(L->axis[k], L->jerk[k], h, x);
+                memcpy(L->axis[k], x, sizeof x);
+            }
+            int source = MB_LIVE_STEP_BRAKE;
+            if (L->mpc_active) {
+                source = MB_LIVE_STEP_LATE;
+                if (take_jerks(L, p, jerk)) {
+                    source = MB_LIVE_STEP_MPC;
+                    for (int k = 0; k < MB_LIVE_AXES; ++k)
+                        if (!isfinite(jerk[k])) source = MB_LIVE_STEP_REJECTED;
+                }
+            }
+            for (int k = 0; k < MB_LIVE_AXES; ++k) L->jerk[k] = source == MB_LIVE_STEP_MPC ? jerk[k] : brake(L, k, h);
+            L->step_source = source;
+            L->step_start = p;
+            L->next_boundary = p + every;
+            L->stats.steps += L->mpc_active;
+            L->stats.steps_late += source == MB_LIVE_STEP_LATE;
+            L->stats.steps_rejected += source == MB_LIVE_STEP_REJECTED;
+            L->stats.steps_braked += source == MB_LIVE_STEP_BRAKE;
+            if (L->mpc_active) publish_step(L, p, inputs);
+        }
+    }
+    const double tau = (double)(p - L->step_start) * dt;
+    for (int k = 0; k < MB_LIVE_AXES; ++k) {
+        double x[3];
+        cubic(L->axis[k], L->jerk[k], tau, x);
+        command[k] = x[0];
+        command[3 + k] = x[1];
+        command[6 + k] = x[2];
+    }
+}
+
 /* little-endian stores of the drive datagram's fields */
 static void put_u32(unsigned char *at, unsigned long v) {
     for (int k = 0; k < 4; ++k) at[k] = (unsigned char)(v >> (8 * k));
@@ -269,8 +420,8 @@ static void step(mb_live *L, int virtual_time) {
     if (L->lost && p == L->park_at && L->loop.mode == MB_MODE_RUN) mb_loop_park(&L->loop);
     if (L->resume_pending && !L->ending) {
         int resume = 0;
-        if (L->loop.mode == MB_MODE_RUN) { /* lost and back before the park: go on */
-            resume = 1;
+        if (L->loop.mode == MB_MODE_RUN && L->cfg.cueing == MB_LIVE_WASHOUT) { /* lost and back before the park: go on */
+            resume = 1; /* (the MPC starts again from rest at neutral: it waits for the park) */
         } else if (L->loop.mode == MB_MODE_PARKED) { /* start the loop again from its sensors */
             double l[3], ld[3];
             mb_plant_sensors(&L->plant, l, ld);
@@ -284,6 +435,7 @@ static void step(mb_live *L, int virtual_time) {
                 memset(L->w, 0, sizeof L->w);
                 memset(L->u_now, 0, sizeof L->u_now);
                 memset(L->u_next, 0, sizeof L->u_next);
+                L->mpc_starting = L->cfg.cueing == MB_LIVE_MPC;
                 resume = 1;
             }
         }
@@ -295,7 +447,10 @@ static void step(mb_live *L, int virtual_time) {
         }
     }
     double command[9], l[3], ld[3], v[3], force[3], governed[9];
-    cue(L, command);
+    if (L->cfg.cueing == MB_LIVE_MPC)
+        cue_mpc(L, command);
+    else
+        cue(L, command);
     double *row = NULL;
     if (p % L->cfg.decimate == 0) {
         long head = L->rows_head;
@@ -313,7 +468,9 @@ static void step(mb_live *L, int virtual_time) {
     if (row != NULL) {
         row[MB_LIVE_ROW_PERIOD] = (double)p;
         row[MB_LIVE_ROW_STATUS] = (double)status;
-        row[MB_LIVE_ROW_FLAGS] = (double)(L->lost | (L->resume_pending << 1) | (L->ending << 2));
+        const int braking = L->cfg.cueing == MB_LIVE_MPC && L->step_source != MB_LIVE_STEP_MPC &&
+                            L->step_source != MB_LIVE_STEP_START;
+        row[MB_LIVE_ROW_FLAGS] = (double)(L->lost | (L->resume_pending << 1) | (L->ending << 2) | (braking << 3));
         row[MB_LIVE_ROW_RAMP] = L->ramp;
         memcpy(row + MB_LIVE_ROW_RAW, command, sizeof command);
         memcpy(row + MB_LIVE_ROW_GOVERNED, governed, sizeof governed);

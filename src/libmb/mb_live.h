@@ -3,10 +3,14 @@
  * One control period at a time, on absolute real-time deadlines (a POSIX thread sleeping with
  * clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME)) or in virtual time (no sleeping, for replay):
  *
- *   events   -> inputs of the washout from the stream, stream loss, the end of the session
- *   washout  -> the cueing filters (motionbase.cueing) advanced exactly per period: an input held
- *               at grid points, linear between them, so the command is continuous to its
- *               acceleration whatever the packets' timing
+ *   events   -> the stream's inputs, stream loss, the end of the session
+ *   cueing   -> either the washout: the cueing filters (motionbase.cueing) advanced exactly per
+ *               period, an input held at grid points, linear between them, so the command is
+ *               continuous to its acceleration whatever the packets' timing;
+ *               or the MPC (docs/live.md, "MPC cueing"): a jerk per axis and MPC step, computed
+ *               one step ahead by another thread from the step records this runner publishes and
+ *               integrated exactly per period; a jerk that is missing at its step (late) or not
+ *               finite is replaced by a braking law computed here
  *   loop     -> mb_loop_step (governor, controller, supervisor) against the simulated plant
  *   records  -> deadline statistics (a fixed histogram), a decimated trace in a ring buffer
  *
@@ -25,6 +29,11 @@
 #define MB_LIVE_QUEUE 4096    /* events in flight (a power of two) */
 #define MB_LIVE_RING 65536    /* trace rows and applied-event records buffered (a power of two) */
 #define MB_LIVE_BINS 20000    /* lateness and compute-time histograms: 1 us bins, the last one open */
+#define MB_LIVE_STEPS 1024    /* MPC jerks and step records in flight (a power of two): 51 s at 20 Hz */
+#define MB_LIVE_AXES 3        /* the MPC's axes: heave, roll, pitch */
+
+/* the cueing */
+enum { MB_LIVE_WASHOUT = 0, MB_LIVE_MPC = 1 };
 
 /* the kinds of events */
 enum { MB_LIVE_INPUT = 1, MB_LIVE_LOSS = 2, MB_LIVE_END = 3 };
@@ -33,16 +42,39 @@ typedef struct {
     long period; /* virtual time: the period at which it applies; live: ignored (applied at once) */
     int kind;
     long seq;
-    double u[MB_LIVE_INPUTS];
+    double u[MB_LIVE_INPUTS]; /* the washout's inputs, or the MPC's: f_x, f_y, f_z + g, p, q (m/s², rad/s) */
 } mb_live_event;
+
+/* MPC: the jerks (3) of the step that starts at `period`, pushed by the MPC's thread */
+typedef struct {
+    long period;
+    double jerk[MB_LIVE_AXES];
+} mb_live_jerks;
+
+/* what the runner applied at an MPC step boundary */
+enum {
+    MB_LIVE_STEP_MPC = 0,      /* the MPC's jerks, in time */
+    MB_LIVE_STEP_LATE = 1,     /* none in the queue at the boundary: the braking law (the jerks, if they come, are stale) */
+    MB_LIVE_STEP_REJECTED = 2, /* not finite: the braking law */
+    MB_LIVE_STEP_BRAKE = 3,    /* no MPC (the stream lost, the end): the braking law; no step record */
+    MB_LIVE_STEP_START = 4     /* the MPC's start, at rest at neutral: jerk 0 */
+};
+
+/* MPC: the record of one step boundary, published by the runner for the MPC's thread */
+typedef struct {
+    long period; /* the boundary */
+    int source;  /* MB_LIVE_STEP_* */
+    double jerk[MB_LIVE_AXES];      /* applied from this boundary */
+    double inputs[MB_LIVE_INPUTS];  /* the step just ended: the mean of the input sampled every sample_every periods */
+} mb_live_step;
 
 /* one trace row */
 enum {
     MB_LIVE_ROW_PERIOD = 0,
     MB_LIVE_ROW_STATUS = 1,
-    MB_LIVE_ROW_FLAGS = 2,     /* bit 0: stream lost, 1: resume pending, 2: ending */
+    MB_LIVE_ROW_FLAGS = 2,     /* bit 0: stream lost, 1: resume pending, 2: ending, 3: MPC step braking (not the MPC's) */
     MB_LIVE_ROW_RAMP = 3,      /* the resume ramp's factor */
-    MB_LIVE_ROW_RAW = 4,       /* 9: the cued (raw) command x, xd, xdd */
+    MB_LIVE_ROW_RAW = 4,       /* 9: the cued (raw) command x, xd, xdd (x: heave, roll, pitch) */
     MB_LIVE_ROW_GOVERNED = 13, /* 9: the governed command */
     MB_LIVE_ROW_STATE = 22,    /* MB_STATE_SIZE: the plant before the period */
     MB_LIVE_ROW_VOLTAGE = 31,  /* 3 */
@@ -69,6 +101,13 @@ typedef struct {
     long end_periods;             /* after the end: the longest wait for a verified park */
     int decimate;                 /* a trace row every `decimate` periods */
     int drive_fd;                 /* a connected UDP socket for the drive datagram (docs/live.md), or -1 */
+    /* the cueing: MB_LIVE_WASHOUT (the fields above) or MB_LIVE_MPC (these, and the ramp's and loss's periods) */
+    int cueing;
+    long step_periods;                      /* control periods per MPC step */
+    long sample_every;                      /* the input sampled every so many periods (divides step_periods) */
+    double brake_rate;                      /* rad/s: the braking law's triple pole (motionbase.studies.mpc.Mpc._brake) */
+    double jerk_bound[MB_LIVE_AXES];        /* the braking law's jerk within these */
+    double acceleration_bound[MB_LIVE_AXES]; /* and the acceleration at the next boundary */
 } mb_live_config;
 
 /* The drive datagram, sent every period to drive_fd: 104 bytes, little-endian, packed. */
@@ -78,6 +117,7 @@ typedef struct {
 
 typedef struct {
     long periods, late, overflow_rows, drive_sent, drive_errors;
+    long steps, steps_late, steps_rejected, steps_braked, jerks_stale, overflow_steps; /* MPC: boundaries by source */
     double worst_lateness, worst_compute; /* s */
     double sum_compute;                   /* s */
     long lateness[MB_LIVE_BINS], compute[MB_LIVE_BINS];
@@ -93,6 +133,17 @@ typedef struct {
     double u_now[MB_LIVE_INPUTS], u_next[MB_LIVE_INPUTS]; /* at the grid points either side */
     double u_latest[MB_LIVE_INPUTS], u_pending[MB_LIVE_INPUTS];
     double ramp; /* the factor of the last grid input */
+    /* the MPC */
+    int mpc_starting, mpc_active;       /* start at the next period; the MPC's jerks are applied */
+    long step_start, next_boundary;     /* the current step's first period, the next boundary */
+    int step_source;                    /* MB_LIVE_STEP_* of the current step */
+    double axis[MB_LIVE_AXES][3];       /* pose, rate, acceleration at the current step's start */
+    double jerk[MB_LIVE_AXES];          /* the current step's jerk */
+    double input_sum[MB_LIVE_INPUTS];   /* the samples of the current step */
+    mb_live_jerks jerks[MB_LIVE_STEPS]; /* SPSC: the MPC's thread -> the runner */
+    long jerks_head, jerks_tail;
+    mb_live_step steps[MB_LIVE_STEPS];  /* SPSC: the runner -> the MPC's thread */
+    long steps_head, steps_tail;
     /* the session */
     long period;
     int lost, resume_pending, ending, done, failed;
@@ -121,6 +172,9 @@ int mb_live_push(mb_live *live, const mb_live_event *event);
 /* Trace rows and applied events ready to read: copy up to `max` of them out, return how many. */
 long mb_live_drain_rows(mb_live *live, double *out, long max);
 long mb_live_drain_applied(mb_live *live, long *out, long max);
+/* MPC: the MPC's thread queues the jerks of the step at `period` (0, or -1 when full); drains step records. */
+int mb_live_push_jerks(mb_live *live, long period, const double jerk[MB_LIVE_AXES]);
+long mb_live_drain_steps(mb_live *live, mb_live_step *out, long max);
 
 /* Virtual time: run periods until `period` (exclusive), the end, or a failure; events apply at
  * their own periods. Returns the periods run. */

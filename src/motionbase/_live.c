@@ -1,7 +1,8 @@
 /* motionbase._live: the Python binding of the live runner src/libmb/mb_live.{c,h}.
  *
- * A thin binding: Python checks and builds the configuration (motionbase/live.py), hands the
- * matrices over once, pushes events and drains the trace; no Python runs per control period.
+ * A thin binding: Python checks and builds the configuration (motionbase/apps/live.py), hands the
+ * matrices over once, pushes events (and, with the MPC's cueing, jerks) and drains the trace and the
+ * MPC's step records; no Python runs per control period.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -62,6 +63,9 @@ static int Runner_init(Runner *self, PyObject *args, PyObject *kwargs) {
     cfg.end_periods = get_long(cfg_dict, "end_periods", &error);
     cfg.decimate = (int)get_long(cfg_dict, "decimate", &error);
     cfg.drive_fd = (int)get_long(cfg_dict, "drive_fd", &error);
+    cfg.cueing = (int)get_long(cfg_dict, "cueing", &error);
+    cfg.step_periods = get_long(cfg_dict, "step_periods", &error);
+    cfg.sample_every = get_long(cfg_dict, "sample_every", &error);
     if (error) return -1;
     if (cfg.n < 1 || cfg.n > MB_LIVE_MAX_STATES || cfg.every < 1) {
         PyErr_SetString(PyExc_ValueError, "washout: bad state count or grid");
@@ -82,7 +86,10 @@ static int Runner_init(Runner *self, PyObject *args, PyObject *kwargs) {
               get_doubles(cfg_dict, "f2", f2, n * m) || get_doubles(cfg_dict, "phi_j", phi_j, every * n * n) ||
               get_doubles(cfg_dict, "f1_j", f1_j, every * n * m) || get_doubles(cfg_dict, "f2_j", f2_j, every * n * m) ||
               get_doubles(cfg_dict, "outputs", outputs, 3 * m * n) || get_doubles(cfg_dict, "low", cfg.low, 3) ||
-              get_doubles(cfg_dict, "high", cfg.high, 3) || get_doubles(cfg_dict, "scalars", scalars, 3);
+              get_doubles(cfg_dict, "high", cfg.high, 3) || get_doubles(cfg_dict, "scalars", scalars, 3) ||
+              get_doubles(cfg_dict, "brake_rate", &cfg.brake_rate, 1) ||
+              get_doubles(cfg_dict, "jerk_bound", cfg.jerk_bound, MB_LIVE_AXES) ||
+              get_doubles(cfg_dict, "acceleration_bound", cfg.acceleration_bound, MB_LIVE_AXES);
     if (bad) {
         PyMem_Free(big);
         return -1;
@@ -128,6 +135,36 @@ static PyObject *Runner_push(Runner *self, PyObject *args) {
     if (!PyArg_ParseTuple(args, "illddddd", &kind, &seq, &period, &u[0], &u[1], &u[2], &u[3], &u[4])) return NULL;
     mb_live_event e = {period, kind, seq, {u[0], u[1], u[2], u[3], u[4]}};
     return PyBool_FromLong(mb_live_push(self->live, &e) == 0);
+}
+
+static PyObject *Runner_push_jerks(Runner *self, PyObject *args) {
+    long period;
+    double j[MB_LIVE_AXES];
+    if (!PyArg_ParseTuple(args, "lddd", &period, &j[0], &j[1], &j[2])) return NULL;
+    return PyBool_FromLong(mb_live_push_jerks(self->live, period, j) == 0);
+}
+
+enum { STEP_WIDTH = 2 + MB_LIVE_AXES + MB_LIVE_INPUTS }; /* period, source, jerks, inputs */
+
+static PyObject *Runner_drain_steps(Runner *self, PyObject *Py_UNUSED(ignored)) {
+    /* the MPC's step records as bytes of float64 rows (period, source, jerks (3), inputs (5)) */
+    mb_live_step *records = PyMem_Malloc(sizeof(mb_live_step) * MB_LIVE_STEPS);
+    if (records == NULL) return PyErr_NoMemory();
+    long n = mb_live_drain_steps(self->live, records, MB_LIVE_STEPS);
+    PyObject *out = PyBytes_FromStringAndSize(NULL, (Py_ssize_t)n * STEP_WIDTH * (Py_ssize_t)sizeof(double));
+    if (out == NULL) {
+        PyMem_Free(records);
+        return NULL;
+    }
+    double *at = (double *)PyBytes_AS_STRING(out);
+    for (long k = 0; k < n; ++k, at += STEP_WIDTH) {
+        at[0] = (double)records[k].period;
+        at[1] = (double)records[k].source;
+        memcpy(at + 2, records[k].jerk, sizeof records[k].jerk);
+        memcpy(at + 2 + MB_LIVE_AXES, records[k].inputs, sizeof records[k].inputs);
+    }
+    PyMem_Free(records);
+    return out;
 }
 
 static PyObject *Runner_drain(Runner *self, PyObject *Py_UNUSED(ignored)) {
@@ -207,13 +244,16 @@ static PyObject *Runner_stats(Runner *self, PyObject *Py_UNUSED(ignored)) {
     const mb_live *L = self->live;
     const mb_live_stats *s = &L->stats;
     return Py_BuildValue(
-        "{s:l,s:l,s:l,s:l,s:l,s:d,s:d,s:d,s:d,s:d,s:d,s:d,s:i,s:L,s:N,s:N}", "periods", s->periods, "late", s->late,
+        "{s:l,s:l,s:l,s:l,s:l,s:d,s:d,s:d,s:d,s:d,s:d,s:d,s:i,s:L,s:N,s:N,s:l,s:l,s:l,s:l,s:l,s:l}", "periods",
+        s->periods, "late", s->late,
         "overflow_rows", s->overflow_rows, "drive_sent", s->drive_sent, "drive_errors", s->drive_errors, "worst_lateness", s->worst_lateness, "worst_compute", s->worst_compute,
         "mean_compute", s->periods ? s->sum_compute / (double)s->periods : 0.0, "p999_lateness",
         mb_live_percentile(s->lateness, 0.999), "p999_compute", mb_live_percentile(s->compute, 0.999),
         "p50_lateness", mb_live_percentile(s->lateness, 0.5), "period_s", L->loop.period_s, "realtime_policy",
         L->realtime_policy, "start_ns", (long long)L->start_ns, "lateness_us", histogram_list(s->lateness),
-        "compute_us", histogram_list(s->compute));
+        "compute_us", histogram_list(s->compute), "steps", s->steps, "steps_late", s->steps_late, "steps_rejected",
+        s->steps_rejected, "steps_braked", s->steps_braked, "jerks_stale", s->jerks_stale, "overflow_steps",
+        s->overflow_steps);
 }
 
 static PyObject *Runner_get_period(Runner *self, void *Py_UNUSED(closure)) {
@@ -234,6 +274,8 @@ static PyObject *Runner_get_start_ns(Runner *self, void *Py_UNUSED(closure)) {
 static PyMethodDef Runner_methods[] = {
     {"push", (PyCFunction)Runner_push, METH_VARARGS, "push(kind, seq, period, u0..u4) -> queued"},
     {"drain", (PyCFunction)Runner_drain, METH_NOARGS, "drain() -> (trace rows bytes, applied (seq, period) bytes)"},
+    {"push_jerks", (PyCFunction)Runner_push_jerks, METH_VARARGS, "push_jerks(period, j0, j1, j2) -> queued"},
+    {"drain_steps", (PyCFunction)Runner_drain_steps, METH_NOARGS, "drain_steps() -> MPC step records, float64 bytes"},
     {"run_until", (PyCFunction)Runner_run_until, METH_VARARGS, "virtual time: run until a period (exclusive)"},
     {"start", (PyCFunction)Runner_start, METH_NOARGS, "start the real-time thread"},
     {"stop", (PyCFunction)Runner_stop, METH_NOARGS, "stop and join the real-time thread"},
@@ -271,7 +313,14 @@ PyMODINIT_FUNC PyInit__live(void) {
     if (PyModule_AddObject(m, "Runner", (PyObject *)&RunnerType) < 0 ||
         PyModule_AddIntConstant(m, "ROW_WIDTH", MB_LIVE_ROW_WIDTH) < 0 ||
         PyModule_AddIntConstant(m, "INPUT", MB_LIVE_INPUT) < 0 || PyModule_AddIntConstant(m, "LOSS", MB_LIVE_LOSS) < 0 ||
-        PyModule_AddIntConstant(m, "END", MB_LIVE_END) < 0 || PyModule_AddIntConstant(m, "QUEUE", MB_LIVE_QUEUE) < 0) {
+        PyModule_AddIntConstant(m, "END", MB_LIVE_END) < 0 || PyModule_AddIntConstant(m, "QUEUE", MB_LIVE_QUEUE) < 0 ||
+        PyModule_AddIntConstant(m, "WASHOUT", MB_LIVE_WASHOUT) < 0 || PyModule_AddIntConstant(m, "MPC", MB_LIVE_MPC) < 0 ||
+        PyModule_AddIntConstant(m, "STEP_WIDTH", STEP_WIDTH) < 0 || PyModule_AddIntConstant(m, "STEPS", MB_LIVE_STEPS) < 0 ||
+        PyModule_AddIntConstant(m, "STEP_MPC", MB_LIVE_STEP_MPC) < 0 ||
+        PyModule_AddIntConstant(m, "STEP_LATE", MB_LIVE_STEP_LATE) < 0 ||
+        PyModule_AddIntConstant(m, "STEP_REJECTED", MB_LIVE_STEP_REJECTED) < 0 ||
+        PyModule_AddIntConstant(m, "STEP_BRAKE", MB_LIVE_STEP_BRAKE) < 0 ||
+        PyModule_AddIntConstant(m, "STEP_START", MB_LIVE_STEP_START) < 0) {
         Py_DECREF(m);
         return NULL;
     }

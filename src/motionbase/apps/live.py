@@ -38,11 +38,12 @@ from motionbase.core.records import RecordError
 from motionbase.core.result import decode
 from motionbase.core.simulate import FAULTS
 from motionbase.outputs.staging import staged, write_atomic
-from motionbase.studies import cueing
+from motionbase.studies import cueing, mpc
 
 FEET = 0.3048  # m per ft
 G0 = 9.80665  # m/s² per g: X-Plane's g-loads
 PROTOCOLS = ("flightgear", "xplane", "line")
+CUEINGS = ("washout", "mpc")
 FG_SIZES = {408: 24, 552: 25}  # net_fdm.hxx: FGNetFDM1 (304 B) + FGNetFDM2 (144 B, v25 only) + FGNetFDM3 (104 B)
 FG_CUR_TIME = {24: 304 + 52, 25: 448 + 52}  # FGNetFDM3.cur_time (uint32) and warp (int32) follow
 XPLANE_RECORD = 36  # int32 group index + 8 float32
@@ -80,6 +81,7 @@ class Settings:
     """How a session judges the stream and reacts to its faults (recorded in ``live.json``)."""
 
     protocol: str = "flightgear"
+    cueing: str = "washout"  # or "mpc": model-predictive cueing, the vehicle's input held over the horizon
     stream_timeout: float = 1.0  # s without an accepted packet: the stream is lost
     washout_time: float = 1.0  # s of washout to neutral after a loss, before the park
     resume_ramp: float = 2.0  # s of the input's ramp from neutral at the start and on resume
@@ -102,6 +104,8 @@ class Settings:
         """
         if not isinstance(self.protocol, str) or self.protocol not in PROTOCOLS:
             raise LiveError(f"--protocol: expected one of {', '.join(PROTOCOLS)}, got {self.protocol!r}")
+        if not isinstance(self.cueing, str) or self.cueing not in CUEINGS:
+            raise LiveError(f"--cueing: expected one of {', '.join(CUEINGS)}, got {self.cueing!r}")
         for name, (option, scale, low, high, open_low) in SETTING_BOUNDS.items():
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -116,6 +120,9 @@ class Settings:
             raise LiveError(f"--xplane-version: expected 11 or 12, got {self.xplane_version!r}")
         if self.allow is not None and (not isinstance(self.allow, str) or not self.allow.strip()):
             raise LiveError(f"--allow: expected HOST or HOST:PORT, got {self.allow!r}")
+        if self.cueing == "mpc" and not self.resume_ramp > 0:
+            # the MPC starts at rest with the vehicle's input at rest: the ramp's value at its start (docs/live.md)
+            raise LiveError(f"--resume-ramp: must be > 0 with --cueing mpc, got {self.resume_ramp:g}")
 
 
 MAX_SETTING_SECONDS = 1e6  # s: no wait, washout or ramp of a session is longer (11 days)
@@ -362,11 +369,27 @@ class Judge:
 # -- the runner ----------------------------------------------------------------------------------
 
 
-def runner_config(params: Params, settings: Settings, drive_fd: int = -1) -> dict[str, Any]:
+def mpc_grid(params: Params, model: mpc.Mpc) -> tuple[int, int]:
+    """Control periods per MPC step, and between the input's samples (``Mpc.vehicle_inputs``' grid)."""
+    rate = params.control.rate_hz
+    step = rate / model.settings.rate_hz
+    sample = step / mpc.SAMPLES
+    if abs(sample - round(sample)) > 1e-9 or round(sample) < 1:
+        raise LiveError(
+            f"--cueing mpc: the control rate {rate:g} Hz is not a multiple of the MPC's input samples "
+            f"({model.settings.rate_hz:g} Hz x {mpc.SAMPLES})"
+        )
+    return int(round(step)), int(round(sample))
+
+
+def runner_config(
+    params: Params, settings: Settings, drive_fd: int = -1, model: mpc.Mpc | None = None
+) -> dict[str, Any]:
     """The C runner's configuration: the loop, the plant at rest at neutral, the washout's propagators.
 
     ``drive_fd``: a connected UDP socket the runner sends the drive datagram to every period
-    (docs/live.md), or -1.
+    (docs/live.md), or -1. With ``settings.cueing == "mpc"``: the MPC's step and sampling grid and
+    its braking law's bounds, from ``model`` (built from ``params`` when None).
     """
     washout = cueing.Washout.from_params(params)
     rate, grid = params.control.rate_hz, params.cueing.rate_hz
@@ -381,6 +404,27 @@ def runner_config(params: Params, settings: Settings, drive_fd: int = -1) -> dic
 
     def flat(a: Any) -> bytes:
         return np.ascontiguousarray(a, dtype=np.float64).tobytes()
+
+    cueing_config: dict[str, Any] = {
+        "cueing": _live.WASHOUT,
+        "step_periods": 0,
+        "sample_every": 0,
+        "brake_rate": flat([0.0]),
+        "jerk_bound": flat(np.zeros(3)),
+        "acceleration_bound": flat(np.zeros(3)),
+    }
+    if settings.cueing == "mpc":
+        model = mpc.Mpc.from_params(params) if model is None else model
+        step_periods, sample_every = mpc_grid(params, model)
+        cueing_config = {
+            "cueing": _live.MPC,
+            "step_periods": step_periods,
+            "sample_every": sample_every,
+            "brake_rate": flat([mpc.BRAKE_RATE]),
+            # the true bounds, as the safety filter's (Mpc._safe): the back-off is the QP's room
+            "jerk_bound": flat(model.limits["jerk"]),
+            "acceleration_bound": flat(model.limits["acceleration"]),
+        }
 
     return {
         "p": flat(p),
@@ -408,12 +452,13 @@ def runner_config(params: Params, settings: Settings, drive_fd: int = -1) -> dic
         "end_periods": int(round(settings.end_time * rate)),
         "decimate": decimate,
         "drive_fd": int(drive_fd),
+        **cueing_config,
     }
 
 
-def make_runner(params: Params, settings: Settings, drive_fd: int = -1) -> Any:
-    """A ``motionbase._live.Runner`` for this platform and these settings."""
-    return _live.Runner(runner_config(params, settings, drive_fd))
+def make_runner(params: Params, settings: Settings, drive_fd: int = -1, model: mpc.Mpc | None = None) -> Any:
+    """A ``motionbase._live.Runner`` for this platform and these settings (``model``: the MPC's, with its cueing)."""
+    return _live.Runner(runner_config(params, settings, drive_fd, model))
 
 
 def _rows(data: bytes) -> np.ndarray:
