@@ -20,6 +20,7 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -28,6 +29,7 @@ from motionbase import _live
 from motionbase.apps import live
 from motionbase.apps.cli import main
 from motionbase.core.params import Params
+from motionbase.studies import mpc
 
 HOSTILE = settings(derandomize=True, deadline=None, database=None, suppress_health_check=list(HealthCheck))
 DEEP = b'{"fx":' + b"[" * 2000 + b"]" * 2000 + b"}"
@@ -37,6 +39,13 @@ BAD_LINES = [DEEP, HUGE, b"9" * 400 + b",0,0,-9.81,0,0,0", b"\xff\xfe\x00", b"[1
 
 def good_line(t: float) -> bytes:
     return f"{t},{0.5 * math.sin(2 * t)},0,-9.81,0,{0.02 * math.sin(3 * t)},0".encode()
+
+
+def extreme_line(t: float) -> bytes:
+    """As hard as the judge lets through at 60 Hz: 9 g of surge and sway at 2 Hz, 7 rad/s of roll and pitch at 1 Hz."""
+    f = 9.0 * live.G0 * math.sin(4 * math.pi * t)
+    w = 7.0 * math.sin(2 * math.pi * t)
+    return f"{t},{f},{-0.5 * f},-9.81,{w},{-0.5 * w},0".encode()
 
 
 # -- packets never end a session -------------------------------------------------------------------
@@ -148,7 +157,7 @@ def _start(out: Path, *extra: str) -> tuple[subprocess.Popen, tuple[str, int]]:
     process = subprocess.Popen(
         [*command, "--out", str(out), "--quiet", *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
     )
-    line = process.stdout.readline() if process.stdout else ""
+    line = process.stderr.readline() if process.stderr else ""  # stderr: with the status lines (--quiet: none)
     assert "listening on" in line, line + (process.stderr.read() if process.stderr else "")
     host, port = line.split()[2].rsplit(":", 1)
     return process, (host, int(port))
@@ -171,14 +180,16 @@ def _check_folder(out: Path) -> dict:
     return summary
 
 
-def _stream(target: tuple[str, int], seconds: float, bad_every: int = 0, sender: socket.socket | None = None) -> int:
+def _stream(
+    target: tuple[str, int], seconds: float, bad_every: int = 0, sender: socket.socket | None = None, line=good_line
+) -> int:
     own = sender is None
     sock = sender or socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sent, start, k = 0, time.monotonic(), 0
     try:
         while time.monotonic() - start < seconds:
             t = time.monotonic() - start
-            sock.sendto(good_line(t), target)
+            sock.sendto(line(t), target)
             if bad_every:
                 for j in range(bad_every):
                     sock.sendto(BAD_LINES[(k + j) % len(BAD_LINES)], target)
@@ -244,6 +255,36 @@ def test_a_flood_of_bad_line_packets_never_ends_the_session(tmp_path):
     verdicts = summary["packets"]["by_verdict"]
     assert summary["parked"] and verdicts["ok"] > 30
     assert verdicts["format"] + verdicts["non_finite"] + verdicts["range"] >= 0.9 * bad
+
+
+def test_hostile_packets_never_make_the_mpc_jerks_non_finite(tmp_path):
+    """--cueing mpc: bad lines (NaN, 400 digits, deep JSON) among the hardest accepted ones, then SIGTERM: parked.
+
+    The judge keeps NaN, infinities and huge values from the runner; what it accepts is finite and
+    within 10 g and 10 rad/s, so the MPC's jerks stay finite and inside their bounds (the runner
+    would reject a non-finite one and brake: tests/test_mb_live.c).
+    """
+    out = tmp_path / "s"
+    process, target = _start(out, "--cueing", "mpc")
+    try:
+        bad = _stream(target, 2.5, bad_every=10, line=extreme_line)
+        process.send_signal(signal.SIGTERM)
+    except BaseException:
+        process.kill()
+        raise
+    code, _, stderr = _finish(process)
+    assert code == 0, stderr
+    summary = _check_folder(out)
+    verdicts = summary["packets"]["by_verdict"]
+    assert summary["parked"] and summary["inside_workspace"] and summary["finite"] and verdicts["ok"] > 60
+    assert verdicts["format"] + verdicts["non_finite"] + verdicts["range"] >= 0.9 * bad
+    m = summary["mpc"]
+    assert m["error"] is None and m["rejected"] == 0 and m["steps"] >= 40
+    steps = live.read_recording(out).steps
+    assert np.all(np.isfinite(steps))
+    jerk = np.array(mpc.Mpc.from_params(Params.preset("realistic")).limits["jerk"])
+    assert np.all(np.abs(steps[:, 2:5]) <= jerk * (1 + 1e-12))  # the jerks applied, within their bounds
+    assert np.abs(steps[:, 5:7]).max() > 5 * live.G0  # the inputs were extreme
 
 
 def test_a_restarted_sender_drives_again_after_the_loss(tmp_path):

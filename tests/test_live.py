@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import multiprocessing
 import os
 import socket
 import struct
@@ -19,6 +20,8 @@ from motionbase import _live
 from motionbase.apps import cli, live
 from motionbase.core.params import Params
 from motionbase.core.result import STATUS_BITS
+from motionbase.studies import flight as flights
+from motionbase.studies import mpc
 from tests.conftest import write_live_config
 
 SEED = 20261214
@@ -192,6 +195,114 @@ def test_jsbsim_flies_the_platform_over_loopback(realistic, tmp_path):
     assert json.loads((out / "summary.json").read_text())["packets"]["applied"] == p["applied"]
     header = (out / "timeseries.csv").read_text().splitlines()[0].split(",")
     assert header[:4] == ["t", "z", "phi", "theta"] and (out / "params.toml").is_file()
+
+
+def test_jsbsim_flies_the_platform_with_the_mpc_in_real_time(realistic, tmp_path):
+    """--cueing mpc: the MPC's thread one step ahead of the runner; Mpc.run's jerks offline; a late step; replay.
+
+    JSBSim's take-off over loopback for 3 s. One step's computation is held up by 80 ms (the
+    thread's `record` wrapped), so its jerks come after their boundary: the runner brakes there,
+    counts it late and discards them when they come; the replay applies the braking law at the
+    same step again, bit for bit.
+    """
+    out = tmp_path / "session"
+    session = live.Session(realistic, live.Settings(cueing="mpc"), out, "127.0.0.1:0", duration=5.6)
+    assert session.cue is not None
+    every = session.cue.step_periods
+    held_up = 70 * every  # 3.5 s: the jerks of the step at 3.55 s come late
+    record = session.cue.record
+
+    def slow(row):
+        if int(row[0]) == held_up:
+            time.sleep(0.08)
+        return record(row)
+
+    session.cue.record = slow
+    # JSBSim in a process of its own, as a simulator is: in this one its thread would hold the GIL the MPC's needs
+    sender = multiprocessing.get_context("fork").Process(target=fly_jsbsim, args=(session.address[1], 3.0, 25))
+    sender.start()
+    summary = session.run()
+    sender.join()
+
+    assert summary["cueing"] == "mpc" and summary["parked"] and summary["inside_workspace"] and summary["finite"]
+    assert summary["packets"]["applied"] >= 170 and len(summary["stream"]["losses"]) == 1
+    m = summary["mpc"]
+    assert m["error"] is None and m["rejected"] == 0 and m["overflow_steps"] == 0
+    assert m["steps"] >= 80 and m["computed"] == m["steps"] and m["solves"] == 3 * (m["steps"] + 1)  # + the start
+    print(f"mpc: {m['late']} late of {m['steps']}, step {m['step_seconds']}, ready {m['ready_after_boundary']}")
+    recording = live.read_recording(out)
+    steps = recording.steps
+    late = steps[steps[:, 1] == _live.STEP_LATE, 0].astype(int)
+    # the held-up step late, and any the machine's load made late (single ones: the MPC goes on from the brake)
+    assert held_up + every in late and m["late"] == len(late) and m["corrected"] >= 1
+    assert m["stale_jerks"] >= 1  # the held-up jerks, when they came
+
+    # until the first late step, the runner's jerks are Mpc.run's on the same input samples and its command
+    # the exact cubic of MpcCommand.command (test_the_mpc_in_virtual_time_is_mpc_run: over a whole flight)
+    changes, stop = live._accepted_inputs(recording)
+    offline = live.offline_mpc(realistic, recording.settings, changes, stop)
+    first_late = int(late.min()) // every
+    np.testing.assert_array_equal(steps[:first_late, 0], np.arange(first_late) * every)
+    applied = steps[:first_late, 2:5]
+    np.testing.assert_allclose(applied, offline.jerks[:first_late], rtol=0, atol=1e-10 * np.abs(offline.jerks).max())
+    periods, command = live.offline_command(out)
+    rows = np.fromfile(out / "trace.f64").reshape(-1, _live.ROW_WIDTH)
+    before = periods < first_late * every
+    recorded = rows[: len(periods), 4:13][before]
+    np.testing.assert_allclose(recorded, command[before], rtol=0, atol=1e-10 * np.abs(command).max())
+    status = rows[:, 1].astype(np.int64)
+    assert not np.any(status[rows[:, 0] < stop] & STATUS_BITS["command_governed"])  # the governor never acted
+    braking = (rows[:, 2].astype(np.int64) & 8) != 0  # the trace's flag: a step on the braking law
+    assert np.any(braking[(rows[:, 0] >= held_up + every) & (rows[:, 0] < held_up + 2 * every)])
+
+    replayed = live.replay(out, tmp_path / "replay")
+    assert replayed["bit_identical"] and replayed["verdict_disagreements"] == 0
+    again = live.read_steps(tmp_path / "replay" / "mpc.f64", recording.periods)
+    np.testing.assert_array_equal(again[:, :10], steps[:, :10])  # the runner's records, the late ones too
+
+
+def test_the_mpc_in_virtual_time_is_mpc_run(realistic):
+    """The runner and its MPC (the session's MpcCue) in virtual time on JSBSim's take-off at 60 Hz: Mpc.run's jerks.
+
+    Packets at their periods, the MPC's steps between the runner's (as the replay runs them), no
+    step late; against :meth:`Mpc.run` on the input samples the runner took (``live.offline_mpc``).
+    """
+    record = flights.from_jsbsim("c172x", "scripts/c1723.xml", 8.0)
+    settings = live.Settings(cueing="mpc")
+    model = mpc.Mpc.from_params(realistic)
+    every = live.mpc_grid(realistic, model)[0]
+    runner = live.make_runner(realistic, settings, model=model)
+    cue = live.MpcCue(model, every)
+    inputs = live.cue_inputs(realistic, settings)
+    rate = realistic.control.rate_hz
+    changes, steps, chunks = [], [], []
+
+    def run_to(period: int) -> None:
+        while runner.period < period:
+            runner.run_until(min(period, runner.period + every))
+            steps.extend(live.virtual_steps(runner, cue))
+            chunks.append(live._rows(runner.drain()[0]))
+
+    for k in range(int(7.5 * 60)):  # 60 Hz, off the steps' grid
+        period = 37 + int(round(k * rate / 60))
+        f, omega = record.at(np.array([k / 60]))
+        u = inputs(live.Sample(tuple(f[0]), tuple(omega[0])))
+        run_to(period)
+        assert runner.push(_live.INPUT, k + 1, period, *u)
+        changes.append((period, u))
+    end = int(8.0 * rate)
+    run_to(end)
+    steps, rows = np.array(steps), np.concatenate(chunks)
+    assert np.all(steps[1:, 1] == _live.STEP_MPC) and steps[0, 1] == _live.STEP_START  # none late in virtual time
+    offline = live.offline_mpc(realistic, settings, changes, end)
+    K = len(steps)
+    assert K == 160 and len(offline.jerks) >= K
+    applied = steps[:, 2:5]
+    assert np.all(np.abs(applied).max(axis=0) > 1e-3 * np.array(model.limits["jerk"]))  # every axis moved
+    np.testing.assert_allclose(applied, offline.jerks[:K], rtol=0, atol=1e-10 * np.abs(offline.jerks[:K]).max())
+    command = offline.command(rows[:, 0] / rate)
+    np.testing.assert_allclose(rows[:, 4:13], command, rtol=0, atol=1e-10 * np.abs(command).max())
+    assert not np.any(rows[:, 1].astype(np.int64) & STATUS_BITS["command_governed"])  # within [safety]
 
 
 def _virtual_session(params: Params, settings: live.Settings, events: list[tuple[int, int, tuple]], end: int):
@@ -405,7 +516,8 @@ def test_drive_datagrams_reach_the_c_receiver(realistic, tmp_path):
     assert float(fields[0][1]) == pytest.approx(periods[0] / realistic.control.rate_hz)
 
 
-def test_cli_session_of_the_line_protocol_parks_on_ctrl_c(tmp_path):
+@pytest.mark.parametrize("cueing", ["washout", "mpc"])
+def test_cli_session_of_the_line_protocol_parks_on_ctrl_c(tmp_path, cueing):
     """`motionbase live --protocol line` in its own process: CSV lines in, SIGINT, parked, exit 0."""
     import signal
     import subprocess
@@ -417,9 +529,10 @@ def test_cli_session_of_the_line_protocol_parks_on_ctrl_c(tmp_path):
     probe.close()
     out = tmp_path / "cli"
     command = [sys.executable, "-m", "motionbase", "live", "--listen", f"127.0.0.1:{port}", "--protocol", "line"]
+    command += ["--cueing", cueing]
     process = subprocess.Popen(command + ["--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        assert "listening on" in (process.stdout.readline() if process.stdout else "")
+        assert "listening on" in (process.stderr.readline() if process.stderr else "")  # stderr, as the status
         sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         for k in range(90):  # 1.5 s at 60 Hz: a gentle surge
             t = k / 60
@@ -438,7 +551,10 @@ def test_cli_session_of_the_line_protocol_parks_on_ctrl_c(tmp_path):
     ends = [json.loads(line) for line in (out / "packets.jsonl").read_text().splitlines() if '"event"' in line]
     assert ends[-1]["event"] == "end" and ends[-1]["reason"] == "interrupted"
     assert "packets/s" not in stdout and "pkt/s" in stderr  # the status line, once a second, on stderr
-    assert "ended parked" in stdout
+    assert "ended parked" in stdout and "listening" not in stdout  # stdout: the summary only
+    assert summary["cueing"] == cueing and ("mpc: " in stdout) == (cueing == "mpc")
+    if cueing == "mpc":
+        assert summary["mpc"]["steps"] >= 25 and summary["mpc"]["error"] is None
 
 
 @pytest.mark.slow

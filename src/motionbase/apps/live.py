@@ -2,21 +2,25 @@
 
 ``motionbase live`` receives packets (FlightGear's native FDM, X-Plane's ``DATA``, or a JSON/CSV
 line protocol), checks them (sender, rate, size, version, finite values, plausible jumps),
-turns each accepted one into the washout's inputs (:meth:`motionbase.cueing.Washout.inputs`) and
-pushes it to the C runner (``motionbase._live``, ``src/libmb/mb_live.c``), which runs the
-washout, the supervised loop and the simulated plant every control period on absolute
-deadlines. No Python runs per control period. The stream's loss washes out to neutral and
-parks; its return resumes with a ramp. Everything the runner is told is recorded with the
-period at which it applied, so ``motionbase replay DIR`` re-runs the session in virtual time,
-bit for bit.
+turns each accepted one into the cueing's inputs (the washout's, :meth:`motionbase.cueing.Washout.inputs`,
+or the MPC's: the specific force's deviation from rest and the rates) and pushes it to the C runner
+(``motionbase._live``, ``src/libmb/mb_live.c``), which runs the washout, or integrates the MPC's
+jerks, the supervised loop and the simulated plant every control period on absolute deadlines.
+No Python runs per control period. With ``cueing="mpc"`` a thread (:class:`MpcCue`) computes the
+MPC's jerks one step ahead of the runner from the step records it publishes. The stream's loss
+washes out to neutral and parks; its return resumes with a ramp. Everything the runner is told
+is recorded with the period at which it applied, so ``motionbase replay DIR`` re-runs the
+session in virtual time, bit for bit.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import functools
+import gc
 import json
 import math
+import os
 import signal
 import socket
 import struct
@@ -39,6 +43,7 @@ from motionbase.core.result import decode
 from motionbase.core.simulate import FAULTS
 from motionbase.outputs.staging import staged, write_atomic
 from motionbase.studies import cueing, mpc
+from motionbase.studies.flight import Flight
 
 FEET = 0.3048  # m per ft
 G0 = 9.80665  # m/s² per g: X-Plane's g-loads
@@ -465,6 +470,113 @@ def _rows(data: bytes) -> np.ndarray:
     return np.frombuffer(data, dtype=np.float64).reshape(-1, _live.ROW_WIDTH)
 
 
+# -- the MPC, one step ahead of the runner ---------------------------------------------------------
+
+# mpc.f64: a row per MPC step boundary: the runner's step record (period, source, jerks applied,
+# inputs of the step just ended), the jerks computed from it for the next step, the step's wall time
+# in the MPC's thread and how long after the boundary they were queued (s; 0 in virtual time)
+MPC_COLUMNS = _live.STEP_WIDTH + 3 + 2
+SOURCES = {
+    _live.STEP_MPC: "mpc",
+    _live.STEP_LATE: "late",
+    _live.STEP_REJECTED: "rejected",
+    _live.STEP_BRAKE: "brake",
+    _live.STEP_START: "start",
+}
+
+
+def mpc_inputs(sample: Sample, gravity: float) -> tuple[float, ...]:
+    """The MPC's five inputs for one sample: f_x, f_y, f_z + g, p, q (as :meth:`Mpc.vehicle_inputs` takes them)."""
+    f, omega = sample.f, sample.omega
+    return (float(f[0]), float(f[1]), float(f[2]) + gravity, float(omega[0]), float(omega[1]))
+
+
+# the MPC's inputs (3, 2) per axis [force deviation, rate] from the five: heave f_z + g; roll f_y, p; pitch f_x, q
+_FORCE_INPUT = np.array(mpc.FORCE_AXIS)
+_RATE_INPUT = [None if axis is None else 3 + axis for axis in mpc.RATE_AXIS]
+
+
+def axis_inputs(inputs: np.ndarray) -> np.ndarray:
+    """The five inputs (f_x, f_y, f_z + g, p, q) as the stepper's (3, 2) per axis [force deviation, rate]."""
+    out = np.zeros((3, 2))
+    out[:, 0] = inputs[_FORCE_INPUT]
+    for axis, k in enumerate(_RATE_INPUT):
+        if k is not None:
+            out[axis, 1] = inputs[k]
+    return out
+
+
+class MpcCue:
+    """The MPC one step ahead of the C runner: its step records in, the next step's jerks out (docs/live.md).
+
+    At each MPC step boundary the runner publishes a record: the jerks it applies from there
+    (the MPC's, or its braking law's when they were late or not finite) and the mean of the
+    vehicle's input over the step just ended. The jerks are applied exactly, so the state at the
+    next boundary is known now: :meth:`record` advances the stepper (:meth:`Mpc.stepper`) by the
+    step's inputs and returns the jerks of the next step, for the runner to find there. A
+    ``start`` record (the session's start, a resume) starts a stepper at rest at neutral, where
+    the runner starts, whose first jerk is the runner's 0.
+    """
+
+    def __init__(self, model: mpc.Mpc, step_periods: int):
+        self.mpc = model
+        self.step_periods = step_periods
+        self.stepper: mpc.MpcStepper | None = None
+        self.returned: dict[int, np.ndarray] = {}  # boundary period -> the jerks the stepper returned for it
+        self.seconds: list[float] = []  # per step: the stepper's wall time
+        self.corrected = 0  # boundaries where the runner applied other jerks than the stepper's
+        self.solver: dict[str, int] = {}  # the solver's counts summed over the steppers (one per start)
+
+    def record(self, row: np.ndarray) -> tuple[int, np.ndarray]:
+        """One step record (``_live.STEP_WIDTH``): the boundary period and the jerks (3,) of the next step."""
+        period, source = int(row[0]), int(row[1])
+        applied, inputs = row[2:5], row[5 : 5 + 5]
+        if source == _live.STEP_START:
+            self._count()
+            rest = np.zeros((3, 2))  # the vehicle's input at the start: the ramp's 0
+            self.stepper = self.mpc.stepper(rest)
+            self.returned = {period: self.stepper.step(rest)}
+        returned = self.returned.pop(period, None)
+        if self.stepper is None or returned is None:
+            raise LiveError(f"MPC: no step record before period {period} (the runner's ring overflowed)")
+        if not np.array_equal(returned, applied):  # the runner braked: the axes advanced by what it applied
+            self.corrected += 1
+            for axis, model in enumerate(self.mpc.models):  # s' = Ad s + Bd j is linear in the step's jerk j
+                self.stepper.s[axis] = self.stepper.s[axis] + model.Bd * (applied[axis] - returned[axis])
+        start = time.perf_counter()
+        jerks = self.stepper.step(axis_inputs(inputs))
+        self.seconds.append(time.perf_counter() - start)
+        self.returned[period + self.step_periods] = jerks
+        return period + self.step_periods, jerks
+
+    def _count(self) -> None:
+        if self.stepper is not None:
+            stats = self.stepper.stats()
+            for key in ("solves", "solved", "inaccurate", "failed", "fallbacks"):
+                self.solver[key] = self.solver.get(key, 0) + int(stats[key])
+            self.stepper = None
+
+    def summary(self) -> dict[str, Any]:
+        """The solver's counts over the session and the steps' wall times in the MPC's thread (s)."""
+        self._count()
+        seconds = np.array(self.seconds)
+        times: dict[str, float | None] = {"median": None, "p999": None, "worst": None}
+        if len(seconds):
+            times = {
+                "median": float(np.median(seconds)),
+                "p999": float(np.quantile(seconds, 0.999)),
+                "worst": float(seconds.max()),
+            }
+        return {
+            "rate_hz": self.mpc.settings.rate_hz,
+            "horizon_s": self.mpc.settings.horizon / self.mpc.settings.rate_hz,
+            "computed": len(seconds),
+            "corrected": self.corrected,
+            "step_seconds": times,
+            **{key: self.solver.get(key, 0) for key in ("solves", "solved", "inaccurate", "failed", "fallbacks")},
+        }
+
+
 # -- the recording -------------------------------------------------------------------------------
 
 
@@ -474,7 +586,8 @@ class Recorder:
     ``packets.jsonl``: one line per packet (arrival time s since period 0, sender, verdict, the
     period at which it applied, raw bytes in hex) and per event (loss, end); ``trace.f64``: the
     runner's rows as float64, exact; ``timeseries.csv``: the rows for ``motionbase view``;
-    ``params.toml``, ``live.json`` (the settings) at once and ``summary.json`` at the end.
+    ``params.toml``, ``live.json`` (the settings) at once and ``summary.json`` at the end; with the
+    MPC's cueing ``mpc.f64``: a row per MPC step boundary (:data:`MPC_COLUMNS`).
     """
 
     def __init__(self, out: Path, params: Params, settings: Settings, record_packets: bool = True):
@@ -486,6 +599,7 @@ class Recorder:
         write_atomic(out / "live.json", json.dumps(dataclasses.asdict(settings), indent=2) + "\n")
         self.packets: IO[str] | None = open(out / "packets.jsonl", "w", encoding="utf-8") if record_packets else None
         self.trace = open(out / "trace.f64", "wb")
+        self.steps: IO[bytes] | None = open(out / "mpc.f64", "wb") if settings.cueing == "mpc" else None
         self.csv = open(out / "timeseries.csv", "w", encoding="utf-8")
         self.csv.write(TRACE_COLUMNS + "\n")
         self.events = _Events(self.rate)
@@ -515,6 +629,11 @@ class Recorder:
         self.last = rows[-1]
         self.rows += len(rows)
 
+    def write_steps(self, rows: list[np.ndarray]) -> None:
+        """Append MPC step rows (:data:`MPC_COLUMNS` each)."""
+        if self.steps is not None and rows:
+            self.steps.write(np.array(rows, dtype=np.float64).tobytes())
+
     def write_packet(self, record: dict[str, Any]) -> None:
         """Append one packet's or event's line."""
         if self.packets is not None:
@@ -529,7 +648,7 @@ class Recorder:
 
     def close(self, summary: dict[str, Any]) -> None:
         """Close the streams and write ``summary.json``."""
-        for stream in (self.packets, self.trace, self.csv):
+        for stream in (self.packets, self.trace, self.steps, self.csv):
             if stream is not None:
                 stream.close()
         write_atomic(self.out / "summary.json", json.dumps(summary, indent=2, default=_plain) + "\n")
@@ -683,8 +802,19 @@ class Session:
         self.address = self.socket.getsockname()
         self.judge = Judge(settings)
         self.counters = Counters()
-        self.runner = make_runner(params, settings, -1 if self.drive is None else self.drive.fileno())
+        self.inputs = cue_inputs(params, settings)
+        self.cue: MpcCue | None = None
+        if settings.cueing == "mpc":
+            planner = mpc.Mpc.from_params(params)
+            self.cue = MpcCue(planner, mpc_grid(params, planner)[0])
+        fd = -1 if self.drive is None else self.drive.fileno()
+        self.runner = make_runner(params, settings, fd, None if self.cue is None else self.cue.mpc)
         self.recorder = Recorder(out, params, settings)
+        self.steps: deque[np.ndarray] = deque()  # mpc.f64 rows from the MPC's thread, for the recorder
+        self.ready: list[float] = []  # s from each MPC step boundary to the next step's jerks queued (capped)
+        self.mpc_error: str | None = None
+        self.mpc_realtime = False  # the MPC's thread was granted SCHED_FIFO
+        self._mpc_stop = threading.Event()
         self.pending: deque[dict[str, Any]] = deque()  # records waiting for their applied period
         self.waiting: dict[int, dict[str, Any]] = {}
         self.seq = 0
@@ -719,7 +849,7 @@ class Session:
         if verdict in ("ok", "duplicate"):
             self.last_alive = arrival
         if verdict == "ok" and sample is not None:
-            u = self.washout_inputs(sample)
+            u = self.inputs(sample)
             if self._push(_live.INPUT, u, record):
                 if self.lost:
                     self.counters.resumes.append({"t": arrival, "seq": self.seq})
@@ -732,12 +862,6 @@ class Session:
             self.pending.append(record)
         self.counters.verdicts[verdict] += 1
         return verdict
-
-    def washout_inputs(self, sample: Sample) -> tuple[float, ...]:
-        """The washout's five inputs for one sample."""
-        if not hasattr(self, "_washout"):
-            self._washout = cueing.Washout.from_params(self.params)
-        return washout_inputs(self._washout, sample)
 
     def check_stream(self, now: float) -> None:
         """Declare the stream lost after ``stream_timeout`` without an accepted packet."""
@@ -769,6 +893,35 @@ class Session:
                     self.recent.append(latency)
         while self.pending and ("seq" not in self.pending[0] or "period" in self.pending[0]):
             self.recorder.write_packet(self.pending.popleft())
+        steps = []
+        while self.steps:
+            steps.append(self.steps.popleft())
+        self.recorder.write_steps(steps)
+
+    def _run_mpc(self) -> None:
+        """The MPC's thread: each step record of the runner in, the next step's jerks out (:class:`MpcCue`).
+
+        It sleeps until the next boundary is near, then polls; an error ends the session (parked).
+        """
+        assert self.cue is not None
+        rate, every = self.params.control.rate_hz, self.cue.step_periods
+        expected = 0  # the next boundary
+        self.mpc_realtime = _realtime(MPC_PRIORITY) is not None
+        try:
+            while not self._mpc_stop.is_set():
+                rows = np.frombuffer(self.runner.drain_steps(), dtype=np.float64).reshape(-1, _live.STEP_WIDTH)
+                for row in rows:
+                    period, jerks = self.cue.record(row)
+                    self.runner.push_jerks(period, *jerks)  # a full queue: none at the boundary, late
+                    ready = (self.runner.period - row[0]) / rate
+                    if len(self.ready) < MAX_LATENCIES:
+                        self.ready.append(ready)
+                    self.steps.append(np.concatenate([row, jerks, [self.cue.seconds[-1], ready]]))
+                    expected = period
+                behind = self.runner.period - expected  # > a step: no MPC now (the stream lost, the end)
+                time.sleep(MPC_IDLE if behind > every else max(MPC_POLL, -behind / rate - MPC_POLL))
+        except Exception as error:  # noqa: BLE001 - the session ends parked and says why
+            self.mpc_error = f"{type(error).__name__}: {error}"
 
     def status_line(self, now: float, packets: int) -> str:
         """Packet rate, late periods, status bits, legs' use."""
@@ -783,6 +936,8 @@ class Session:
         if last is not None:
             z, phi, theta = last[22:25]
             others = f"  pose {1e3 * z:+6.1f} mm {math.degrees(phi):+5.2f} {math.degrees(theta):+5.2f} deg" + others
+        if self.cue is not None:
+            others = f"  mpc late {stats['steps_late']}/{stats['steps']}" + others
         return (
             f"t {now:7.1f} s  {packets:4d} pkt/s  {state:9s}  late {stats['late']}/{stats['periods']}  "
             f"legs {100 * self.recorder.legs_use():3.0f} %  [{' '.join(decode(status)) or 'ok'}]{others}"
@@ -795,6 +950,14 @@ class Session:
         loop polls them, so a signal parks wherever it lands. Without it, a ``KeyboardInterrupt``
         inside the loop parks too (the API's caller owns its signals).
         """
+        mpc_thread, policy = None, None
+        if self.cue is not None:  # before the runner: the first step's jerks are due 1 / rate_hz after its start
+            # this thread real-time too, below the MPC's: the GIL the MPC's thread needs is held by a thread the
+            # machine's load cannot preempt for long (a priority inversion through the GIL otherwise)
+            policy = _realtime(RECEIVE_PRIORITY)
+            gc.freeze()  # the objects of the set-up out of the collector's reach: no long collection in a step
+            mpc_thread = threading.Thread(target=self._run_mpc, name="motionbase-mpc", daemon=True)
+            mpc_thread.start()
         self.runner.start()
         while self.runner.start_ns == 0:
             time.sleep(0.0005)
@@ -815,6 +978,8 @@ class Session:
                     now = self.now()
                     packets_this_second += self._received_now
                     self.check_stream(now)
+                    if self.mpc_error is not None:
+                        self.end("mpc")  # the MPC's thread failed: its jerks would be late from here
                     if not self.ended and (
                         (self.duration is not None and now >= self.duration) or (stop is not None and stop())
                     ):
@@ -832,6 +997,13 @@ class Session:
                     self.end("interrupted")  # park first; a second Ctrl-C stops at once
         finally:
             self.runner.stop()
+            if mpc_thread is not None:
+                self._mpc_stop.set()
+                mpc_thread.join()
+            if mpc_thread is not None:
+                gc.unfreeze()
+            if policy is not None:  # the caller's thread as it was
+                os.sched_setscheduler(0, *policy)
             self.socket.close()
             if self.drive is not None:
                 self.drive.close()
@@ -899,10 +1071,46 @@ class Session:
             "foreign_senders": dict(self.judge.foreign),
             "latency": _latency_summary(self.latencies),
             "stopped_at_once": self.stopped_at_once,
+            "cueing": self.settings.cueing,
+            **({} if self.cue is None else {"mpc": self.mpc_summary(stats)}),
+        }
+
+    def mpc_summary(self, stats: dict[str, Any]) -> dict[str, Any]:
+        """The MPC's steps: by what the runner applied, the thread's times, the solver's counts."""
+        assert self.cue is not None
+        ready = _latency_summary(self.ready)
+        return {
+            "steps": stats["steps"],
+            "late": stats["steps_late"],
+            "rejected": stats["steps_rejected"],
+            "braked": stats["steps_braked"],
+            "stale_jerks": stats["jerks_stale"],
+            "overflow_steps": stats["overflow_steps"],
+            "ready_after_boundary": {k: ready[k] for k in ("median", "p99", "worst")},
+            "error": self.mpc_error,
+            "realtime_policy": self.mpc_realtime,
+            **self.cue.summary(),
         }
 
 
-MAX_LATENCIES = 1_000_000  # packets whose latency the summary keeps
+MAX_LATENCIES = 1_000_000  # packets whose latency the summary keeps (and MPC steps their readiness)
+MPC_POLL = 0.0005  # s: the MPC's thread polls the runner's step records this often near a boundary
+MPC_IDLE = 0.005  # s: and this often while there is no MPC (a start's jerks are due a step after it)
+MPC_PRIORITY = 5  # the MPC's thread's SCHED_FIFO priority above the minimum; the runner's is 10 (mb_live.c)
+RECEIVE_PRIORITY = 1  # the receiving thread's, with the MPC
+
+
+def _realtime(priority: int) -> tuple[int, os.sched_param] | None:
+    """The calling thread to SCHED_FIFO at ``priority`` above the minimum; its policy before, or None if not granted.
+
+    Granted to root or with CAP_SYS_NICE (as the runner's, docs/live.md); Linux applies it to the thread.
+    """
+    try:
+        before = (os.sched_getscheduler(0), os.sched_getparam(0))
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(os.sched_get_priority_min(os.SCHED_FIFO) + priority))
+    except (OSError, AttributeError):
+        return None
+    return before
 
 
 def _latency_summary(latencies: list[float]) -> dict[str, float | None]:
@@ -971,6 +1179,13 @@ def washout_inputs(washout: Any, sample: Sample) -> tuple[float, ...]:
     return tuple(float(v) for v in u)
 
 
+def cue_inputs(params: Params, settings: Settings) -> Callable[[Sample], tuple[float, ...]]:
+    """The runner's five inputs of a sample for the session's cueing (:func:`washout_inputs`, :func:`mpc_inputs`)."""
+    if settings.cueing == "mpc":
+        return functools.partial(mpc_inputs, gravity=params.gravity)
+    return functools.partial(washout_inputs, cueing.Washout.from_params(params))
+
+
 # -- replay --------------------------------------------------------------------------------------
 
 
@@ -989,6 +1204,8 @@ class Recording:
     periods: int  # the periods the session ran
     rows: int  # trace rows recorded
     losses: int  # stream losses recorded
+    steps: np.ndarray  # mpc.f64's rows (MPC_COLUMNS each; none with the washout)
+    late_steps: set[int]  # the MPC step boundaries whose jerks were late in the session
 
 
 def read_packets(path: Path, recording: Recording | None = None) -> Iterator[dict[str, Any]]:
@@ -1057,7 +1274,8 @@ def read_recording(folder: Path) -> Recording:
     ``params.toml`` (a platform), ``live.json`` (the :class:`Settings`, checked as the command
     line's), ``summary.json`` (``periods``, ``rows`` and ``stream.losses`` of the types and sizes
     the recording has), ``trace.f64`` (exactly ``rows`` rows, as many as the periods allow).
-    ``packets.jsonl`` is checked line by line as it is read (:func:`read_packets`).
+    ``packets.jsonl`` is checked line by line as it is read (:func:`read_packets`); with the MPC's
+    cueing ``mpc.f64`` (:func:`read_steps`).
     """
     folder = Path(folder)
     if not folder.is_dir():
@@ -1096,7 +1314,27 @@ def read_recording(folder: Path) -> Recording:
         raise LiveError(
             f"{folder / 'trace.f64'}: {size} bytes, not the {rows} rows of {_live.ROW_WIDTH} float64 of summary.json"
         )
-    return Recording(folder, params, settings, summary, periods, rows, len(losses))
+    steps = read_steps(folder / "mpc.f64", periods) if settings.cueing == "mpc" else np.zeros((0, MPC_COLUMNS))
+    late = {int(p) for p in steps[steps[:, 1] == _live.STEP_LATE, 0]}
+    return Recording(folder, params, settings, summary, periods, rows, len(losses), steps, late)
+
+
+def read_steps(path: Path, periods: int) -> np.ndarray:
+    """A session's ``mpc.f64``: rows of :data:`MPC_COLUMNS` float64, boundaries in order within the periods run."""
+    if not path.is_file():
+        raise LiveError(f"{path}: missing (an MPC session's steps)")
+    size = path.stat().st_size
+    if size % (MPC_COLUMNS * 8) != 0 or size > (periods + 1) * MPC_COLUMNS * 8:
+        raise LiveError(f"{path}: {size} bytes, not rows of {MPC_COLUMNS} float64 within {periods} periods")
+    steps = np.fromfile(path, dtype=np.float64).reshape(-1, MPC_COLUMNS)
+    boundary, source = steps[:, 0], steps[:, 1]
+    with np.errstate(invalid="ignore"):
+        ok = (boundary == np.round(boundary)) & (boundary >= 0) & (boundary <= periods) & np.isin(source, list(SOURCES))
+        ok[1:] &= boundary[1:] > boundary[:-1]
+    if not ok.all():
+        k = int(np.argmin(ok))
+        raise LiveError(f"{path}: row {k + 1}: not a step boundary after the last within the session (period, source)")
+    return steps
 
 
 def replay(folder: Path, out: Path) -> dict[str, Any]:
@@ -1131,18 +1369,26 @@ def _same_file(a: Path, b: Path) -> bool:
 
 def _replay(recording: Recording, stage: Path, out: Path) -> dict[str, Any]:
     folder, params, settings = recording.folder, recording.params, recording.settings
-    washout = cueing.Washout.from_params(params)
-    runner = make_runner(params, settings)
+    inputs = cue_inputs(params, settings)
+    cue, late = None, set()
+    if settings.cueing == "mpc":  # the MPC's steps between the runner's; the live session's late ones late again
+        model = mpc.Mpc.from_params(params)
+        cue = MpcCue(model, mpc_grid(params, model)[0])
+        late = recording.late_steps
+    runner = make_runner(params, settings, model=None if cue is None else cue.mpc)
     judge = Judge(settings)
     recorder = Recorder(stage, params, settings, record_packets=False)
     disagreements = 0
     kinds = {"loss": _live.LOSS, "end": _live.END}
-    chunk = (1 << 15) * runner_config(params, settings)["decimate"]
+    # at most a step at a time with the MPC: each step's jerks are queued before its boundary
+    chunk = (1 << 15) * runner_config(params, settings)["decimate"] if cue is None else cue.step_periods
 
     def run_to(period: int) -> None:
         while runner.period < period and not runner.done:
             runner.run_until(min(period, runner.period + chunk))
             recorder.write_rows(_rows(runner.drain()[0]))
+            if cue is not None:
+                recorder.write_steps(virtual_steps(runner, cue, late))
 
     for record in read_packets(folder / "packets.jsonl", recording):
         if "event" in record:
@@ -1164,7 +1410,7 @@ def _replay(recording: Recording, stage: Path, out: Path) -> dict[str, Any]:
             disagreements += 1
         if verdict == "ok" and sample is not None and "period" in record:
             run_to(int(record["period"]))
-            runner.push(_live.INPUT, int(record["seq"]), int(record["period"]), *washout_inputs(washout, sample))
+            runner.push(_live.INPUT, int(record["seq"]), int(record["period"]), *inputs(sample))
     run_to(recording.periods)
     recorder.write_rows(_rows(runner.drain()[0]))
     recorder.trace.flush()
@@ -1182,6 +1428,21 @@ def _replay(recording: Recording, stage: Path, out: Path) -> dict[str, Any]:
     return summary
 
 
+def virtual_steps(runner: Any, cue: MpcCue, late: set[int] | frozenset[int] = frozenset()) -> list[np.ndarray]:
+    """Virtual time: the MPC's steps of the records the runner published since the last call (``mpc.f64`` rows).
+
+    Each record's next jerks are queued for the runner, but not for the boundaries in ``late``
+    (late in the session replayed: the runner brakes there again). Call it at least once a step.
+    """
+    steps = []
+    for row in np.frombuffer(runner.drain_steps(), dtype=np.float64).reshape(-1, _live.STEP_WIDTH):
+        boundary, jerks = cue.record(row)
+        if boundary not in late:
+            runner.push_jerks(boundary, *jerks)
+        steps.append(np.concatenate([row, jerks, [cue.seconds[-1], 0.0]]))
+    return steps
+
+
 def _same_bytes(a: Path, b: Path) -> bool:
     if _same_file(a, b):  # a file is always identical to itself: no verdict
         raise LiveError(f"{b}: is {a} itself; a replay compares its own trace with the recording's")
@@ -1197,43 +1458,79 @@ def _same_bytes(a: Path, b: Path) -> bool:
 def offline_command(folder: Path) -> tuple[np.ndarray, np.ndarray]:
     """The cue of a session's packets offline: (periods, command rows (N, 9)) at the recorded rows.
 
-    The packets' inputs are held on the cueing grid from the grid point after the one their
-    applied period reaches (as the runner does), ramped at the start, and filtered by
-    :meth:`motionbase.cueing.Washout.run_inputs`: the same washout as ``motionbase cue``.
-    Covers the rows before the first stream loss or the end.
+    The washout: the packets' inputs are held on the cueing grid from the grid point after the
+    one their applied period reaches (as the runner does), ramped at the start, and filtered by
+    :meth:`motionbase.cueing.Washout.run_inputs`: the same washout as ``motionbase cue``. The MPC:
+    :meth:`Mpc.run` on the same inputs (:func:`offline_mpc`). Covers the rows before the first
+    stream loss or the end.
     """
     recording = read_recording(folder)
     params, settings = recording.params, recording.settings
-    washout = cueing.Washout.from_params(params)
     rate = params.control.rate_hz
-    every = int(round(rate / params.cueing.rate_hz))
-    ramp_periods = int(round(settings.resume_ramp * rate))
-    judge = Judge(settings)
-    changes: list[tuple[int, tuple[float, ...]]] = []
-    stop = None
-    for record in read_packets(folder / "packets.jsonl", recording):
-        if "event" in record:
-            stop = int(record.get("period", recording.periods))
-            break
-        verdict, sample = judge.judge(float(record["t"]), str(record["from"]), bytes.fromhex(record["hex"]))
-        if verdict == "ok" and sample is not None and "period" in record:
-            changes.append((int(record["period"]), washout_inputs(washout, sample)))
-    trace = np.fromfile(folder / "trace.f64", dtype=np.float64)
-
-    rows = trace.reshape(-1, _live.ROW_WIDTH)
+    changes, stop = _accepted_inputs(recording)
+    rows = np.fromfile(folder / "trace.f64", dtype=np.float64).reshape(-1, _live.ROW_WIDTH)
     periods = rows[:, 0].astype(np.int64)
-    if stop is not None:
-        periods = periods[periods < stop]
-    last_grid = int(periods[-1] // every) + 1
-    u = np.zeros((last_grid + 1, 5))
-    latest = np.zeros(5)
-    k = 0
-    for g in range(1, last_grid + 1):
-        at = (g - 1) * every  # the input of grid point g is taken at the grid point before
-        while k < len(changes) and changes[k][0] <= at:
-            latest = np.array(changes[k][1])
-            k += 1
-        s = min(max((g * every) / ramp_periods, 0.0), 1.0) if ramp_periods > 0 else 1.0
-        u[g] = s * s * (3 - 2 * s) * latest
+    periods = periods[periods < stop]
+    if settings.cueing == "mpc":
+        return periods, offline_mpc(params, settings, changes, stop).command(periods / rate)
+    washout = cueing.Washout.from_params(params)
+    every = int(round(rate / params.cueing.rate_hz))
+    grid = np.arange(int(periods[-1] // every) + 2) * every
+    # the input of grid point g is taken at the grid point before; grid point 0 is the start, at rest
+    u = _ramp(grid, settings.resume_ramp * rate)[:, None] * _held(changes, grid - every)
+    u[0] = 0.0
     command = washout.run_inputs(washout.limit_tilt_rate(u), "offline cue")  # as the runner limits the tilts
     return periods, command.command(periods / rate)
+
+
+def offline_mpc(
+    params: Params, settings: Settings, changes: list[tuple[int, tuple[float, ...]]], stop: int
+) -> mpc.MpcCommand:
+    """:meth:`Mpc.run` (the input held over the horizon) on the inputs the runner sampled, before ``stop``.
+
+    ``changes``: the inputs (:func:`mpc_inputs`) the runner was given, with their periods.
+    The runner samples the held input (ramped) every ``sample_every`` periods and gives the MPC
+    of step k + 1 the mean over step k, up to its boundary; ``Mpc.vehicle_inputs`` closes the
+    mean of row k + 1 one sample after grid point k, so the flight here is the runner's samples
+    one sample later, from a first sample at rest (the runner's start).
+    """
+    model = mpc.Mpc.from_params(params)
+    rate = params.control.rate_hz
+    _, sample_every = mpc_grid(params, model)
+    samples = np.arange(0, stop, sample_every)
+    v = _ramp(samples, settings.resume_ramp * rate)[:, None] * _held(changes, samples)
+    v = np.vstack([np.zeros(5), v])  # the rest before the start: the sample one earlier
+    t = np.arange(len(v)) / (model.settings.rate_hz * mpc.SAMPLES)
+    f = np.column_stack([v[:, 0], v[:, 1], v[:, 2] - params.gravity])
+    omega = np.column_stack([v[:, 3], v[:, 4], np.zeros(len(v))])
+    return model.run(Flight("live", t, f, omega))
+
+
+def _accepted_inputs(recording: Recording) -> tuple[list[tuple[int, tuple[float, ...]]], int]:
+    """The accepted packets' inputs with their applied periods, before the first loss or end (its period)."""
+    judge = Judge(recording.settings)
+    inputs = cue_inputs(recording.params, recording.settings)
+    changes: list[tuple[int, tuple[float, ...]]] = []
+    for record in read_packets(recording.folder / "packets.jsonl", recording):
+        if "event" in record:
+            return changes, int(record.get("period", recording.periods))
+        verdict, sample = judge.judge(float(record["t"]), str(record["from"]), bytes.fromhex(record["hex"]))
+        if verdict == "ok" and sample is not None and "period" in record:
+            changes.append((int(record["period"]), inputs(sample)))
+    return changes, recording.periods
+
+
+def _held(changes: list[tuple[int, tuple[float, ...]]], periods: np.ndarray) -> np.ndarray:
+    """(len(periods), 5): the latest input applied at or before each period (0 before the first): the runner's hold."""
+    values = np.vstack([np.zeros(5)] + [np.array(u) for _, u in changes])
+    at = np.array([p for p, _ in changes], dtype=np.int64)
+    return values[np.searchsorted(at, periods, side="right")]
+
+
+def _ramp(periods: np.ndarray, ramp_periods: float) -> np.ndarray:
+    """The runner's ramp 3 s² − 2 s³ of the input from the start (s = period / ramp periods)."""
+    n = int(round(ramp_periods))
+    if n <= 0:
+        return np.ones(len(periods))
+    s = np.clip(periods / n, 0.0, 1.0)
+    return s * s * (3 - 2 * s)

@@ -21,6 +21,9 @@ def add_parser(sub: Any) -> None:
     command.add_argument(
         "--protocol", default=d.protocol, choices=live.PROTOCOLS, help="packet format (default flightgear)"
     )
+    command.add_argument(
+        "--cueing", default=d.cueing, choices=live.CUEINGS, help="washout (default) or mpc (docs/live.md)"
+    )
     command.add_argument("--out", type=Path, required=True, help="output folder")
     command.add_argument("--duration", type=positive, help="s before the session parks and ends (default: Ctrl-C)")
     command.add_argument("--xplane-version", type=int, default=11, choices=[11, 12], help="X-Plane's version (11)")
@@ -57,6 +60,7 @@ def run_live(args: argparse.Namespace) -> int:
     params = params_of(args)
     settings = live.Settings(
         protocol=args.protocol,
+        cueing=args.cueing,
         stream_timeout=args.stream_timeout,
         washout_time=args.washout_time,
         resume_ramp=args.resume_ramp,
@@ -70,8 +74,10 @@ def run_live(args: argparse.Namespace) -> int:
     status = None if args.quiet else sys.stderr
     with live.Signals() as signals:  # flags the loop polls, from before the session exists: no race
         session = live.Session(params, settings, args.out, args.listen, args.duration, status, args.drive)
-        print(
-            f"listening on {live._address(*session.address[:2])} ({settings.protocol}); Ctrl-C parks and ends",
+        print(  # on stderr with the status lines: stdout is the summary's
+            f"listening on {live._address(*session.address[:2])} ({settings.protocol}, {settings.cueing}); "
+            "Ctrl-C parks and ends",
+            file=sys.stderr,
             flush=True,
         )
         summary = session.run(signals=signals)
@@ -119,4 +125,21 @@ def format_summary(summary: dict[str, Any]) -> str:
             if summary.get("foreign_senders")
             else []
         )
+        + ([format_mpc(summary["mpc"])] if "mpc" in summary else [])
+    )
+
+
+def format_mpc(m: dict[str, Any]) -> str:
+    """The MPC's steps in one line: late, rejected, the thread's step time, the solver's failures."""
+    times = m["step_seconds"]
+    took = (
+        f"; step {1e3 * times['median']:.2f} ms median, {1e3 * times['p999']:.2f} ms 99.9 %, "
+        f"{1e3 * times['worst']:.2f} ms worst"
+        if times["median"] is not None
+        else ""
+    )
+    error = f"; failed: {m['error']}" if m["error"] else ""
+    return (
+        f"mpc: {m['steps']} steps, {m['late']} late, {m['rejected']} rejected (braked){took}; "
+        f"solves {m['solves']}, failed {m['failed']}, fallbacks {m['fallbacks']}{error}"
     )
