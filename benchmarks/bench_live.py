@@ -1,12 +1,19 @@
 """Deadline statistics of ``motionbase live`` at 10 kHz, and the loop's headroom.
 
-Three runs of the realistic platform (control at 10 kHz, the washout's grid at 1 kHz):
+Runs of the realistic platform (control at 10 kHz, the washout's grid at 1 kHz):
 
-- real time, a FlightGear FDM stream at 60 Hz over loopback (what a simulator sends);
-- real time, the same stream with a flood of 5,000 packets/s of distinct plausible samples from
-  the simulator's address on top (thinned by the session's rate limit; the loop must not starve);
+- real time, a FlightGear FDM stream at 60 Hz over loopback (what a simulator sends), cued by the
+  washout, then the same session cued by the MPC (``--cueing mpc``: its thread one step ahead of
+  the runner), back to back in one process;
+- real time, the washout's stream with a flood of 5,000 packets/s of distinct plausible samples
+  from the simulator's address on top (thinned by the session's rate limit; the loop must not
+  starve; ``--no-flood`` leaves it out);
 - virtual time (no sleeping): the compute time per period of the same runner, the headroom
   against the 100 us period.
+
+For the MPC also its steps: late (the runner braked), the step's wall time in the MPC's thread
+(median, 99.9 %, worst), when after the boundary the next step's jerks were queued, and the
+solver's failed solves and fallbacks. ``--seconds 600``: the 10-minute sessions of docs/live.md.
 
 Prints the figures and merges them into results.json (section ``live``). Not a test.
 """
@@ -54,15 +61,21 @@ def stream(target: tuple[str, int], seconds: float, flood: float) -> None:
     sock.close()
 
 
-def real_time(params: Params, seconds: float, flood: float) -> dict:
+def real_time(params: Params, seconds: float, flood: float, cueing: str = "washout") -> dict:
     """A live session for ``seconds`` (+ 1.5 s: the loss, washout and park) fed by :func:`stream`."""
     with tempfile.TemporaryDirectory() as folder:
-        session = live.Session(params, live.Settings(), Path(folder) / "run", "127.0.0.1:0", duration=seconds + 1.5)
+        settings = live.Settings(cueing=cueing)
+        session = live.Session(params, settings, Path(folder) / "run", "127.0.0.1:0", duration=seconds + 1.5)
         sender = threading.Thread(target=stream, args=(session.address, seconds, flood))
         sender.start()
         summary = session.run()
         sender.join()
-    return {"deadlines": summary["deadlines"], "packets": summary["packets"], "parked": summary["parked"]}
+    return {
+        "deadlines": summary["deadlines"],
+        "packets": summary["packets"],
+        "parked": summary["parked"],
+        **({"mpc": summary["mpc"]} if "mpc" in summary else {}),
+    }
 
 
 def virtual_time(params: Params, seconds: float) -> dict:
@@ -97,25 +110,39 @@ def show(name: str, result: dict) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=20.0, help="s of each real-time run (20)")
+    parser.add_argument("--no-flood", action="store_true", help="leave the flooded run out")
     args = parser.parse_args()
     params = Params.preset("realistic")
     steady = real_time(params, args.seconds, 0.0)
-    flooded = real_time(params, args.seconds, 5000.0)
-    virtual = virtual_time(params, args.seconds)
+    with_mpc = real_time(params, args.seconds, 0.0, "mpc")
+    flooded = None if args.no_flood else real_time(params, args.seconds, 5000.0)
+    virtual = virtual_time(params, min(args.seconds, 20.0))
     print(f"\nmotionbase live at {params.control.rate_hz:g} Hz  ({machine()})")
     print(
         f"{'run':<34} {'periods':>8} {'late':>6} {'p50 us':>8} {'p99.9 us':>8} {'worst us':>8} "
         f"{'cpu us':>8} {'p99.9':>8} {'worst':>8} {'headroom':>8} {'packets':>7} {'applied':>6}"
     )
-    show("FlightGear 60 Hz", steady)
-    show("FlightGear 60 Hz + 5,000 packets/s", flooded)
+    show("FlightGear 60 Hz, washout", steady)
+    show("FlightGear 60 Hz, MPC", with_mpc)
+    if flooded is not None:
+        show("FlightGear 60 Hz + 5,000 packets/s", flooded)
     share = virtual["seconds_per_period"] / virtual["period"]
     print(
         f"virtual time: {1e6 * virtual['seconds_per_period']:.2f} us per period of {1e6 * virtual['period']:.0f} us "
         f"({100 * share:.1f} % of the period; headroom {100 * (1 - share):.1f} %)"
     )
     print("lateness: wake-up after the absolute deadline; late: a period that ended after the next deadline")
-    save("live", {"steady": steady, "flooded": flooded, "virtual": virtual})
+    m = with_mpc["mpc"]
+    t, ready = m["step_seconds"], m["ready_after_boundary"]
+    print(
+        f"MPC {m['rate_hz']:g} Hz, horizon {m['horizon_s']:g} s: {m['steps']} steps, {m['late']} late, "
+        f"{m['rejected']} rejected; step in the thread {1e3 * t['median']:.2f} ms median, "
+        f"{1e3 * t['p999']:.2f} ms 99.9 %, {1e3 * t['worst']:.2f} ms worst; jerks queued after the boundary "
+        f"{1e3 * ready['median']:.2f} ms median, {1e3 * ready['p99']:.2f} ms 99 %, {1e3 * ready['worst']:.1f} ms worst "
+        f"(of {1e3 / m['rate_hz']:.0f}); solves {m['solves']}, failed {m['failed']}, fallbacks {m['fallbacks']}; "
+        f"real-time policy {m['realtime_policy']}"
+    )
+    save("live", {"steady": steady, "mpc": with_mpc, "virtual": virtual, **({"flooded": flooded} if flooded else {})})
 
 
 if __name__ == "__main__":
