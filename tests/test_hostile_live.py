@@ -17,8 +17,10 @@ import socket
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -202,16 +204,20 @@ def _stream(
     return sent
 
 
-def _one_signal(out: Path, number: int, delay: float, stream: float = 0.0) -> tuple[int, dict, str]:
-    process, target = _start(out)
+def _drive(process: subprocess.Popen, session: Callable[[], Any], number: int = signal.SIGTERM) -> Any:
+    """Run ``session()`` against the live process, then end it with the signal (killed if anything fails)."""
     try:
-        if stream:
-            _stream(target, stream)
-        time.sleep(delay)
+        result = session()
         process.send_signal(number)
     except BaseException:
         process.kill()
         raise
+    return result
+
+
+def _one_signal(out: Path, number: int, delay: float, stream: float = 0.0) -> tuple[int, dict, str]:
+    process, target = _start(out)
+    _drive(process, lambda: (_stream(target, stream) if stream else None, time.sleep(delay)), number)
     code, _, stderr = _finish(process)
     return code, _check_folder(out), stderr
 
@@ -243,12 +249,7 @@ def test_two_ctrl_c_stop_at_once_and_say_what_was_written(tmp_path):
 
 def test_a_flood_of_bad_line_packets_never_ends_the_session(tmp_path):
     process, target = _start(tmp_path / "s")
-    try:
-        bad = _stream(target, 1.5, bad_every=20)
-        process.send_signal(signal.SIGTERM)
-    except BaseException:
-        process.kill()
-        raise
+    bad = _drive(process, lambda: _stream(target, 1.5, bad_every=20))
     code, _, stderr = _finish(process)
     assert code == 0, stderr
     summary = _check_folder(tmp_path / "s")
@@ -266,12 +267,7 @@ def test_hostile_packets_never_make_the_mpc_jerks_non_finite(tmp_path):
     """
     out = tmp_path / "s"
     process, target = _start(out, "--cueing", "mpc")
-    try:
-        bad = _stream(target, 2.5, bad_every=10, line=extreme_line)
-        process.send_signal(signal.SIGTERM)
-    except BaseException:
-        process.kill()
-        raise
+    bad = _drive(process, lambda: _stream(target, 2.5, bad_every=10, line=extreme_line))
     code, _, stderr = _finish(process)
     assert code == 0, stderr
     summary = _check_folder(out)
@@ -290,14 +286,13 @@ def test_hostile_packets_never_make_the_mpc_jerks_non_finite(tmp_path):
 def test_a_restarted_sender_drives_again_after_the_loss(tmp_path):
     out = tmp_path / "s"
     process, target = _start(out, "--stream-timeout", "0.3", "--washout-time", "0.2", "--resume-ramp", "0.2")
-    try:
+
+    def simulator_restarted() -> None:
         _stream(target, 0.8)  # the simulator
         time.sleep(2.0)  # lost: washed out and parked
         _stream(target, 1.5)  # restarted: a new socket, a new source port
-        process.send_signal(signal.SIGTERM)
-    except BaseException:
-        process.kill()
-        raise
+
+    _drive(process, simulator_restarted)
     code, _, stderr = _finish(process)
     assert code == 0, stderr
     summary = _check_folder(out)
