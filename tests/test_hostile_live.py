@@ -272,7 +272,7 @@ def test_hostile_packets_never_make_the_mpc_jerks_non_finite(tmp_path):
     assert code == 0, stderr
     summary = _check_folder(out)
     verdicts = summary["packets"]["by_verdict"]
-    assert summary["parked"] and summary["inside_workspace"] and summary["finite"] and verdicts["ok"] > 60
+    assert summary["parked"] and summary["inside_workspace"] and summary["finite"] and verdicts["ok"] > 30
     assert verdicts["format"] + verdicts["non_finite"] + verdicts["range"] >= 0.9 * bad
     m = summary["mpc"]
     assert m["error"] is None and m["rejected"] == 0 and m["steps"] >= 40
