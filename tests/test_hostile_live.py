@@ -267,12 +267,16 @@ def test_hostile_packets_never_make_the_mpc_jerks_non_finite(tmp_path):
     """
     out = tmp_path / "s"
     process, target = _start(out, "--cueing", "mpc")
-    bad = _drive(process, lambda: _stream(target, 2.5, bad_every=10, line=extreme_line))
+    bad = _drive(process, lambda: _stream(target, 2.5, bad_every=3, line=extreme_line))
     code, _, stderr = _finish(process)
     assert code == 0, stderr
     summary = _check_folder(out)
     verdicts = summary["packets"]["by_verdict"]
-    assert summary["parked"] and summary["inside_workspace"] and summary["finite"] and verdicts["ok"] > 30
+    assert summary["parked"] and summary["inside_workspace"] and summary["finite"] and verdicts["ok"] > 30, (
+        verdicts,
+        summary["stream"],
+        bad,
+    )
     assert verdicts["format"] + verdicts["non_finite"] + verdicts["range"] >= 0.9 * bad
     m = summary["mpc"]
     assert m["error"] is None and m["rejected"] == 0 and m["steps"] >= 40

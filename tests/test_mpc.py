@@ -122,6 +122,26 @@ def test_stepper_one_step_at_a_time_is_the_run(planner):
     assert stepper.stats()["failed"] == command.stats["failed"]
 
 
+def test_stepper_applied_jerks_replace_the_returned(planner):
+    """A runner that braked: the axes advance from the step's start by the jerks applied (s' = Ad s + Bd j)."""
+    record = surge()
+    _, inputs = planner.vehicle_inputs(record)
+    stepper, twin = planner.stepper(inputs[0]), planner.stepper(inputs[0])
+    for k in range(20):
+        returned = stepper.step(inputs[k])
+        np.testing.assert_array_equal(twin.step(inputs[k]), returned)
+        twin.applied(returned)  # what was returned, applied: nothing changes
+        np.testing.assert_array_equal(twin.state, stepper.state)
+        np.testing.assert_array_equal(twin.drop_state, stepper.drop_state)
+    start = stepper.state
+    braked = -0.5 * stepper.step(inputs[20])
+    stepper.applied(braked)
+    dt = 1.0 / planner.settings.rate_hz
+    p, v, a = start.T
+    np.testing.assert_allclose(stepper.state[:, 0], p + v * dt + a * dt**2 / 2 + braked * dt**3 / 6, atol=1e-15)
+    np.testing.assert_allclose(stepper.state[:, 2], a + braked * dt, atol=1e-15)
+
+
 def test_qp_against_an_independent_solver(realistic):
     """The C ADMM's answer on a small problem with active constraints against Clarabel's interior point."""
     import clarabel

@@ -541,8 +541,7 @@ class MpcCue:
             raise LiveError(f"MPC: no step record before period {period} (the runner's ring overflowed)")
         if not np.array_equal(returned, applied):  # the runner braked: the axes advanced by what it applied
             self.corrected += 1
-            for axis, model in enumerate(self.mpc.models):  # s' = Ad s + Bd j is linear in the step's jerk j
-                self.stepper.s[axis] = self.stepper.s[axis] + model.Bd * (applied[axis] - returned[axis])
+            self.stepper.applied(applied)
         start = time.perf_counter()
         jerks = self.stepper.step(axis_inputs(inputs))
         self.seconds.append(time.perf_counter() - start)

@@ -504,6 +504,7 @@ class MpcStepper:
         self.head = np.array(mpc.params.cueing.head_position, dtype=np.float64)
         self.drop0 = self._fz(self.state[None])[0]  # the f_z at the head of the start's tilts: the pilot adapted
         self.drop_state = np.zeros(len(mpc.models[0].vehicle[0][1]))  # the heave's otolith on the tilts' drop
+        self._before = [s.copy() for s in self.s], self.drop_state.copy()  # the last step's start (:meth:`applied`)
 
     @property
     def state(self) -> np.ndarray:
@@ -520,6 +521,7 @@ class MpcStepper:
         st = mpc.settings
         N = st.horizon
         dt = 1.0 / st.rate_hz
+        self._before = [s.copy() for s in self.s], self.drop_state.copy()
         u_in = np.array(inputs, dtype=np.float64).reshape(3, 2)
         u_in[0, 0] -= self.f0
         jerks = np.zeros(3)
@@ -602,9 +604,7 @@ class MpcStepper:
                 tilt_plans[:, axis] = self._predict(model, s, j, plan)
             jerks[axis] = j
             self.s[axis] = model.Ad @ s + model.Bd * j
-        if st.tilt_drop:  # the drop over this step, at its end, into the heave's otolith on it
-            ad, bd, _ = mpc.models[0].vehicle[0]
-            self.drop_state = ad @ self.drop_state + bd * (self._fz(self.state[None])[0] - self.drop0)
+        self._advance_drop(self.drop_state)
         self._k += 1
         self.statuses.append(status_row)
         self.iterations.append(its_row)
@@ -612,6 +612,23 @@ class MpcStepper:
         self.cpu_seconds.append(cpu_row)
         self.fallback.append(fallback_row)
         return jerks
+
+    def applied(self, jerks: np.ndarray) -> None:
+        """The platform applied these jerks (3,) over the last step, not those :meth:`step` returned.
+
+        A live runner that braked instead (docs/live.md): the axes, and the heave's otolith on the
+        tilts' f_z drop, advance from the step's start by what was applied.
+        """
+        before, drop_before = self._before
+        for axis, model in enumerate(self.mpc.models):
+            self.s[axis] = model.Ad @ before[axis] + model.Bd * float(jerks[axis])
+        self._advance_drop(drop_before)
+
+    def _advance_drop(self, drop_state: np.ndarray) -> None:
+        """The tilts' f_z drop over this step, at its end, into the heave's otolith on it."""
+        if self.mpc.settings.tilt_drop:
+            ad, bd, _ = self.mpc.models[0].vehicle[0]
+            self.drop_state = ad @ drop_state + bd * (self._fz(self.state[None])[0] - self.drop0)
 
     def _predict(self, model: AxisModel, s: np.ndarray, j: float, plan: np.ndarray | None) -> np.ndarray:
         """(N + 1, 3): the axis' pose, rate, acceleration from now along the jerk j, then the plan (then none)."""
