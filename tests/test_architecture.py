@@ -2,9 +2,9 @@
 
 The layers, from the bottom: the compiled binding (``_kernels``, ``_live``, ``_mpc``), ``core``, ``studies``,
 ``outputs``, ``apps``. A module imports only from its own layer or those below, the graph has no
-circle, and project modules are imported at the top of a module. The one function-local import is
-the package's ``__getattr__`` (PEP 562), which names ``motionbase.cue`` and ``motionbase.linearize``
-without loading their studies at ``import motionbase``. Start-up follows: the core imports NumPy and
+circle, and project modules are imported at the top of a module, never in a function. The package's
+face (``motionbase``) sits above the studies it names (``motionbase.cue``, ``motionbase.linearize``)
+and below the outputs and apps. Start-up follows: the core imports NumPy and
 nothing heavier, and ``--version`` and ``--help`` load no numerical library beyond it.
 """
 
@@ -21,8 +21,6 @@ import pytest
 PACKAGE = Path(__file__).resolve().parents[1] / "src" / "motionbase"
 LAYERS = ("binding", "core", "studies", "outputs", "apps")
 HEAVY = ("scipy", "matplotlib", "pandas", "plotly", "control", "jsbsim", "distributed", "pyarrow", "tqdm")
-# motionbase.__getattr__: ``mb.cue`` and ``mb.linearize`` on first use
-ALLOWED_LOCAL = {("motionbase", "motionbase.studies.cueing"), ("motionbase", "motionbase.studies.linear")}
 
 
 def modules() -> dict[str, Path]:
@@ -40,7 +38,7 @@ def modules() -> dict[str, Path]:
 def layer(module: str) -> int:
     parts = module.split(".")
     if len(parts) == 1 or parts[1] in ("_kernels", "_live", "_mpc"):
-        return 0 if len(parts) > 1 else 1  # the package's face imports the core
+        return 0 if len(parts) > 1 else LAYERS.index("studies")  # the package's face names core and studies
     if parts[1] == "__main__":
         return len(LAYERS) - 1
     return LAYERS.index(parts[1])
@@ -75,13 +73,13 @@ def _type_checking(tree: ast.Module, node: ast.AST) -> bool:
 
 
 def test_every_import_runs_down_a_layer_or_stays_in_it():
-    up = [(a, b) for a, b, _ in imports(modules()) if layer(b) > layer(a) and (a, b) not in ALLOWED_LOCAL]
+    up = [(a, b) for a, b, _ in imports(modules()) if layer(b) > layer(a)]
     assert up == []
 
 
 def test_no_project_module_is_imported_inside_a_function():
     local = {(a, b) for a, b, inside in imports(modules()) if inside}
-    assert local == ALLOWED_LOCAL
+    assert local == set()
 
 
 def test_the_import_graph_has_no_circle():
