@@ -78,7 +78,8 @@ SAN := build/sanitize
 SANFLAGS := -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer -g
 sanitize: $(STAMP)
 	rm -rf $(SAN) && mkdir -p $(SAN)
-	CFLAGS="$(SANFLAGS)" LDFLAGS="$(SANFLAGS)" $(PY) setup.py -q build_ext --build-lib $(SAN) --build-temp $(SAN)/tmp
+	CFLAGS="$(SANFLAGS)" LDFLAGS="$(SANFLAGS)" $(PY) setup.py -q build_clib --build-temp $(SAN)/tmp --build-clib $(SAN)/tmp \
+		build_ext --build-lib $(SAN) --build-temp $(SAN)/tmp
 	cd src && find motionbase \( -name "*.py" -o -name "*.toml" \) -exec cp --parents {} ../$(SAN) \;
 	export PYTHONPATH=$(SAN) ASAN_OPTIONS=detect_leaks=0:verify_asan_link_order=0 UBSAN_OPTIONS=print_stacktrace=1 \
 	LD_PRELOAD="$$(gcc -print-file-name=libasan.so) $$(gcc -print-file-name=libubsan.so)"; \
