@@ -25,35 +25,63 @@ static void matvec_add(const double *A, int rows, int cols, const double *x, dou
     for (int i = 0; i < rows; ++i) y[i] += dot(A + (long)i * cols, x, cols);
 }
 
-/* y = G x: the triple integrator's forced response, scaled per row, then the jerks (mb_mpc.h) */
-static void g_matvec(const mb_mpc_qp *qp, const double *x, double *y) {
+/* y = G u: the axis' recursion x_(i+1) = A x_i + b u_i from x_0 = 0, whose first nout states are the constrained
+ * outputs, then the jerks (mb_mpc.h). nx is a parameter so that each call below with a constant compiles to
+ * unrolled loops, the state in registers (the recursion with a run-time nx is twice as slow). */
+static inline void recursion(const mb_mpc_qp *qp, const double *u, double *y, const int nx, const int nout) {
     const int n = qp->n;
-    const double *A = qp->A, *b = qp->b, *sc = qp->scale;
-    double p = 0.0, v = 0.0, a = 0.0;
+    const double *A = qp->A, *b = qp->b;
+    double x[MB_MPC_MAX_STATE] = {0.0}, next[MB_MPC_MAX_STATE];
     for (int i = 0; i < n; ++i) {
-        const double pn = A[0] * p + A[1] * v + A[2] * a + b[0] * x[i];
-        const double vn = A[3] * p + A[4] * v + A[5] * a + b[1] * x[i];
-        const double an = A[6] * p + A[7] * v + A[8] * a + b[2] * x[i];
-        p = pn, v = vn, a = an;
-        y[i] = sc[0] * p;
-        y[n + i] = sc[1] * v;
-        y[2 * n + i] = sc[2] * a;
-        y[3 * n + i] = x[i];
+        for (int r = 0; r < nx; ++r) {
+            double acc = b[r] * u[i];
+            for (int q = 0; q < nx; ++q) acc += A[r * nx + q] * x[q];
+            next[r] = acc;
+        }
+        for (int r = 0; r < nx; ++r) x[r] = next[r];
+        for (int k = 0; k < nout; ++k) y[k * n + i] = x[k];
+        y[nout * n + i] = u[i];
     }
 }
 
-/* y += G^T x: the adjoint recursion, backwards over the horizon (mb_mpc.h) */
-static void g_matvec_t_add(const mb_mpc_qp *qp, const double *x, double *y) {
+/* y += G^T w: the adjoint recursion backwards over the horizon, l_j = A^T l_(j+1) + (w_j over the outputs),
+ * (G^T w)_j = b^T l_j + w_u,j (mb_mpc.h) */
+static inline void adjoint(const mb_mpc_qp *qp, const double *w, double *y, const int nx, const int nout) {
     const int n = qp->n;
-    const double *A = qp->A, *b = qp->b, *sc = qp->scale;
-    double l0 = 0.0, l1 = 0.0, l2 = 0.0;
+    const double *A = qp->A, *b = qp->b;
+    double l[MB_MPC_MAX_STATE] = {0.0}, next[MB_MPC_MAX_STATE];
     for (int j = n - 1; j >= 0; --j) {
-        const double c0 = A[0] * l0 + A[3] * l1 + A[6] * l2 + sc[0] * x[j];
-        const double c1 = A[1] * l0 + A[4] * l1 + A[7] * l2 + sc[1] * x[n + j];
-        const double c2 = A[2] * l0 + A[5] * l1 + A[8] * l2 + sc[2] * x[2 * n + j];
-        l0 = c0, l1 = c1, l2 = c2;
-        y[j] += b[0] * l0 + b[1] * l1 + b[2] * l2 + x[3 * n + j];
+        for (int r = 0; r < nx; ++r) {
+            double acc = r < nout ? w[r * n + j] : 0.0;
+            for (int q = 0; q < nx; ++q) acc += A[q * nx + r] * l[q];
+            next[r] = acc;
+        }
+        double acc = w[nout * n + j];
+        for (int r = 0; r < nx; ++r) {
+            l[r] = next[r];
+            acc += b[r] * l[r];
+        }
+        y[j] += acc;
     }
+}
+
+/* the axes' recursions with constant sizes: the triple integrator (heave), with the canal's three states (roll, pitch) */
+static void g_matvec(const mb_mpc_qp *qp, const double *u, double *y) {
+    if (qp->nx == 3 && qp->nout == 3)
+        recursion(qp, u, y, 3, 3);
+    else if (qp->nx == 6 && qp->nout == 4)
+        recursion(qp, u, y, 6, 4);
+    else
+        recursion(qp, u, y, qp->nx, qp->nout);
+}
+
+static void g_matvec_t_add(const mb_mpc_qp *qp, const double *w, double *y) {
+    if (qp->nx == 3 && qp->nout == 3)
+        adjoint(qp, w, y, 3, 3);
+    else if (qp->nx == 6 && qp->nout == 4)
+        adjoint(qp, w, y, 6, 4);
+    else
+        adjoint(qp, w, y, qp->nx, qp->nout);
 }
 
 static double clamp(double v, double lo, double hi) { return v < lo ? lo : (v > hi ? hi : v); }
@@ -124,7 +152,9 @@ int mb_mpc_solve(const mb_mpc_qp *qp, const double *s, const double *r, double *
     for (i = 0; i < m; ++i) {
         const double free = qp->lo[i] - lo[i];
         const double v = fmax(lo[i] - gu[i], gu[i] - (qp->hi[i] - free));
-        if (v > violation && (qp->block <= 0 || i % qp->block < qp->checked)) violation = v;
+        const int output = i / n; /* the row's output block (nout: the jerks) */
+        const int hard = output < qp->hard || output == qp->nout;
+        if (v > violation && hard && (qp->block <= 0 || i % qp->block < qp->checked)) violation = v;
         if (!isfinite(gu[i])) finite = 0;
     }
     if (!finite)

@@ -12,14 +12,16 @@
  * of iterations, warm started from the caller's u, z, y. No allocation: the caller owns every buffer (work:
  * 2 n + 2 m doubles).
  *
- * G is not stored: its rows are the forced response of the axis' triple integrator (pose, rate, acceleration)
- * to the jerks over the horizon, each scaled by 1/bound, then the jerks themselves (m = 4 n),
+ * G is not stored: its rows are the constrained outputs of the axis' linear recursion over the horizon,
+ * x_(i+1) = A x_i + b u_i from x_0 = 0 (the triple integrator of pose, rate and acceleration and, on roll and
+ * pitch, the canal model driven by the rate), in coordinates whose first nout states are those outputs, each over
+ * its bound (pose, rate, acceleration, the canal's perceived rate), then the jerks themselves (m = (nout + 1) n),
  *
- *     G = [S0 Γ0; S1 Γ1; S2 Γ2; I],   (Γk)_ij = (A^(i−j) b)_k for j <= i,
+ *     G = [E_0 Γ; …; E_(nout−1) Γ; I],   Γ_ij = A^(i−j) b for j <= i,   E_k the k-th state,
  *
- * so G u is the recursion x_(i+1) = A x_i + b u_i (x_0 = 0) and Gᵀ w its adjoint, λ_j = Aᵀ λ_(j+1) + S w_j,
- * (Gᵀ w)_j = bᵀ λ_j + w_(3n+j): O(n) each instead of the dense band's O(n²) (the condensed QP's structure,
- * as in the Riccati-based solvers: Frison & Jørgensen 2013; Jerez et al. 2012 for the fixed-factor case).
+ * so G u is the recursion and Gᵀ w its adjoint, λ_j = Aᵀ λ_(j+1) + (w_(k n + j))_k, (Gᵀ w)_j = bᵀ λ_j + w_(nout n + j):
+ * O(n nx²) each instead of the dense band's O(n²) (the condensed QP's structure, as in the Riccati-based solvers:
+ * Frison & Jørgensen 2013; Jerez et al. 2012 for the fixed-factor case).
  * C99, no dependencies beyond libm.
  */
 #ifndef MB_MPC_H
@@ -31,14 +33,15 @@ extern "C" {
 
 typedef struct {
     int n;                 /* decision variables */
-    int m;                 /* constraint rows, m = 4 n: pose, rate, acceleration over the horizon, the jerks */
+    int m;                 /* constraint rows, m = (nout + 1) n: each output over the horizon, then the jerks */
     int ns;                /* model state */
     int nr;                /* reference entries */
     const double *Minv;    /* n x n, row-major: (H + sigma I + G^T diag(rho) G)^-1 */
     const double *H;       /* n x n */
-    const double *A;       /* 3 x 3, row-major: the triple integrator's step (pose, rate, acceleration) */
-    const double *b;       /* 3: its response to a unit jerk over the step */
-    const double *scale;   /* 3: the rows' scale (the jerk's scale over the bound of pose, rate, acceleration) */
+    int nx;                /* the recursion's state, at most MB_MPC_MAX_STATE */
+    int nout;              /* its first nout states are the constrained outputs, each over its bound */
+    const double *A;       /* nx x nx, row-major: the recursion's step */
+    const double *b;       /* nx: its response to a unit u (the jerk over its scale) over the step */
     const double *Fx;      /* n x ns */
     const double *Fr;      /* n x nr */
     const double *Gx;      /* m x ns */
@@ -49,7 +52,11 @@ typedef struct {
     int max_iter;          /* the bound on the iterations */
     double accept;         /* largest constraint violation of an unconverged iterate still used, */
     int block, checked;    /* over the rows i with i % block < checked (the horizon's first steps) */
+    int hard;              /* and of the outputs the first hard (the platform's bounds) and the jerks: the
+                              others (the canal's perceived rate) shape the plan, and an iterate beyond them is used */
 } mb_mpc_qp;
+
+enum { MB_MPC_MAX_STATE = 8 };
 
 enum { MB_MPC_SOLVED = 0, MB_MPC_INACCURATE = 1, MB_MPC_FAILED = 2 };
 

@@ -35,21 +35,28 @@ static int check(PyArrayObject *a, const char *name, npy_intp rows, npy_intp col
 
 static PyObject *solve(PyObject *self, PyObject *args) {
     (void)self;
-    PyArrayObject *Minv, *H, *A, *b, *scale, *Fx, *Fr, *Gx, *lo, *hi, *rho, *s, *r, *u, *z, *y, *work;
+    PyArrayObject *Minv, *H, *A, *b, *Fx, *Fr, *Gx, *lo, *hi, *rho, *s, *r, *u, *z, *y, *work;
     double sigma, alpha, eps, accept;
-    int max_iter, block, checked;
-    if (!PyArg_ParseTuple(args, "O!O!O!O!O!O!O!O!O!O!O!O!O!O!O!O!O!dddidii", &PyArray_Type, &Minv, &PyArray_Type, &H,
-                          &PyArray_Type, &A, &PyArray_Type, &b, &PyArray_Type, &scale, &PyArray_Type, &Fx, &PyArray_Type, &Fr, &PyArray_Type, &Gx,
+    int max_iter, block, checked, hard;
+    if (!PyArg_ParseTuple(args, "O!O!O!O!O!O!O!O!O!O!O!O!O!O!O!O!dddidiii", &PyArray_Type, &Minv, &PyArray_Type, &H,
+                          &PyArray_Type, &A, &PyArray_Type, &b, &PyArray_Type, &Fx, &PyArray_Type, &Fr, &PyArray_Type, &Gx,
                           &PyArray_Type, &lo, &PyArray_Type, &hi, &PyArray_Type, &rho, &PyArray_Type, &s, &PyArray_Type, &r,
                           &PyArray_Type, &u, &PyArray_Type, &z, &PyArray_Type, &y, &PyArray_Type, &work,
-                          &sigma, &alpha, &eps, &max_iter, &accept, &block, &checked))
+                          &sigma, &alpha, &eps, &max_iter, &accept, &block, &checked, &hard))
         return NULL;
-    npy_intp n = PyArray_SIZE(u), m = PyArray_SIZE(z), ns = PyArray_SIZE(s), nr = PyArray_SIZE(r);
-    if (m != 4 * n) {
-        PyErr_SetString(PyExc_ValueError, "z: 4 n constraint rows are needed (pose, rate, acceleration, jerk)");
+    npy_intp n = PyArray_SIZE(u), m = PyArray_SIZE(z), ns = PyArray_SIZE(s), nr = PyArray_SIZE(r), nx = PyArray_SIZE(b);
+    if (nx < 1 || nx > MB_MPC_MAX_STATE) {
+        PyErr_Format(PyExc_ValueError, "b: the recursion's state has %zd entries, 1 to %d are supported", (Py_ssize_t)nx,
+                     MB_MPC_MAX_STATE);
         return NULL;
     }
-    if (!check(Minv, "Minv", n, n, 0) || !check(H, "H", n, n, 0) || !check(A, "A", 3, 3, 0) || !check(b, "b", 3, -1, 0) || !check(scale, "scale", 3, -1, 0) ||
+    npy_intp nout = n > 0 ? m / n - 1 : 0;
+    if (n < 1 || m != (nout + 1) * n || nout < 1 || nout > nx) {
+        PyErr_SetString(PyExc_ValueError,
+                        "z: (nout + 1) n constraint rows are needed, 1 <= nout <= nx (the recursion's first states, then the jerks)");
+        return NULL;
+    }
+    if (!check(Minv, "Minv", n, n, 0) || !check(H, "H", n, n, 0) || !check(A, "A", nx, nx, 0) ||
         !check(Fx, "Fx", n, ns, 0) || !check(Fr, "Fr", n, nr, 0) || !check(Gx, "Gx", m, ns, 0) ||
         !check(lo, "lo", m, -1, 0) || !check(hi, "hi", m, -1, 0) || !check(rho, "rho", m, -1, 0) || !check(s, "s", ns, -1, 0) ||
         !check(r, "r", nr, -1, 0) || !check(u, "u", n, -1, 1) || !check(z, "z", m, -1, 1) ||
@@ -59,28 +66,30 @@ static PyObject *solve(PyObject *self, PyObject *args) {
         PyErr_SetString(PyExc_ValueError, "max_iter must be >= 1");
         return NULL;
     }
-    mb_mpc_qp qp = {(int)n,
-                    (int)m,
-                    (int)ns,
-                    (int)nr,
-                    PyArray_DATA(Minv),
-                    PyArray_DATA(H),
-                    PyArray_DATA(A),
-                    PyArray_DATA(b),
-                    PyArray_DATA(scale),
-                    PyArray_DATA(Fx),
-                    PyArray_DATA(Fr),
-                    PyArray_DATA(Gx),
-                    PyArray_DATA(lo),
-                    PyArray_DATA(hi),
-                    PyArray_DATA(rho),
-                    sigma,
-                    alpha,
-                    eps,
-                    max_iter,
-                    accept,
-                    block,
-                    checked};
+    mb_mpc_qp qp = {.n = (int)n,
+                    .m = (int)m,
+                    .ns = (int)ns,
+                    .nr = (int)nr,
+                    .Minv = PyArray_DATA(Minv),
+                    .H = PyArray_DATA(H),
+                    .nx = (int)nx,
+                    .nout = (int)nout,
+                    .A = PyArray_DATA(A),
+                    .b = PyArray_DATA(b),
+                    .Fx = PyArray_DATA(Fx),
+                    .Fr = PyArray_DATA(Fr),
+                    .Gx = PyArray_DATA(Gx),
+                    .lo = PyArray_DATA(lo),
+                    .hi = PyArray_DATA(hi),
+                    .rho = PyArray_DATA(rho),
+                    .sigma = sigma,
+                    .alpha = alpha,
+                    .eps = eps,
+                    .max_iter = max_iter,
+                    .accept = accept,
+                    .block = block,
+                    .checked = checked,
+                    .hard = hard};
     mb_mpc_info info;
     struct timespec t0, t1, c0, c1;
     Py_BEGIN_ALLOW_THREADS;
@@ -98,10 +107,10 @@ static PyObject *solve(PyObject *self, PyObject *args) {
 
 static PyMethodDef methods[] = {
     {"solve", solve, METH_VARARGS,
-     "solve(Minv, H, A, b, scale, Fx, Fr, Gx, lo, hi, rho, s, r, u, z, y, work, sigma, alpha, eps, max_iter, accept, block, checked)"
+     "solve(Minv, H, A, b, Fx, Fr, Gx, lo, hi, rho, s, r, u, z, y, work, sigma, alpha, eps, max_iter, accept, block, checked, hard)"
      " -> (status, iterations, primal, dual, violation, seconds, cpu_seconds): one QP of the MPC (mb_mpc_solve), warm "
      "started from u, z, y and writing them back; status 0 solved, 1 inaccurate but within accept (over the rows "
-     "i % block < checked; block 0: all), 2 failed"},
+     "i % block < checked; block 0: all; of the outputs the first hard and the jerks), 2 failed"},
     {NULL, NULL, 0, NULL},
 };
 

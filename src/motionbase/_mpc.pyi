@@ -7,7 +7,6 @@ def solve(
     H: np.ndarray,
     A: np.ndarray,
     b: np.ndarray,
-    scale: np.ndarray,
     Fx: np.ndarray,
     Fr: np.ndarray,
     Gx: np.ndarray,
@@ -27,4 +26,5 @@ def solve(
     accept: float,
     block: int,
     checked: int,
+    hard: int,
 ) -> tuple[int, int, float, float, float, float, float]: ...

@@ -14,8 +14,10 @@ steps), one condensed QP (docs/cueing.md, "Model-predictive cueing"):
   that is not worth its false part is not given), the washout to neutral (pose, rate,
   acceleration) and the jerk;
 - constraints: the workspace less ``[cueing] margin``, ``[safety]`` velocity, acceleration and
-  jerk; on roll and pitch the rate at most the tilt rate threshold and the acceleration at most
-  the tilt acceleration threshold, so the platform's rotation is never felt as rotation; and
+  jerk; on roll and pitch the rate at most the tilt rate threshold, the acceleration at most
+  the tilt acceleration threshold and the canals' perceived rate (the canal model on the rate)
+  below its threshold, so the platform's rotation is never felt as rotation, a reversal
+  neither; and
   the drives: the bounds are scaled down until the inverse dynamics on every corner of the
   pose, rate and acceleration box stays within the drives' voltage and current
   (:func:`drive_scale`), all with a back-off ``BACKOFF`` for the solver's tolerance and the
@@ -62,6 +64,7 @@ AXES = ("heave", "roll", "pitch")
 FORCE_AXIS = (2, 1, 0)  # the head's specific-force component each platform axis cues
 RATE_AXIS = (None, 0, 1)  # and its rotation-rate component
 FAILED = 2  # mb_mpc's status of a failed solve
+HARD_OUTPUTS = 3  # the constrained outputs that are the platform's bounds (pose, rate, acceleration; mb_mpc.h)
 
 
 @dataclass(frozen=True)
@@ -86,10 +89,13 @@ class Settings:
     alpha: float = 1.6
     eps: float = 1e-4  # of the scaled problem: jerks and constrained quantities in units of their bounds
     max_iter: int = 150
-    accept: float = 0.5 * (1.0 - BACKOFF)  # an unconverged iterate is used within half the back-off
+    # an unconverged iterate is used within the true bounds (the whole back-off): the safety filter (Mpc._safe) keeps
+    # the applied jerk within them whatever the plan, and at an onset the fallback (the last plan) would miss it
+    accept: float = 1.0 - BACKOFF
     warm_start: bool = True  # from the last plan shifted by one step (its duals too); else from zero
     tilt_drop: bool = True  # the heave told the f_z drop of the tilts' plans, g (cos φ cos θ − 1) at the head
     checked_steps: int = 20  # over the horizon's first second: the part of a plan a fallback may apply
+    perceived_rate_bound: bool = True  # roll and pitch: the canal's perceived rate within its threshold (rows of G)
 
 
 def head_coefficients(params: Params) -> np.ndarray:
@@ -168,8 +174,10 @@ class AxisModel:
     Bd: np.ndarray  # (ns,)
     outputs: np.ndarray  # (nc, ns): the perceived channels (force, and rate on roll and pitch)
     bounds: np.ndarray  # pose, rate, acceleration, jerk: the constraints (after the back-off)
+    constrained: np.ndarray  # (nout, ns): the constrained outputs of the state (pose, rate, acceleration[, ω̂])
+    limits: np.ndarray  # (nout,): their bounds (after the back-off)
     weights: np.ndarray  # per perceived channel: the error's weight, 1/threshold²
-    qp: dict[str, np.ndarray]  # Minv, H, G (and its structure A, b, scale), Fx, Fr, Gx, lo, hi, rho: mb_mpc.h
+    qp: dict[str, np.ndarray]  # Minv, H, G (and its recursion A, b), Fx, Fr, Gx, lo, hi, rho: mb_mpc.h
     jerk_scale: float  # u = jerk / jerk_scale in the QP
     # the vehicle's perception: per channel discrete (Ad, Bd, C) at the step, for the hold prediction
     vehicle: list[tuple[np.ndarray, np.ndarray, np.ndarray]]
@@ -182,6 +190,8 @@ def _false_weight(settings: Settings, axis: int) -> float:
 
 
 def _model(params: Params, axis: int, settings: Settings, bounds: np.ndarray) -> AxisModel:
+    from scipy import linalg
+
     dt = 1.0 / settings.rate_hz
     N = settings.horizon
     coef = head_coefficients(params)[axis]
@@ -247,9 +257,17 @@ def _model(params: Params, axis: int, settings: Settings, bounds: np.ndarray) ->
     H, Fx, Fr = 2 * H * jerk**2, 2 * Fx * jerk, 2 * Fr * jerk
     cost = float(np.mean(np.diag(H)))
     H, Fx, Fr = H / cost, Fx / cost, Fr / cost
-    G = np.vstack([Gam[:, 0, :] * jerk / bounds[0], Gam[:, 1, :] * jerk / bounds[1], Gam[:, 2, :] * jerk / bounds[2]])
-    G = np.vstack([G, np.eye(N)])
-    Gx = np.vstack([Phi[:, 0, :] / bounds[0], Phi[:, 1, :] / bounds[1], Phi[:, 2, :] / bounds[2], np.zeros((N, ns))])
+    # the constrained outputs: pose, rate, acceleration and, on roll and pitch, the canal's perceived rate ω̂ within
+    # its threshold, so that a rotation is not felt even where the rate reverses (a reversal within the rate bound is
+    # felt up to twice it by canals adapted to the first rate); each over its bound, in units of it
+    constrained = np.eye(ns)[:3]
+    limits = bounds[:3]
+    if rate_axis is not None and settings.perceived_rate_bound:
+        constrained = np.vstack([constrained, outputs[1]])
+        limits = np.append(limits, BACKOFF * perception.RATE_THRESHOLDS[rate_axis])
+    rows = constrained / limits[:, None]
+    G = np.vstack([np.einsum("s,isj->ij", row, Gam) * jerk for row in rows] + [np.eye(N)])
+    Gx = np.vstack([np.einsum("s,ist->it", row, Phi) for row in rows] + [np.zeros((N, ns))])
     m = G.shape[0]
     rho = settings.rho / np.sum(G**2, axis=1)  # the rows equilibrated: ρ_i = ρ / ‖G_i‖²
     Minv = np.linalg.inv(H + settings.sigma * np.eye(N) + G.T @ (rho[:, None] * G))
@@ -265,10 +283,13 @@ def _model(params: Params, axis: int, settings: Settings, bounds: np.ndarray) ->
         "rho": rho,
     }
     qp = {k: np.ascontiguousarray(v, dtype=np.float64) for k, v in qp.items()}
-    # G's structure for the solver (mb_mpc.h): the triple integrator's step, its jerk response, the rows' scale
-    qp["A"] = np.ascontiguousarray(Ad[:3, :3])
-    qp["b"] = np.ascontiguousarray(Bd[:3])
-    qp["scale"] = jerk / np.ascontiguousarray(bounds[:3], dtype=np.float64)
+    # G's structure for the solver (mb_mpc.h): the recursion over the states the constrained outputs need (the
+    # triple integrator, and the canal it drives; the otolith feeds neither), in coordinates whose first states are
+    # those outputs over their bounds (T = [rows; a basis of the rest], the rows' null space), its response to u
+    keep = np.arange(3) if len(rows) == 3 else np.concatenate([np.arange(3), np.arange(ns - len(channels[1][1]), ns)])
+    T = np.vstack([rows[:, keep], linalg.null_space(rows[:, keep]).T])
+    qp["A"] = np.ascontiguousarray(T @ Ad[np.ix_(keep, keep)] @ np.linalg.inv(T))
+    qp["b"] = np.ascontiguousarray(T @ Bd[keep] * jerk)
     vehicle, hold = [], []
     for a, b, c in channels:
         ad, bd = _zoh(a, b[:, None], dt)
@@ -283,7 +304,7 @@ def _model(params: Params, axis: int, settings: Settings, bounds: np.ndarray) ->
     ad, bd, c = vehicle[0]
     markov = [c @ np.linalg.matrix_power(ad, i) @ bd for i in range(N)]
     forced = np.array([[markov[i - j] if j <= i else 0.0 for j in range(N)] for i in range(N)])
-    return AxisModel(AXES[axis], Ad, Bd, outputs, bounds, weights, qp, jerk, vehicle, hold, forced)
+    return AxisModel(AXES[axis], Ad, Bd, outputs, bounds, constrained, limits, weights, qp, jerk, vehicle, hold, forced)
 
 
 @dataclass(frozen=True)
@@ -552,7 +573,6 @@ class MpcStepper:
                 qp["H"],
                 qp["A"],
                 qp["b"],
-                qp["scale"],
                 qp["Fx"],
                 qp["Fr"],
                 qp["Gx"],
@@ -572,6 +592,7 @@ class MpcStepper:
                 st.accept,
                 N,
                 st.checked_steps,
+                HARD_OUTPUTS,
             )
             status_row[axis], its_row[axis], secs_row[axis], cpu_row[axis] = status, its, secs, cpu
             plan = self.plans[axis]
@@ -583,7 +604,11 @@ class MpcStepper:
                 else:
                     j = mpc._brake(model, s)
                     plan = None
-                u[:], z[:], y[:] = 0.0, 0.0, 0.0  # a cold start at the next solve
+                # the next solve starts from the plan applied (the remaining fallback plan), its multipliers unknown
+                u[:], y[:] = 0.0, 0.0
+                if plan is not None and st.warm_start:
+                    u[: len(plan)] = plan / model.jerk_scale
+                z[:] = qp["G"] @ u
             else:
                 plan = u[1:] * model.jerk_scale
                 j = float(u[0] * model.jerk_scale)
@@ -637,7 +662,7 @@ class MpcStepper:
         jerks[0] = j
         if plan is not None:
             jerks[1 : 1 + len(plan[: N - 1])] = plan[: N - 1]
-        A, b = model.qp["A"], model.qp["b"]
+        A, b = model.Ad[:3, :3], model.Bd[:3]
         out = np.zeros((N + 1, 3))
         out[0] = s[:3]
         for i in range(N):
@@ -806,13 +831,17 @@ def _full_qp(
     A_eq = sparse.hstack([eye - shift, -Bu], format="csc")
     b_eq = np.zeros(nx)
     b_eq[:ns] = model.Ad @ s0
-    # bounds: |pose|, |rate|, |acceleration| per step, |u| ≤ 1
-    sel = sparse.kron(sparse.identity(K), sparse.csc_matrix(np.eye(ns)[:3]), format="csc")
+    # bounds: the constrained outputs per step (|pose|, |rate|, |acceleration|, |ω̂|), |u| ≤ 1
+    nout = len(model.limits)
+    sel = sparse.kron(sparse.identity(K), sparse.csc_matrix(model.constrained), format="csc")
     C = sparse.vstack(
-        [sparse.hstack([sel, sparse.csc_matrix((3 * K, K))]), sparse.hstack([sparse.csc_matrix((K, nx)), eye[:K, :K]])],
+        [
+            sparse.hstack([sel, sparse.csc_matrix((nout * K, K))]),
+            sparse.hstack([sparse.csc_matrix((K, nx)), eye[:K, :K]]),
+        ],
         format="csc",
     )
-    bound = np.concatenate([np.tile(model.bounds[:3], K), np.ones(K)])
+    bound = np.concatenate([np.tile(model.limits, K), np.ones(K)])
     A = sparse.vstack([A_eq, C, -C], format="csc")
     b = np.concatenate([b_eq, bound, bound])
     cones = [clarabel.ZeroConeT(nx), clarabel.NonnegativeConeT(2 * len(bound))]
