@@ -6,7 +6,8 @@ step, the three axes' solves as timed in C around ``mb_mpc_solve`` (CLOCK_MONOTO
 binding's own overhead excluded; wall, which includes any preemption on a shared machine, and the
 thread's CPU time): median, 99.9th percentile and worst; the iterations, the
 failed solves and the fallbacks. Beside it the washout's cost for the same 50 ms of flight
-(``Washout.run`` over the flight, per MPC step: its 50 grid steps of the filters, in Python).
+(``Washout.run`` over the flight and its command on the 1 kHz grid, per MPC step: its 50 grid
+steps of the filters, in Python).
 Prints the figures and merges them into results.json (section ``mpc``). Not a test.
 """
 
@@ -27,10 +28,11 @@ def main() -> None:
     planner = mpc.Mpc.from_params(params)
     washout = cueing.Washout.from_params(params)
     steps = int(np.ceil(record.duration * planner.settings.rate_hz - 1e-9))
+    grid = np.arange(int(round(record.duration * params.cueing.rate_hz)) + 1) / params.cueing.rate_hz
     walls = []
     for _ in range(3):
         start = time.perf_counter()
-        washout.run(record)
+        washout.run(record).command(grid)  # the run is lazy (cueing.Grid): its command on the grid computes it
         walls.append(time.perf_counter() - start)
     washout_step = min(walls) / steps
     out: dict[str, object] = {"machine": machine(), "washout_per_step_s": washout_step, "steps": steps}
