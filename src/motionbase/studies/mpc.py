@@ -89,8 +89,9 @@ class Settings:
     alpha: float = 1.6
     eps: float = 1e-4  # of the scaled problem: jerks and constrained quantities in units of their bounds
     max_iter: int = 150
-    # an unconverged iterate is used within the true bounds (the whole back-off): the safety filter (Mpc._safe) keeps
-    # the applied jerk within them whatever the plan, and at an onset the fallback (the last plan) would miss it
+    # an unconverged iterate is used within 1.05 × the bounds the QP is given (0.9975 of the true ones): the safety
+    # filter (Mpc._safe) keeps the applied jerk within the true bounds whatever the plan, and at an onset the
+    # fallback (the last plan) would miss it
     accept: float = 1.0 - BACKOFF
     warm_start: bool = True  # from the last plan shifted by one step (its duals too); else from zero
     tilt_drop: bool = True  # the heave told the f_z drop of the tilts' plans, g (cos φ cos θ − 1) at the head
