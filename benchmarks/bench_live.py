@@ -9,7 +9,10 @@ Runs of the realistic platform (control at 10 kHz, the washout's grid at 1 kHz):
   from the simulator's address on top (thinned by the session's rate limit; the loop must not
   starve; ``--no-flood`` leaves it out);
 - virtual time (no sleeping): the compute time per period of the same runner, the headroom
-  against the 100 us period.
+  against the 100 us period;
+- a session's drain pass (runner to recorder, virtual time): the bytes it allocates (tracemalloc's
+  peak) with no row ready, one, and 300, and its time with none or one (the session's pace: a
+  pass every 5 ms, a row every 10 ms at the default 100 Hz).
 
 For the MPC also its steps: late (the runner braked), the step's wall time in the MPC's thread
 (median, 99.9 %, worst), when after the boundary the next step's jerks were queued, and the
@@ -27,6 +30,7 @@ import struct
 import tempfile
 import threading
 import time
+import tracemalloc
 from pathlib import Path
 
 from common import machine, save
@@ -97,6 +101,32 @@ def virtual_time(params: Params, seconds: float) -> dict:
     return {"periods": int(runner.period), "seconds_per_period": elapsed / runner.period, "period": 1 / rate}
 
 
+def drain_passes(params: Params, passes: int = 2000) -> dict:
+    """A session's drain pass in virtual time: bytes allocated (peak) by rows drained, and its time."""
+    every = int(params.control.rate_hz / 1000.0)  # a row each `every` periods at record_hz 1000
+    with tempfile.TemporaryDirectory() as folder:
+        session = live.Session(params, live.Settings(record_hz=1000.0), Path(folder) / "run", "127.0.0.1:0")
+        session.socket.close()  # no packets: the runner is driven in virtual time
+
+        def allocated(rows: int) -> int:
+            session.runner.run_until(session.runner.period + rows * every)
+            tracemalloc.start()
+            session.drain()
+            peak = tracemalloc.get_traced_memory()[1]
+            tracemalloc.stop()
+            return peak
+
+        allocated(10)  # first calls' caches (savetxt's, numpy's) out of the figures
+        by_rows = {str(rows): allocated(rows) for rows in (0, 1, 300)}
+        seconds = 0.0
+        for k in range(passes):  # none ready and one ready, in turn
+            session.runner.run_until(session.runner.period + every * (k % 2))
+            start = time.perf_counter()
+            session.drain()
+            seconds += time.perf_counter() - start
+    return {"bytes_allocated_by_rows": by_rows, "seconds_per_pass": seconds / passes, "row_bytes": 8 * _live.ROW_WIDTH}
+
+
 def show(name: str, result: dict) -> None:
     d, p = result["deadlines"], result["packets"]
     print(
@@ -117,6 +147,7 @@ def main() -> None:
     with_mpc = real_time(params, args.seconds, 0.0, "mpc")
     flooded = None if args.no_flood else real_time(params, args.seconds, 5000.0)
     virtual = virtual_time(params, min(args.seconds, 20.0))
+    drain = drain_passes(params)
     print(f"\nmotionbase live at {params.control.rate_hz:g} Hz  ({machine()})")
     print(
         f"{'run':<34} {'periods':>8} {'late':>6} {'p50 us':>8} {'p99.9 us':>8} {'worst us':>8} "
@@ -132,6 +163,12 @@ def main() -> None:
         f"({100 * share:.1f} % of the period; headroom {100 * (1 - share):.1f} %)"
     )
     print("lateness: wake-up after the absolute deadline; late: a period that ended after the next deadline")
+    allocated = drain["bytes_allocated_by_rows"]
+    print(
+        f"drain pass: {1e6 * drain['seconds_per_pass']:.0f} us with 0 or 1 row; allocates "
+        + ", ".join(f"{allocated[rows] / 1e3:.1f} kB for {rows} rows" for rows in allocated)
+        + f" ({drain['row_bytes']} B a row)"
+    )
     m = with_mpc["mpc"]
     t, ready = m["step_seconds"], m["ready_after_boundary"]
     print(
@@ -142,7 +179,16 @@ def main() -> None:
         f"(of {1e3 / m['rate_hz']:.0f}); solves {m['solves']}, failed {m['failed']}, fallbacks {m['fallbacks']}; "
         f"real-time policy {m['realtime_policy']}"
     )
-    save("live", {"steady": steady, "mpc": with_mpc, "virtual": virtual, **({"flooded": flooded} if flooded else {})})
+    save(
+        "live",
+        {
+            "steady": steady,
+            "mpc": with_mpc,
+            "virtual": virtual,
+            "drain": drain,
+            **({"flooded": flooded} if flooded else {}),
+        },
+    )
 
 
 if __name__ == "__main__":

@@ -317,6 +317,38 @@ def _virtual_session(params: Params, settings: live.Settings, events: list[tuple
     return runner, np.concatenate(chunks)
 
 
+def test_a_drain_allocates_for_the_rows_it_drains(realistic, tmp_path):
+    """A session's drain pass (runner to recorder, virtual time) allocates for its rows, not for the ring.
+
+    A drained row is ROW_WIDTH float64 (320 B); the pass holds it as the runner's bytes, the CSV's
+    table of 31 of its columns and savetxt's lines of them at once: under three rows' bytes per row.
+    The runner's ring (MB_LIVE_RING rows, 21 MB) was allocated whole by every pass.
+    """
+    import tracemalloc
+
+    session = live.Session(realistic, live.Settings(record_hz=1000.0), tmp_path / "run", "127.0.0.1:0")
+    every = int(realistic.control.rate_hz / 1000.0)
+    row_bytes = _live.ROW_WIDTH * 8
+
+    def peak(rows: int) -> int:
+        session.runner.run_until(session.runner.period + rows * every)
+        tracemalloc.start()
+        try:
+            session.drain()
+            return tracemalloc.get_traced_memory()[1]
+        finally:
+            tracemalloc.stop()
+
+    try:
+        peak(10)  # savetxt's and numpy's first-call caches out of the figures
+        idle, busy = peak(0), peak(300)
+    finally:
+        session.socket.close()
+    assert idle < 1024, idle  # nothing ready: a few small objects (the arrays' headers), no buffer
+    assert busy < 3 * 300 * row_bytes, busy
+    assert session.recorder.rows == 310
+
+
 def test_stream_loss_washes_out_parks_and_resumes_with_a_ramp(realistic):
     """Virtual time: 60 Hz inputs, a loss (the session's LOSS event), the stream back, the end."""
     settings = live.Settings(record_hz=1000.0)

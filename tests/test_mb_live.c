@@ -36,9 +36,12 @@ static mb_live_event event(long period, int kind, long seq, double scale) {
     return e;
 }
 
-/* drain and check every row: finite, the plant inside the workspace; returns the last row's status */
+/* virtual time: drain and check every row (as many as were ready, none left): finite, the plant
+ * inside the workspace; returns the last row's status */
 static int drain_checked(const double *p, long *count) {
+    long ready = mb_live_rows_ready(&live);
     long n = mb_live_drain_rows(&live, rows, MB_LIVE_RING);
+    CHECK(n == ready && mb_live_rows_ready(&live) == 0, "drained %ld rows of %ld ready", n, ready);
     int status = 0, finite = 1, inside = 1;
     for (long r = 0; r < n; ++r) {
         const double *row = rows + r * MB_LIVE_ROW_WIDTH;
@@ -68,8 +71,8 @@ static double synthetic(const mb_live_config *cfg, long k, int axis) {
 /* run to just after the boundary `period` and take its step record (1: one, as expected) */
 static int step_record(long period, mb_live_step *out) {
     mb_live_run_until(&live, period + 1);
-    long n = mb_live_drain_steps(&live, steps, MB_LIVE_STEPS);
-    if (n != 1 || steps[0].period != period) return 0;
+    long ready = mb_live_steps_ready(&live), n = mb_live_drain_steps(&live, steps, MB_LIVE_STEPS);
+    if (n != 1 || ready != 1 || mb_live_steps_ready(&live) != 0 || steps[0].period != period) return 0;
     *out = steps[0];
     return 1;
 }
@@ -277,6 +280,7 @@ int main(int argc, char **argv) {
     CHECK(live.done && !live.failed && live.loop.mode == MB_MODE_PARKED, "ended parked (mode %d)", live.loop.mode);
     CHECK(count == (live.period + cfg.decimate - 1) / cfg.decimate, "a row every %d periods", cfg.decimate);
     long applied[2 * 256];
+    CHECK(mb_live_applied_ready(&live) == seq, "applied ready %ld of %ld", mb_live_applied_ready(&live), seq);
     long n_applied = mb_live_drain_applied(&live, applied, 256);
     CHECK(n_applied == seq, "every event applied once (%ld of %ld)", n_applied, seq);
     for (long k = 0; k < n_applied; ++k) CHECK(applied[2 * k] == k + 1, "in order");

@@ -129,6 +129,10 @@ long mb_live_drain_steps(mb_live *L, mb_live_step *out, long max) {
     return k;
 }
 
+long mb_live_rows_ready(const mb_live *L) { return LOAD(L->rows_head) - L->rows_tail; }
+long mb_live_applied_ready(const mb_live *L) { return LOAD(L->applied_head) - L->applied_tail; }
+long mb_live_steps_ready(const mb_live *L) { return LOAD(L->steps_head) - L->steps_tail; }
+
 /* -- one period --------------------------------------------------------------------------------- */
 
 static void apply(mb_live *L, const mb_live_event *e) {

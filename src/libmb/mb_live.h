@@ -175,6 +175,12 @@ long mb_live_drain_applied(mb_live *live, long *out, long max);
 /* MPC: the MPC's thread queues the jerks of the step at `period` (0, or -1 when full); drains step records. */
 int mb_live_push_jerks(mb_live *live, long period, const double jerk[MB_LIVE_AXES]);
 long mb_live_drain_steps(mb_live *live, mb_live_step *out, long max);
+/* The consumer's side: how many trace rows, applied events or step records are ready now. The producer
+ * only adds to them, so a drain of that many right after copies exactly that many: a reader can
+ * size its buffer to what is there instead of to the ring. */
+long mb_live_rows_ready(const mb_live *live);
+long mb_live_applied_ready(const mb_live *live);
+long mb_live_steps_ready(const mb_live *live);
 
 /* Virtual time: run periods until `period` (exclusive), the end, or a failure; events apply at
  * their own periods. Returns the periods run. */

@@ -147,45 +147,39 @@ static PyObject *Runner_push_jerks(Runner *self, PyObject *args) {
 enum { STEP_WIDTH = 2 + MB_LIVE_AXES + MB_LIVE_INPUTS }; /* period, source, jerks, inputs */
 
 static PyObject *Runner_drain_steps(Runner *self, PyObject *Py_UNUSED(ignored)) {
-    /* the MPC's step records as bytes of float64 rows (period, source, jerks (3), inputs (5)) */
-    mb_live_step *records = PyMem_Malloc(sizeof(mb_live_step) * MB_LIVE_STEPS);
-    if (records == NULL) return PyErr_NoMemory();
-    long n = mb_live_drain_steps(self->live, records, MB_LIVE_STEPS);
+    /* the MPC's step records as bytes of float64 rows (period, source, jerks (3), inputs (5)): the
+     * ones ready, converted one at a time, so a poll (every MPC_POLL near a boundary) allocates
+     * its records' bytes only, not a buffer for the ring's MB_LIVE_STEPS */
+    const long n = mb_live_steps_ready(self->live);
     PyObject *out = PyBytes_FromStringAndSize(NULL, (Py_ssize_t)n * STEP_WIDTH * (Py_ssize_t)sizeof(double));
-    if (out == NULL) {
-        PyMem_Free(records);
-        return NULL;
-    }
+    if (out == NULL) return NULL;
     double *at = (double *)PyBytes_AS_STRING(out);
+    mb_live_step record;
     for (long k = 0; k < n; ++k, at += STEP_WIDTH) {
-        at[0] = (double)records[k].period;
-        at[1] = (double)records[k].source;
-        memcpy(at + 2, records[k].jerk, sizeof records[k].jerk);
-        memcpy(at + 2 + MB_LIVE_AXES, records[k].inputs, sizeof records[k].inputs);
+        mb_live_drain_steps(self->live, &record, 1); /* one of the n ready: only this thread takes them */
+        at[0] = (double)record.period;
+        at[1] = (double)record.source;
+        memcpy(at + 2, record.jerk, sizeof record.jerk);
+        memcpy(at + 2 + MB_LIVE_AXES, record.inputs, sizeof record.inputs);
     }
-    PyMem_Free(records);
     return out;
 }
 
 static PyObject *Runner_drain(Runner *self, PyObject *Py_UNUSED(ignored)) {
-    /* (rows as bytes of float64, applied as bytes of int64 pairs) */
-    PyObject *rows = PyBytes_FromStringAndSize(NULL, (Py_ssize_t)MB_LIVE_RING * MB_LIVE_ROW_WIDTH * sizeof(double));
-    PyObject *applied = PyBytes_FromStringAndSize(NULL, (Py_ssize_t)MB_LIVE_RING * 2 * sizeof(long));
+    /* (rows as bytes of float64, applied as bytes of int64 pairs): the ones ready, so a pass
+     * allocates what it drains (a few rows at the session's pace), not the ring's MB_LIVE_RING
+     * rows (21 MB); both allocated before either drains, so a failure loses no record */
+    mb_live *L = self->live;
+    const long n_applied = mb_live_applied_ready(L), n_rows = mb_live_rows_ready(L);
+    PyObject *applied = PyBytes_FromStringAndSize(NULL, (Py_ssize_t)n_applied * 2 * (Py_ssize_t)sizeof(long));
+    PyObject *rows = PyBytes_FromStringAndSize(NULL, (Py_ssize_t)n_rows * MB_LIVE_ROW_WIDTH * (Py_ssize_t)sizeof(double));
     if (rows == NULL || applied == NULL) {
         Py_XDECREF(rows);
         Py_XDECREF(applied);
         return NULL;
     }
-    long n_applied = mb_live_drain_applied(self->live, (long *)PyBytes_AS_STRING(applied), MB_LIVE_RING);
-    long n_rows = mb_live_drain_rows(self->live, (double *)PyBytes_AS_STRING(rows), MB_LIVE_RING);
-    if (_PyBytes_Resize(&rows, (Py_ssize_t)n_rows * MB_LIVE_ROW_WIDTH * (Py_ssize_t)sizeof(double)) < 0) {
-        Py_DECREF(applied);
-        return NULL;
-    }
-    if (_PyBytes_Resize(&applied, (Py_ssize_t)n_applied * 2 * (Py_ssize_t)sizeof(long)) < 0) {
-        Py_DECREF(rows);
-        return NULL;
-    }
+    mb_live_drain_applied(L, (long *)PyBytes_AS_STRING(applied), n_applied);
+    mb_live_drain_rows(L, (double *)PyBytes_AS_STRING(rows), n_rows);
     return Py_BuildValue("(NN)", rows, applied);
 }
 
@@ -273,7 +267,7 @@ static PyObject *Runner_get_start_ns(Runner *self, void *Py_UNUSED(closure)) {
 
 static PyMethodDef Runner_methods[] = {
     {"push", (PyCFunction)Runner_push, METH_VARARGS, "push(kind, seq, period, u0..u4) -> queued"},
-    {"drain", (PyCFunction)Runner_drain, METH_NOARGS, "drain() -> (trace rows bytes, applied (seq, period) bytes)"},
+    {"drain", (PyCFunction)Runner_drain, METH_NOARGS, "drain() -> (trace rows bytes, applied (seq, period) bytes), the ones ready"},
     {"push_jerks", (PyCFunction)Runner_push_jerks, METH_VARARGS, "push_jerks(period, j0, j1, j2) -> queued"},
     {"drain_steps", (PyCFunction)Runner_drain_steps, METH_NOARGS, "drain_steps() -> MPC step records, float64 bytes"},
     {"run_until", (PyCFunction)Runner_run_until, METH_VARARGS, "virtual time: run until a period (exclusive)"},

@@ -613,7 +613,7 @@ class Recorder:
         """Append trace rows."""
         if len(rows) == 0:
             return
-        self.trace.write(rows.tobytes())
+        self.trace.write(rows.data)  # the rows as they are, without a copy: C-contiguous float64
         t = rows[:, 0] / self.rate
         state = rows[:, 22:31]
         table = np.column_stack(
