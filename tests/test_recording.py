@@ -1,13 +1,28 @@
 """Recording a run: in memory chunk by chunk, at a chosen rate, or streamed to .npy files (issue 14)."""
 
+import mmap
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 import motionbase as mb
 from motionbase.core.result import SensorFault
-from motionbase.core.simulate import simulate
+from motionbase.core.simulate import release_pages, simulate
 
 FIELDS = ("t", "x", "xd", "x_cmd", "l", "ld", "F_a", "i", "v", "x_hat", "fk_residual", "status", "command", "x_raw")
+
+
+def _resident_kb(path):
+    """kB of the process's memory in its map of ``path`` (Linux's /proc/self/smaps)."""
+    resident, inside = 0, False
+    for line in Path("/proc/self/smaps").read_text().splitlines():
+        fields = line.split()
+        if "-" in fields[0]:  # a mapping's first line: addresses, permissions, offset, device, inode, path
+            inside = fields[-1] == str(path)
+        elif inside and fields[0] == "Rss:":
+            resident += int(fields[1])
+    return resident
 
 
 def _same(a, b):
@@ -23,7 +38,11 @@ def test_streamed_run_equals_the_run_in_memory(params, tmp_path, record_hz):
     in_memory = simulate(params, "paper", duration=duration, record_hz=record_hz)
     streamed = simulate(params, "paper", duration=duration, record_hz=record_hz, record_to=tmp_path)
     _same(in_memory, streamed)
-    assert isinstance(streamed.x, np.memmap) and not streamed.x.flags.writeable
+    assert not streamed.x.flags.writeable and isinstance(streamed.x.base.base, mmap.mmap)  # a view of state.npy's map
+    assert _resident_kb(tmp_path / "state.npy") > 0  # read by _same
+    release_pages(streamed)
+    assert _resident_kb(tmp_path / "state.npy") == 0
+    assert np.array_equal(streamed.x, in_memory.x)  # mapped again from the file
     state = np.load(tmp_path / "state.npy")  # plain .npy files, readable without motionbase
     assert np.array_equal(state, np.column_stack([in_memory.x, in_memory.xd, in_memory.i]))
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(f"{name}.npy" for name in mb._kernels.RECORD_WIDTHS)

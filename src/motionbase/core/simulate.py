@@ -10,6 +10,8 @@ run) the loop brakes to rest and parks.
 
 from __future__ import annotations
 
+import dataclasses
+import mmap
 import os
 import shutil
 import tempfile
@@ -102,8 +104,9 @@ def simulate(
         An existing folder: the recorded arrays are streamed there as ``.npy`` files while the
         run advances (``t``, ``state``, ``voltage``, ``force``, ``lengths``, ``rates``, ``info``,
         ``command``, ``raw``), and the result's arrays are read-only memory maps of them, so
-        memory no longer grows with the run's length. Earlier files of those names are replaced
-        when the run ends, not before.
+        memory no longer grows with the run's length (:func:`release_pages` lets the kernel drop
+        the pages read so far). Earlier files of those names are replaced when the run ends, not
+        before.
     look_ahead : bool
         Evaluate the next chunk's commands, and write its rows' pages, on a second thread while
         the loop runs the current chunk in C. That overlaps them with the loop when a core is
@@ -452,13 +455,40 @@ class _Stream:
         for path in older.values():
             path.unlink(missing_ok=True)
         self.partial.rmdir()
-        return {name: np.load(target, mmap_mode="r") for name, target in targets.items()}
+        return {name: _mapped(target, (rows, *self.row_shapes[name])) for name, target in targets.items()}
 
     def discard(self) -> None:
         """Remove what a failed run wrote."""
         for file in self.files.values():
             file.close()
         shutil.rmtree(self.partial, ignore_errors=True)
+
+
+def _mapped(path: Path, shape: tuple[int, ...]) -> np.ndarray:
+    """The rows of a .npy file written by :class:`_Stream`, read-only, their pages mapped from the file.
+
+    The array's ``base`` is the ``mmap.mmap`` itself (``numpy.memmap`` keeps its map in a private
+    attribute), so :func:`release_pages` reaches it through the views a :class:`Result` holds.
+    """
+    with open(path, "rb") as file:  # a mapping outlives its file's descriptor
+        pages = mmap.mmap(file.fileno(), 0, access=mmap.ACCESS_READ)
+    return np.ndarray(shape, dtype=np.float64, buffer=pages, offset=NPY_HEADER)
+
+
+def release_pages(result: Result) -> None:
+    """Let the kernel drop the pages read so far of a streamed run's memory maps (``record_to``).
+
+    A memory map's pages count in the process's memory once read; ``MADV_DONTNEED`` unmaps
+    them (they stay on disk and in the page cache), and a later read maps them again from the
+    file, so a reader going through a long run chunk by chunk stays in constant memory. The arrays
+    of a run in memory have no map, and are left alone.
+    """
+    for item in dataclasses.fields(result):
+        base = getattr(result, item.name)
+        while isinstance(base, np.ndarray):  # a view's base is the array it views, down to the map
+            base = base.base
+        if isinstance(base, mmap.mmap):
+            base.madvise(mmap.MADV_DONTNEED)
 
 
 def _npy_header(shape: tuple[int, ...]) -> bytes:

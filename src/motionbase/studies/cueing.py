@@ -33,7 +33,6 @@ and the false cues. It takes any two perceived signal sets, so any cueing is sco
 from __future__ import annotations
 
 import dataclasses
-import mmap
 import os
 import threading
 from collections.abc import Callable, Sequence
@@ -44,7 +43,7 @@ import numpy as np
 
 from motionbase.core.params import Cueing, ParameterError, Params
 from motionbase.core.platform import Plant, Platform
-from motionbase.core.simulate import Result, simulate
+from motionbase.core.simulate import Result, release_pages, simulate
 from motionbase.studies import mpc, perception
 from motionbase.studies.flight import Flight
 
@@ -1214,7 +1213,7 @@ def cue(
         if record_to is None:
             kept.append((t, *vehicle, *platform))
         if result is not None:
-            _release(result)
+            release_pages(result)  # the rows just read: memory stays bounded in the flight's length
     summary: dict[str, Any] = {
         "flight": flight.name,
         "duration": flight.duration,
@@ -1290,19 +1289,6 @@ def _joined(parts: list[Result]) -> Result:
     """One run of the rows of ``parts``, in order."""
     arrays: dict[str, Any] = {name: np.concatenate([getattr(p, name) for p in parts]) for name in _arrays(parts[0])}
     return dataclasses.replace(parts[0], **arrays)
-
-
-def _release(result: Result) -> None:
-    """Let the kernel drop the pages of a streamed run's memory maps read so far (they stay on disk).
-
-    A memory map's pages count in the process's memory once read; ``MADV_DONTNEED`` unmaps
-    them, and a later read maps them again from the file. ``numpy.memmap`` keeps its
-    ``mmap.mmap`` as ``_mmap`` (and its views share it).
-    """
-    for name in _arrays(result):
-        mapped = getattr(getattr(result, name), "_mmap", None)
-        if mapped is not None:
-            mapped.madvise(mmap.MADV_DONTNEED)
 
 
 class _RunStats:
