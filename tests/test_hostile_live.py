@@ -151,6 +151,22 @@ def test_a_session_duration_is_checked(tmp_path, duration):
     assert not (tmp_path / "s").exists()
 
 
+def test_a_runner_without_its_configuration_raises_instead_of_crashing():
+    """Runner.__new__ alone has no runner behind it (every method segfaulted); a second __init__ is refused."""
+    bare = _live.Runner.__new__(_live.Runner)
+    calls = [bare.drain, bare.drain_steps, bare.start, bare.stats, lambda: bare.run_until(1), lambda: bare.period]
+    calls += [lambda: bare.push(_live.INPUT, 1, 0, 0.0, 0.0, 0.0, 0.0, 0.0), lambda: bare.push_jerks(0, 0.0, 0.0, 0.0)]
+    for call in calls:
+        with pytest.raises(RuntimeError, match=r"not initialised: make it with Runner\(config\)"):
+            call()
+    bare.stop()  # never started: nothing to stop
+    realistic = Params.preset("realistic")
+    runner = live.make_runner(realistic, live.Settings())
+    with pytest.raises(RuntimeError, match="initialised already"):
+        runner.__init__(live.runner_config(realistic, live.Settings()))
+    assert runner.run_until(10) == 10
+
+
 # -- signals, in a process of its own ---------------------------------------------------------------
 
 

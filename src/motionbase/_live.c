@@ -14,6 +14,14 @@ typedef struct {
     int started, stopped;
 } Runner;
 
+/* the runner's state, or NULL with a RuntimeError: a Runner made by Runner.__new__ alone has none,
+ * and every method would dereference it */
+static mb_live *live_of(Runner *self) {
+    if (self->live == NULL)
+        PyErr_SetString(PyExc_RuntimeError, "this Runner was not initialised: make it with Runner(config)");
+    return self->live;
+}
+
 static int get_doubles(PyObject *dict, const char *key, double *out, Py_ssize_t n) {
     PyObject *item = PyDict_GetItemString(dict, key);
     if (item == NULL) {
@@ -48,6 +56,10 @@ static int Runner_init(Runner *self, PyObject *args, PyObject *kwargs) {
     PyObject *cfg_dict;
     (void)kwargs;
     if (!PyArg_ParseTuple(args, "O!", &PyDict_Type, &cfg_dict)) return -1;
+    if (self->live != NULL) { /* a second __init__ would orphan the first one's state and its thread */
+        PyErr_SetString(PyExc_RuntimeError, "this Runner is initialised already: make a new one");
+        return -1;
+    }
     mb_live_config cfg;
     memset(&cfg, 0, sizeof cfg);
     int error = 0;
@@ -132,16 +144,19 @@ static PyObject *Runner_push(Runner *self, PyObject *args) {
     int kind;
     long seq, period;
     double u[MB_LIVE_INPUTS];
-    if (!PyArg_ParseTuple(args, "illddddd", &kind, &seq, &period, &u[0], &u[1], &u[2], &u[3], &u[4])) return NULL;
+    mb_live *L = live_of(self);
+    if (L == NULL || !PyArg_ParseTuple(args, "illddddd", &kind, &seq, &period, &u[0], &u[1], &u[2], &u[3], &u[4]))
+        return NULL;
     mb_live_event e = {period, kind, seq, {u[0], u[1], u[2], u[3], u[4]}};
-    return PyBool_FromLong(mb_live_push(self->live, &e) == 0);
+    return PyBool_FromLong(mb_live_push(L, &e) == 0);
 }
 
 static PyObject *Runner_push_jerks(Runner *self, PyObject *args) {
     long period;
     double j[MB_LIVE_AXES];
-    if (!PyArg_ParseTuple(args, "lddd", &period, &j[0], &j[1], &j[2])) return NULL;
-    return PyBool_FromLong(mb_live_push_jerks(self->live, period, j) == 0);
+    mb_live *L = live_of(self);
+    if (L == NULL || !PyArg_ParseTuple(args, "lddd", &period, &j[0], &j[1], &j[2])) return NULL;
+    return PyBool_FromLong(mb_live_push_jerks(L, period, j) == 0);
 }
 
 enum { STEP_WIDTH = 2 + MB_LIVE_AXES + MB_LIVE_INPUTS }; /* period, source, jerks, inputs */
@@ -150,13 +165,15 @@ static PyObject *Runner_drain_steps(Runner *self, PyObject *Py_UNUSED(ignored)) 
     /* the MPC's step records as bytes of float64 rows (period, source, jerks (3), inputs (5)): the
      * ones ready, converted one at a time, so a poll (every MPC_POLL near a boundary) allocates
      * its records' bytes only, not a buffer for the ring's MB_LIVE_STEPS */
-    const long n = mb_live_steps_ready(self->live);
+    mb_live *L = live_of(self);
+    if (L == NULL) return NULL;
+    const long n = mb_live_steps_ready(L);
     PyObject *out = PyBytes_FromStringAndSize(NULL, (Py_ssize_t)n * STEP_WIDTH * (Py_ssize_t)sizeof(double));
     if (out == NULL) return NULL;
     double *at = (double *)PyBytes_AS_STRING(out);
     mb_live_step record;
     for (long k = 0; k < n; ++k, at += STEP_WIDTH) {
-        mb_live_drain_steps(self->live, &record, 1); /* one of the n ready: only this thread takes them */
+        mb_live_drain_steps(L, &record, 1); /* one of the n ready: only this thread takes them */
         at[0] = (double)record.period;
         at[1] = (double)record.source;
         memcpy(at + 2, record.jerk, sizeof record.jerk);
@@ -169,10 +186,12 @@ static PyObject *Runner_drain(Runner *self, PyObject *Py_UNUSED(ignored)) {
     /* (rows as bytes of float64, applied as bytes of int64 pairs): the ones ready, so a pass
      * allocates what it drains (a few rows at the session's pace), not the ring's MB_LIVE_RING
      * rows (21 MB); both allocated before either drains, so a failure loses no record */
-    mb_live *L = self->live;
+    mb_live *L = live_of(self);
+    if (L == NULL) return NULL;
     const long n_applied = mb_live_applied_ready(L), n_rows = mb_live_rows_ready(L);
     PyObject *applied = PyBytes_FromStringAndSize(NULL, (Py_ssize_t)n_applied * 2 * (Py_ssize_t)sizeof(long));
-    PyObject *rows = PyBytes_FromStringAndSize(NULL, (Py_ssize_t)n_rows * MB_LIVE_ROW_WIDTH * (Py_ssize_t)sizeof(double));
+    PyObject *rows =
+        PyBytes_FromStringAndSize(NULL, (Py_ssize_t)n_rows * MB_LIVE_ROW_WIDTH * (Py_ssize_t)sizeof(double));
     if (rows == NULL || applied == NULL) {
         Py_XDECREF(rows);
         Py_XDECREF(applied);
@@ -185,21 +204,24 @@ static PyObject *Runner_drain(Runner *self, PyObject *Py_UNUSED(ignored)) {
 
 static PyObject *Runner_run_until(Runner *self, PyObject *args) {
     long period, ran;
-    if (!PyArg_ParseTuple(args, "l", &period)) return NULL;
+    mb_live *L = live_of(self);
+    if (L == NULL || !PyArg_ParseTuple(args, "l", &period)) return NULL;
     if (self->started) {
         PyErr_SetString(PyExc_RuntimeError, "run_until is for virtual time; this runner runs in real time");
         return NULL;
     }
-    Py_BEGIN_ALLOW_THREADS ran = mb_live_run_until(self->live, period);
+    Py_BEGIN_ALLOW_THREADS ran = mb_live_run_until(L, period);
     Py_END_ALLOW_THREADS return PyLong_FromLong(ran);
 }
 
 static PyObject *Runner_start(Runner *self, PyObject *Py_UNUSED(ignored)) {
+    mb_live *L = live_of(self);
+    if (L == NULL) return NULL;
     if (self->started) {
         PyErr_SetString(PyExc_RuntimeError, "already started");
         return NULL;
     }
-    int error = mb_live_start(self->live);
+    int error = mb_live_start(L);
     if (error != 0) {
         errno = error;
         return PyErr_SetFromErrno(PyExc_OSError);
@@ -235,7 +257,8 @@ static PyObject *histogram_list(const long *h) {
 }
 
 static PyObject *Runner_stats(Runner *self, PyObject *Py_UNUSED(ignored)) {
-    const mb_live *L = self->live;
+    const mb_live *L = live_of(self);
+    if (L == NULL) return NULL;
     const mb_live_stats *s = &L->stats;
     return Py_BuildValue(
         "{s:l,s:l,s:l,s:l,s:l,s:d,s:d,s:d,s:d,s:d,s:d,s:d,s:i,s:L,s:N,s:N,s:l,s:l,s:l,s:l,s:l,s:l}", "periods",
@@ -251,18 +274,26 @@ static PyObject *Runner_stats(Runner *self, PyObject *Py_UNUSED(ignored)) {
 }
 
 static PyObject *Runner_get_period(Runner *self, void *Py_UNUSED(closure)) {
-    return PyLong_FromLong(__atomic_load_n(&self->live->period, __ATOMIC_ACQUIRE));
+    const mb_live *L = live_of(self);
+    return L == NULL ? NULL : PyLong_FromLong(__atomic_load_n(&L->period, __ATOMIC_ACQUIRE));
 }
 static PyObject *Runner_get_done(Runner *self, void *Py_UNUSED(closure)) {
-    return PyBool_FromLong(__atomic_load_n(&self->live->done, __ATOMIC_ACQUIRE) ||
-                           (self->started && !__atomic_load_n(&self->live->running, __ATOMIC_ACQUIRE)));
+    const mb_live *L = live_of(self);
+    return L == NULL ? NULL
+                     : PyBool_FromLong(__atomic_load_n(&L->done, __ATOMIC_ACQUIRE) ||
+                                       (self->started && !__atomic_load_n(&L->running, __ATOMIC_ACQUIRE)));
 }
 static PyObject *Runner_get_failed(Runner *self, void *Py_UNUSED(closure)) {
-    return PyBool_FromLong(self->live->failed);
+    const mb_live *L = live_of(self);
+    return L == NULL ? NULL : PyBool_FromLong(L->failed);
 }
-static PyObject *Runner_get_mode(Runner *self, void *Py_UNUSED(closure)) { return PyLong_FromLong(self->live->loop.mode); }
+static PyObject *Runner_get_mode(Runner *self, void *Py_UNUSED(closure)) {
+    const mb_live *L = live_of(self);
+    return L == NULL ? NULL : PyLong_FromLong(L->loop.mode);
+}
 static PyObject *Runner_get_start_ns(Runner *self, void *Py_UNUSED(closure)) {
-    return PyLong_FromLongLong(__atomic_load_n(&self->live->start_ns, __ATOMIC_ACQUIRE));
+    const mb_live *L = live_of(self);
+    return L == NULL ? NULL : PyLong_FromLongLong(__atomic_load_n(&L->start_ns, __ATOMIC_ACQUIRE));
 }
 
 static PyMethodDef Runner_methods[] = {
