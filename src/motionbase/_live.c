@@ -14,6 +14,14 @@ typedef struct {
     int started, stopped;
 } Runner;
 
+/* the runner's state, or NULL with a RuntimeError: a Runner made by Runner.__new__ alone has none,
+ * and every method would dereference it */
+static mb_live *live_of(Runner *self) {
+    if (self->live == NULL)
+        PyErr_SetString(PyExc_RuntimeError, "this Runner was not initialised: make it with Runner(config)");
+    return self->live;
+}
+
 static int get_doubles(PyObject *dict, const char *key, double *out, Py_ssize_t n) {
     PyObject *item = PyDict_GetItemString(dict, key);
     if (item == NULL) {
@@ -48,6 +56,10 @@ static int Runner_init(Runner *self, PyObject *args, PyObject *kwargs) {
     PyObject *cfg_dict;
     (void)kwargs;
     if (!PyArg_ParseTuple(args, "O!", &PyDict_Type, &cfg_dict)) return -1;
+    if (self->live != NULL) { /* a second __init__ would orphan the first one's state and its thread */
+        PyErr_SetString(PyExc_RuntimeError, "this Runner is initialised already: make a new one");
+        return -1;
+    }
     mb_live_config cfg;
     memset(&cfg, 0, sizeof cfg);
     int error = 0;
@@ -132,80 +144,84 @@ static PyObject *Runner_push(Runner *self, PyObject *args) {
     int kind;
     long seq, period;
     double u[MB_LIVE_INPUTS];
-    if (!PyArg_ParseTuple(args, "illddddd", &kind, &seq, &period, &u[0], &u[1], &u[2], &u[3], &u[4])) return NULL;
+    mb_live *L = live_of(self);
+    if (L == NULL || !PyArg_ParseTuple(args, "illddddd", &kind, &seq, &period, &u[0], &u[1], &u[2], &u[3], &u[4]))
+        return NULL;
     mb_live_event e = {period, kind, seq, {u[0], u[1], u[2], u[3], u[4]}};
-    return PyBool_FromLong(mb_live_push(self->live, &e) == 0);
+    return PyBool_FromLong(mb_live_push(L, &e) == 0);
 }
 
 static PyObject *Runner_push_jerks(Runner *self, PyObject *args) {
     long period;
     double j[MB_LIVE_AXES];
-    if (!PyArg_ParseTuple(args, "lddd", &period, &j[0], &j[1], &j[2])) return NULL;
-    return PyBool_FromLong(mb_live_push_jerks(self->live, period, j) == 0);
+    mb_live *L = live_of(self);
+    if (L == NULL || !PyArg_ParseTuple(args, "lddd", &period, &j[0], &j[1], &j[2])) return NULL;
+    return PyBool_FromLong(mb_live_push_jerks(L, period, j) == 0);
 }
 
 enum { STEP_WIDTH = 2 + MB_LIVE_AXES + MB_LIVE_INPUTS }; /* period, source, jerks, inputs */
 
 static PyObject *Runner_drain_steps(Runner *self, PyObject *Py_UNUSED(ignored)) {
-    /* the MPC's step records as bytes of float64 rows (period, source, jerks (3), inputs (5)) */
-    mb_live_step *records = PyMem_Malloc(sizeof(mb_live_step) * MB_LIVE_STEPS);
-    if (records == NULL) return PyErr_NoMemory();
-    long n = mb_live_drain_steps(self->live, records, MB_LIVE_STEPS);
+    /* the MPC's step records as bytes of float64 rows (period, source, jerks (3), inputs (5)): the
+     * ones ready, converted one at a time, so a poll (every MPC_POLL near a boundary) allocates
+     * its records' bytes only, not a buffer for the ring's MB_LIVE_STEPS */
+    mb_live *L = live_of(self);
+    if (L == NULL) return NULL;
+    const long n = mb_live_steps_ready(L);
     PyObject *out = PyBytes_FromStringAndSize(NULL, (Py_ssize_t)n * STEP_WIDTH * (Py_ssize_t)sizeof(double));
-    if (out == NULL) {
-        PyMem_Free(records);
-        return NULL;
-    }
+    if (out == NULL) return NULL;
     double *at = (double *)PyBytes_AS_STRING(out);
+    mb_live_step record;
     for (long k = 0; k < n; ++k, at += STEP_WIDTH) {
-        at[0] = (double)records[k].period;
-        at[1] = (double)records[k].source;
-        memcpy(at + 2, records[k].jerk, sizeof records[k].jerk);
-        memcpy(at + 2 + MB_LIVE_AXES, records[k].inputs, sizeof records[k].inputs);
+        mb_live_drain_steps(L, &record, 1); /* one of the n ready: only this thread takes them */
+        at[0] = (double)record.period;
+        at[1] = (double)record.source;
+        memcpy(at + 2, record.jerk, sizeof record.jerk);
+        memcpy(at + 2 + MB_LIVE_AXES, record.inputs, sizeof record.inputs);
     }
-    PyMem_Free(records);
     return out;
 }
 
 static PyObject *Runner_drain(Runner *self, PyObject *Py_UNUSED(ignored)) {
-    /* (rows as bytes of float64, applied as bytes of int64 pairs) */
-    PyObject *rows = PyBytes_FromStringAndSize(NULL, (Py_ssize_t)MB_LIVE_RING * MB_LIVE_ROW_WIDTH * sizeof(double));
-    PyObject *applied = PyBytes_FromStringAndSize(NULL, (Py_ssize_t)MB_LIVE_RING * 2 * sizeof(long));
+    /* (rows as bytes of float64, applied as bytes of int64 pairs): the ones ready, so a pass
+     * allocates what it drains (a few rows at the session's pace), not the ring's MB_LIVE_RING
+     * rows (21 MB); both allocated before either drains, so a failure loses no record */
+    mb_live *L = live_of(self);
+    if (L == NULL) return NULL;
+    const long n_applied = mb_live_applied_ready(L), n_rows = mb_live_rows_ready(L);
+    PyObject *applied = PyBytes_FromStringAndSize(NULL, (Py_ssize_t)n_applied * 2 * (Py_ssize_t)sizeof(long));
+    PyObject *rows =
+        PyBytes_FromStringAndSize(NULL, (Py_ssize_t)n_rows * MB_LIVE_ROW_WIDTH * (Py_ssize_t)sizeof(double));
     if (rows == NULL || applied == NULL) {
         Py_XDECREF(rows);
         Py_XDECREF(applied);
         return NULL;
     }
-    long n_applied = mb_live_drain_applied(self->live, (long *)PyBytes_AS_STRING(applied), MB_LIVE_RING);
-    long n_rows = mb_live_drain_rows(self->live, (double *)PyBytes_AS_STRING(rows), MB_LIVE_RING);
-    if (_PyBytes_Resize(&rows, (Py_ssize_t)n_rows * MB_LIVE_ROW_WIDTH * (Py_ssize_t)sizeof(double)) < 0) {
-        Py_DECREF(applied);
-        return NULL;
-    }
-    if (_PyBytes_Resize(&applied, (Py_ssize_t)n_applied * 2 * (Py_ssize_t)sizeof(long)) < 0) {
-        Py_DECREF(rows);
-        return NULL;
-    }
+    mb_live_drain_applied(L, (long *)PyBytes_AS_STRING(applied), n_applied);
+    mb_live_drain_rows(L, (double *)PyBytes_AS_STRING(rows), n_rows);
     return Py_BuildValue("(NN)", rows, applied);
 }
 
 static PyObject *Runner_run_until(Runner *self, PyObject *args) {
     long period, ran;
-    if (!PyArg_ParseTuple(args, "l", &period)) return NULL;
+    mb_live *L = live_of(self);
+    if (L == NULL || !PyArg_ParseTuple(args, "l", &period)) return NULL;
     if (self->started) {
         PyErr_SetString(PyExc_RuntimeError, "run_until is for virtual time; this runner runs in real time");
         return NULL;
     }
-    Py_BEGIN_ALLOW_THREADS ran = mb_live_run_until(self->live, period);
+    Py_BEGIN_ALLOW_THREADS ran = mb_live_run_until(L, period);
     Py_END_ALLOW_THREADS return PyLong_FromLong(ran);
 }
 
 static PyObject *Runner_start(Runner *self, PyObject *Py_UNUSED(ignored)) {
+    mb_live *L = live_of(self);
+    if (L == NULL) return NULL;
     if (self->started) {
         PyErr_SetString(PyExc_RuntimeError, "already started");
         return NULL;
     }
-    int error = mb_live_start(self->live);
+    int error = mb_live_start(L);
     if (error != 0) {
         errno = error;
         return PyErr_SetFromErrno(PyExc_OSError);
@@ -241,7 +257,8 @@ static PyObject *histogram_list(const long *h) {
 }
 
 static PyObject *Runner_stats(Runner *self, PyObject *Py_UNUSED(ignored)) {
-    const mb_live *L = self->live;
+    const mb_live *L = live_of(self);
+    if (L == NULL) return NULL;
     const mb_live_stats *s = &L->stats;
     return Py_BuildValue(
         "{s:l,s:l,s:l,s:l,s:l,s:d,s:d,s:d,s:d,s:d,s:d,s:d,s:i,s:L,s:N,s:N,s:l,s:l,s:l,s:l,s:l,s:l}", "periods",
@@ -257,23 +274,31 @@ static PyObject *Runner_stats(Runner *self, PyObject *Py_UNUSED(ignored)) {
 }
 
 static PyObject *Runner_get_period(Runner *self, void *Py_UNUSED(closure)) {
-    return PyLong_FromLong(__atomic_load_n(&self->live->period, __ATOMIC_ACQUIRE));
+    const mb_live *L = live_of(self);
+    return L == NULL ? NULL : PyLong_FromLong(__atomic_load_n(&L->period, __ATOMIC_ACQUIRE));
 }
 static PyObject *Runner_get_done(Runner *self, void *Py_UNUSED(closure)) {
-    return PyBool_FromLong(__atomic_load_n(&self->live->done, __ATOMIC_ACQUIRE) ||
-                           (self->started && !__atomic_load_n(&self->live->running, __ATOMIC_ACQUIRE)));
+    const mb_live *L = live_of(self);
+    return L == NULL ? NULL
+                     : PyBool_FromLong(__atomic_load_n(&L->done, __ATOMIC_ACQUIRE) ||
+                                       (self->started && !__atomic_load_n(&L->running, __ATOMIC_ACQUIRE)));
 }
 static PyObject *Runner_get_failed(Runner *self, void *Py_UNUSED(closure)) {
-    return PyBool_FromLong(self->live->failed);
+    const mb_live *L = live_of(self);
+    return L == NULL ? NULL : PyBool_FromLong(L->failed);
 }
-static PyObject *Runner_get_mode(Runner *self, void *Py_UNUSED(closure)) { return PyLong_FromLong(self->live->loop.mode); }
+static PyObject *Runner_get_mode(Runner *self, void *Py_UNUSED(closure)) {
+    const mb_live *L = live_of(self);
+    return L == NULL ? NULL : PyLong_FromLong(L->loop.mode);
+}
 static PyObject *Runner_get_start_ns(Runner *self, void *Py_UNUSED(closure)) {
-    return PyLong_FromLongLong(__atomic_load_n(&self->live->start_ns, __ATOMIC_ACQUIRE));
+    const mb_live *L = live_of(self);
+    return L == NULL ? NULL : PyLong_FromLongLong(__atomic_load_n(&L->start_ns, __ATOMIC_ACQUIRE));
 }
 
 static PyMethodDef Runner_methods[] = {
     {"push", (PyCFunction)Runner_push, METH_VARARGS, "push(kind, seq, period, u0..u4) -> queued"},
-    {"drain", (PyCFunction)Runner_drain, METH_NOARGS, "drain() -> (trace rows bytes, applied (seq, period) bytes)"},
+    {"drain", (PyCFunction)Runner_drain, METH_NOARGS, "drain() -> (trace rows bytes, applied (seq, period) bytes), the ones ready"},
     {"push_jerks", (PyCFunction)Runner_push_jerks, METH_VARARGS, "push_jerks(period, j0, j1, j2) -> queued"},
     {"drain_steps", (PyCFunction)Runner_drain_steps, METH_NOARGS, "drain_steps() -> MPC step records, float64 bytes"},
     {"run_until", (PyCFunction)Runner_run_until, METH_VARARGS, "virtual time: run until a period (exclusive)"},
