@@ -3,6 +3,10 @@
 from __future__ import annotations
 
 import dataclasses
+import math
+import os
+import sys
+import threading
 
 import numpy as np
 import pytest
@@ -10,6 +14,7 @@ import pytest
 import motionbase as mb
 from motionbase import _mpc
 from motionbase.studies import cueing, flight, mpc, perception
+from tests.mpc_reference import ReferenceStepper
 
 G = 9.81
 RATE = 120.0
@@ -54,10 +59,6 @@ def surge() -> flight.Flight:
         return [2.0 * (t > 1.0), -2.0 * (t > 1.0), -G - 2.0 * (5.0 < t < 6.0)]
 
     return synthetic("surge", 12.0, forces)
-
-
-def matrices(qp):
-    return [qp[k] for k in ("Minv", "H", "A", "b", "Fx", "Fr", "Gx", "lo", "hi", "rho")]
 
 
 def assert_within(params, command, planner):
@@ -158,6 +159,98 @@ def test_stepper_applied_jerks_replace_the_returned(planner):
     np.testing.assert_allclose(stepper.state[:, 2], a + braked * dt, atol=1e-15)
 
 
+@pytest.fixture(scope="module")
+def takeoff_inputs(planner):
+    """The vehicle's inputs per MPC step of 20 s of JSBSim's c172x take-off (scripts/c1723.xml)."""
+    _, inputs = planner.vehicle_inputs(flight.from_jsbsim("c172x", "scripts/c1723.xml", 20.0))
+    return inputs
+
+
+@pytest.mark.parametrize("preview", [False, True])
+@pytest.mark.parametrize("fail", [False, True])
+def test_c_step_is_the_python_reference(planner, takeoff_inputs, preview, fail):
+    """mb_mpc_step against the step in Python (tests/mpc_reference.py) on a real flight, a runner braking at times.
+
+    Their arithmetic is the same up to the summation order of the products (numpy's matmul, the
+    dense G against mb_mpc_g_matvec's recursion for the warm start's z). The loop's own
+    sensitivity sets the tolerance: the warm start carries the ADMM's unconverged iterates (up to
+    ``max_iter``) from step to step, so a rounding is not forgotten at once. On this flight the
+    reference against itself with every input one ulp up differs by up to 2.8e-11 of the jerk
+    bound (median at most 5e-13 over the axes), the C against it by up to 7.4e-11 (median at most
+    4.4e-13); before the canal's rows of G both reached 1.8e-9 and 1.4e-9. Hence 1e-8 of the bound
+    at worst and 1e-12 in the median; a wrong term anywhere in the step (a sign, a gain, an index)
+    moves the jerks by far more (the drop's gain 0.1 % off: the states differ by more than 1e-8).
+    """
+    inputs = takeoff_inputs
+    K, N = len(inputs) - 1, planner.settings.horizon
+    ref = planner.reference(inputs) if preview else None
+    stepper, python = planner.stepper(inputs[0], fail=fail), ReferenceStepper(planner, inputs[0], fail=fail)
+    np.testing.assert_array_equal(stepper.state, python.state)
+    bound = np.array([model.bounds[3] for model in planner.models])
+    error = np.zeros((K, 3))
+    for k in range(K):
+        future = None if ref is None else ref[np.minimum(np.arange(k + 1, k + N + 1), K)]
+        jerks, expected = stepper.step(inputs[k], future), python.step(inputs[k], future)
+        error[k] = np.abs(jerks - expected) / bound
+        if k % 7 == 3:  # the runner braked: half the jerks, the other way
+            stepper.applied(-0.5 * jerks)
+            python.applied(-0.5 * expected)
+        np.testing.assert_allclose(stepper.state, python.state, rtol=0, atol=1e-8)
+        np.testing.assert_allclose(stepper.drop_state, python.drop_state, rtol=0, atol=1e-8)
+    assert np.max(error) <= 1e-8, np.max(error, axis=0)
+    assert np.max(np.median(error, axis=0)) <= 1e-12, np.median(error, axis=0)
+    stats = stepper.stats()
+    records = stepper.records()
+    np.testing.assert_array_equal(records["status"], python.statuses)
+    np.testing.assert_array_equal(records["iterations"], python.iterations)
+    np.testing.assert_array_equal(records["fallback"], python.fallback)
+    if fail:  # the plans shifted, then the brake: the fallback's paths
+        assert stats["failed"] == stats["fallbacks"] == stats["solves"] == 3 * K
+    else:
+        assert stats["inaccurate"] > 0 and np.max(np.abs(error)) > 0  # unconverged iterates used: a real loop
+    assert np.max(np.abs(stepper.state)) > 0
+
+
+def test_step_releases_the_gil(planner, takeoff_inputs):
+    """A Python thread counts while steps run in another: it must count during the step itself.
+
+    The switch interval is set so long that the stepping thread is never made to hand the GIL
+    over between reading the counter and reading it again (the counting thread gives it up on
+    its own at every count): the counter moves across a call only if the call released the GIL.
+    A call that holds it (the control: math.fsum over a long list, C that keeps the GIL) never
+    sees the counter move; the step must, at least once in 50 steps (the counting thread may be
+    slow to wake on a loaded machine, but not 50 times over; here it counts in every step).
+    """
+    stepper = planner.stepper(takeoff_inputs[0])
+    count, stop = [0], threading.Event()
+
+    def counting() -> None:
+        while not stop.is_set():
+            count[0] += 1
+            os.sched_yield()  # releases the GIL: the stepping thread takes it back after its step
+
+    interval = sys.getswitchinterval()
+    values = [float(v) for v in range(200_000)]
+    thread = threading.Thread(target=counting)
+    sys.setswitchinterval(1000.0)  # before the thread waits for the GIL at all: no forced switch pending
+    thread.start()
+    try:
+        held, during = [], []
+        for k in range(50):
+            before = count[0]
+            math.fsum(values)
+            held.append(count[0] - before)
+            before = count[0]
+            stepper.step(takeoff_inputs[k])
+            during.append(count[0] - before)
+    finally:
+        sys.setswitchinterval(interval)
+        stop.set()
+        thread.join()
+    assert max(held) == 0, held  # the control: a call holding the GIL lets the counter stand
+    assert max(during) > 0, during
+
+
 def test_qp_against_an_independent_solver(realistic):
     """The C ADMM's answer on a small problem with active constraints against Clarabel's interior point."""
     import clarabel
@@ -172,7 +265,7 @@ def test_qp_against_an_independent_solver(realistic):
     n, m = 12, qp["G"].shape[0]
     u, z, y, work = np.zeros(n), np.zeros(m), np.zeros(m), np.zeros(2 * n + 2 * m)
     status, its, primal, dual, violation, *_ = _mpc.solve(
-        *matrices(qp), s, r, u, z, y, work, 1e-6, 1.6, 1e-7, 20000, 1e-6, 0, 0, mpc.HARD_OUTPUTS
+        qp, s, r, u, z, y, work, 1e-6, 1.6, 1e-7, 20000, 1e-6, 0, 0, mpc.HARD_OUTPUTS
     )
     assert status == 0, (its, primal, dual)
     q = qp["Fx"] @ s + qp["Fr"] @ r
@@ -195,7 +288,7 @@ def test_a_failed_solve_is_reported_and_falls_back_safely(realistic, planner):
     s = np.zeros(planner.models[0].Ad.shape[0])
     r = np.full(n, np.nan)  # a broken input
     u, z, y, work = np.zeros(n), np.zeros(m), np.zeros(m), np.zeros(2 * n + 2 * m)
-    status, *_ = _mpc.solve(*matrices(qp), s, r, u, z, y, work, 1e-6, 1.6, 1e-4, 50, 0.0, 0, 0, mpc.HARD_OUTPUTS)
+    status, *_ = _mpc.solve(qp, s, r, u, z, y, work, 1e-6, 1.6, 1e-4, 50, 0.0, 0, 0, mpc.HARD_OUTPUTS)
     assert status == mpc.FAILED
     # every solve failing: the plan shifted, then the brake to neutral; still within the bounds
     good = planner.run(surge())

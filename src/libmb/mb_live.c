@@ -267,8 +267,8 @@ static void cubic(const double x[3], double j, double tau, double out[3]) {
 }
 
 /* The braking law of axis k over the next step h: the MPC's fallback without a plan
- * (motionbase.studies.mpc.Mpc._brake: jerk = -(3 w a + 3 w^2 v + w^3 x), a triple pole at w, to rest at
- * neutral), with the first two constraints of its safety filter (Mpc._safe): the jerk within its bound and
+ * (mb_mpc.c's brake: jerk = -(3 w a + 3 w^2 v + w^3 x), a triple pole at w, to rest at
+ * neutral), with the first two constraints of its safety filter (mb_mpc.c's safe_jerk): the jerk within its bound and
  * the acceleration at the next boundary within its bound; where they do not meet, the acceleration's. */
 static double brake(const mb_live *L, int k, double h) {
     const double w = L->cfg.brake_rate, *x = L->axis[k], J = L->cfg.jerk_bound[k], A = L->cfg.acceleration_bound[k];

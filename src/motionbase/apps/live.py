@@ -426,7 +426,7 @@ def runner_config(
             "step_periods": step_periods,
             "sample_every": sample_every,
             "brake_rate": flat([mpc.BRAKE_RATE]),
-            # the true bounds, as the safety filter's (Mpc._safe): the back-off is the QP's room
+            # the true bounds, as the safety filter's (mb_mpc.c's safe_jerk): the back-off is the QP's room
             "jerk_bound": flat(model.limits["jerk"]),
             "acceleration_bound": flat(model.limits["acceleration"]),
         }

@@ -25,12 +25,13 @@ steps), one condensed QP (docs/cueing.md, "Model-predictive cueing"):
 
 The axes are coupled once: the tilts' plans are solved first and the f_z they drop at the head,
 g (cos φ cos θ − 1) to first order, which the linear model does not see, is given to the heave's
-QP as a known disturbance (:meth:`MpcStepper._drop_perceived`). :class:`MpcStepper` runs the MPC
+QP as a known disturbance (through the heave's otolith model). :class:`MpcStepper` runs the MPC
 one step at a time (a live session); :meth:`Mpc.run` loops it over a flight.
 
-The solver is C (``src/libmb/mb_mpc.c`` through ``motionbase._mpc``): ADMM with a fixed factor,
-G's products as the triple integrator's recursion and its adjoint, warm started, at most
-``max_iter`` iterations, no allocation per solve; a solve that fails
+The step is C (``mb_mpc_step`` in ``src/libmb/mb_mpc.c`` through ``motionbase._mpc.Stepper``, the
+whole step without the GIL); this module builds its models offline. The solver: ADMM with a fixed
+factor, G's products as the triple integrator's recursion and its adjoint, warm started, at most
+``max_iter`` iterations, no allocation per step; a solve that fails
 (non-finite, or its iterate violating the bounds by more than ``accept``) falls back on the
 previous plan shifted by one step, or with none, on a braking law to neutral; every fallback is
 counted. The vehicle's future: held at the last input (``preview=False``, as in a live session)
@@ -59,7 +60,7 @@ RATE_HZ = 20.0  # MPC steps per second
 HORIZON = 50  # steps: 2.5 s
 BACKOFF = 0.95  # the constraints at 95 % of the bounds: the solver's tolerance and the motion between steps
 SAMPLES = 50  # samples of the vehicle's input per step averaged into its inputs (1 kHz at 20 Hz)
-BRAKE_RATE = 2.0  # rad/s: the triple pole of the fallback's brake to neutral (Mpc._brake; the live runner's too)
+BRAKE_RATE = 2.0  # rad/s: the triple pole of the fallback's brake to neutral (mb_mpc.c's brake; the live runner's too)
 AXES = ("heave", "roll", "pitch")
 FORCE_AXIS = (2, 1, 0)  # the head's specific-force component each platform axis cues
 RATE_AXIS = (None, 0, 1)  # and its rotation-rate component
@@ -90,7 +91,7 @@ class Settings:
     eps: float = 1e-4  # of the scaled problem: jerks and constrained quantities in units of their bounds
     max_iter: int = 150
     # an unconverged iterate is used within 1.05 × the bounds the QP is given (0.9975 of the true ones): the safety
-    # filter (Mpc._safe) keeps the applied jerk within the true bounds whatever the plan, and at an onset the
+    # filter (mb_mpc.c's safe_jerk) keeps the applied jerk within the true bounds whatever the plan, and at an onset the
     # fallback (the last plan) would miss it
     accept: float = 1.0 - BACKOFF
     warm_start: bool = True  # from the last plan shifted by one step (its duals too); else from zero
@@ -436,53 +437,6 @@ class Mpc:
         stats["preview"] = preview
         return MpcCommand(f"mpc{' preview' if preview else ''} {flight.name}", self.settings.rate_hz, pva, jerks, stats)
 
-    @staticmethod
-    def _safe(model: AxisModel, s: np.ndarray, j: float, dt: float) -> float:
-        """The jerk clipped to what keeps the next step inside the bounds, whatever the solver's accuracy.
-
-        The jerk within its bound; the acceleration at the next grid point within its bound (the
-        acceleration is linear over a step); the rate at the next grid point within its bound, with
-        room for its peak inside the step after;
-        and the pose there with room to stop at half the acceleration bound A: |p + v |v| / A|
-        within its bound. Each is linear (or monotone) in the jerk, so the clip is an interval;
-        where the intervals do not meet, the acceleration's wins (a braking jerk).
-        """
-        P, V, A, J = model.bounds / BACKOFF  # the true bounds: the back-off is the solver's and this filter's room
-        p, v, a = s[:3]
-        low, high = -J, J
-        low, high = max(low, (-A - a) / dt), min(high, (A - a) / dt)
-        brake = (low, high)
-        # v' = v + a dt + j dt² / 2 within ±V, and v' + a' dt / 2 = v + 1.5 a dt + j dt² too: then over the next
-        # step the rate's peak (v' + a'² / 2|j|, where the jerk turns it inside the step) stays within ±V as well
-        low, high = max(low, (-V - v - a * dt) / (dt**2 / 2)), min(high, (V - v - a * dt) / (dt**2 / 2))
-        low, high = max(low, (-V - v - 1.5 * a * dt) / dt**2), min(high, (V - v - 1.5 * a * dt) / dt**2)
-
-        # p' = p + v dt + a dt² / 2 + j dt³ / 6, v' as above: stop distance v'|v'| / 2A; both increasing in j
-        def ahead(jj: float) -> float:
-            vn = v + a * dt + jj * dt**2 / 2
-            return p + v * dt + a * dt**2 / 2 + jj * dt**3 / 6 + vn * abs(vn) / A  # braking at A / 2
-
-        if low <= high:
-            if ahead(high) > P:  # bisection on the monotone function
-                lo_, hi_ = low, high
-                for _ in range(40):
-                    mid = 0.5 * (lo_ + hi_)
-                    lo_, hi_ = (mid, hi_) if ahead(mid) <= P else (lo_, mid)
-                high = max(lo_, low)
-            if ahead(low) < -P:
-                lo_, hi_ = low, high
-                for _ in range(40):
-                    mid = 0.5 * (lo_ + hi_)
-                    lo_, hi_ = (lo_, mid) if ahead(mid) >= -P else (mid, hi_)
-                low = min(hi_, high)
-            return float(np.clip(j, low, high))
-        return float(np.clip(j, *brake))
-
-    def _brake(self, model: AxisModel, s: np.ndarray) -> float:
-        """The fallback with no plan: a jerk that brings the axis to rest at neutral (triple pole at BRAKE_RATE)."""
-        w = BRAKE_RATE
-        return float(-(3 * w * s[2] + 3 * w**2 * s[1] + w**3 * s[0]))
-
 
 def _steady(ad: np.ndarray, bd: np.ndarray, u: float) -> np.ndarray:
     """The steady state of x' = ad x + bd u."""
@@ -495,149 +449,68 @@ class MpcStepper:
     At each step (every 1/``rate_hz`` s) :meth:`step` takes the vehicle's inputs averaged over
     the step before, advances the vehicle's perception models by them, predicts the perceived
     reference over the horizon (held at the input, or the ``future`` given), solves the three
-    axes' QPs warm started from the last plan shifted by one step, falls back on a failed solve
-    (the last accepted plan, shifted; with none, a brake to neutral), passes each jerk through
-    the safety filter (:meth:`Mpc._safe`) and advances the axes' models by it. :attr:`state` is
+    axes' QPs warm started from the last plan shifted by one step (the tilts first, the heave
+    told the f_z their plans drop at the head), falls back on a failed solve (the last accepted
+    plan, shifted; with none, a brake to neutral at ``BRAKE_RATE``), passes each jerk through
+    the safety filter and advances the axes' models by it. All of it is C (``mb_mpc_step`` in
+    ``src/libmb/mb_mpc.c``, through ``motionbase._mpc.Stepper``), run without the GIL; this
+    class builds the stepper once from the axis models and the start state. :attr:`state` is
     the platform's pose, rate and acceleration per axis at the current step boundary; the
-    per-step statuses, iterations, times and fallbacks are kept for :meth:`stats`.
+    per-step statuses, iterations, times and fallbacks are kept in C for :meth:`stats`.
     """
 
     def __init__(self, mpc: Mpc, first_inputs: np.ndarray, *, fail: bool = False) -> None:
         first = np.array(first_inputs, dtype=np.float64).reshape(3, 2)
+        st = mpc.settings
         self.mpc, self.fail = mpc, fail
-        self.f0 = float(first[0, 0])  # the heave cannot hold a sustained f_z: the pilot adapted to the first
-        first[0, 0] -= self.f0
-        N = mpc.settings.horizon
-        self._k = 0
-        self.s: list[np.ndarray] = []
-        self.vehicle: list[list[np.ndarray]] = []  # per axis and channel: the vehicle's perception state
-        self._buffers: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []  # u, z, y, work
-        self.plans: list[np.ndarray | None] = [None, None, None]  # the last accepted plans of jerks, shifted
-        for axis, model in enumerate(mpc.models):
-            self.vehicle.append([_steady(ad, bd, first[axis, ch]) for ch, (ad, bd, _) in enumerate(model.vehicle)])
-            self.s.append(mpc._start(model, axis, first[axis]))
-            m = model.qp["G"].shape[0]
-            self._buffers.append((np.zeros(N), np.zeros(m), np.zeros(m), np.zeros(2 * N + 2 * m)))
-        self.statuses: list[np.ndarray] = []
-        self.iterations: list[np.ndarray] = []
-        self.seconds: list[np.ndarray] = []  # per step and axis: the solve's wall time in C
-        self.cpu_seconds: list[np.ndarray] = []  # and its thread's CPU time
-        self.fallback: list[np.ndarray] = []
-        self.head = np.array(mpc.params.cueing.head_position, dtype=np.float64)
-        self.drop0 = self._fz(self.state[None])[0]  # the f_z at the head of the start's tilts: the pilot adapted
-        self.drop_state = np.zeros(len(mpc.models[0].vehicle[0][1]))  # the heave's otolith on the tilts' drop
-        self._before = [s.copy() for s in self.s], self.drop_state.copy()  # the last step's start (:meth:`applied`)
+        f0 = float(first[0, 0])  # the heave cannot hold a sustained f_z: the pilot adapted to the first
+        first[0, 0] -= f0
+        start = [mpc._start(model, axis, first[axis]) for axis, model in enumerate(mpc.models)]
+        vehicle = [  # per axis and channel: the vehicle's perception, steady in the first sample
+            _steady(ad, bd, first[axis, ch])
+            for axis, model in enumerate(mpc.models)
+            for ch, (ad, bd, _) in enumerate(model.vehicle)
+        ]
+        self._c = _mpc.Stepper(
+            tuple(_c_axis(model) for model in mpc.models),
+            mpc.models[0].forced,
+            f0,
+            np.concatenate(start),
+            np.concatenate(vehicle),
+            dt=1.0 / st.rate_hz,
+            head=np.array(mpc.params.cueing.head_position, dtype=np.float64),
+            gravity=mpc.params.gravity,
+            brake_rate=BRAKE_RATE,
+            drop_gain=1 + st.heave_false_weight,
+            sigma=st.sigma,
+            alpha=st.alpha,
+            eps=st.eps,
+            max_iter=st.max_iter,
+            accept=st.accept,
+            checked=st.checked_steps,
+            hard=HARD_OUTPUTS,
+            warm_start=st.warm_start,
+            tilt_drop=st.tilt_drop,
+            fail=fail,
+        )
 
     @property
     def state(self) -> np.ndarray:
         """(3, 3): per axis (heave, roll, pitch) pose, rate and acceleration at the current step boundary."""
-        return np.array([s[:3] for s in self.s])
+        return self._c.state
+
+    @property
+    def drop_state(self) -> np.ndarray:
+        """The heave's otolith model on the tilts' f_z drop at the head (the vehicle's perception of it)."""
+        return self._c.drop_state
 
     def step(self, inputs: np.ndarray, future: np.ndarray | None = None) -> np.ndarray:
         """The safe-filtered jerks (3,) over the next 1/``rate_hz`` s for this step's averaged inputs (3, 2).
 
-        ``future``: (N, 3, nchannels) the vehicle's perceived signals over the horizon (a
-        preview, as :meth:`Mpc.reference` gives them), or None: the input held.
+        ``future``: (N, 3, 2) the vehicle's perceived signals over the horizon (a preview, as
+        :meth:`Mpc.reference` gives them), or None: the input held.
         """
-        mpc = self.mpc
-        st = mpc.settings
-        N = st.horizon
-        dt = 1.0 / st.rate_hz
-        self._before = [s.copy() for s in self.s], self.drop_state.copy()
-        u_in = np.array(inputs, dtype=np.float64).reshape(3, 2)
-        u_in[0, 0] -= self.f0
-        jerks = np.zeros(3)
-        status_row, its_row = np.zeros(3, dtype=np.int64), np.zeros(3, dtype=np.int64)
-        secs_row, cpu_row, fallback_row = np.zeros(3), np.zeros(3), np.zeros(3, dtype=bool)
-        tilt_plans = np.zeros((st.horizon + 1, 3, 3))  # the tilts' predicted pose, rate, acceleration
-        for axis in (1, 2, 0):  # the tilts first: the heave is told their f_z drop
-            model = mpc.models[axis]
-            vstates = self.vehicle[axis]
-            if self._k > 0:  # at the first step the perception is the first sample's steady state
-                for ch, (ad, bd, _) in enumerate(model.vehicle):
-                    vstates[ch] = ad @ vstates[ch] + bd * u_in[axis, ch]
-            if future is not None:
-                r = np.asarray(future)[:, axis, : len(model.vehicle)].T.ravel()
-            else:
-                r = np.concatenate([hx @ vstates[ch] + hu * u_in[axis, ch] for ch, (hx, hu) in enumerate(model.hold)])
-            if self.fail:
-                r = np.full_like(r, np.nan)
-            if axis == 0 and st.tilt_drop:
-                r = r - (1 + st.heave_false_weight) * self._drop_perceived(tilt_plans)
-            r = np.ascontiguousarray(r)
-            s = self.s[axis]
-            u, z, y, work = self._buffers[axis]
-            qp = model.qp
-            m = qp["G"].shape[0]
-            status, its, _, _, _, secs, cpu = _mpc.solve(
-                qp["Minv"],
-                qp["H"],
-                qp["A"],
-                qp["b"],
-                qp["Fx"],
-                qp["Fr"],
-                qp["Gx"],
-                qp["lo"],
-                qp["hi"],
-                qp["rho"],
-                s,
-                r,
-                u,
-                z,
-                y,
-                work,
-                st.sigma,
-                st.alpha,
-                st.eps,
-                st.max_iter,
-                st.accept,
-                N,
-                st.checked_steps,
-                HARD_OUTPUTS,
-            )
-            status_row[axis], its_row[axis], secs_row[axis], cpu_row[axis] = status, its, secs, cpu
-            plan = self.plans[axis]
-            if status == FAILED:
-                fallback_row[axis] = True
-                if plan is not None and len(plan) > 0:
-                    j = float(plan[0])
-                    plan = plan[1:]
-                else:
-                    j = mpc._brake(model, s)
-                    plan = None
-                # the next solve starts from the plan applied (the remaining fallback plan), its multipliers unknown
-                u[:], y[:] = 0.0, 0.0
-                if plan is not None and st.warm_start:
-                    u[: len(plan)] = plan / model.jerk_scale
-                z[:] = qp["G"] @ u
-            else:
-                plan = u[1:] * model.jerk_scale
-                j = float(u[0] * model.jerk_scale)
-                if st.warm_start:
-                    # the warm start: the plan shifted by one step, its multipliers too; z = G u of the shifted
-                    # plan (z is the plan's forced response: shifting z itself would be inconsistent with it,
-                    # as part of the old forced response becomes the new state's free response)
-                    u[:-1], u[-1] = u[1:].copy(), 0.0
-                    for block in range(m // N):
-                        b = slice(block * N, (block + 1) * N)
-                        y[b][:-1], y[b][-1] = y[b][1:].copy(), 0.0
-                    z[:] = qp["G"] @ u
-                else:
-                    u[:], z[:], y[:] = 0.0, 0.0, 0.0
-            self.plans[axis] = plan
-            j = mpc._safe(model, s, j, dt)
-            if axis > 0 and st.tilt_drop:
-                tilt_plans[:, axis] = self._predict(model, s, j, plan)
-            jerks[axis] = j
-            self.s[axis] = model.Ad @ s + model.Bd * j
-        self._advance_drop(self.drop_state)
-        self._k += 1
-        self.statuses.append(status_row)
-        self.iterations.append(its_row)
-        self.seconds.append(secs_row)
-        self.cpu_seconds.append(cpu_row)
-        self.fallback.append(fallback_row)
-        return jerks
+        return self._c.step(inputs, future)
 
     def applied(self, jerks: np.ndarray) -> None:
         """The platform applied these jerks (3,) over the last step, not those :meth:`step` returned.
@@ -645,58 +518,22 @@ class MpcStepper:
         A live runner that braked instead (docs/live.md): the axes, and the heave's otolith on the
         tilts' f_z drop, advance from the step's start by what was applied.
         """
-        before, drop_before = self._before
-        for axis, model in enumerate(self.mpc.models):
-            self.s[axis] = model.Ad @ before[axis] + model.Bd * float(jerks[axis])
-        self._advance_drop(drop_before)
+        self._c.applied(jerks)
 
-    def _advance_drop(self, drop_state: np.ndarray) -> None:
-        """The tilts' f_z drop over this step, at its end, into the heave's otolith on it."""
-        if self.mpc.settings.tilt_drop:
-            ad, bd, _ = self.mpc.models[0].vehicle[0]
-            self.drop_state = ad @ drop_state + bd * (self._fz(self.state[None])[0] - self.drop0)
+    def records(self) -> dict[str, np.ndarray]:
+        """The steps' records, kept in C: per step and axis (K, 3) and per step (K,).
 
-    def _predict(self, model: AxisModel, s: np.ndarray, j: float, plan: np.ndarray | None) -> np.ndarray:
-        """(N + 1, 3): the axis' pose, rate, acceleration from now along the jerk j, then the plan (then none)."""
-        N = self.mpc.settings.horizon
-        jerks = np.zeros(N)
-        jerks[0] = j
-        if plan is not None:
-            jerks[1 : 1 + len(plan[: N - 1])] = plan[: N - 1]
-        A, b = model.Ad[:3, :3], model.Bd[:3]
-        out = np.zeros((N + 1, 3))
-        out[0] = s[:3]
-        for i in range(N):
-            out[i + 1] = A @ out[i] + b * jerks[i]
-        return out
-
-    def _fz(self, pva: np.ndarray) -> np.ndarray:
-        """The specific force f_z at the head (M,) of the tilts alone (heave at rest): pva (M, 3 axes, 3)."""
-        x, xd, xdd = pva[:, :, 0].copy(), pva[:, :, 1].copy(), pva[:, :, 2].copy()
-        x[:, 0] = xd[:, 0] = xdd[:, 0] = 0.0
-        f, _ = perception.head_motion(x, xd, xdd, self.head, self.mpc.params.gravity)
-        return f[:, FORCE_AXIS[0]]
-
-    def _drop_perceived(self, tilt_plans: np.ndarray) -> np.ndarray:
-        """(N,): the heave's otolith output over the horizon of the tilts' planned f_z change (Reid & Nahon's model).
-
-        Two tilts at once lower f_z at the head by g (1 − cos φ cos θ) (and their rates and
-        accelerations add centripetal terms), which the per-axis linear model does not see; told
-        it, the heave's cost is that of the sum, so it works against the drop's onsets instead of
-        adding to them.
+        Per axis ``status``, ``iterations``, ``fallback``, the solve's ``seconds`` and
+        ``cpu_seconds``; per step the whole step's ``step_seconds`` and ``step_cpu_seconds``
+        (wall and the thread's CPU time).
         """
-        model = self.mpc.models[0]
-        drop = self._fz(tilt_plans[1:]) - self.drop0
-        return model.hold[0][0] @ self.drop_state + model.forced @ drop
+        return self._c.records()
 
     def stats(self) -> dict[str, Any]:
         """The solver's statistics over the steps so far: solves, failures, fallbacks, iterations and times."""
         st = self.mpc.settings
-        statuses = np.array(self.statuses, dtype=np.int64).reshape(-1, 3)
-        iterations = np.array(self.iterations, dtype=np.int64).reshape(-1, 3)
-        seconds = np.array(self.seconds).reshape(-1, 3)
-        cpu_seconds = np.array(self.cpu_seconds).reshape(-1, 3)
-        fallback = np.array(self.fallback, dtype=bool).reshape(-1, 3)
+        records = self.records()
+        statuses, iterations = records["status"], records["iterations"]
         return {
             "rate_hz": st.rate_hz,
             "horizon_steps": st.horizon,
@@ -705,13 +542,32 @@ class MpcStepper:
             "solved": int(np.sum(statuses == 0)),
             "inaccurate": int(np.sum(statuses == 1)),
             "failed": int(np.sum(statuses == FAILED)),
-            "fallbacks": int(np.sum(fallback)),
+            "fallbacks": int(np.sum(records["fallback"])),
             "iterations_median": float(np.median(iterations)) if iterations.size else 0.0,
             "iterations_max": int(np.max(iterations)) if iterations.size else 0,
-            "step_seconds": _timing(seconds.sum(axis=1)),  # the three axes' solves of one step, wall
-            "step_cpu_seconds": _timing(cpu_seconds.sum(axis=1)),  # and the thread's CPU time (no preemption)
+            "step_seconds": _timing(records["seconds"].sum(axis=1)),  # the three axes' solves of one step, wall
+            "step_cpu_seconds": _timing(records["cpu_seconds"].sum(axis=1)),  # and the thread's CPU time
+            "whole_step_seconds": _timing(records["step_seconds"]),  # the whole step in C around them, wall
+            "whole_step_cpu_seconds": _timing(records["step_cpu_seconds"]),  # and its CPU time
             "limits": self.mpc.limits,
         }
+
+
+def _c_axis(model: AxisModel) -> dict[str, Any]:
+    """One axis model's arrays as ``_mpc.Stepper`` takes them (C-contiguous float64; mb_mpc.h's mb_mpc_axis)."""
+    c = np.ascontiguousarray
+    return {
+        "qp": model.qp,
+        "Ad": c(model.Ad),
+        "Bd": c(model.Bd),
+        # the plan's pose, rate and acceleration along its jerks: the model's own triple integrator
+        "pva_A": c(model.Ad[:3, :3]),
+        "pva_b": c(model.Bd[:3]),
+        "jerk_scale": float(model.jerk_scale),
+        "bound": c(model.bounds / BACKOFF),  # the true bounds: the back-off is the solver's and the filter's room
+        "vehicle": tuple((c(ad), c(bd)) for ad, bd, _ in model.vehicle),
+        "hold": tuple((c(hx), c(hu)) for hx, hu in model.hold),
+    }
 
 
 def _timing(seconds: np.ndarray) -> dict[str, float]:
