@@ -8,7 +8,16 @@ thread's CPU time): median, 99.9th percentile and worst; the iterations, the
 failed solves and the fallbacks. Beside it the washout's cost for the same 50 ms of flight
 (``Washout.run`` over the flight and its command on the 1 kHz grid, per MPC step: its 50 grid
 steps of the filters, in Python).
-Prints the figures and merges them into results.json (section ``mpc``). Not a test.
+
+The whole step (``mb_mpc_step``: the perception, the reference, the three solves, the fallbacks,
+the warm start, the safety filter, the tilts' f_z drop) against its solves alone: as timed in C
+(the step's own clocks around all of it, wall and CPU, over its three solves' per step: paired,
+so a step's load falls on both) and as a Python caller sees it (perf_counter around
+``MpcStepper.step``: the binding's conversions and the GIL's release and reacquisition too,
+over the solves' median); and the step in Python it replaced (tests/mpc_reference.py: the same
+solves in C, the rest in numpy, the GIL held around them), interleaved step by step with the C
+step, as their ratio per step. Prints the figures and merges them into results.json (section
+``mpc``). Not a test.
 """
 
 from __future__ import annotations
@@ -20,6 +29,27 @@ from common import machine, save
 
 from motionbase.core.params import Params
 from motionbase.studies import cueing, flight, mpc
+from tests.mpc_reference import ReferenceStepper
+
+
+def stepped(
+    planner: mpc.Mpc, inputs: np.ndarray, ref: np.ndarray | None
+) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray]:
+    """The C stepper and the Python one over the flight's inputs (as Mpc.run), interleaved step by step.
+
+    Returns the C stepper's records (MpcStepper.records) and the seconds per step of each
+    (perf_counter around ``step``): interleaved, the machine's load falls on both alike.
+    """
+    K, N = len(inputs) - 1, planner.settings.horizon
+    c_stepper, python = planner.stepper(inputs[0]), ReferenceStepper(planner, inputs[0])
+    seconds = np.zeros((2, K))
+    for k in range(K):
+        future = None if ref is None else ref[np.minimum(np.arange(k + 1, k + N + 1), K)]
+        for which, stepper in enumerate((c_stepper, python)):
+            start = time.perf_counter()
+            stepper.step(inputs[k], future)
+            seconds[which, k] = time.perf_counter() - start
+    return c_stepper.records(), seconds[0], seconds[1]
 
 
 def main() -> None:
@@ -65,6 +95,32 @@ def main() -> None:
             f"{1e6 * cpu['max']:.0f} us; iterations median {st['iterations_median']:g}, max {st['iterations_max']}; "
             f"{st['failed']} of "
             f"{st['solves']} solves failed, {st['fallbacks']} fallbacks"
+        )
+        _, inputs = planner.vehicle_inputs(record)
+        records, called, python = stepped(planner, inputs, planner.reference(inputs) if preview else None)
+        # per step, the whole step over its three solves: paired, a step's load falls on both
+        wall = records["step_seconds"] / records["seconds"].sum(axis=1)
+        cpu = records["step_cpu_seconds"] / records["cpu_seconds"].sum(axis=1)
+        solves = float(np.median(records["seconds"].sum(axis=1)))
+        out[name].update(
+            {
+                "whole_step_median_s": float(np.median(records["step_seconds"])),
+                "whole_step_p999_s": float(np.quantile(records["step_seconds"], 0.999)),
+                "whole_step_vs_solves_median": float(np.median(wall)),
+                "whole_step_vs_solves_cpu_median": float(np.median(cpu)),
+                "called_step_median_s": float(np.median(called)),
+                "called_step_vs_solves": float(np.median(called)) / solves,
+                "python_step_median_s": float(np.median(python)),
+                "python_step_vs_c_step": float(np.median(python / called)),
+            }
+        )
+        print(
+            f"mpc ({name}): the whole step in C median {1e6 * np.median(records['step_seconds']):.0f} us, 99.9 % "
+            f"{1e6 * np.quantile(records['step_seconds'], 0.999):.0f} us; per step over its three solves "
+            f"{np.median(wall):.3f}x wall, {np.median(cpu):.3f}x CPU (median); called from Python "
+            f"{1e6 * np.median(called):.0f} us, {np.median(called) / solves:.3f}x the solves' median; the step in "
+            f"Python (tests/mpc_reference.py, interleaved) {1e6 * np.median(python):.0f} us, "
+            f"{np.median(python / called):.2f}x the C step (median per step)"
         )
     save("mpc", out)
 
