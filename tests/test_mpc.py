@@ -5,8 +5,11 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+import shutil
+import subprocess
 import sys
 import threading
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -249,6 +252,71 @@ def test_step_releases_the_gil(planner, takeoff_inputs):
         thread.join()
     assert max(held) == 0, held  # the control: a call holding the GIL lets the counter stand
     assert max(during) > 0, during
+
+
+QP_ARRAYS = ("Minv", "H", "A", "b", "Fx", "Fr", "Gx", "lo", "hi", "rho")  # tests/test_mb_mpc.c's order
+
+
+def write_stepper_config(path: Path, planner: mpc.Mpc, inputs: np.ndarray) -> Path:
+    """tests/test_mb_mpc.c's config: what ``_mpc.Stepper`` is built from (mpc.c_stepper_arguments), and the inputs."""
+    (axes, forced, f0, start, vehicle_start), kw = mpc.c_stepper_arguments(planner, inputs[0])
+    head = [planner.settings.horizon, kw["dt"], kw["gravity"], *kw["head"], kw["brake_rate"], kw["drop_gain"]]
+    head += [
+        kw[k] for k in ("sigma", "alpha", "eps", "max_iter", "accept", "checked", "hard", "warm_start", "tilt_drop")
+    ]
+    parts = [np.array(head + [kw["fail"], f0], dtype=np.float64)]
+    for axis in axes:
+        qp, N = axis["qp"], planner.settings.horizon
+        nout = len(qp["rho"]) // N - 1  # the recursion's outputs, then the jerks: m = (nout + 1) N (mb_mpc.h)
+        channels = [len(bd) for _, bd in axis["vehicle"]]
+        parts.append(np.array([len(axis["Bd"]), len(channels), *channels, len(qp["b"]), nout]))
+        parts += [qp[k] for k in QP_ARRAYS]
+        parts += [axis["Ad"], axis["Bd"], axis["pva_A"], axis["pva_b"], np.array([axis["jerk_scale"]]), axis["bound"]]
+        for (ad, bd), (hx, hu) in zip(axis["vehicle"], axis["hold"], strict=True):
+            parts += [ad, bd, hx, hu]
+    parts += [forced, start, vehicle_start, np.array([len(inputs) - 1]), inputs[:-1]]
+    np.savetxt(path, np.concatenate([np.ravel(p) for p in parts]), fmt="%.17g")
+    return path
+
+
+COMPILER = shutil.which("cc") or shutil.which("gcc")
+
+
+@pytest.mark.skipif(COMPILER is None, reason="needs a C compiler")
+def test_step_in_c_without_python(planner, takeoff_inputs, tmp_path):
+    """tests/test_mb_mpc.c: mb_mpc_step through its C interface alone gives the binding's jerks, bit for bit.
+
+    The same C, compiled as setup.py compiles it (and under ASan and UBSan when SANITIZE_CFLAGS is
+    set, ``make sanitize``): the input held, the platform braking at every 7th step.
+    """
+    root = Path(__file__).resolve().parents[1]
+    exe = tmp_path / "test_mb_mpc"
+    flags = [
+        "-O3",
+        "-std=c99",
+        "-fno-math-errno",
+        "-Wall",
+        "-Wextra",
+        "-Werror",
+        *os.environ.get("SANITIZE_CFLAGS", "").split(),
+    ]
+    sources = [root / "tests/test_mb_mpc.c", root / "src/libmb/mb_mpc.c"]
+    command = [COMPILER, *flags, f"-I{root / 'src/libmb'}", *map(str, sources), "-lm", "-o", str(exe)]
+    subprocess.run(command, check=True, capture_output=True, text=True)
+    config = write_stepper_config(tmp_path / "stepper.txt", planner, takeoff_inputs)
+    run = subprocess.run(
+        [str(exe), str(config), str(tmp_path / "jerks.txt")], capture_output=True, text=True, timeout=600
+    )
+    print(run.stdout)
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert run.stdout.strip().splitlines()[-1] == "4 passed, 0 failed"
+    stepper = planner.stepper(takeoff_inputs[0])
+    expected = np.zeros((len(takeoff_inputs) - 1, 3))
+    for k in range(len(expected)):
+        expected[k] = stepper.step(takeoff_inputs[k])
+        if k % 7 == 3:
+            stepper.applied(-0.5 * expected[k])
+    np.testing.assert_array_equal(np.loadtxt(tmp_path / "jerks.txt"), expected)
 
 
 def test_qp_against_an_independent_solver(realistic):

@@ -460,39 +460,9 @@ class MpcStepper:
     """
 
     def __init__(self, mpc: Mpc, first_inputs: np.ndarray, *, fail: bool = False) -> None:
-        first = np.array(first_inputs, dtype=np.float64).reshape(3, 2)
-        st = mpc.settings
         self.mpc, self.fail = mpc, fail
-        f0 = float(first[0, 0])  # the heave cannot hold a sustained f_z: the pilot adapted to the first
-        first[0, 0] -= f0
-        start = [mpc._start(model, axis, first[axis]) for axis, model in enumerate(mpc.models)]
-        vehicle = [  # per axis and channel: the vehicle's perception, steady in the first sample
-            _steady(ad, bd, first[axis, ch])
-            for axis, model in enumerate(mpc.models)
-            for ch, (ad, bd, _) in enumerate(model.vehicle)
-        ]
-        self._c = _mpc.Stepper(
-            tuple(_c_axis(model) for model in mpc.models),
-            mpc.models[0].forced,
-            f0,
-            np.concatenate(start),
-            np.concatenate(vehicle),
-            dt=1.0 / st.rate_hz,
-            head=np.array(mpc.params.cueing.head_position, dtype=np.float64),
-            gravity=mpc.params.gravity,
-            brake_rate=BRAKE_RATE,
-            drop_gain=1 + st.heave_false_weight,
-            sigma=st.sigma,
-            alpha=st.alpha,
-            eps=st.eps,
-            max_iter=st.max_iter,
-            accept=st.accept,
-            checked=st.checked_steps,
-            hard=HARD_OUTPUTS,
-            warm_start=st.warm_start,
-            tilt_drop=st.tilt_drop,
-            fail=fail,
-        )
+        args, kwargs = c_stepper_arguments(mpc, first_inputs, fail=fail)
+        self._c = _mpc.Stepper(*args, **kwargs)
 
     @property
     def state(self) -> np.ndarray:
@@ -551,6 +521,51 @@ class MpcStepper:
             "whole_step_cpu_seconds": _timing(records["step_cpu_seconds"]),  # and its CPU time
             "limits": self.mpc.limits,
         }
+
+
+def c_stepper_arguments(
+    mpc: Mpc, first_inputs: np.ndarray, *, fail: bool = False
+) -> tuple[tuple[Any, ...], dict[str, Any]]:
+    """What ``_mpc.Stepper`` (mb_mpc_step's stepper) is built from: the axis models, the settings and the start.
+
+    The start: each axis at rest in the first sample's steady optimum (:meth:`Mpc._start`), the
+    vehicle's perception steady in the first sample, the heave's force relative to it.
+    """
+    first = np.array(first_inputs, dtype=np.float64).reshape(3, 2)
+    st = mpc.settings
+    f0 = float(first[0, 0])  # the heave cannot hold a sustained f_z: the pilot adapted to the first
+    first[0, 0] -= f0
+    start = [mpc._start(model, axis, first[axis]) for axis, model in enumerate(mpc.models)]
+    vehicle = [  # per axis and channel: the vehicle's perception, steady in the first sample
+        _steady(ad, bd, first[axis, ch])
+        for axis, model in enumerate(mpc.models)
+        for ch, (ad, bd, _) in enumerate(model.vehicle)
+    ]
+    args = (
+        tuple(_c_axis(model) for model in mpc.models),
+        mpc.models[0].forced,
+        f0,
+        np.concatenate(start),
+        np.concatenate(vehicle),
+    )
+    kwargs = {
+        "dt": 1.0 / st.rate_hz,
+        "head": np.array(mpc.params.cueing.head_position, dtype=np.float64),
+        "gravity": float(mpc.params.gravity),
+        "brake_rate": BRAKE_RATE,
+        "drop_gain": 1 + st.heave_false_weight,
+        "sigma": st.sigma,
+        "alpha": st.alpha,
+        "eps": st.eps,
+        "max_iter": st.max_iter,
+        "accept": st.accept,
+        "checked": st.checked_steps,
+        "hard": HARD_OUTPUTS,
+        "warm_start": st.warm_start,
+        "tilt_drop": st.tilt_drop,
+        "fail": fail,
+    }
+    return args, kwargs
 
 
 def _c_axis(model: AxisModel) -> dict[str, Any]:
