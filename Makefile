@@ -72,8 +72,10 @@ bench: venv
 	$(PY) benchmarks/bench_fmu.py
 	$(PY) benchmarks/bench_mpc.py
 
-# the kernels, libmb and the binding built with AddressSanitizer and UBSan, the kernel, safety and
-# fuzz tests run on them; and libmb's own C tests (tests/test_libmb.c, test_mb_live.c) under both sanitizers
+# the kernels, libmb and the bindings built with AddressSanitizer and UBSan, the kernel, safety,
+# fuzz and MPC tests (mb_mpc_solve, and mb_mpc_step against its Python reference, through _mpc) run
+# on them (not those of CasADi's codegen, which dlopens with RTLD_DEEPBIND, which ASan refuses);
+# and libmb's own C tests (tests/test_libmb.c, test_mb_live.c, test_mb_mpc.c) under both sanitizers
 SAN := build/sanitize
 SANFLAGS := -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer -g
 sanitize: $(STAMP)
@@ -85,9 +87,10 @@ sanitize: $(STAMP)
 	LD_PRELOAD="$$(gcc -print-file-name=libasan.so) $$(gcc -print-file-name=libubsan.so)"; \
 	$(PY) -c "import motionbase._kernels as k; assert '$(SAN)' in k.__file__, k.__file__" && \
 	$(PY) -m pytest -q -p no:cacheprovider tests/test_kernels.py tests/test_safety.py tests/test_fuzz.py tests/test_supervisor.py tests/test_recording.py \
-		-k "not generated_code_is_current and not codegen_is_deterministic and not selects_compute_what_casadi_writes"  # CasADi's codegen dlopens with RTLD_DEEPBIND, which ASan refuses
-	SANITIZE_CFLAGS="$(SANFLAGS)" $(PY) -m pytest -q -p no:cacheprovider tests/test_libmb.py tests/test_live.py \
-		-k "supervisor_paths or runner_in_c"
+		-k "not generated_code_is_current and not codegen_is_deterministic and not selects_compute_what_casadi_writes" && \
+	$(PY) -m pytest -q -p no:cacheprovider -m "not slow" tests/test_mpc.py -k "not step_in_c"
+	SANITIZE_CFLAGS="$(SANFLAGS)" $(PY) -m pytest -q -p no:cacheprovider tests/test_libmb.py tests/test_live.py tests/test_mpc.py \
+		-k "supervisor_paths or runner_in_c or step_in_c"
 
 clean:
 	rm -rf $(VENV) build src/*.egg-info src/motionbase/*.so

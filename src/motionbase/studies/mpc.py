@@ -460,7 +460,7 @@ class MpcStepper:
     """
 
     def __init__(self, mpc: Mpc, first_inputs: np.ndarray, *, fail: bool = False) -> None:
-        self.mpc, self.fail = mpc, fail
+        self.mpc = mpc
         args, kwargs = c_stepper_arguments(mpc, first_inputs, fail=fail)
         self._c = _mpc.Stepper(*args, **kwargs)
 
