@@ -99,6 +99,11 @@ int mb_mpc_solve(const mb_mpc_qp *qp, const double *s, const double *r, double *
     const double *rho = qp->rho, sigma = qp->sigma, alpha = qp->alpha;
     int k, i, status = MB_MPC_FAILED;
     double primal = INFINITY, dual = INFINITY;
+    if (qp->nx < 1 || qp->nx > MB_MPC_MAX_STATE || qp->nout < 1 || qp->nout > qp->nx || m != (qp->nout + 1) * n) {
+        /* a QP of another shape than mb_mpc.h's: the recursion's buffers do not hold it, so nothing is read */
+        if (info) *info = (mb_mpc_info){MB_MPC_FAILED, 0, INFINITY, INFINITY, INFINITY};
+        return MB_MPC_FAILED;
+    }
 
     matvec(qp->Fx, n, qp->ns, s, q);
     matvec_add(qp->Fr, n, qp->nr, r, q);
