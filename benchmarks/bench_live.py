@@ -38,6 +38,7 @@ from common import machine, save
 from motionbase import _live
 from motionbase.apps import live
 from motionbase.core.params import Params
+from motionbase.studies.washout import Washout
 
 
 def fdm_packet(t: float, k: int) -> bytes:
@@ -84,10 +85,9 @@ def real_time(params: Params, seconds: float, flood: float, cueing: str = "washo
 
 def virtual_time(params: Params, seconds: float) -> dict:
     """The runner without sleeping: seconds of compute per period."""
-    from motionbase.studies import cueing
 
     runner = live.make_runner(params, live.Settings())
-    washout = cueing.Washout.from_params(params)
+    washout = Washout.from_params(params)
     rate = params.control.rate_hz
     every = int(rate / 60)
     periods = int(seconds * rate)

@@ -28,7 +28,8 @@ import numpy as np
 from common import machine, save
 
 from motionbase.core.params import Params
-from motionbase.studies import cueing, flight, mpc
+from motionbase.studies import flight, mpc
+from motionbase.studies.washout import Washout
 from tests.mpc_reference import ReferenceStepper
 
 
@@ -56,13 +57,13 @@ def main() -> None:
     params = Params.preset("realistic")
     record = flight.from_jsbsim("c172x", "scripts/c1723.xml", 60.0)
     planner = mpc.Mpc.from_params(params)
-    washout = cueing.Washout.from_params(params)
+    washout = Washout.from_params(params)
     steps = int(np.ceil(record.duration * planner.settings.rate_hz - 1e-9))
     grid = np.arange(int(round(record.duration * params.cueing.rate_hz)) + 1) / params.cueing.rate_hz
     walls = []
     for _ in range(3):
         start = time.perf_counter()
-        washout.run(record).command(grid)  # the run is lazy (cueing.Grid): its command on the grid computes it
+        washout.run(record).command(grid)  # the run is lazy (Grid): its command on the grid computes it
         walls.append(time.perf_counter() - start)
     washout_step = min(walls) / steps
     out: dict[str, object] = {"machine": machine(), "washout_per_step_s": washout_step, "steps": steps}

@@ -12,6 +12,17 @@ from motionbase.core.params import ParameterError
 from motionbase.core.result import CSV_HEADER
 from motionbase.outputs.cue_files import COMMANDS_HEADER, PERCEPTION_HEADER
 from motionbase.studies import cueing, flight, perception
+from motionbase.studies.score import CUED_CHANNELS, SCORE_CHANNELS, score
+from motionbase.studies.tune import TUNED, _with_cueing, compare, tune
+from motionbase.studies.washout import (
+    BLOCK,
+    Washout,
+    command_bounds,
+    hold_propagators,
+    impulse_norms,
+    soft_limit,
+    tilt_bounds,
+)
 
 G = 9.81
 RATE = 200.0  # Hz of the synthetic flights
@@ -50,7 +61,7 @@ def smooth_step(t, start, rise):
 def test_soft_limit_is_smooth_and_bounded():
     x = np.linspace(-3, 3, 60001)
     low, high = np.full_like(x, -1.0), np.full_like(x, 2.0)
-    y, slope, curvature = cueing.soft_limit(x, low, high, 0.7)
+    y, slope, curvature = soft_limit(x, low, high, 0.7)
     assert np.all(y > -1.0) and np.all(y < 2.0)
     inside = (x >= -0.7) & (x <= 1.4)
     assert np.array_equal(y[inside], x[inside])
@@ -71,7 +82,7 @@ def test_command_derivatives_are_exact(realistic):
         lambda t: [0.2 * np.sin(1.9 * t), 0.15 * np.cos(1.1 * t), 0.0],
         jitter=0.3,
     )
-    command = cueing.Washout.from_params(realistic).run(record)
+    command = Washout.from_params(realistic).run(record)
     h = 1e-5
     t = np.linspace(1.0, 5.0, 37) + 0.37e-3  # off the filters' grid
     rows = command.command(t)
@@ -80,7 +91,7 @@ def test_command_derivatives_are_exact(realistic):
     assert np.allclose((ahead[:, 3:6] - behind[:, 3:6]) / (2 * h), rows[:, 6:9], rtol=1e-5, atol=1e-8)
     # the grid's states are the exact solution: a propagation across many grid steps lands on them
     k = 400
-    Phi, F1, F2 = cueing._hold_propagators(command.A, command.B, 1.0 / command.rate)
+    Phi, F1, F2 = hold_propagators(command.A, command.B, 1.0 / command.rate)
     u = command.inputs
     manual = Phi @ command.states[k - 1] + F1 @ u[k - 1] + F2 @ (u[k] - u[k - 1]) * command.rate
     assert np.allclose(manual, command.states[k], rtol=1e-12, atol=1e-14)
@@ -89,7 +100,7 @@ def test_command_derivatives_are_exact(realistic):
 def test_command_starts_in_the_first_samples_steady_state(realistic):
     """The filters start at rest on the first sample: tilted to its sustained force, the high-passes at 0."""
     record = synthetic("onset", 3.0, lambda t: [1.0, 0.5, -G - 1.0], lambda t: [0.1, 0.1, 0.0])
-    command = cueing.Washout.from_params(realistic).run(record)
+    command = Washout.from_params(realistic).run(record)
     start = command.command(np.array([0.0, -1e-4, -1.0]))
     assert np.allclose(start, start[0], rtol=0, atol=1e-15)  # before t = 0 it holds the start
     assert np.allclose(start[0, 3:], 0.0, atol=1e-12)  # at rest: no rate, no acceleration
@@ -102,7 +113,7 @@ def test_command_starts_in_the_first_samples_steady_state(realistic):
     rows = command.command(t)
     assert np.max(np.abs(np.diff(rows[:, 6:9], axis=0))) < 1e-2  # ẍ has no jumps on the control grid
     # a flight that starts at rest, level, starts at neutral (a live session's ramp from 0 too)
-    level = cueing.Washout.from_params(realistic).run(synthetic("level", 1.0, lambda t: [0.0, 0.0, -G]))
+    level = Washout.from_params(realistic).run(synthetic("level", 1.0, lambda t: [0.0, 0.0, -G]))
     assert np.allclose(level.command(np.array([0.0, 0.5])), 0.0, atol=1e-15)
 
 
@@ -134,7 +145,7 @@ def test_irregular_input_rates_give_the_same_command(realistic):
     def forces(t):
         return [1.0 * smooth_step(t, 0.5, 2.0), 0.0, -G - 0.5 * np.sin(0.8 * t)]
 
-    washout = cueing.Washout.from_params(realistic)
+    washout = Washout.from_params(realistic)
     t = np.linspace(0.5, 7.5, 71)
     reference = washout.run(synthetic("1k", 8.0, forces, rate=1000.0)).command(t)
     for rate, jitter in ((20.0, 0.0), (137.0, 0.4)):
@@ -143,14 +154,14 @@ def test_irregular_input_rates_give_the_same_command(realistic):
 
 
 def test_tilt_bound_rejects_a_fast_tilt(realistic):
-    rate, acceleration = cueing.tilt_bounds(realistic.cueing)
+    rate, acceleration = tilt_bounds(realistic.cueing)
     assert rate <= realistic.cueing.tilt_rate_threshold and acceleration <= realistic.cueing.tilt_acceleration_threshold
     # the whole budget: with the tilt's input rate-limited, the bound is the threshold itself
     assert rate == pytest.approx(realistic.cueing.tilt_rate_threshold, rel=1e-3)
     with pytest.raises(ParameterError, match="cueing.tilt_break"):
-        cueing.Washout.from_params(cueing._with_cueing(realistic, tilt_break=20.0))
+        Washout.from_params(_with_cueing(realistic, tilt_break=20.0))
     with pytest.raises(ParameterError, match="cueing.rate_hz"):
-        cueing.Washout.from_params(cueing._with_cueing(realistic, rate_hz=300.0))
+        Washout.from_params(_with_cueing(realistic, rate_hz=300.0))
 
 
 def test_a_full_tilt_uses_the_whole_rate_budget(realistic):
@@ -159,7 +170,7 @@ def test_a_full_tilt_uses_the_whole_rate_budget(realistic):
     1.8 m/s² is about the most the pitch tilt shows unlimited (10.0° of the usable 10.8°, docs/cueing.md).
     """
     record = synthetic("surge", 15.0, lambda t: [1.8 * (t >= 1.0), 0.0, -G])
-    command = cueing.Washout.from_params(realistic).run(record)
+    command = Washout.from_params(realistic).run(record)
     t = np.arange(0, 15000) / 1e3
     rows = command.command(t)
     threshold = realistic.cueing.tilt_rate_threshold
@@ -174,15 +185,15 @@ def test_a_full_tilt_uses_the_whole_rate_budget(realistic):
 def test_impulse_norms_known_answers():
     """‖h‖₁ of 1/(s + a) is 1/a; of a²/(s + a)²: ‖h‖₁ = 1, ‖h'‖₁ = 2a/e; an impulse in h' is infinite."""
     a = 3.0
-    assert cueing.impulse_norms(np.array([1.0]), np.array([1.0, a]), (0,))[0] == pytest.approx(1 / a, rel=1e-4)
-    norms = cueing.impulse_norms(np.array([a * a]), np.array([1.0, 2 * a, a * a]), (0, 1, 2))
+    assert impulse_norms(np.array([1.0]), np.array([1.0, a]), (0,))[0] == pytest.approx(1 / a, rel=1e-4)
+    norms = impulse_norms(np.array([a * a]), np.array([1.0, 2 * a, a * a]), (0, 1, 2))
     assert norms[0] == pytest.approx(1.0, rel=1e-4) and norms[1] == pytest.approx(2 * a / np.e, rel=1e-4)
-    assert np.isinf(cueing.impulse_norms(np.array([1.0]), np.array([1.0, a]), (1,))[0])
+    assert np.isinf(impulse_norms(np.array([1.0]), np.array([1.0, a]), (1,))[0])
 
 
 def test_the_cue_stays_inside_safety_on_any_flight(realistic):
     """The bounds from the filters hold on hostile inputs and stay within [safety]; a table beyond them is refused."""
-    bounds = cueing.command_bounds(realistic)
+    bounds = command_bounds(realistic)
     for kind in ("velocity", "acceleration", "jerk"):
         assert np.all(bounds[kind] <= np.array(getattr(realistic.safety, kind))), kind
     rng = np.random.default_rng(1)
@@ -197,7 +208,7 @@ def test_the_cue_stays_inside_safety_on_any_flight(realistic):
 
     jumps = rng.choice([-1.0, 1.0], size=201)
     record = synthetic("hostile", 20.0, hostile, lambda t: [0.6 * jumps[int(t * 10)], -0.6 * jumps[int(t * 7)], 0.0])
-    command = cueing.Washout.from_params(realistic).run(record)
+    command = Washout.from_params(realistic).run(record)
     t = np.arange(0, 200000) / 1e4
     rows = command.command(t)
     jerk = np.diff(rows[:, 6:9], axis=0) * 1e4
@@ -206,11 +217,11 @@ def test_the_cue_stays_inside_safety_on_any_flight(realistic):
     assert np.all(np.max(np.abs(jerk), axis=0) <= bounds["jerk"])
     assert np.max(np.abs(rows[:, 3:6])) > 0.3 * bounds["velocity"].min()  # the flight does move the platform
     with pytest.raises(ParameterError, match="cueing.heave_limit"):
-        cueing.Washout.from_params(cueing._with_cueing(realistic, heave_limit=3.0))
+        Washout.from_params(_with_cueing(realistic, heave_limit=3.0))
     with pytest.raises(ParameterError, match="cueing.input_hz: the cue's jerk in roll"):
-        cueing.Washout.from_params(cueing._with_cueing(realistic, input_hz=6.0, heave_scale=0.0))
+        Washout.from_params(_with_cueing(realistic, input_hz=6.0, heave_scale=0.0))
     with pytest.raises(ParameterError, match="cueing.rate_limit"):
-        cueing.Washout.from_params(cueing._with_cueing(realistic, rate_limit=0.6))
+        Washout.from_params(_with_cueing(realistic, rate_limit=0.6))
 
 
 def test_head_motion_at_rest_and_tilted():
@@ -272,14 +283,14 @@ def test_score_is_the_literatures_form():
 
     # the vehicle barely below threshold, the platform at 1.8 thresholds: the error on the error (the old
     # form) was 0.8 - 0.9 thresholds below one threshold, free; felt alone it is 0.8 thresholds, a false cue
-    s = cueing.score((zero, pitch(0.9 * th)), (zero, pitch(1.8 * th)), 100.0)["q"]
+    s = score((zero, pitch(0.9 * th)), (zero, pitch(1.8 * th)), 100.0)["q"]
     assert s["rms_error_platform"] == pytest.approx(0.8 * th) and s["rms_error_fixed_base"] == 0.0
     assert s["false_cue_share"] == 1.0 and s["wrong_sign_share"] == 0.0 and s["ratio"] == np.inf
     assert s["rms_false_cue"] == pytest.approx(0.8 * th) and s["rms_linear_error_platform"] == pytest.approx(0.9 * th)
     # both felt: the difference of what is felt; a platform below threshold is no error beyond the fixed base's
-    s = cueing.score((zero, pitch(3 * th)), (zero, pitch(-2 * th)), 100.0)["q"]
+    s = score((zero, pitch(3 * th)), (zero, pitch(-2 * th)), 100.0)["q"]
     assert s["rms_error_platform"] == pytest.approx(3 * th) and s["wrong_sign_share"] == 1.0
-    s = cueing.score((zero, pitch(3 * th)), (zero, pitch(0.5 * th)), 100.0)["q"]
+    s = score((zero, pitch(3 * th)), (zero, pitch(0.5 * th)), 100.0)["q"]
     assert s["rms_error_platform"] == pytest.approx(s["rms_error_fixed_base"]) and s["ratio"] == pytest.approx(1.0)
     assert s["modern"]["threshold"] == pytest.approx(perception.MODERN_RATE_THRESHOLDS[1])
 
@@ -293,7 +304,7 @@ def test_the_scores_table_flags_a_channel_worse_than_a_fixed_base():
         "duration": 1.0,
         "tuned": False,
         "tuning": None,
-        "channels": cueing.score((zero, zero), (force, zero), 100.0),
+        "channels": score((zero, zero), (force, zero), 100.0),
         "workspace": {"z": {"used": 0.0}},
         "limited_share": 0.0,
         "tilt_rotation_above_threshold": {
@@ -457,7 +468,7 @@ def test_tuned_takeoff_no_worse_than_a_fixed_base_in_every_channel(realistic, ta
     run = mb.cue(realistic, takeoff, tune_washout=True, evaluations=150)
     s = run.summary
     assert s["tuning"]["objective_tuned"] < s["tuning"]["objective_default"]
-    for name in cueing.CUED_CHANNELS:  # p and q: nothing to feel on this flight, at best the fixed base's
+    for name in CUED_CHANNELS:  # p and q: nothing to feel on this flight, at best the fixed base's
         ch = s["channels"][name]
         assert ch["rms_error_platform"] <= ch["rms_error_fixed_base"], name
     for name in ("fx", "fy"):
@@ -468,11 +479,11 @@ def test_tuned_takeoff_no_worse_than_a_fixed_base_in_every_channel(realistic, ta
 @pytest.mark.slow  # Nelder-Mead over cued flights
 def test_tuning_lowers_the_cost_on_a_short_flight(realistic, takeoff):
     short = takeoff.until(30.0)
-    tuned, record = cueing.tune(realistic, short, evaluations=24)
+    tuned, record = tune(realistic, short, evaluations=24)
     assert record["objective_tuned"] <= record["objective_default"]
     assert record["evaluations"] <= 26
-    cueing.Washout.from_params(tuned)  # the tuned table is valid
-    for name in cueing.TUNED:
+    Washout.from_params(tuned)  # the tuned table is valid
+    for name in TUNED:
         ratio = getattr(tuned.cueing, name) / getattr(realistic.cueing, name)
         assert 0.25 - 1e-9 <= ratio <= 4 + 1e-9
         if name.endswith("_scale"):
@@ -521,7 +532,7 @@ def test_cue_cli_writes_the_run_folder(tmp_path, capsys):
     assert commands.shape == (3000, 10) and series.shape == (3000, len(CSV_HEADER.split(",")))
     assert np.allclose(commands[:, 1:4], series[:, 4:7])  # the command the closed loop followed
     summary = json.loads((out / "summary.json").read_text())
-    assert set(summary["channels"]) == set(cueing.SCORE_CHANNELS) and summary["tuned"] is False
+    assert set(summary["channels"]) == set(SCORE_CHANNELS) and summary["tuned"] is False
     assert mb.Params.from_toml(out / "params.toml") == mb.Params.preset("realistic")
     for name in ("cue_perception.png", "cue_workspace.png", "cue_legs.png"):
         assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -563,13 +574,13 @@ def wavy(name, duration, rate=50.0):
 
 def test_the_grid_in_blocks_is_the_grid_in_one_piece(realistic):
     """The washout's states block by block (and asked for again, out of order) equal one recursion, bit for bit."""
-    washout = cueing.Washout.from_params(realistic)
-    record = wavy("blocks", 2.6 * cueing.BLOCK / realistic.cueing.rate_hz)
+    washout = Washout.from_params(realistic)
+    record = wavy("blocks", 2.6 * BLOCK / realistic.cueing.rate_hz)
     command = washout.run(record)
     rate = realistic.cueing.rate_hz
     grid = np.arange(command.points) / rate
     u = washout.limit_tilt_rate(washout.inputs(*record.at(grid)))
-    Phi, F1, F2 = cueing._hold_propagators(washout.A, washout.B, 1 / rate)
+    Phi, F1, F2 = hold_propagators(washout.A, washout.B, 1 / rate)
     drive = u[:-1] @ F1.T + (u[1:] - u[:-1]) @ F2.T / (1 / rate)
     states = np.empty((len(u), washout.A.shape[0]))
     x = states[0] = washout.steady_state(u[0])
@@ -674,17 +685,17 @@ def test_a_long_flights_memory_does_not_grow_with_its_length(tmp_path):
 def test_tuning_over_two_flights_reports_progress_and_bounds(realistic):
     calls = []
     flights = [wavy("one", 6.0), synthetic("two", 6.0, lambda t: [1.5 * smooth_step(t, 1.0, 1.0), 0.0, -G])]
-    tuned, record = cueing.tune(realistic, flights, evaluations=14, progress=lambda *a: calls.append(a))
+    tuned, record = tune(realistic, flights, evaluations=14, progress=lambda *a: calls.append(a))
     assert record["flights"] == ["one", "two"] and record["evaluations"] == len(calls)
     assert [c[0] for c in calls] == list(range(1, len(calls) + 1)) and all(c[1] == 15 for c in calls)
     bests = [c[2] for c in calls]
     assert bests == list(np.minimum.accumulate(bests)) and bests[-1] == record["objective_tuned"]
     assert record["objective_tuned"] <= record["objective_default"]
-    one = cueing.tune(realistic, flights[0], evaluations=1)[1]["objective_default"]
-    two = cueing.tune(realistic, flights[1], evaluations=1)[1]["objective_default"]
+    one = tune(realistic, flights[0], evaluations=1)[1]["objective_default"]
+    two = tune(realistic, flights[1], evaluations=1)[1]["objective_default"]
     assert record["objective_default"] == pytest.approx(one + two, rel=1e-12)  # the sum over the flights
     assert {"tilt_break", "tilt_max"} <= set(record["values"])
-    cueing.Washout.from_params(tuned)
+    Washout.from_params(tuned)
     for name in record["on_bound"]:
         low, high = record["bounds"][name]
         assert min(abs(np.log(record["values"][name] / low)), abs(np.log(record["values"][name] / high))) < 1e-6
@@ -696,15 +707,15 @@ def test_the_tuned_table_is_refused_where_a_channel_is_worse():
             "flight": name,
             "channels": {
                 c: {"ratio": e, "rms_error_platform": e, "rms_error_fixed_base": 1.0}
-                for c, e in zip(cueing.CUED_CHANNELS, errors)
+                for c, e in zip(CUED_CHANNELS, errors)
             },
         }
 
     default = [summary("a", [0.5, 0.5, 1, 1, 1]), summary("b", [0.4, 0.3, 1, 1, 1])]
     better = [summary("a", [0.4, 0.5, 1, 1, 1]), summary("b", [0.4, 0.2, 1, 1, 1])]
-    assert cueing.compare(default, better)["accepted"]
+    assert compare(default, better)["accepted"]
     worse = [summary("a", [0.1, 0.1, 1, 1, 1]), summary("b", [0.4, 0.3, 1.01, 1, 1])]
-    comparison = cueing.compare(default, worse)
+    comparison = compare(default, worse)
     assert not comparison["accepted"] and comparison["worse"] == ["b fz"]
     assert len(comparison["channels"]) == 10
 
@@ -725,11 +736,11 @@ def test_cue_cli_tunes_over_several_flights(tmp_path, capsys):
     summary = json.loads((out / "summary.json").read_text())
     assert set(summary["flights"]) == {"climb", "surge"}
     comparison = summary["tuning"]["comparison"]
-    assert len(comparison["channels"]) == 2 * len(cueing.CUED_CHANNELS)
+    assert len(comparison["channels"]) == 2 * len(CUED_CHANNELS)
     used = mb.Params.from_toml(out / "params.toml")
     assert comparison["accepted"] == summary["tuned"]
     values = summary["tuning"]["values"] if summary["tuned"] else vars(mb.Params.preset("realistic").cueing)
-    assert all(getattr(used.cueing, name) == values[name] for name in cueing.TUNED)
+    assert all(getattr(used.cueing, name) == values[name] for name in TUNED)
     for name in ("climb", "surge"):
         folder = out / name
         assert mb.Params.from_toml(folder / "params.toml") == used
@@ -737,7 +748,7 @@ def test_cue_cli_tunes_over_several_flights(tmp_path, capsys):
         assert inner["tuned"] == summary["tuned"]
         row = [r for r in comparison["channels"] if r["flight"] == str(sources[0 if name == "climb" else 1])]
         chosen = "tuned" if summary["tuned"] else "default"
-        assert [r[chosen] for r in row] == [inner["channels"][c]["ratio"] for c in cueing.CUED_CHANNELS]
+        assert [r[chosen] for r in row] == [inner["channels"][c]["ratio"] for c in CUED_CHANNELS]
         if comparison["accepted"]:  # never a channel worse than the default
             assert all(r["tuned"] <= r["default"] for r in row)
     assert "default" in captured.out and "tuned" in captured.out and "lower is better" in captured.out

@@ -410,7 +410,7 @@ def test_batch_is_staged(tmp_path, monkeypatch, capsys):
     out = tmp_path / "batch"
     assert main(["batch", "--runs", "2", "--duration", "0.05", "--out", str(out)]) == 0
     before = _snapshot(out)
-    _fail_at(monkeypatch, "motionbase.studies.sweep.figure", OSError(errno.ENOSPC, "No space left on device"))
+    _fail_at(monkeypatch, "motionbase.outputs.sweep_files.figure", OSError(errno.ENOSPC, "No space left on device"))
     capsys.readouterr()
     assert main(["batch", "--runs", "3", "--duration", "0.05", "--out", str(out)]) == 2
     last = capsys.readouterr().err.splitlines()[-1]  # after the progress bar

@@ -22,6 +22,8 @@ from motionbase.core.params import ParameterError
 from motionbase.core.platform import Plant
 from motionbase.outputs import view
 from motionbase.studies import cueing, flight
+from motionbase.studies.tune import tune
+from motionbase.studies.washout import Washout
 from tests.conftest import one_line_error
 
 REALISTIC = mb.Params.preset("realistic")
@@ -77,7 +79,7 @@ def test_a_flight_at_rest_meets_the_conventions():
 
 def test_washout_from_a_dict_is_a_type_error():
     with pytest.raises(TypeError, match="params"):
-        cueing.Washout.from_params(REALISTIC.to_dict())  # type: ignore[arg-type]
+        Washout.from_params(REALISTIC.to_dict())  # type: ignore[arg-type]
 
 
 @pytest.mark.parametrize(
@@ -89,7 +91,7 @@ def test_washout_from_a_dict_is_a_type_error():
     ],
 )
 def test_washout_inputs_shapes_are_checked(f, omega, named):
-    washout = cueing.Washout.from_params(REALISTIC)
+    washout = Washout.from_params(REALISTIC)
     with pytest.raises(ValueError, match=named):
         washout.inputs(f, omega)
 
@@ -105,7 +107,7 @@ def test_tuning_refuses_what_it_cannot_honour():
     record = flight.Flight("still", t, np.tile([0.0, 0.0, -9.81], (101, 1)), np.zeros((101, 3)))
     for flights in ([], ["flight"], [record, "flight"]):
         with pytest.raises(TypeError, match="flights"):
-            cueing.tune(REALISTIC, flights)  # type: ignore[arg-type]
+            tune(REALISTIC, flights)  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="on_chunk: not with tune_washout"):
         cueing.cue(REALISTIC, record, tune_washout=True, on_chunk=print)  # type: ignore[arg-type]
 

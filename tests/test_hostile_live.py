@@ -30,6 +30,7 @@ from hypothesis import strategies as st
 from motionbase import _live
 from motionbase.apps import live
 from motionbase.apps.cli import main
+from motionbase.apps.live import protocols
 from motionbase.core.params import Params
 from motionbase.studies import mpc
 
@@ -74,7 +75,7 @@ def test_no_bytes_raise_from_the_judge(protocol, data):
 @given(
     st.recursive(
         st.none() | st.booleans() | st.integers() | st.floats() | st.text(max_size=5),
-        lambda c: st.lists(c, max_size=4) | st.dictionaries(st.sampled_from(live.LINE_FIELDS), c),
+        lambda c: st.lists(c, max_size=4) | st.dictionaries(st.sampled_from(protocols.LINE_FIELDS), c),
         max_leaves=30,
     )
 )

@@ -24,9 +24,11 @@ import pytest
 
 from motionbase.apps import live
 from motionbase.apps.cli import main
+from motionbase.apps.live import offline
 from motionbase.core import records
 from motionbase.core.params import Params
-from motionbase.outputs import view
+from motionbase.outputs import sweep_files, view
+from motionbase.outputs.view import reader
 from motionbase.studies import sweep as sw
 from tests.conftest import one_line_error
 
@@ -177,14 +179,14 @@ def test_a_replay_never_writes_into_the_recording(copy, capsys):
 
 def test_a_replay_never_compares_a_file_with_itself(copy, tmp_path):
     with pytest.raises(live.LiveError, match="itself"):
-        live._same_bytes(copy / "trace.f64", copy / "trace.f64")
+        offline._same_bytes(copy / "trace.f64", copy / "trace.f64")
 
 
 def test_an_interrupted_replay_leaves_no_folder(copy, tmp_path, monkeypatch):
     def interrupt(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(live, "_same_bytes", interrupt)
+    monkeypatch.setattr(offline, "_same_bytes", interrupt)
     with pytest.raises(KeyboardInterrupt):
         live.replay(copy, tmp_path / "r")
     assert not (tmp_path / "r").exists() and not list(tmp_path.glob(".r.*"))
@@ -241,7 +243,7 @@ def test_view_reads_a_long_run_decimated(tmp_path):
     path = tmp_path / "timeseries.csv"
     np.savetxt(path, table, delimiter=",", header="t,z,phi,theta,l1,l2,l3,status", comments="", fmt="%.6g")
     start = time.monotonic()
-    columns = view._read_timeseries(path)
+    columns = reader._read_timeseries(path)
     assert time.monotonic() - start < 60
     assert len(columns["t"]) <= view.MAX_ROWS + 10
     assert columns["t"][-1] == t[-1] and columns["status"].max() == 1
@@ -288,7 +290,7 @@ def _sweep_file(tmp_path: Path, grid: str = "'control.filter_hz' = [100, 200]") 
 
 def test_a_run_failing_its_memory_check_is_an_error_row(tmp_path):
     sweep = sw.load(_sweep_file(tmp_path, "'control.rate_hz' = [1000, 1e9]"))
-    frame, _, _ = sw.run_into(sweep, tmp_path / "out", progress=False, figures=False)
+    frame, _, _ = sweep_files.run_into(sweep, tmp_path / "out", progress=False, figures=False)
     errors = list(frame["error"])
     assert errors[0] == "" and errors[1] != ""
 
@@ -301,7 +303,7 @@ def test_a_sweep_failing_before_any_run_leaves_nothing(tmp_path, monkeypatch):
 
     monkeypatch.setattr(sw, "run_chunk", fail)
     with pytest.raises(RuntimeError):
-        sw.run_into(sweep, tmp_path / "new", progress=False, figures=False)
+        sweep_files.run_into(sweep, tmp_path / "new", progress=False, figures=False)
     assert not (tmp_path / "new").exists()
 
 
@@ -323,9 +325,9 @@ def test_a_corrupted_partial_log_is_named(tmp_path):
     sweep = sw.load(_sweep_file(tmp_path))
     out = tmp_path / "out"
     out.mkdir()
-    (out / sw.PARTIAL).write_text(json.dumps({"fingerprint": sweep.fingerprint()}) + "\n{oops\n{}\n")
+    (out / sweep_files.PARTIAL).write_text(json.dumps({"fingerprint": sweep.fingerprint()}) + "\n{oops\n{}\n")
     with pytest.raises(sw.SweepError, match=r"runs\.partial\.jsonl: line 2"):
-        sw.run_into(sweep, out, resume=True, progress=False, figures=False)
+        sweep_files.run_into(sweep, out, resume=True, progress=False, figures=False)
 
 
 @pytest.mark.parametrize(

@@ -18,14 +18,16 @@ import pytest
 
 from motionbase import _live
 from motionbase.apps import cli, live
+from motionbase.apps.live.offline import _accepted_inputs
 from motionbase.core.params import Params
 from motionbase.core.result import STATUS_BITS
 from motionbase.studies import flight as flights
 from motionbase.studies import mpc
+from motionbase.studies.washout import Washout
 from tests.conftest import write_live_config
 
 SEED = 20261214
-FT = live.FEET
+FT = flights.FEET
 
 
 @pytest.fixture(scope="module")
@@ -181,7 +183,7 @@ def test_jsbsim_flies_the_platform_over_loopback(realistic, tmp_path):
     loss = summary["stream"]["losses"][0]["t"]
     assert summary["events"]["stopping"]["first"] == pytest.approx(loss + 1.0, abs=0.02)  # after washout_time
 
-    # the commands the runner cued equal an offline cue of the same packets (cueing.Washout.run_inputs)
+    # the commands the runner cued equal an offline cue of the same packets (Washout.run_inputs)
     periods, offline = live.offline_command(out)
     rows = np.fromfile(out / "trace.f64").reshape(-1, _live.ROW_WIDTH)
     assert len(periods) > 300  # the rows before the loss, at 100 Hz
@@ -239,7 +241,7 @@ def test_jsbsim_flies_the_platform_with_the_mpc_in_real_time(realistic, tmp_path
 
     # until the first late step, the runner's jerks are Mpc.run's on the same input samples and its command
     # the exact cubic of MpcCommand.command (test_the_mpc_in_virtual_time_is_mpc_run: over a whole flight)
-    changes, stop = live._accepted_inputs(recording)
+    changes, stop = _accepted_inputs(recording)
     offline = live.offline_mpc(realistic, recording.settings, changes, stop)
     first_late = int(late.min()) // every
     np.testing.assert_array_equal(steps[:first_late, 0], np.arange(first_late) * every)
@@ -281,7 +283,7 @@ def test_the_mpc_in_virtual_time_is_mpc_run(realistic):
         while runner.period < period:
             runner.run_until(min(period, runner.period + every))
             steps.extend(live.virtual_steps(runner, cue))
-            chunks.append(live._rows(runner.drain()[0]))
+            chunks.append(live.trace_rows(runner.drain()[0]))
 
     for k in range(int(7.5 * 60)):  # 60 Hz, off the steps' grid
         period = 37 + int(round(k * rate / 60))
@@ -310,10 +312,10 @@ def _virtual_session(params: Params, settings: live.Settings, events: list[tuple
     chunks = []
     for seq, (period, kind, u) in enumerate(events, 1):
         runner.run_until(period)
-        chunks.append(live._rows(runner.drain()[0]))
+        chunks.append(live.trace_rows(runner.drain()[0]))
         assert runner.push(kind, seq, period, *u)
     runner.run_until(end)
-    chunks.append(live._rows(runner.drain()[0]))
+    chunks.append(live.trace_rows(runner.drain()[0]))
     return runner, np.concatenate(chunks)
 
 
@@ -353,9 +355,8 @@ def test_stream_loss_washes_out_parks_and_resumes_with_a_ramp(realistic):
     """Virtual time: 60 Hz inputs, a loss (the session's LOSS event), the stream back, the end."""
     settings = live.Settings(record_hz=1000.0)
     rate = realistic.control.rate_hz
-    from motionbase.studies import cueing
 
-    washout = cueing.Washout.from_params(realistic)
+    washout = Washout.from_params(realistic)
 
     def inputs(t):  # a braking and a turn: sustained fx, a pitch and roll rate
         f = (2.0 * math.sin(0.8 * t), 1.0 * math.sin(0.5 * t), -9.81 + 1.5 * math.sin(2.0 * t))

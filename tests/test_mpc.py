@@ -17,6 +17,7 @@ import pytest
 import motionbase as mb
 from motionbase import _mpc
 from motionbase.studies import cueing, flight, mpc, perception
+from motionbase.studies.score import CUED_CHANNELS
 from tests.mpc_reference import ReferenceStepper
 
 G = 9.81
@@ -402,7 +403,7 @@ def test_takeoff_closed_loop(realistic, takeoff_runs, preview):
 def test_takeoff_no_channel_worse_than_a_fixed_base(takeoff_runs):
     """f_z was 1.000002 (held) and 1.000012 (preview) before the heave was told the tilts' f_z drop (tilt_drop)."""
     for run in takeoff_runs.values():
-        for name in cueing.CUED_CHANNELS:
+        for name in CUED_CHANNELS:
             assert run.summary["channels"][name]["ratio"] <= 1.0 + 1e-9, name
 
 
@@ -412,5 +413,5 @@ def test_doublet_held_lateral_force_not_worse_than_a_fixed_base(realistic):
     record = flight.from_jsbsim("c172x", "scripts/c172_elevator_doublet.xml", 20.0)
     run = cueing.cue(realistic, record, cueing="mpc")
     assert run.summary["governor"]["periods"] == 0
-    for name in cueing.CUED_CHANNELS:  # q was 1.000004 before the canal's rows (a pitch-rate reversal felt)
+    for name in CUED_CHANNELS:  # q was 1.000004 before the canal's rows (a pitch-rate reversal felt)
         assert run.summary["channels"][name]["ratio"] <= 1.0 + 1e-9, name

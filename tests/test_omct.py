@@ -9,7 +9,8 @@ import pytest
 import motionbase as mb
 from motionbase.apps.cli import main
 from motionbase.outputs import omct_files
-from motionbase.studies import cueing, omct
+from motionbase.studies import omct
+from motionbase.studies.washout import Washout
 
 
 @pytest.fixture(scope="module")
@@ -97,7 +98,7 @@ def test_default_washout_meets_the_rotational_targets_at_1_rad_s(realistic):
 def test_washout_alone_measures_its_transfer_functions(realistic, channel, amplitude):
     omega_ = np.array([0.4, 1.0, 2.5])
     model = omct.washout_model(realistic, omega_)
-    washout = cueing.Washout.from_params(realistic)
+    washout = Washout.from_params(realistic)
     for k, w in enumerate(omega_):
         run = omct.measure(realistic, channel, w, amplitude=amplitude, closed_loop=False, washout=washout)
         assert not run.tilt_rate_limited and run.limiter_share == 0.0

@@ -15,6 +15,7 @@ import pytest
 
 import motionbase as mb
 from motionbase.apps.cli import main
+from motionbase.outputs import sweep_files
 from motionbase.studies import sweep as sw
 
 SHORT = 0.2  # s per run: the tests check bookkeeping, not physics
@@ -200,11 +201,11 @@ def test_a_dask_cluster_gives_the_same_tables_bit_for_bit(monte_carlo, reference
     assert outcome.engine == "dask" and outcome.tasks == monte_carlo.runs // 2
     (tmp_path / "local").mkdir()
     (tmp_path / "dask").mkdir()
-    sw.write_table(reference, tmp_path / "local")
-    sw.write_table(sw.table(monte_carlo, outcome.rows), tmp_path / "dask")
+    sweep_files.write_table(reference, tmp_path / "local")
+    sweep_files.write_table(sw.table(monte_carlo, outcome.rows), tmp_path / "dask")
     for name in ("runs.parquet", "runs.csv"):
         assert (tmp_path / "local" / name).read_bytes() == (tmp_path / "dask" / name).read_bytes(), name
-    assert sw.read_table(tmp_path / "dask" / "runs.csv").equals(reference)  # the CSV keeps the bits
+    assert sweep_files.read_table(tmp_path / "dask" / "runs.csv").equals(reference)  # the CSV keeps the bits
 
 
 def test_the_command_on_a_scheduler_writes_the_same_table(cluster, tmp_path):
@@ -271,10 +272,10 @@ def test_the_command_writes_the_table_figure_and_provenance(tmp_path, capsys):
     assert "6 runs (6 now, 0 resumed), 0 failed" in printed
     for name in ("runs.parquet", "runs.csv", "sweep.png", "sweep.json"):
         assert (tmp_path / "out" / name).stat().st_size > 0, name
-    assert not (tmp_path / "out" / sw.PARTIAL).exists()
-    frame = sw.read_table(tmp_path / "out")
+    assert not (tmp_path / "out" / sweep_files.PARTIAL).exists()
+    frame = sweep_files.read_table(tmp_path / "out")
     assert list(frame["run"]) == list(range(6))
-    assert sw.read_table(tmp_path / "out" / "runs.csv").equals(frame)
+    assert sweep_files.read_table(tmp_path / "out" / "runs.csv").equals(frame)
     assert main(["sweep", str(path), "--out", str(tmp_path / "out"), "--workers", "0"]) == 2
 
 
@@ -294,14 +295,14 @@ def test_runs_csv_names_each_columns_unit_and_reads_back_exact(tmp_path):
     assert any(label.startswith("z.") and label.endswith(" [m]") for label in header)
     assert any(label.startswith("phi.") and label.endswith(" [rad]") for label in header)
     assert any(label.startswith("events.") and label.endswith(".time [s]") for label in header)
-    frame = sw.read_table(tmp_path / "out" / "runs.csv")
-    parquet = sw.read_table(tmp_path / "out")
+    frame = sweep_files.read_table(tmp_path / "out" / "runs.csv")
+    parquet = sweep_files.read_table(tmp_path / "out")
     assert frame.equals(parquet) and "[" not in "".join(frame.columns)
     assert frame.attrs["units"] == parquet.attrs["units"]
     assert frame.attrs["units"]["plant.payload.mass"] == "kg" and "run" not in frame.attrs["units"]
     old = tmp_path / "old.csv"  # a table written before the units: its plain names read too
     raw.rename(columns=dict(zip(header, frame.columns))).to_csv(old, index=False, na_rep="nan")
-    assert sw.read_table(old).attrs["units"] == frame.attrs["units"]
+    assert sweep_files.read_table(old).attrs["units"] == frame.attrs["units"]
 
 
 # the command line in a process that kills itself (SIGKILL, nothing flushed or cleaned up) as its
@@ -331,25 +332,25 @@ def test_an_interrupted_sweep_resumes_from_its_partial_table(tmp_path):
     )
     assert killed.returncode == -signal.SIGKILL, killed.stderr
     assert not (out / "runs.parquet").exists()
-    done = len((out / sw.PARTIAL).read_text().splitlines()) - 1
+    done = len((out / sweep_files.PARTIAL).read_text().splitlines()) - 1
     assert 1 <= done <= 12  # the rows of the chunks finished before the kill, not more
     sweep = sw.load(path)
-    frame, outcome, _ = sw.run_into(sweep, out, resume=True, progress=False, figures=False)
+    frame, outcome, _ = sweep_files.run_into(sweep, out, resume=True, progress=False, figures=False)
     assert len(outcome.rows) == sweep.runs - done  # only the missing runs ran
-    fresh, _, _ = sw.run_into(sweep, tmp_path / "fresh", progress=False, figures=False)
+    fresh, _, _ = sweep_files.run_into(sweep, tmp_path / "fresh", progress=False, figures=False)
     assert frame.equals(fresh)
     # a partial table of another sweep is not mixed in
     other = dataclasses.replace(sweep, seed=12)
-    write(out / sw.PARTIAL, '{"fingerprint": "0000"}\n')
+    write(out / sweep_files.PARTIAL, '{"fingerprint": "0000"}\n')
     with pytest.raises(sw.SweepError, match="of another sweep"):
-        sw.run_into(other, out, resume=True, progress=False, figures=False)
+        sweep_files.run_into(other, out, resume=True, progress=False, figures=False)
 
 
 def test_batch_is_a_case_of_sweep(tmp_path, capsys):
     argv = ["batch", "--runs", "4", "--duration", str(SHORT), "--seed", "5", "--out", str(tmp_path)]
     assert main(argv) == 0
     assert "4 runs of 0.2 s" in capsys.readouterr().out
-    frame = sw.read_table(tmp_path)
+    frame = sweep_files.read_table(tmp_path)
     batch = sw.payload_batch(mb.Params.preset("paper"), 4, mass_spread=0.05, com_spread=0.02, duration=SHORT, seed=5)
     assert frame.equals(sw.table(batch, {k: batch.run(k) for k in range(4)}))
     assert frame["plant.payload.mass"].nunique() == 4
@@ -386,7 +387,7 @@ def test_a_two_dimensional_grid_is_drawn_as_heat_maps(tmp_path):
             "plant": {"grid": {"payload.mass": {"values": [0.9, 1.1], "mode": "relative"}}},
         }
     )
-    frame, _, written = sw.run_into(sweep, tmp_path, progress=False)
+    frame, _, written = sweep_files.run_into(sweep, tmp_path, progress=False)
     assert tmp_path / "sweep.png" in written and (tmp_path / "sweep.png").stat().st_size > 0
     # the heat map's cells are the runs: filter down the rows, mass across
     cells = frame.pivot(index="control.filter_hz", columns="plant.payload.mass", values="z.peak_error_after_0.1s")

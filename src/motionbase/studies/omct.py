@@ -41,9 +41,10 @@ from motionbase.core.params import Params
 from motionbase.core.platform import Plant
 from motionbase.core.simulate import simulate
 from motionbase.studies import mpc, perception
-from motionbase.studies.cueing import CuedCommand, Washout
+from motionbase.studies.cueing import REALTIME_CUEINGS
 from motionbase.studies.flight import Flight
 from motionbase.studies.frequency import cores
+from motionbase.studies.washout import CuedCommand, Washout
 
 CHANNELS = ("fx", "fy", "fz", "p", "q", "r")  # the flight CSV's channels: inputs and outputs
 # twelve frequencies, a fifth of a decade apart, from 0.1 to 15.85 rad/s
@@ -53,7 +54,6 @@ AMPLITUDES = {"fx": 0.5, "fy": 0.5, "fz": 0.5, "p": 0.05, "q": 0.05, "r": 0.05} 
 SETTLE = 20.0  # s of the sine before the fitted window: the slowest washout poles (0.5 rad/s twice): 11 e^-10
 WINDOW = 5.0  # s at least in the fitted window, always whole periods
 REFERENCE_OMEGA = 1.0  # rad/s: where the targets are read
-CUEINGS = ("washout", "mpc")  # the washout, the MPC with the input held (as live)
 
 
 @dataclass(frozen=True)
@@ -195,8 +195,8 @@ def measure(
         Per head channel (``CHANNELS``) the complex ratio of output to input phasor, and the
         governor's, the tilt rate limit's and the soft limiter's share.
     """
-    if cueing not in CUEINGS:
-        raise ValueError(f"cueing must be one of {', '.join(CUEINGS)}, got {cueing!r}")
+    if cueing not in REALTIME_CUEINGS:
+        raise ValueError(f"cueing must be one of {', '.join(REALTIME_CUEINGS)}, got {cueing!r}")
     amplitude = AMPLITUDES[channel] if amplitude is None else float(amplitude)
     start, end = window(omega)
     g = params.gravity
@@ -379,8 +379,8 @@ def omct(
     """
     from tqdm import tqdm
 
-    if cueing not in CUEINGS:
-        raise ValueError(f"cueing must be one of {', '.join(CUEINGS)}, got {cueing!r}")
+    if cueing not in REALTIME_CUEINGS:
+        raise ValueError(f"cueing must be one of {', '.join(REALTIME_CUEINGS)}, got {cueing!r}")
     omega = FREQUENCIES if omega is None else np.asarray(omega, dtype=np.float64)
     amps = {**AMPLITUDES, **(amplitudes or {})}
     washout = Washout.from_params(params)  # for the MPC too: it checks the [cueing] table the MPC shares

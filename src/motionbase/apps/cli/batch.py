@@ -12,10 +12,9 @@ import numpy as np
 
 from motionbase.apps.cli.common import UsageError, params_of, platform_arguments, positive
 from motionbase.core import guards
+from motionbase.outputs import sweep_files
 from motionbase.outputs.staging import staged
 from motionbase.studies import sweep
-
-MAX_RUNS = 1_000_000  # runs of one batch: more is a sweep on a cluster (motionbase sweep --scheduler)
 
 
 def add_parser(sub: Any) -> None:
@@ -38,8 +37,8 @@ def run(args: argparse.Namespace) -> None:
     params = params_of(args)
     if args.workers is not None and args.workers < 1:
         raise UsageError(f"--workers must be >= 1, got {args.workers}")
-    if not 1 <= args.runs <= MAX_RUNS:
-        raise UsageError(f"--runs must be 1 to {MAX_RUNS:,}, got {args.runs}")
+    if not 1 <= args.runs <= sweep.MAX_RUNS:  # more is a sweep on a cluster (motionbase sweep --scheduler)
+        raise UsageError(f"--runs must be 1 to {sweep.MAX_RUNS:,}, got {args.runs}")
     for option, spread, most in (("--mass-spread", args.mass_spread, 10.0), ("--com-spread", args.com_spread, 1.0)):
         if not (math.isfinite(spread) and 0 <= spread <= most):
             raise UsageError(f"{option} must be 0 to {most:g}, got {spread:g}")
@@ -65,7 +64,7 @@ def run(args: argparse.Namespace) -> None:
         seed=args.seed,
     )
     with staged(args.out) as out:
-        frame, outcome, written = sweep.run_into(batch, out.stage, workers=args.workers)
+        frame, outcome, written = sweep_files.run_into(batch, out.stage, workers=args.workers)
         lines = [
             f"{len(frame)} runs of {args.duration:g} s, payload mass ±{100 * args.mass_spread:g} %, "
             f"CoM ±{args.com_spread:g} m:"

@@ -26,6 +26,8 @@ from motionbase.core.params import Params
 from motionbase.outputs import cue_files
 from motionbase.outputs.staging import staged, write_atomic
 from motionbase.studies import cueing, flight
+from motionbase.studies.tune import compare, tune
+from motionbase.studies.washout import Washout
 
 DEFAULT_SCRIPT = "scripts/c1723.xml"
 DEFAULT_EVALUATIONS = 150
@@ -106,10 +108,10 @@ def run(args: argparse.Namespace) -> None:
         option = "--input" if args.input is not None else "--script"
         raise UsageError(f"{option}: two flights named {twice[0]!r}: each gets the subfolder of its file's name")
     flights = [_flight(args, source, params) for source in sources]  # every file read and checked before any work
-    cueing.Washout.from_params(params)  # a bad [cueing] table fails before any work
+    Washout.from_params(params)  # a bad [cueing] table fails before any work
     tuned, tuning = None, None
     if args.tune:
-        tuned, tuning = cueing.tune(params, flights, evaluations=evaluations, progress=_progress)
+        tuned, tuning = tune(params, flights, evaluations=evaluations, progress=_progress)
         print(file=sys.stderr)
     single = len(flights) == 1
     with staged(args.out) as stage:  # all the outputs, or none: an earlier run's stay whole
@@ -119,7 +121,7 @@ def run(args: argparse.Namespace) -> None:
             runs.append([_cue(args, table, record, stage.stage / f".{name}.{k}") for k, table in enumerate(tables)])
         k = 0  # the table used: 0 the default, 1 the tuned one
         if tuning is not None:
-            comparison = cueing.compare([r[0][0].summary for r in runs], [r[1][0].summary for r in runs])
+            comparison = compare([r[0][0].summary for r in runs], [r[1][0].summary for r in runs])
             tuning["comparison"] = comparison
             k = int(comparison["accepted"])
         used = params if tuned is None or k == 0 else tuned

@@ -10,6 +10,7 @@ from typing import Any
 
 from motionbase.apps import live
 from motionbase.apps.cli.common import EXIT_UNVERIFIED, number, params_of, platform_arguments, positive
+from motionbase.studies.cueing import REALTIME_CUEINGS
 
 
 def add_parser(sub: Any) -> None:
@@ -22,7 +23,7 @@ def add_parser(sub: Any) -> None:
         "--protocol", default=d.protocol, choices=live.PROTOCOLS, help="packet format (default flightgear)"
     )
     command.add_argument(
-        "--cueing", default=d.cueing, choices=live.CUEINGS, help="washout (default) or mpc (docs/live.md)"
+        "--cueing", default=d.cueing, choices=REALTIME_CUEINGS, help="washout (default) or mpc (docs/live.md)"
     )
     command.add_argument("--out", type=Path, required=True, help="output folder")
     command.add_argument("--duration", type=positive, help="s before the session parks and ends (default: Ctrl-C)")
@@ -75,7 +76,7 @@ def run_live(args: argparse.Namespace) -> int:
     with live.Signals() as signals:  # flags the loop polls, from before the session exists: no race
         session = live.Session(params, settings, args.out, args.listen, args.duration, status, args.drive)
         print(  # on stderr with the status lines: stdout is the summary's
-            f"listening on {live._address(*session.address[:2])} ({settings.protocol}, {settings.cueing}); "
+            f"listening on {live.host_port(*session.address[:2])} ({settings.protocol}, {settings.cueing}); "
             "Ctrl-C parks and ends",
             file=sys.stderr,
             flush=True,

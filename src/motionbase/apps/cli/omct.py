@@ -9,7 +9,9 @@ from typing import Any
 from motionbase.apps.cli.common import params_of, platform_arguments, provenance
 from motionbase.outputs import omct_files
 from motionbase.outputs.staging import staged
-from motionbase.studies import cueing, omct
+from motionbase.studies import omct
+from motionbase.studies.cueing import REALTIME_CUEINGS
+from motionbase.studies.washout import Washout
 
 
 def add_parser(sub: Any) -> None:
@@ -21,7 +23,7 @@ def add_parser(sub: Any) -> None:
     platform_arguments(parser, default="realistic")
     parser.add_argument(
         "--cueing",
-        choices=omct.CUEINGS,
+        choices=REALTIME_CUEINGS,
         default="washout",
         help="the cueing algorithm: washout (default) or mpc (model-predictive, the vehicle's future held, as live)",
     )
@@ -32,7 +34,7 @@ def add_parser(sub: Any) -> None:
 def run(args: argparse.Namespace) -> None:
     """``motionbase omct``: run the tests, write the folder, print the table at 1 rad/s."""
     params = params_of(args)
-    cueing.Washout.from_params(params)  # a bad [cueing] table fails before any work
+    Washout.from_params(params)  # a bad [cueing] table fails before any work
     result = omct.omct(params, cueing=args.cueing, progress=True)
     with staged(args.out) as stage:  # all the outputs, or none
         written = omct_files.write_outputs(result, stage.stage, provenance(args))

@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from motionbase.outputs import sweep_files
 from motionbase.studies import sweep
 
 
@@ -40,7 +41,7 @@ def run(args: Any) -> None:
     if args.scheduler is not None:
         scheduler = sweep.connect(args.scheduler)
     try:
-        frame, outcome, written = sweep.run_into(
+        frame, outcome, written = sweep_files.run_into(
             study,
             args.out,
             resume=args.resume,
@@ -66,7 +67,7 @@ def report(frame: Any, study: sweep.Sweep, outcome: sweep.Outcome) -> str:
     ]
     ok = frame[frame["error"] == ""]
     for metric in study.plot or study.metric_names[:4]:
-        shown, scale = sweep.unit(metric)
+        shown, scale = sweep_files.unit(metric)
         values = scale * ok[metric].to_numpy()
         values = values[np.isfinite(values)]
         if values.size:

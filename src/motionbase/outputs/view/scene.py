@@ -1,9 +1,4 @@
-"""An interactive 3D view of a run: the platform moving, beside its pose and leg plots.
-
-``motionbase view DIR`` reads a run folder (``timeseries.csv``, ``params.toml``, and
-``summary.json`` when there is one) and writes one self-contained HTML file: plotly with its
-JavaScript embedded, so it opens without a network. ``figure(result)`` returns the same
-figure for a notebook. See ``docs/view.md``.
+"""The view's figure: the platform in 3D beside its pose and leg plots, animated, its events marked (:func:`figure`).
 
 The project's frames have z down (docs/conventions.md); the view draws with z up for the eye, by
 the half turn about x: drawn (X, Y, Z) = (x, −y, −z), i.e. forward, left, up. It is a
@@ -12,43 +7,28 @@ rotation, so the view is not mirrored.
 
 from __future__ import annotations
 
-import base64
-import fcntl
-import itertools
-import json
 import math
-import os
-import re
-import select
-import shutil
-import subprocess
-import tempfile
-import time as time_module
-from collections.abc import Sequence
-from dataclasses import dataclass, field
-from pathlib import Path
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from motionbase.core import files, records
 from motionbase.core.controller import STATUS_BITS
 from motionbase.core.params import Params
-from motionbase.core.records import RecordError
 from motionbase.core.result import Result
 
 if TYPE_CHECKING:
     import plotly.graph_objects as go
 
 
+from motionbase.outputs.view.reader import Run, from_result
+
 FPS = 30.0  # frames per second of run time: what a browser plays in real time
 SLOW = 4.0  # the slow-motion button plays this many times slower than real time
 HEAD = (0.0, 0.0, -1.2)  # m, deck axes from p: chosen, a seated pilot's head 1.2 m above p
-MAX_ROWS = 100_000  # rows of a time series kept at most while reading (each status change is kept too)
 MAX_FRAMES = 3600  # animated frames at most: a longer run is animated at a lower rate
-READ_CHUNK = 20_000  # rows parsed at a time
 PLOT_POINTS = 600  # buckets of the time plots (about one a pixel); each keeps its minimum and maximum
-KINDS = {  # how status bits and events are marked on the time axes; any other name is a limit
+MARK_KINDS = {  # how status bits and events are marked on the time axes; any other name is a limit
     "fault": ("fk_failed", "sensor_fault", "saturation_fault", "command_invalid", "fault"),
     "stop": ("stopping", "parking", "parked", "drives_off", "controlled_stop"),
 }
@@ -57,194 +37,6 @@ MAPPING = "drawn with z up: X = x (forward), Y = −y (left), Z = −z (up); the
 SCISSOR_RADIUS = 0.12  # m: the scissors' inner pivots, on the pneumatic column (schematic)
 DECK_POINTS = 16  # the deck trace: the joints' triangle, p to each joint, p to the head (NaN gaps)
 COLORSCALE = [[0.0, "#d62728"], [0.25, "#ff7f0e"], [0.5, "#bcbd22"], [1.0, "#2ca02c"]]
-
-
-class ViewError(RecordError):
-    """A run folder that cannot be drawn; the message names the file."""
-
-
-@dataclass
-class Run:
-    """What the view draws: one run's time series, its platform and its events.
-
-    Attributes
-    ----------
-    t : ndarray (N,)
-        Times, s.
-    x, x_cmd : ndarray (N, 3)
-        Pose and command ``[z, φ, θ]`` (m, rad); ``x_cmd`` may be None.
-    l : ndarray (N, 3)
-        Leg lengths, m.
-    params : Params
-        The platform the run used.
-    status : ndarray (N,) of int, optional
-        The controller's status bits per sample (``controller.STATUS_BITS``), when recorded.
-    events : dict
-        ``summary.json``'s ``events``: per status bit its first time and total time.
-    fault : dict, optional
-        ``summary.json``'s ``fault``: time, status names and the controlled stop's duration.
-    name : str
-        The title of the page.
-    """
-
-    t: np.ndarray
-    x: np.ndarray
-    x_cmd: np.ndarray | None
-    l: np.ndarray
-    params: Params
-    status: np.ndarray | None = None
-    events: dict[str, Any] = field(default_factory=dict)
-    fault: dict[str, Any] | None = None
-    name: str = "run"
-
-
-# -- reading runs ------------------------------------------------------------------------------
-
-
-def load_run(folder: str | Path, params: Params | None = None) -> Run:
-    """Read a run folder written by ``simulate``, ``cue``, ``live`` or ``replay``.
-
-    Parameters
-    ----------
-    folder : str or Path
-        Holds ``timeseries.csv`` and ``params.toml`` (and ``summary.json``, optional).
-    params : Params, optional
-        The platform, for folders written before runs recorded ``params.toml``.
-
-    Raises
-    ------
-    ViewError
-        A file is missing or malformed; the message names it.
-    """
-    folder = Path(folder)
-    if not folder.is_dir():
-        raise ViewError(f"{folder}: not a run folder (no such directory)")
-    if params is None:
-        path = folder / "params.toml"
-        if not path.is_file():
-            raise ViewError(f"{path}: missing (the run's parameters; give the platform with --params)")
-        params = Params.from_toml(path)
-    columns = _read_timeseries(folder / "timeseries.csv")
-    summary: dict[str, Any] = {}
-    path = folder / "summary.json"
-    if path.is_file():
-        summary = records.read_object(path, ViewError)
-    name = records.field(summary, "scenario", "str", path, ViewError, optional=True, high=500) or folder.resolve().name
-    controller = records.field(summary, "controller", "str", path, ViewError, optional=True, high=500)
-    if controller:
-        name = f"{name}, {controller}"
-    fault = records.field(summary, "fault", "dict", path, ViewError, optional=True)
-    if fault is not None:
-        records.field(fault, "time", "number", path, ViewError, prefix="fault.", optional=True)
-        records.field(fault, "status", "list", path, ViewError, prefix="fault.", optional=True)
-    cmd = ("z_cmd", "phi_cmd", "theta_cmd")
-    return Run(
-        t=columns["t"],
-        x=np.column_stack([columns[k] for k in ("z", "phi", "theta")]),
-        x_cmd=np.column_stack([columns[k] for k in cmd]) if all(k in columns for k in cmd) else None,
-        l=np.column_stack([columns[k] for k in ("l1", "l2", "l3")]),
-        params=params,
-        status=columns["status"].astype(np.int64) if "status" in columns else None,
-        events=_checked_events(summary.get("events") or {}, path),
-        fault=fault,
-        name=str(name),
-    )
-
-
-DRAWN = ("t", "z", "phi", "theta", "l1", "l2", "l3", "z_cmd", "phi_cmd", "theta_cmd", "status")
-
-
-def _read_timeseries(path: Path, max_rows: int = MAX_ROWS) -> dict[str, np.ndarray]:
-    """The columns of a time series by name; a unit after the name (``z [m]``) is ignored.
-
-    Read :data:`READ_CHUNK` rows at a time and decimated while reading: a long run keeps every
-    k-th row (k from its time step, so that at most ``max_rows`` remain) and every row where the
-    status bits change, so the view's memory does not grow with the run. A NaN or inf in a
-    drawn column is refused, naming the column and the row.
-    """
-    try:
-        with files.open_regular(path, encoding="utf-8") as file:  # a FIFO or device is refused
-            header = file.readline()
-            names = [m.group(0) if (m := re.match(r"\s*([A-Za-z_]\w*)", name)) else "" for name in header.split(",")]
-            names = [name.strip() for name in names]
-            for name in ("t", "z", "phi", "theta", "l1", "l2", "l3"):
-                if name not in names:
-                    raise ViewError(f"{path}: missing column {name!r} (header: {header.strip()[:200]})")
-            drawn = [k for k, name in enumerate(names) if name in DRAWN]
-            stride = max(1, math.ceil(_count_lines(path) / max_rows))
-            kept: list[np.ndarray] = []
-            first_row, last_status, last_t, tail = 0, None, -math.inf, None
-            status_at = names.index("status") if "status" in names else None
-            while True:
-                lines = list(itertools.islice(file, READ_CHUNK))
-                if not lines:
-                    break
-                table = np.loadtxt(lines, delimiter=",", ndmin=2)
-                if table.shape[0] == 0:
-                    continue
-                if table.shape[1] != len(names):
-                    raise ViewError(f"{path}: {table.shape[1]} columns under a header of {len(names)}")
-                bad = ~np.isfinite(table[:, drawn])
-                if bad.any():
-                    row, col = np.argwhere(bad)[0]
-                    raise ViewError(
-                        f"{path}: row {first_row + row + 1}: column {names[drawn[col]]!r} is "
-                        f"{table[row, drawn[col]]} (a run's values are finite)"
-                    )
-                t = table[:, names.index("t")]
-                if np.any(np.diff(t) <= 0) or t[0] <= last_t:
-                    raise ViewError(f"{path}: column 't' must be finite and increasing")
-                last_t = float(t[-1])
-                keep = (np.arange(first_row, first_row + len(table)) % stride) == 0
-                if status_at is not None and stride > 1:  # every change of the status bits
-                    status = table[:, status_at]
-                    before = np.concatenate([[status[0] if last_status is None else last_status], status[:-1]])
-                    keep |= status != before
-                    last_status = status[-1]
-                kept.append(table[keep])
-                tail = None if keep[-1] else table[-1:]
-                first_row += len(table)
-    except OSError as error:
-        raise ViewError(f"{path}: cannot read: {error.strerror}") from None
-    except ValueError as error:
-        if isinstance(error, ViewError):
-            raise
-        raise ViewError(f"{path}: not a numeric CSV table: {str(error)[:200]}") from None
-    if not kept:
-        raise ViewError(f"{path}: no rows")
-    whole = np.concatenate(kept + ([tail] if tail is not None else []))  # the last row always
-    if len(whole) == 0:
-        raise ViewError(f"{path}: no rows")
-    return {name: whole[:, k] for k, name in enumerate(names) if name}
-
-
-def _count_lines(path: Path) -> int:
-    with files.open_regular(path, "rb") as file:
-        return sum(block.count(b"\n") for block in iter(lambda: file.read(1 << 20), b""))
-
-
-def _checked_events(events: Any, path: Path) -> dict[str, Any]:
-    if not isinstance(events, dict) or not all(isinstance(e, dict) for e in events.values()):
-        raise ViewError(f"{path}: 'events' must map names to {{first, periods, time}}")
-    for name, event in events.items():
-        for key in ("first", "time"):
-            records.field(event, key, "number", path, ViewError, prefix=f"events.{name}.", optional=True)
-    return events
-
-
-def from_result(result: Result) -> Run:
-    """The run of a :class:`motionbase.simulate.Result`, as the view draws it."""
-    return Run(
-        t=result.t,
-        x=result.x,
-        x_cmd=result.x_cmd,
-        l=result.l,
-        params=result.params,
-        status=np.asarray(result.status).astype(np.int64),
-        events=result.events(),
-        fault=result.fault,
-        name=f"{result.scenario.name}, {result.controller}",
-    )
 
 
 # -- geometry ----------------------------------------------------------------------------------
@@ -294,7 +86,7 @@ def stroke_margin(params: Params, l: np.ndarray) -> np.ndarray:
 class Mark:
     """One event on the time axis: an instant (``end`` None) or an interval.
 
-    ``kind`` is ``"fault"``, ``"stop"`` or ``"limit"`` (see :data:`KINDS`).
+    ``kind`` is ``"fault"``, ``"stop"`` or ``"limit"`` (see :data:`MARK_KINDS`).
     """
 
     name: str
@@ -306,7 +98,7 @@ class Mark:
 
 def kind_of(name: str) -> str:
     """``"fault"``, ``"stop"`` or ``"limit"``: how the view marks a status bit or event."""
-    for kind, names in KINDS.items():
+    for kind, names in MARK_KINDS.items():
         if name in names:
             return kind
     return "limit"
@@ -597,7 +389,7 @@ class _Scene:
         gap = [np.nan] * 3
         cylinders, colour = _leg_segments(self.base, u, self.l[k], *self.strokes, "cylinder", self.margin[k])
         rods, _ = _leg_segments(self.base, u, self.l[k], *self.strokes, "rod", self.margin[k])
-        colours = {"color": _plain(np.round(colour, 3))}
+        colours = {"color": _json_list(np.round(colour, 3))}
         lines: list[dict[str, Any]] = [
             {**_xyz(cylinders), "line": colours},
             {**_xyz(rods), "line": colours},
@@ -634,10 +426,11 @@ def _xyz(points: np.ndarray) -> dict[str, list[float | None]]:
     array, and frames hold thousands of them.
     """
     rounded = np.round(np.asarray(points, dtype=np.float64), 4)
-    return {axis: _plain(rounded[:, k]) for k, axis in enumerate("xyz")}
+    return {axis: _json_list(rounded[:, k]) for k, axis in enumerate("xyz")}
 
 
-def _plain(values: np.ndarray) -> list[float | None]:
+def _json_list(values: np.ndarray) -> list[float | None]:
+    """The values as a list, NaN as None: null in plotly's JSON, a gap in a line."""
     return [None if math.isnan(v) else v for v in values.tolist()]
 
 
@@ -802,296 +595,3 @@ def _frame_labels(t: np.ndarray, event_marks: list[Mark]) -> list[str]:
         k = int(np.clip(np.searchsorted(t, m.start - 1e-9), 0, len(t) - 1))
         labels[k] += f" · {m.name.replace('_', ' ')}"
     return labels
-
-
-# -- the page ----------------------------------------------------------------------------------
-
-# reports uncaught errors and console.error in a form a headless browser's log shows plainly
-_ERROR_TRAP = """<script>
-window.addEventListener('error', function (e) { console.log('MBVIEW-ERROR ' + e.message); });
-window.addEventListener('unhandledrejection', function (e) {
-  console.log('MBVIEW-ERROR ' + ((e.reason && e.reason.message) || e.reason));
-});
-(function () {
-  var error = console.error;
-  console.error = function () {
-    console.log('MBVIEW-ERROR ' + Array.prototype.join.call(arguments, ' '));
-    error.apply(console, arguments);
-  };
-})();
-</script>"""
-
-# after the plot and its frames: go to the frame nearest #t=SECONDS, then report the frame shown
-_SEEK = """
-var gd = document.getElementById('{plot_id}');
-var times = gd.layout.meta.frame_times;
-function shown(k) {
-  // two animation frames: the 3D scene has drawn the frame before anyone looks
-  requestAnimationFrame(function () { requestAnimationFrame(function () {
-    gd.setAttribute('data-frame', String(k));
-    console.log('MBVIEW-READY frame ' + k + ' t=' + times[k]);
-  }); });
-}
-function seek() {
-  var match = /[#&]t=([-+0-9.eE]+)/.exec(window.location.hash);
-  if (!match) { shown(0); return; }
-  var want = parseFloat(match[1]), k = 0;
-  for (var i = 1; i < times.length; i++) if (Math.abs(times[i] - want) < Math.abs(times[k] - want)) k = i;
-  Plotly.animate(gd, [String(k)], {mode: 'immediate', frame: {duration: 0, redraw: true},
-                                   transition: {duration: 0}}).then(function () { shown(k); });
-}
-window.addEventListener('hashchange', seek);
-seek();
-"""
-
-
-def write_html(fig: go.Figure, path: str | Path) -> Path:
-    """Write the figure as one self-contained page (plotly.js embedded), atomically.
-
-    The page opens at time 0, or at the frame nearest ``#t=SECONDS`` in its address.
-    """
-    path = Path(path)
-    html = fig.to_html(
-        include_plotlyjs=True,
-        full_html=True,
-        auto_play=False,
-        post_script=_SEEK,
-        default_width="100%",
-        default_height="100vh",
-        config={"responsive": True, "displaylogo": False},
-    )
-    html = html.replace("<head>", "<head>\n<meta charset='utf-8'>\n<title>motionbase view</title>\n" + _ERROR_TRAP, 1)
-    html = html.replace("<body>", "<body style='margin: 0'>", 1)
-    partial = path.with_name(f".{path.name}.partial")
-    try:
-        partial.write_text(html, encoding="utf-8")
-        os.replace(partial, path)
-    except OSError as error:
-        raise ViewError(f"{path}: cannot write: {error.strerror}") from None
-    return path
-
-
-# -- headless screenshots ----------------------------------------------------------------------
-
-
-def find_chromium() -> str | None:
-    """The path of a Chromium (Debian's ``chromium`` package) on PATH, or None."""
-    for name in ("chromium", "chromium-browser", "google-chrome"):
-        found = shutil.which(name)
-        if found:
-            return found
-    return None
-
-
-def screenshots(
-    html: str | Path,
-    shots: Sequence[tuple[float, str | Path]],
-    *,
-    size: tuple[int, int] = (1600, 1000),
-    chromium: str | None = None,
-    timeout: float = 120.0,
-) -> list[str]:
-    """Render the page in headless Chromium at several times and save a PNG of each.
-
-    One browser loads the page once and moves it from time to time through its address
-    (``#t=SECONDS``), over the DevTools protocol on a pipe.
-
-    Parameters
-    ----------
-    html : str or Path
-        The page written by :func:`write_html`.
-    shots : list of (float, path)
-        Run time (s) and the PNG to write, for each screenshot.
-    size : (int, int)
-        Width and height of the page, pixels.
-    chromium : str, optional
-        The browser (default: :func:`find_chromium`).
-    timeout : float
-        Seconds to wait for the browser, in all.
-
-    Returns
-    -------
-    list of str
-        The page's console messages as ``LEVEL: text``: ``error: ...`` for JavaScript errors
-        and ``console.error``, ``log: MBVIEW-READY frame K t=T`` each time a frame was shown.
-
-    Raises
-    ------
-    ChromiumUnavailable
-        No Chromium, or it does not start here.
-    RuntimeError
-        The browser failed with the page, or the page showed no frame in time.
-    """
-    browser = chromium or find_chromium()
-    if browser is None:
-        raise ChromiumUnavailable("no chromium on PATH (Debian: apt-get install chromium)")
-    url = Path(html).resolve().as_uri()
-    with tempfile.TemporaryDirectory(prefix="mbview-") as profile, _DevTools(browser, profile, size, timeout) as tools:
-        try:
-            session = tools.page_session()
-        except RuntimeError as error:  # before any page: the browser cannot run here
-            raise ChromiumUnavailable(f"{browser} does not run here: {error}") from None
-        for method in ("Page.enable", "Runtime.enable", "Log.enable"):
-            tools.call(method, session=session)
-        tools.call(
-            "Emulation.setDeviceMetricsOverride",
-            {"width": size[0], "height": size[1], "deviceScaleFactor": 1, "mobile": False},
-            session=session,
-        )
-        for k, (time, png) in enumerate(shots):
-            ready = len(tools.ready)
-            address = f"#t={float(time)!r}"
-            if k == 0:
-                tools.call("Page.navigate", {"url": url + address}, session=session)
-            else:
-                tools.call(
-                    "Runtime.evaluate", {"expression": f"location.hash = {json.dumps(address)}"}, session=session
-                )
-            tools.wait(lambda ready=ready: len(tools.ready) > ready)
-            data = tools.call("Page.captureScreenshot", {"format": "png"}, session=session)["data"]
-            png = Path(png)
-            partial = png.with_name(f".{png.name}.partial")
-            partial.write_bytes(base64.b64decode(data))
-            os.replace(partial, png)
-        return list(tools.messages)
-
-
-class ChromiumUnavailable(RuntimeError):
-    """No Chromium, or one that does not start or answer here (the page was never loaded)."""
-
-
-class _DevTools:
-    """A headless Chromium driven over ``--remote-debugging-pipe`` (JSON messages ending in NUL)."""
-
-    def __init__(self, browser: str, profile: str, size: tuple[int, int], timeout: float):
-        self.deadline = time_module.monotonic() + timeout
-        to_browser, self._send_fd = os.pipe()
-        self._read_fd, from_browser = os.pipe()
-        # the browser reads commands on fd 3 and writes on fd 4
-        high = [fcntl.fcntl(fd, fcntl.F_DUPFD_CLOEXEC, 10) for fd in (to_browser, from_browser)]
-
-        def plumb() -> None:
-            os.dup2(high[0], 3)  # inheritable copies; the originals close on exec
-            os.dup2(high[1], 4)
-
-        command = [
-            browser, "--headless", "--no-sandbox", "--disable-dev-shm-usage", "--no-first-run",
-            "--enable-unsafe-swiftshader", "--hide-scrollbars", "--remote-debugging-pipe",
-            f"--user-data-dir={profile}", f"--window-size={size[0]},{size[1]}", "about:blank",
-        ]  # fmt: skip
-        try:
-            self.process = subprocess.Popen(  # close_fds would close 3 and 4 after plumb
-                command, close_fds=False, preexec_fn=plumb, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
-            )
-        except OSError as error:
-            raise ChromiumUnavailable(f"{browser} failed to start: {error}") from None
-        finally:
-            for fd in (to_browser, from_browser, *high):
-                os.close(fd)
-        self._buffer = b""
-        self._next = 0
-        self._replies: dict[int, dict[str, Any]] = {}
-        self.messages: list[str] = []
-        self.ready: list[str] = []
-
-    def __enter__(self) -> _DevTools:
-        return self
-
-    def __exit__(self, *exc: Any) -> None:
-        try:
-            self.call("Browser.close")
-        except RuntimeError:
-            pass
-        try:
-            self.process.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            self.process.kill()
-            self.process.wait()
-        os.close(self._send_fd)
-        os.close(self._read_fd)
-
-    def call(self, method: str, params: dict[str, Any] | None = None, session: str | None = None) -> dict[str, Any]:
-        """Send one command and return its result; a protocol error raises RuntimeError."""
-        self._next += 1
-        message: dict[str, Any] = {"id": self._next, "method": method, "params": params or {}}
-        if session is not None:
-            message["sessionId"] = session
-        try:
-            os.write(self._send_fd, json.dumps(message).encode() + b"\0")
-        except OSError as error:
-            raise RuntimeError(f"chromium went away: {error}") from None
-        ident = self._next
-        self.wait(lambda: ident in self._replies)
-        reply = self._replies.pop(ident)
-        if "error" in reply:
-            raise RuntimeError(f"chromium: {method}: {reply['error'].get('message')}")
-        return reply.get("result", {})
-
-    def page_session(self) -> str:
-        """Attach to the browser's page; return the session id."""
-        targets = self.call("Target.getTargets")["targetInfos"]
-        page = next(t["targetId"] for t in targets if t["type"] == "page")
-        return self.call("Target.attachToTarget", {"targetId": page, "flatten": True})["sessionId"]
-
-    def wait(self, done: Any) -> None:
-        """Read messages until ``done()``; RuntimeError past the deadline or if the browser exits."""
-        while not done():
-            left = self.deadline - time_module.monotonic()
-            if left <= 0:
-                raise RuntimeError(f"chromium: no answer in time; the page said: {self.messages[-5:]}")
-            readable, _, _ = select.select([self._read_fd], [], [], min(left, 1.0))
-            if not readable:
-                if self.process.poll() is not None:
-                    raise RuntimeError(f"chromium exited with status {self.process.returncode}")
-                continue
-            chunk = os.read(self._read_fd, 1 << 20)
-            if not chunk:
-                raise RuntimeError("chromium closed its pipe")
-            self._buffer += chunk
-            *complete, self._buffer = self._buffer.split(b"\0")
-            for raw in complete:
-                self._receive(json.loads(raw))
-
-    def _receive(self, message: dict[str, Any]) -> None:
-        if "id" in message:
-            self._replies[message["id"]] = message
-            return
-        method, params = message.get("method"), message.get("params", {})
-        if method == "Runtime.consoleAPICalled":
-            text = " ".join(str(a.get("value", a.get("description", ""))) for a in params.get("args", []))
-            self.messages.append(f"{params.get('type')}: {text}")
-            if text.startswith("MBVIEW-READY"):
-                self.ready.append(text)
-        elif method == "Runtime.exceptionThrown":
-            details = params.get("exceptionDetails", {})
-            text = details.get("exception", {}).get("description") or details.get("text", "")
-            self.messages.append(f"error: uncaught {text}")
-        elif method == "Log.entryAdded" and params.get("entry", {}).get("level") == "error":
-            self.messages.append(f"error: {params['entry'].get('text', '')}")
-
-
-def page_errors(messages: list[str]) -> list[str]:
-    """The errors among a page's console messages (from :func:`screenshots`)."""
-    return [m for m in messages if m.startswith("error:") or "MBVIEW-ERROR" in m]
-
-
-def screenshot(html: str | Path, png: str | Path, time: float, **options: Any) -> list[str]:
-    """One screenshot of the page at run time ``time``: :func:`screenshots` with one shot."""
-    return screenshots(html, [(time, png)], **options)
-
-
-__all__ = [
-    "Run",
-    "ViewError",
-    "load_run",
-    "from_result",
-    "figure",
-    "write_html",
-    "screenshot",
-    "screenshots",
-    "page_errors",
-    "ChromiumUnavailable",
-    "marks",
-    "frame_indices",
-    "deck_points",
-]
