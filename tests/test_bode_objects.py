@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from motionbase.apps.cli import main
+from motionbase.core.axes import POSE_NAMES
 from motionbase.studies import frequency as fr
 
 control = pytest.importorskip("control")
@@ -119,7 +120,7 @@ def test_bode_csv_has_every_curve_in_hz(tmp_path, capsys, params):
     couplings = (tmp_path / "coupling.csv").read_text().splitlines()
     assert couplings[0] == "filter_hz,output,input,source,frequency_hz,mag_db,phase_deg"
     pairs = {tuple(line.split(",")[1:4]) for line in couplings[1:]}
-    assert pairs == {(o, f"{i}_cmd", s) for o in fr.AXES for i in fr.AXES for s in ("linear", "simulation")}
+    assert pairs == {(o, f"{i}_cmd", s) for o in POSE_NAMES for i in POSE_NAMES for s in ("linear", "simulation")}
     printed = capsys.readouterr().out
     assert "largest cross-coupling" in printed
     grid = fr.model_grid()

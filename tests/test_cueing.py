@@ -12,7 +12,8 @@ from motionbase.core.params import ParameterError
 from motionbase.core.result import CSV_HEADER
 from motionbase.outputs.cue_files import COMMANDS_HEADER, PERCEPTION_HEADER
 from motionbase.studies import cueing, flight, perception
-from motionbase.studies.score import CUED_CHANNELS, SCORE_CHANNELS, score
+from motionbase.studies.flight import MOTION_CHANNELS
+from motionbase.studies.score import CUED_CHANNELS, score
 from motionbase.studies.tune import TUNED, _with_cueing, compare, tune
 from motionbase.studies.washout import (
     BLOCK,
@@ -532,7 +533,7 @@ def test_cue_cli_writes_the_run_folder(tmp_path, capsys):
     assert commands.shape == (3000, 10) and series.shape == (3000, len(CSV_HEADER.split(",")))
     assert np.allclose(commands[:, 1:4], series[:, 4:7])  # the command the closed loop followed
     summary = json.loads((out / "summary.json").read_text())
-    assert set(summary["channels"]) == set(SCORE_CHANNELS) and summary["tuned"] is False
+    assert set(summary["channels"]) == set(MOTION_CHANNELS) and summary["tuned"] is False
     assert mb.Params.from_toml(out / "params.toml") == mb.Params.preset("realistic")
     for name in ("cue_perception.png", "cue_workspace.png", "cue_legs.png"):
         assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

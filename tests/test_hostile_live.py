@@ -30,9 +30,9 @@ from hypothesis import strategies as st
 from motionbase import _live
 from motionbase.apps import live
 from motionbase.apps.cli import main
-from motionbase.apps.live import protocols
 from motionbase.core.params import Params
 from motionbase.studies import mpc
+from motionbase.studies.flight import MOTION_CHANNELS
 
 HOSTILE = settings(derandomize=True, deadline=None, database=None, suppress_health_check=list(HealthCheck))
 DEEP = b'{"fx":' + b"[" * 2000 + b"]" * 2000 + b"}"
@@ -75,7 +75,7 @@ def test_no_bytes_raise_from_the_judge(protocol, data):
 @given(
     st.recursive(
         st.none() | st.booleans() | st.integers() | st.floats() | st.text(max_size=5),
-        lambda c: st.lists(c, max_size=4) | st.dictionaries(st.sampled_from(protocols.LINE_FIELDS), c),
+        lambda c: st.lists(c, max_size=4) | st.dictionaries(st.sampled_from(MOTION_CHANNELS), c),
         max_leaves=30,
     )
 )

@@ -10,6 +10,7 @@ import motionbase as mb
 from motionbase.apps.cli import main
 from motionbase.outputs import omct_files
 from motionbase.studies import omct
+from motionbase.studies.flight import MOTION_CHANNELS
 from motionbase.studies.washout import Washout
 
 
@@ -143,7 +144,7 @@ def test_tests_and_rows(realistic, monkeypatch):
     assert "r" not in omct.applicable_inputs()
     rows = result.rows()
     assert len(rows) == 9 * 2 and {r["test"] for r in rows} == {t.name for t in omct.TESTS if t.applies}
-    assert all(r["input"] in omct.CHANNELS and r["output"] in omct.CHANNELS for r in rows)
+    assert all(r["input"] in MOTION_CHANNELS and r["output"] in MOTION_CHANNELS for r in rows)
     assert all(-180.0 < r["phase_deg"] <= 180.0 for r in rows)
     assert np.all(np.isnan(result.response("yaw")))
     summary = result.summary()

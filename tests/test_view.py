@@ -107,7 +107,7 @@ def test_events_from_the_summary_and_from_a_status_column(paper_run, params):
     assert min(abs(t - 2.5) for t in fig.layout.meta["frame_times"]) < 1e-3
     assert any(s.type == "rect" and s.x0 == 6.0 and s.x1 == 7.25 for s in fig.layout.shapes)
     # a status column: exact intervals, chattering closer than a frame merged
-    from motionbase.core.controller import STATUS_BITS
+    from motionbase.core.result import STATUS_BITS
 
     status = np.zeros(len(run.t), dtype=np.int64)
     status[(run.t >= 1.0) & (run.t < 1.5)] |= STATUS_BITS["current_limited"]

@@ -16,6 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
+from motionbase.apps.cli.sweep import report
+from motionbase.outputs import sweep_files
 from motionbase.studies import sweep as sw
 
 HERE = Path(__file__).resolve().parent
@@ -29,11 +31,11 @@ def run(name: str, out: Path):
     """Run one sweep of the docs (reusing a finished one) and copy its figure."""
     sweep = sw.load(HERE / f"{name}.toml")
     try:
-        frame, outcome, _ = sw.run_into(sweep, out / name, resume=True)
+        frame, outcome, _ = sweep_files.run_into(sweep, out / name, resume=True)
     except sw.SweepError:  # the folder holds an older sweep (another base or file): start over
-        frame, outcome, _ = sw.run_into(sweep, out / name)
+        frame, outcome, _ = sweep_files.run_into(sweep, out / name)
     shutil.copyfile(out / name / "sweep.png", ROOT / "docs" / "figures" / f"sweep_{name}.png")
-    print(f"{name}: {sw.report(frame, sweep, outcome)}", file=sys.stderr)
+    print(f"{name}: {report(frame, sweep, outcome)}", file=sys.stderr)
     return frame
 
 

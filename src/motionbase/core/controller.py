@@ -18,7 +18,6 @@ from motionbase.core.platform import Platform
 
 CONTROLLERS = ("computed-torque", "pd")
 # the status bits of a control period, the controller's and the supervised loop's (codegen/contract.py)
-STATUS_BITS = _kernels.STATUS_BITS
 SPACES = ("operational", "joint")
 DERIVATIVES = ("filter", "exact")
 
@@ -117,7 +116,7 @@ class Controller:
 
     @property
     def status(self) -> int:
-        """The last step's status bits (``STATUS_BITS``)."""
+        """The last step's status bits (``motionbase._kernels.STATUS_BITS``)."""
         return self._loop.status
 
     @property

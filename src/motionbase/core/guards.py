@@ -17,9 +17,10 @@ from typing import Any
 
 import numpy as np
 
+from motionbase.core.axes import POSE_NAMES
 from motionbase.core.params import Params, _short
 from motionbase.core.result import SensorFault
-from motionbase.core.scenarios import AXES, SCENARIOS
+from motionbase.core.scenarios import SCENARIOS
 
 MAX_MESSAGE = 400  # characters of one error line
 MAX_PERIODS = 2**53  # control periods a run may have: beyond, times are no longer exact in float64
@@ -199,7 +200,7 @@ def check_pose(params: Params, at, name: str = "at") -> None:
     if pose.shape != (3,) or not np.all(np.isfinite(pose)):
         raise ValueError(f"{name}: must be three finite numbers z, phi, theta, got {at!r}")
     w = params.workspace
-    for axis, value, (low, high) in zip(AXES, pose, (w.heave, w.roll, w.pitch)):
+    for axis, value, (low, high) in zip(POSE_NAMES, pose, (w.heave, w.roll, w.pitch)):
         if not low <= value <= high:
             raise ValueError(
                 f"{name}: {axis} = {value:g} is outside the declared workspace [{low:g}, {high:g}] ([workspace])"

@@ -15,7 +15,7 @@ import numpy as np
 
 from motionbase.core.params import Params
 
-SAMPLES = 201  # points at which a move's peaks are checked
+PEAK_POINTS = 201  # points at which a move's peaks are checked
 
 
 @dataclass(frozen=True)
@@ -57,7 +57,7 @@ class Move:
 
     def peaks(self) -> np.ndarray:
         """Largest |ẋ|, |ẍ| and jerk per axis over the move, rows (3, 3)."""
-        s = np.linspace(0.0, self.duration, SAMPLES)[:, None]
+        s = np.linspace(0.0, self.duration, PEAK_POINTS)[:, None]
         c = self._coefficients()
         xd = c[1] + s * (2 * c[2] + s * (3 * c[3] + s * (4 * c[4] + s * 5 * c[5])))
         xdd = 2 * c[2] + s * (6 * c[3] + s * (12 * c[4] + s * 20 * c[5]))

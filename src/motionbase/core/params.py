@@ -22,6 +22,7 @@ from typing import Any, ClassVar, dataclass_transform
 import numpy as np
 
 from motionbase.core import files
+from motionbase.core.axes import POSE_NAMES
 
 Vector = tuple[float, float, float]
 Matrix = tuple[Vector, Vector, Vector]
@@ -404,7 +405,7 @@ class Params:
                 raise ParameterError(f"{name}: must be a {cls.__name__}, got {type(getattr(self, name)).__name__}")
         self._check_geometry()
         w, park = self.workspace, self.safety.park_pose
-        for axis, value, (low, high) in zip(("z", "phi", "theta"), park, (w.heave, w.roll, w.pitch)):
+        for axis, value, (low, high) in zip(POSE_NAMES, park, (w.heave, w.roll, w.pitch)):
             if not low <= value <= high:
                 raise ParameterError(
                     f"safety.park_pose: {axis} = {value} is outside the declared workspace [{low}, {high}]"
@@ -660,7 +661,7 @@ def unit_of(key: str) -> str:
     for field_ in dataclasses.fields(owner) if owner is not None else ():  # type: ignore[arg-type]
         if field_.name == name:
             return str(field_.metadata["unit"])
-    raise LookupError(f"{key}: no such parameter in motionbase.params")
+    raise LookupError(f"{key}: no such parameter of motionbase.Params")
 
 
 def _all_keys() -> list[str]:

@@ -15,23 +15,22 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from motionbase import _kernels
+from motionbase.core.axes import POSE_NAMES, POSE_UNITS
 from motionbase.core.params import Params
-from motionbase.core.scenarios import AXES, Command
+from motionbase.core.scenarios import Command
 
 if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
 
 STATUS_BITS: dict[str, int] = dict(_kernels.STATUS_BITS)
-POSE = ("z", "phi", "theta")
-POSE_UNITS = ("m", "rad", "rad")
 RATE_UNITS = ("m/s", "rad/s", "rad/s")
 # (name, unit) of every column, in order; ``columns`` gives their values
 COLUMNS: tuple[tuple[str, str], ...] = (
     ("t", "s"),
-    *zip(POSE, POSE_UNITS),
-    *((f"{name}_cmd", unit) for name, unit in zip(POSE, POSE_UNITS)),
+    *zip(POSE_NAMES, POSE_UNITS),
+    *((f"{name}_cmd", unit) for name, unit in zip(POSE_NAMES, POSE_UNITS)),
     *((f"{symbol}{k}", unit) for symbol, unit in (("l", "m"), ("F", "N"), ("i", "A"), ("v", "V")) for k in (1, 2, 3)),
-    *((f"{name}d", unit) for name, unit in zip(POSE, RATE_UNITS)),
+    *((f"{name}d", unit) for name, unit in zip(POSE_NAMES, RATE_UNITS)),
     ("status", "-"),
     *((name, "-") for name in STATUS_BITS),
 )
@@ -57,12 +56,12 @@ def columns(result: Result, rows: slice = slice(None)) -> list[tuple[str, str, n
         column per status bit, named as in ``STATUS_BITS``.
     """
     out: list[tuple[str, str, np.ndarray]] = [("t", "s", np.asarray(result.t[rows], dtype=np.float64))]
-    out += [(name, unit, result.x[rows, k]) for k, (name, unit) in enumerate(zip(POSE, POSE_UNITS))]
-    out += [(f"{name}_cmd", unit, result.x_cmd[rows, k]) for k, (name, unit) in enumerate(zip(POSE, POSE_UNITS))]
+    out += [(name, unit, result.x[rows, k]) for k, (name, unit) in enumerate(zip(POSE_NAMES, POSE_UNITS))]
+    out += [(f"{name}_cmd", unit, result.x_cmd[rows, k]) for k, (name, unit) in enumerate(zip(POSE_NAMES, POSE_UNITS))]
     legs = (("l", "m", result.l), ("F", "N", result.F_a), ("i", "A", result.i), ("v", "V", result.v))
     for symbol, unit, values in legs:
         out += [(f"{symbol}{k + 1}", unit, values[rows, k]) for k in range(3)]
-    out += [(f"{name}d", unit, result.xd[rows, k]) for k, (name, unit) in enumerate(zip(POSE, RATE_UNITS))]
+    out += [(f"{name}d", unit, result.xd[rows, k]) for k, (name, unit) in enumerate(zip(POSE_NAMES, RATE_UNITS))]
     status = np.asarray(result.status[rows]).astype(np.int64)
     out.append(("status", "-", status))
     out += [(name, "-", ((status & bit) != 0).astype(np.int64)) for name, bit in STATUS_BITS.items()]
@@ -85,7 +84,7 @@ class Result:
     v: np.ndarray  # motor voltages
     x_hat: np.ndarray  # the controller's forward kinematics
     fk_residual: np.ndarray
-    status: np.ndarray  # the controller's status bits per period (controller.STATUS_BITS)
+    status: np.ndarray  # the controller's status bits per period (STATUS_BITS)
     params: Params
     scenario: Command
     controller: str
@@ -150,7 +149,7 @@ class Result:
         e = np.abs(self.error)
         at = {s: int(np.searchsorted(self.t, s - 1e-12)) for s in (0.1, 0.3)}
         axes = {}
-        for k, axis in enumerate(AXES):
+        for k, axis in enumerate(POSE_NAMES):
             after = {s: e[at[s] :, k] for s in at}
             axes[axis] = {
                 "initial_error": float(e[0, k]),

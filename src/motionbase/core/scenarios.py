@@ -12,9 +12,9 @@ from typing import Protocol
 
 import numpy as np
 
+from motionbase.core.axes import POSE_NAMES
 from motionbase.core.params import Params
 
-AXES = ("z", "phi", "theta")
 SCENARIOS = ("paper", "step", "ramp", "sine")
 
 
@@ -138,8 +138,8 @@ def make(
         return paper(params)
     if name not in SCENARIOS:
         raise ValueError(f"unknown scenario {name!r}; choose one of {', '.join(SCENARIOS)}")
-    if axis not in AXES:
-        raise ValueError(f"unknown axis {axis!r}; choose one of {', '.join(AXES)}")
+    if axis not in POSE_NAMES:
+        raise ValueError(f"unknown axis {axis!r}; choose one of {', '.join(POSE_NAMES)}")
     amp = DEFAULT_AMPLITUDE[axis] if amplitude is None else float(amplitude)
     if not np.isfinite(amp) or not np.isfinite(frequency) or frequency < 0:
         raise ValueError(f"amplitude and frequency must be finite (frequency >= 0), got {amplitude}, {frequency}")

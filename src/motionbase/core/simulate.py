@@ -24,12 +24,13 @@ import numpy as np
 
 from motionbase import _kernels
 from motionbase.core import motion
+from motionbase.core.axes import POSE_NAMES
 from motionbase.core.controller import DERIVATIVES, choose, kernel_name
 from motionbase.core.guards import check_simulate_arguments
 from motionbase.core.params import Params
 from motionbase.core.platform import Plant, Platform
 from motionbase.core.result import Result, SensorFault, decode
-from motionbase.core.scenarios import AXES, Command, make
+from motionbase.core.scenarios import Command, make
 
 STARTS = ("neutral", "on-trajectory")
 
@@ -110,7 +111,7 @@ def simulate(
     look_ahead : bool
         Evaluate the next chunk's commands, and write its rows' pages, on a second thread while
         the loop runs the current chunk in C. That overlaps them with the loop when a core is
-        free; a batch that keeps every core busy with runs turns it off (``motionbase.sweep``):
+        free; a batch that keeps every core busy with runs turns it off (``motionbase.studies.sweep``):
         the threads would only take turns at the GIL.
     """
     check_simulate_arguments(
@@ -524,7 +525,7 @@ def _fault_rows(sensor_faults: list[SensorFault] | None, n: int, rate: float) ->
 def _check_inside(x: np.ndarray, params: Params) -> None:
     """A start on the command needs the command inside the declared workspace."""
     w = params.workspace
-    for axis, value, (low, high) in zip(AXES, x, (w.heave, w.roll, w.pitch)):
+    for axis, value, (low, high) in zip(POSE_NAMES, x, (w.heave, w.roll, w.pitch)):
         if not low <= value <= high:
             raise ValueError(
                 f"start='on-trajectory': the command starts at {axis} = {value:.6g}, outside the workspace "

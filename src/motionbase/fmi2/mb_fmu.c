@@ -20,7 +20,7 @@
  *     voltages; computed when first read and again whenever an input changes, committed by
  *     fmi2DoStep): mb_loop_step's period k, with no delay between readings and voltages.
  *
- * mb_fmu_config.h, written by motionbase.fmu at export, holds the part, the GUID, and the table
+ * mb_fmu_config.h, written by motionbase.outputs.fmu at export, holds the part, the GUID, and the table
  * of variables (value reference = position in it) with their start values: the platform's
  * parameter vector and the settings. No globals but constant tables; memory from the
  * environment's allocateMemory. */
@@ -66,7 +66,7 @@ enum { TYPE_REAL, TYPE_INTEGER, TYPE_BOOLEAN };
 
 typedef struct {
     int type, slot, index;
-    double start, low, high; /* a parameter's values lie in [low, high] (motionbase.params' kinds) */
+    double start, low, high; /* a parameter's values lie in [low, high] (motionbase.core.params' kinds) */
 } variable;
 
 #include "mb_fmu_config.h"
@@ -75,7 +75,7 @@ typedef struct {
 static const variable VARIABLES[] = {MB_FMU_VARIABLES(MB_FMU_VARIABLE_ENTRY)};
 #define N_VARIABLES (sizeof VARIABLES / sizeof VARIABLES[0])
 
-#define MAX_SUBSTEPS 10000 /* as motionbase.params: 1 MHz at 100 Hz */
+#define MAX_SUBSTEPS 10000 /* as motionbase.core.params: 1 MHz at 100 Hz */
 #define TIME_TOLERANCE 1e-6 /* of a period: how far a communication point or step may be off the grid */
 
 /* one period's worth of state: the loop and the plant before it, or after it with its outputs */
@@ -310,7 +310,7 @@ static const char *const LOOP_ERRORS[] = {
 };
 #endif
 
-/* The platform's parameters as motionbase.params checks them, those checks that need no kernels:
+/* The platform's parameters as motionbase.core.params checks them, those checks that need no kernels:
  * each entry within its kind's bounds, and the checks across keys; a message names the key. */
 static fmi2Status check_parameters(instance *c) {
     const double *p = c->s.p;

@@ -14,11 +14,11 @@ import math
 from pathlib import Path
 
 from motionbase import _kernels
+from motionbase.core.axes import POSE_NAMES
 from motionbase.core.params import Params, unit_of
 from motionbase.outputs.staging import write_atomic
 
 # the angular axes of a per-axis safety vector (z, phi, theta) take the second of its two units
-_AXES = ("z", "phi", "theta")
 
 
 def params_hash(layout: tuple[tuple[str, int, int], ...]) -> int:
@@ -63,9 +63,9 @@ def _entries(params: Params) -> list[tuple[str, str, str]]:
             elif cols == 1:
                 where = f"{key}[{k}]"
                 # "m/s, rad/s" over z, phi, theta: the first for heave, the second for the angles
-                this = units[min(k, 1)] if len(units) == 2 and rows == len(_AXES) else unit
-                if len(units) == 2 and rows == len(_AXES):
-                    where += f" ({_AXES[k]})"
+                this = units[min(k, 1)] if len(units) == 2 and rows == len(POSE_NAMES) else unit
+                if len(units) == 2 and rows == len(POSE_NAMES):
+                    where += f" ({POSE_NAMES[k]})"
                 elif rows == 2:
                     where += " (low)" if k == 0 else " (high)"
             else:

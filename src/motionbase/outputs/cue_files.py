@@ -26,9 +26,7 @@ from motionbase.studies.cueing import CueChunk, CueResult
 
 COMMANDS_HEADER = "t,z,phi,theta,zd,phid,thetad,zdd,phidd,thetadd"
 PERCEPTION_HEADER = ",".join(
-    ["t"]
-    + [f"{c}_vehicle" for c in ("fx", "fy", "fz", "p", "q", "r")]
-    + [f"{c}_platform" for c in ("fx", "fy", "fz", "p", "q", "r")]
+    ["t"] + [f"{c}_vehicle" for c in flight.MOTION_CHANNELS] + [f"{c}_platform" for c in flight.MOTION_CHANNELS]
 )
 
 

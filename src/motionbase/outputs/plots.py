@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from motionbase import _kernels
+from motionbase.core.axes import POSE_NAMES
 from motionbase.core.result import Result
 from motionbase.outputs import tables
 
@@ -156,7 +157,7 @@ def time_window(result: Result) -> tuple[float, float]:
     """The time axis's range: the whole run, or for a step run without a fault the move and its settling.
 
     The step's settling time is ``control.step_info``'s (2 %) of the response to the governed
-    command (``motionbase.tables.step_metrics``); the window shows twice the later of it and the
+    command (``motionbase.outputs.tables.step_metrics``); the window shows twice the later of it and the
     command's own, at least 50 ms.
     """
     t = np.asarray(result.t)
@@ -397,7 +398,7 @@ def bode_figure(
     rows = 2 if couplings is None else 3
     fig, axes = _axes(ax, (rows, 3), (13, 7 if couplings is None else 10), sharex=True)
     to_axis = 1 / (2 * math.pi) if hz else 1.0
-    for col, axis in enumerate(("z", "phi", "theta")):
+    for col, axis in enumerate(POSE_NAMES):
         for k, f in enumerate(filters):
             colour = f"C{k}"
             w, mag, phase = curves[(f, axis, "model")]
@@ -438,7 +439,7 @@ def _coupling_panel(ax: Any, couplings: dict, filters: list[float], axis: str, t
     The first of the other axes (in z, φ, θ order) is drawn solid with squares, the second dashed with
     triangles; gains below ``COUPLING_FLOOR`` dB are rounding (and the decoupled poses' zero), not shown.
     """
-    others = [a for a in ("z", "phi", "theta") if a != axis]
+    others = [a for a in POSE_NAMES if a != axis]
     lowest = 0.0
     for k, f in enumerate(filters):
         for n, (style, marker, output) in enumerate(zip(("-", "--"), ("s", "^"), others)):

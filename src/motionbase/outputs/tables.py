@@ -16,7 +16,8 @@ from typing import TYPE_CHECKING, Any, TextIO
 
 import numpy as np
 
-from motionbase.core.result import COLUMNS, CSV_HEADER, POSE, STATUS_BITS, Result, columns
+from motionbase.core.axes import POSE_NAMES
+from motionbase.core.result import COLUMNS, CSV_HEADER, STATUS_BITS, Result, columns
 
 if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
@@ -120,7 +121,7 @@ def step_metrics(result: Result, threshold: float = 0.02) -> dict[str, Any] | No
     t = np.asarray(result.t, dtype=np.float64)
     target = float(amplitude[k] + np.asarray(scenario.offset)[k])  # type: ignore[attr-defined]
     out: dict[str, Any] = {
-        "axis": POSE[k],
+        "axis": POSE_NAMES[k],
         "amplitude": float(amplitude[k]),
         "threshold": threshold,
         "note": "the response to the governed command (a bounded move, docs/safety.md), not to an ideal step",

@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from motionbase.core.axes import POSE_NAMES
 from motionbase.core.params import Params
 from motionbase.core.platform import Plant
 from motionbase.core.simulate import Result, release_pages, simulate
@@ -84,8 +85,8 @@ def cue(
     params : Params
         The platform, with its ``[cueing]`` table (e.g. ``Params.preset("realistic")``).
     flight : Flight
-        The vehicle's motion at the pilot (:func:`motionbase.flight.read_csv`,
-        :func:`motionbase.flight.from_jsbsim`).
+        The vehicle's motion at the pilot (:func:`motionbase.studies.flight.read_csv`,
+        :func:`motionbase.studies.flight.from_jsbsim`).
     tune_washout : bool
         First fit the washout to this flight and platform (:func:`tune`), then cue it with the
         default and with the tuned table and keep the tuned one only if no channel is worse
@@ -121,7 +122,9 @@ def cue(
     if not isinstance(params, Params):
         raise TypeError(f"params: expected motionbase.Params, got {type(params).__name__}")
     if not isinstance(flight, Flight):
-        raise TypeError(f"flight: expected a motionbase.flight.Flight (flight.read_csv), got {type(flight).__name__}")
+        raise TypeError(
+            f"flight: expected a motionbase.studies.flight.Flight (flight.read_csv), got {type(flight).__name__}"
+        )
     if isinstance(evaluations, bool) or not isinstance(evaluations, int) or evaluations < 1:
         raise ValueError(f"evaluations: must be an integer >= 1, got {evaluations!r}")
     if cueing not in CUEINGS:
@@ -342,7 +345,7 @@ def _workspace_use(params: Params, x: np.ndarray) -> dict[str, Any]:
     """Per axis: the pose's range and the largest share of the workspace's half-range it used."""
     w = params.workspace
     out = {}
-    for k, (axis, (low, high)) in enumerate(zip(("z", "phi", "theta"), (w.heave, w.roll, w.pitch))):
+    for k, (axis, (low, high)) in enumerate(zip(POSE_NAMES, (w.heave, w.roll, w.pitch))):
         lo, hi = float(x[:, k].min()), float(x[:, k].max())
         out[axis] = {"range": [lo, hi], "used": max(hi / high, lo / low, 0.0)}
     return out

@@ -20,7 +20,9 @@ import numpy as np
 
 from motionbase.core import files
 
-CSV_COLUMNS = ("t", "fx", "fy", "fz", "p", "q", "r")
+# the motion at the pilot's head, per body axis: the specific force (m/s²) and the rotation rate (rad/s)
+MOTION_CHANNELS = ("fx", "fy", "fz", "p", "q", "r")
+CSV_COLUMNS = ("t", *MOTION_CHANNELS)
 FEET = 0.3048  # m per ft
 MIN_RATE_HZ = 20.0  # the slowest sampling a flight record may have (s between samples: 1 / 20)
 

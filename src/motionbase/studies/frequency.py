@@ -28,9 +28,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from motionbase.core.axes import DOF_NAMES, POSE_NAMES
 from motionbase.core.guards import check_pose
 from motionbase.core.params import Params
-from motionbase.core.scenarios import AXES, Tabulated
+from motionbase.core.scenarios import Tabulated
 from motionbase.core.simulate import simulate
 from motionbase.studies import linear
 
@@ -166,11 +167,11 @@ def measure(
     other two axes' commands stay constant and their responses, divided by the excited command's
     DFT, are the cross-couplings (``Measured.column``).
     """
-    if axis not in AXES:
-        raise ValueError(f"axis must be one of {', '.join(AXES)}, got {axis!r}")
+    if axis not in POSE_NAMES:
+        raise ValueError(f"axis must be one of {', '.join(POSE_NAMES)}, got {axis!r}")
     check_pose(params, at)
     omega = measurement_frequencies() if omega is None else np.asarray(omega, dtype=float)
-    k = AXES.index(axis)
+    k = POSE_NAMES.index(axis)
     n = len(omega)
     phases = -math.pi * np.arange(n) * (np.arange(n) + 1) / n  # Schroeder
     rate = params.control.rate_hz
@@ -231,7 +232,7 @@ def survey_points(params: Params, share: float = SURVEY_SHARE) -> dict[str, tupl
     """Neutral and ``share`` of each bound of the file's ``[workspace]``, one axis at a time."""
     w = params.workspace
     points = {"neutral": (0.0, 0.0, 0.0)}
-    for k, (axis, bounds) in enumerate(zip(("heave", "roll", "pitch"), (w.heave, w.roll, w.pitch))):
+    for k, (axis, bounds) in enumerate(zip(DOF_NAMES, (w.heave, w.roll, w.pitch))):
         for bound in reversed(bounds):
             pose = [0.0, 0.0, 0.0]
             pose[k] = share * bound
@@ -335,8 +336,8 @@ def mimo_data(omega: np.ndarray, h: np.ndarray, name: str) -> control.FrequencyR
     return control.FrequencyResponseData(
         np.asarray(h, dtype=complex),
         np.asarray(omega, dtype=float),
-        inputs=[f"{a}_cmd" for a in AXES],
-        outputs=list(AXES),
+        inputs=[f"{a}_cmd" for a in POSE_NAMES],
+        outputs=list(POSE_NAMES),
         name=name,
     )
 
@@ -363,8 +364,8 @@ def cross_couplings(system: control.FrequencyResponseData, scale: np.ndarray) ->
         gain = float(h[i, j, k])
         out.append(
             {
-                "output": AXES[i],
-                "input": AXES[j],
+                "output": POSE_NAMES[i],
+                "input": POSE_NAMES[j],
                 "omega": float(omega[k]),
                 "gain": gain,
                 "relative": gain * float(scale[j] / scale[i]),
@@ -435,7 +436,7 @@ def bode(
     jobs, variants = [], []
     for f in filters:
         p = params.replace(**{"control.filter_hz": f})
-        for axis in AXES:
+        for axis in POSE_NAMES:
             jobs.append((p, {"axis": axis, "at": tuple(at)}))
             variants.append((f, axis, p))
     measured = _parallel(lambda job: measure(job[0], **job[1]), jobs, workers, progress, "bode")
@@ -456,7 +457,7 @@ def bode(
         omega = next(m.omega for (g, _, _), m in zip(variants, measured) if g == f)
         mimo[(f, "simulation")] = mimo_data(omega, np.stack(columns, axis=1), f"simulation, {f:g} Hz")
     for (f, axis, _), m in zip(variants, measured):
-        k = AXES.index(axis)
+        k = POSE_NAMES.index(axis)
         h_model, h_sampled = models[f]
         h_measured = 10 ** (m.mag_db / 20) * np.exp(1j * np.radians(m.phase_deg))
         for source, omega, h in (
@@ -500,8 +501,10 @@ def workspace_survey(
     ``coupling_gain`` the same in units (m/rad, rad/m or rad/rad).
     """
     points = survey_points(params) if points is None else points
-    jobs = [{"axis": axis, "at": at, "controller": c} for c in controllers for at in points.values() for axis in AXES]
-    labels = [(c, name) for c in controllers for name in points for _ in AXES]
+    jobs = [
+        {"axis": axis, "at": at, "controller": c} for c in controllers for at in points.values() for axis in POSE_NAMES
+    ]
+    labels = [(c, name) for c in controllers for name in points for _ in POSE_NAMES]
     results = measure_all(params, jobs, workers, progress)
     scale = coupling_scale(params)
     grid = model_grid(1.0, 3000.0, 2000)
@@ -513,7 +516,7 @@ def workspace_survey(
             predicted[(c, name)] = [bandwidth(grid, 20 * np.log10(np.abs(h[k, k]))) for k in range(3)]
     rows = []
     for (c, name), m in zip(labels, results):
-        k = AXES.index(m.axis)
+        k = POSE_NAMES.index(m.axis)
         at_harmonics = linear.frequency_response(models[(c, name)], m.omega)[k, k]
         assert m.column is not None
         gains = np.abs(m.column) * scale[k] / scale[:, None]
@@ -529,7 +532,7 @@ def workspace_survey(
                 "predicted_bandwidth": predicted[(c, name)][k],
                 "predicted_at_harmonics": bandwidth(m.omega, 20 * np.log10(np.abs(at_harmonics))),
                 "coupling": float(gains[i, j]),
-                "coupling_output": AXES[int(i)],
+                "coupling_output": POSE_NAMES[int(i)],
                 "coupling_omega": float(m.omega[j]),
                 "coupling_gain": float(np.abs(m.column[i, j])),
             }

@@ -41,11 +41,11 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from motionbase import _kernels
+from motionbase.core.axes import POSE_NAMES
 from motionbase.core.controller import kernel_name
 from motionbase.core.guards import check_pose
 from motionbase.core.params import Params
 from motionbase.core.platform import Plant, Platform
-from motionbase.core.scenarios import AXES
 
 if TYPE_CHECKING:  # pragma: no cover
     import control
@@ -54,15 +54,13 @@ PARTS = ("plant", "closed-loop")
 PLANT_STATES = ("z", "phi", "theta", "z_dot", "phi_dot", "theta_dot", "i1", "i2", "i3")
 PLANT_INPUTS = ("v1", "v2", "v3")
 SENSORS = ("l1", "l2", "l3", "l1_dot", "l2_dot", "l3_dot")
-POSE = AXES  # z, phi, theta
-COMMANDS = tuple(f"{axis}_cmd" for axis in AXES)
+COMMANDS = tuple(f"{axis}_cmd" for axis in POSE_NAMES)
 UNITS = {
     **dict(zip(PLANT_STATES, ("m", "rad", "rad", "m/s", "rad/s", "rad/s", "A", "A", "A"))),
     **dict.fromkeys(PLANT_INPUTS, "V"),
     **dict(zip(SENSORS, ("m", "m", "m", "m/s", "m/s", "m/s"))),
     **dict(zip(COMMANDS, ("m", "rad", "rad"))),
 }
-_PARTS_SUFFIX = ("z", "phi", "theta")  # the three entries of a controller-state part that holds a pose
 _LEG_SUFFIX = ("1", "2", "3")
 N_CONTROLLER_INPUTS = 3 + 3 + 9 + _kernels.CONTROLLER_STATE_SIZE  # l, ld, command, controller state
 NEWTON_STEPS = 6  # the closed loop's rest: Newton on the sampled map converges in three or four
@@ -73,7 +71,7 @@ def controller_states() -> tuple[str, ...]:
     """Names of the controller's 18 states, ``controller_<part>_<entry>`` (model.factory.CONTROLLER_STATE_LAYOUT)."""
     names = []
     for part, (_, size) in sorted(_kernels.CONTROLLER_STATE_OFFSETS.items(), key=lambda item: item[1][0]):
-        suffix = _LEG_SUFFIX if part == "current" else _PARTS_SUFFIX
+        suffix = _LEG_SUFFIX if part == "current" else POSE_NAMES  # a part that holds a pose
         names += [f"controller_{part}_{suffix[k]}" for k in range(size)]
     return tuple(names)
 
@@ -252,7 +250,7 @@ def linearize(
             np.zeros((9, 3)),
             states=list(PLANT_STATES),
             inputs=list(PLANT_INPUTS),
-            outputs=list(SENSORS + POSE),
+            outputs=list(SENSORS + POSE_NAMES),
             name="plant",
         )
     kind = kernel_name(controller, space)
@@ -276,12 +274,12 @@ def linearize(
         1 / params.control.rate_hz,
         states=list(PLANT_STATES + controller_states()),
         inputs=list(COMMANDS),
-        outputs=list(POSE + SENSORS[:3]),
+        outputs=list(POSE_NAMES + SENSORS[:3]),
         name="closed_loop",
     )
 
 
-def frequency_response(system: control.StateSpace, omega, outputs=POSE, inputs=COMMANDS) -> np.ndarray:
+def frequency_response(system: control.StateSpace, omega, outputs=POSE_NAMES, inputs=COMMANDS) -> np.ndarray:
     """H (outputs, inputs, len(omega)) of ``system`` between the named signals at ``omega`` (rad/s)."""
     import control  # python-control (and SciPy) on first use, not at import
 

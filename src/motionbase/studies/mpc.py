@@ -51,6 +51,7 @@ from typing import Any
 import numpy as np
 
 from motionbase import _mpc
+from motionbase.core.axes import DOF_NAMES
 from motionbase.core.params import Params
 from motionbase.core.platform import Platform
 from motionbase.studies import perception
@@ -61,7 +62,6 @@ HORIZON = 50  # steps: 2.5 s
 BACKOFF = 0.95  # the constraints at 95 % of the bounds: the solver's tolerance and the motion between steps
 SAMPLES = 50  # samples of the vehicle's input per step averaged into its inputs (1 kHz at 20 Hz)
 BRAKE_RATE = 2.0  # rad/s: the triple pole of the fallback's brake to neutral (mb_mpc.c's brake; the live runner's too)
-AXES = ("heave", "roll", "pitch")
 FORCE_AXIS = (2, 1, 0)  # the head's specific-force component each platform axis cues
 RATE_AXIS = (None, 0, 1)  # and its rotation-rate component
 FAILED = 2  # mb_mpc's status of a failed solve
@@ -306,7 +306,9 @@ def _model(params: Params, axis: int, settings: Settings, bounds: np.ndarray) ->
     ad, bd, c = vehicle[0]
     markov = [c @ np.linalg.matrix_power(ad, i) @ bd for i in range(N)]
     forced = np.array([[markov[i - j] if j <= i else 0.0 for j in range(N)] for i in range(N)])
-    return AxisModel(AXES[axis], Ad, Bd, outputs, bounds, constrained, limits, weights, qp, jerk, vehicle, hold, forced)
+    return AxisModel(
+        DOF_NAMES[axis], Ad, Bd, outputs, bounds, constrained, limits, weights, qp, jerk, vehicle, hold, forced
+    )
 
 
 @dataclass(frozen=True)
@@ -681,7 +683,7 @@ def _full_qp(
     for ch in range(len(model.vehicle)):
         c = model.outputs[ch]
         w = model.weights[ch]
-        false_weight = _false_weight(st, AXES.index(model.name))
+        false_weight = _false_weight(st, DOF_NAMES.index(model.name))
         diag_state += (1 + false_weight) * w * np.outer(c, c)
         lin += -w * ref[:, ch, None] * c[None, :]
     motion = [st.heave_pose_weight if model.name == "heave" else st.pose_weight]

@@ -7,7 +7,7 @@ driven by sinusoidal vehicle motions at a set of frequencies, and the motion at 
 head is compared with the vehicle's as a gain and a phase per frequency (docs/cueing.md, "The
 objective motion cueing test", for the sources and what could and could not be checked).
 
-Here the chain is the cueing (the washout, :class:`motionbase.studies.cueing.Washout`, or the
+Here the chain is the cueing (the washout, :class:`motionbase.studies.washout.Washout`, or the
 model-predictive cueing, :class:`motionbase.studies.mpc.Mpc` with the vehicle's future held, as
 live), libmb's governor and controller and the complete plant with the preset's drives
 (:func:`motionbase.core.simulate.simulate`);
@@ -42,11 +42,10 @@ from motionbase.core.platform import Plant
 from motionbase.core.simulate import simulate
 from motionbase.studies import mpc, perception
 from motionbase.studies.cueing import REALTIME_CUEINGS
-from motionbase.studies.flight import Flight
+from motionbase.studies.flight import MOTION_CHANNELS, Flight
 from motionbase.studies.frequency import cores
 from motionbase.studies.washout import CuedCommand, Washout
 
-CHANNELS = ("fx", "fy", "fz", "p", "q", "r")  # the flight CSV's channels: inputs and outputs
 # twelve frequencies, a fifth of a decade apart, from 0.1 to 15.85 rad/s
 FREQUENCIES = 0.1 * 10.0 ** (np.arange(12) / 5.0)
 # the vehicle's sine amplitude per input channel (the standard's own amplitudes were not at hand: chosen)
@@ -104,9 +103,9 @@ def by_name(name: str) -> Test:
 
 
 def applicable_inputs(tests: tuple[Test, ...] = TESTS) -> tuple[str, ...]:
-    """The input channels the applicable tests need, in ``CHANNELS`` order."""
+    """The input channels the applicable tests need, in ``MOTION_CHANNELS`` order."""
     needed = {t.input for t in tests if t.applies}
-    return tuple(c for c in CHANNELS if c in needed)
+    return tuple(c for c in MOTION_CHANNELS if c in needed)
 
 
 # -- the measurement ----------------------------------------------------------------------------
@@ -126,13 +125,13 @@ def phasor(t: np.ndarray, y: np.ndarray, omega: float) -> complex:
 
 
 def sine_flight(channel: str, omega: float, amplitude: float, duration: float, rate: float, gravity: float) -> Flight:
-    """A vehicle at rest and level but for ``amplitude`` sin(ωt) on ``channel`` (CHANNELS), sampled at ``rate``."""
-    if channel not in CHANNELS:
-        raise ValueError(f"channel must be one of {', '.join(CHANNELS)}, got {channel!r}")
+    """A vehicle at rest and level but for ``amplitude`` sin(ωt) on ``channel`` (of MOTION_CHANNELS) at ``rate``."""
+    if channel not in MOTION_CHANNELS:
+        raise ValueError(f"channel must be one of {', '.join(MOTION_CHANNELS)}, got {channel!r}")
     t = np.arange(int(math.ceil(duration * rate - 1e-9)) + 1) / rate
     motion = np.zeros((len(t), 6))
     motion[:, 2] = -gravity
-    motion[:, CHANNELS.index(channel)] += amplitude * np.sin(omega * t)
+    motion[:, MOTION_CHANNELS.index(channel)] += amplitude * np.sin(omega * t)
     return Flight(f"OMCT {channel} {omega:.4g} rad/s", t, motion[:, :3], motion[:, 3:])
 
 
@@ -174,7 +173,7 @@ def measure(
     params : Params
         The platform, with its ``[cueing]`` table (e.g. ``Params.preset("realistic")``).
     channel : str
-        The vehicle's input channel, one of ``CHANNELS``.
+        The vehicle's input channel, one of ``MOTION_CHANNELS``.
     omega : float
         rad/s.
     amplitude : float, optional
@@ -192,7 +191,7 @@ def measure(
     Returns
     -------
     Run
-        Per head channel (``CHANNELS``) the complex ratio of output to input phasor, and the
+        Per head channel (``MOTION_CHANNELS``) the complex ratio of output to input phasor, and the
         governor's, the tilt rate limit's and the soft limiter's share.
     """
     if cueing not in REALTIME_CUEINGS:
@@ -231,9 +230,9 @@ def measure(
     head = np.hstack([f, w])
     keep = (t >= start - 1e-9) & (t <= end + 1e-9)
     f_v, omega_v = record.at(t[keep])
-    vehicle = np.hstack([f_v, omega_v])[:, CHANNELS.index(channel)]
+    vehicle = np.hstack([f_v, omega_v])[:, MOTION_CHANNELS.index(channel)]
     reference = phasor(t[keep], vehicle, omega)
-    response = {name: phasor(t[keep], head[keep, k], omega) / reference for k, name in enumerate(CHANNELS)}
+    response = {name: phasor(t[keep], head[keep, k], omega) / reference for k, name in enumerate(MOTION_CHANNELS)}
     return Run(
         input=channel,
         omega=float(omega),
@@ -413,7 +412,7 @@ def omct(
         )
     model = washout_model(params, omega, tests, washout) if cueing == "washout" else {}
     runs = {(r.input, r.omega): r for r in results}
-    return OMCT(cueing, closed_loop, omega, {c: amps[c] for c in CHANNELS}, runs, tests, model)
+    return OMCT(cueing, closed_loop, omega, {c: amps[c] for c in MOTION_CHANNELS}, runs, tests, model)
 
 
 # -- the washout's own linear answer ------------------------------------------------------------
@@ -476,6 +475,6 @@ def washout_model(
                 pose[axis] += scale * (
                     washout.C[channel] @ np.linalg.solve(s * np.eye(n) - washout.A, washout.B[:, channel])
                 )
-            h[k] = ((J0 + s * J1 + s**2 * J2) @ pose)[CHANNELS.index(t.output)]
+            h[k] = ((J0 + s * J1 + s**2 * J2) @ pose)[MOTION_CHANNELS.index(t.output)]
         out[t.name] = h
     return out

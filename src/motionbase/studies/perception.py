@@ -28,7 +28,7 @@ The models are linear and time-invariant, so they are discretised exactly for an
 between samples (first-order hold) and run as difference equations. They start in the steady
 state of the first sample: the pilot is adapted to the motion before the record starts, in the
 vehicle and on the platform alike (the washout starts in the same steady state,
-:meth:`motionbase.cueing.Washout.run_inputs`, and the closed loop on its first pose).
+:meth:`motionbase.studies.washout.Washout.run_inputs`, and the closed loop on its first pose).
 """
 
 from __future__ import annotations

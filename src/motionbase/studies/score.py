@@ -13,10 +13,9 @@ import numpy as np
 
 from motionbase.core.params import Params
 from motionbase.studies import perception
-from motionbase.studies.flight import Flight
+from motionbase.studies.flight import MOTION_CHANNELS, Flight
 from motionbase.studies.washout import CuedCommand
 
-SCORE_CHANNELS = ("fx", "fy", "fz", "p", "q", "r")  # perceived specific force and rotation per head axis
 CUED_CHANNELS = ("fx", "fy", "fz", "p", "q")  # what a heave-roll-pitch platform can cue (not yaw)
 
 
@@ -78,7 +77,7 @@ class Scorer:
 
     def __init__(self) -> None:
         self.count = 0
-        self.sums: list[list[dict[str, float]]] = [[{} for _ in SCORE_CHANNELS] for _ in self.THRESHOLDS]
+        self.sums: list[list[dict[str, float]]] = [[{} for _ in MOTION_CHANNELS] for _ in self.THRESHOLDS]
 
     def add(self, vehicle: tuple[np.ndarray, np.ndarray], platform: tuple[np.ndarray, np.ndarray]) -> None:
         """The next chunk's perceived (f̂, ω̂) of the vehicle and of the platform."""
@@ -93,7 +92,7 @@ class Scorer:
         """Per channel: the scores of :func:`score`."""
         out: dict[str, dict[str, Any]] = {}
         standard, modern = self.THRESHOLDS
-        for k, name in enumerate(SCORE_CHANNELS):
+        for k, name in enumerate(MOTION_CHANNELS):
             out[name] = _channel_score(self.sums[0][k], self.count, standard[k])
             sensitivity = _channel_score(self.sums[1][k], self.count, modern[k])
             out[name]["modern"] = {

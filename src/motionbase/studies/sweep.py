@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from motionbase.core import files
+from motionbase.core.axes import POSE_NAMES, POSE_UNITS
 from motionbase.core.params import MAX_FILE_BYTES, ParameterError, Params, preset_names, unit_of
 from motionbase.core.platform import WorkspaceError
 from motionbase.core.simulate import simulate
@@ -717,7 +718,7 @@ METRIC_UNITS = {
     "first": "s",
     "time": "s",
 }
-AXIS_UNITS = {"z": "m", "phi": "rad", "theta": "rad"}
+AXIS_UNITS = dict(zip(POSE_NAMES, POSE_UNITS))
 UNITLESS = ("run", "seed", "error")  # identifiers and the message: no unit in the CSV's header
 
 

@@ -117,7 +117,7 @@ def tune(
 
     flights = [flights] if isinstance(flights, Flight) else list(flights)
     if not flights or not all(isinstance(f, Flight) for f in flights):
-        raise TypeError("flights: expected a motionbase.flight.Flight or a non-empty list of them")
+        raise TypeError("flights: expected a motionbase.studies.flight.Flight or a non-empty list of them")
     start = np.array([getattr(params.cueing, name) for name in TUNED], dtype=np.float64)
     start = np.maximum(start, 1e-3)
     low, high = np.log(start / 4), np.log(start * 4)

@@ -35,11 +35,11 @@ from typing import Any
 
 import numpy as np
 
+from motionbase.core.axes import DOF_NAMES
 from motionbase.core.params import Cueing, ParameterError, Params
 from motionbase.studies.flight import Flight
 
 CHANNELS = ("heave", "roll", "pitch", "tilt_pitch", "tilt_roll")  # the linear SISO channels, their order in u
-AXES = ("heave", "roll", "pitch")
 # the key named when a bound of the command exceeds [safety], per bound and axis: the one that scales it most directly
 BOUND_KEYS = {
     "velocity": ("heave_limit", "rate_limit", "rate_limit"),
@@ -212,7 +212,7 @@ class Washout:
             for axis in np.flatnonzero(bounds[kind] > limit * (1 + 1e-9)):
                 key = BOUND_KEYS[kind][axis]
                 raise ParameterError(
-                    f"cueing.{key}: the cue's {kind} in {AXES[axis]} can reach {bounds[kind][axis]:.3g} on some "
+                    f"cueing.{key}: the cue's {kind} in {DOF_NAMES[axis]} can reach {bounds[kind][axis]:.3g} on some "
                     f"flight, above safety.{kind} ({limit[axis]:.3g}); lower cueing.{key}"
                 )
         return washout
@@ -305,10 +305,10 @@ class Washout:
 
         The filters start at rest on the first input (:meth:`steady_state`): tilted to the first
         sample's sustained force, every high-pass at 0, as the vehicle's perception starts
-        adapted to it (:func:`motionbase.perception.perceive`). Before t = 0 the command holds
+        adapted to it (:func:`motionbase.studies.perception.perceive`). Before t = 0 the command holds
         that state. An input that starts at 0 (a live session's ramp) starts at neutral, at rest.
         The input is linear between grid points; :meth:`run` is this on :meth:`inputs` of a
-        flight, and a live session (``motionbase.live``) feeds its packets' inputs here offline.
+        flight, and a live session (``motionbase.apps.live``) feeds its packets' inputs here offline.
         """
         u = np.array(u, dtype=np.float64)
         return self._command(Grid(self, len(u), lambda first, end, tilts: u[first:end]), name)

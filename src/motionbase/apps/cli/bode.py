@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from motionbase.apps.cli.common import UsageError, params_of, platform_arguments, pose, positive, with_options
+from motionbase.core.axes import POSE_NAMES
 from motionbase.core.platform import Platform
 from motionbase.outputs import plots
 from motionbase.outputs.staging import staged
@@ -56,8 +57,8 @@ def run(args: argparse.Namespace) -> None:
         (f, output, command, source): frequency.entry(system, i, j)
         for (f, source), system in mimo.items()
         if source in ("linear", "simulation")
-        for i, output in enumerate(frequency.AXES)
-        for j, command in enumerate(frequency.AXES)
+        for i, output in enumerate(POSE_NAMES)
+        for j, command in enumerate(POSE_NAMES)
     }
     survey = []
     if args.workspace:  # at poses inside the file's [workspace]

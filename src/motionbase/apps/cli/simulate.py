@@ -24,6 +24,7 @@ from motionbase.apps.cli.common import (
     with_options,
 )
 from motionbase.core import guards
+from motionbase.core.axes import POSE_NAMES
 from motionbase.core.params import Params
 from motionbase.core.result import SensorFault
 from motionbase.core.simulate import simulate
@@ -41,7 +42,7 @@ def add_parser(sub: Any) -> None:
         choices=["paper", "step", "ramp", "sine"],
         help="the command: the paper's eq. 14, or a step, ramp or sine on --axis (default paper)",
     )
-    sim.add_argument("--axis", choices=["z", "phi", "theta"], help="axis of step, ramp, sine (default z)")
+    sim.add_argument("--axis", choices=POSE_NAMES, help="axis of step, ramp, sine (default z)")
     sim.add_argument(
         "--amplitude", type=number, help="m for z, rad for phi, theta (step, ramp, sine; default 0.1 m, 10 deg)"
     )

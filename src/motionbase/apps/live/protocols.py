@@ -14,7 +14,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from motionbase.studies.flight import FEET
+from motionbase.studies.flight import FEET, MOTION_CHANNELS
 
 G0 = 9.80665  # m/s² per g: X-Plane's g-loads
 PROTOCOLS = ("flightgear", "xplane", "line")
@@ -22,7 +22,6 @@ FG_SIZES = {408: 24, 552: 25}  # net_fdm.hxx: FGNetFDM1 (304 B) + FGNetFDM2 (144
 FG_CUR_TIME = {24: 304 + 52, 25: 448 + 52}  # FGNetFDM3.cur_time (uint32) and warp (int32) follow
 XPLANE_RECORD = 36  # int32 group index + 8 float32
 XPLANE_GROUPS = {"g_load": 4, "angular_velocities": 16, "attitude": 17}  # X-Plane 11/12 Data Output rows
-LINE_FIELDS = ("fx", "fy", "fz", "p", "q", "r")  # motionbase cue's input, t optional
 
 
 @dataclass(frozen=True)
@@ -110,7 +109,7 @@ def parse_line(data: bytes) -> Sample:
             record = json.loads(text)
             if not isinstance(record, dict):
                 raise TypeError("not an object")
-            values = [_number(record[name]) for name in LINE_FIELDS]
+            values = [_number(record[name]) for name in MOTION_CHANNELS]
             order = _number(record["t"]) if "t" in record else None
         except (KeyError, TypeError, ValueError, OverflowError, RecursionError) as error:
             # a 400-digit integer (OverflowError, or ValueError past Python's digit limit), JSON
@@ -118,7 +117,7 @@ def parse_line(data: bytes) -> Sample:
             raise Rejected("format", f"JSON: {type(error).__name__}") from None
     else:
         parts = text.split(",")
-        if len(parts) != 1 + len(LINE_FIELDS):
+        if len(parts) != 1 + len(MOTION_CHANNELS):
             raise Rejected("format", f"{len(parts)} CSV fields, expected t,fx,fy,fz,p,q,r")
         try:
             numbers = [_number(part) for part in parts]

@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from motionbase.core import files, records
+from motionbase.core.axes import POSE_NAMES
 from motionbase.core.params import Params
 from motionbase.core.records import RecordError
 from motionbase.core.result import Result
@@ -43,7 +44,7 @@ class Run:
     params : Params
         The platform the run used.
     status : ndarray (N,) of int, optional
-        The controller's status bits per sample (``controller.STATUS_BITS``), when recorded.
+        The controller's status bits per sample (``motionbase.core.result.STATUS_BITS``), when recorded.
     events : dict
         ``summary.json``'s ``events``: per status bit its first time and total time.
     fault : dict, optional
@@ -105,7 +106,7 @@ def load_run(folder: str | Path, params: Params | None = None) -> Run:
     cmd = ("z_cmd", "phi_cmd", "theta_cmd")
     return Run(
         t=columns["t"],
-        x=np.column_stack([columns[k] for k in ("z", "phi", "theta")]),
+        x=np.column_stack([columns[k] for k in POSE_NAMES]),
         x_cmd=np.column_stack([columns[k] for k in cmd]) if all(k in columns for k in cmd) else None,
         l=np.column_stack([columns[k] for k in ("l1", "l2", "l3")]),
         params=params,
@@ -198,7 +199,7 @@ def _checked_events(events: Any, path: Path) -> dict[str, Any]:
 
 
 def from_result(result: Result) -> Run:
-    """The run of a :class:`motionbase.simulate.Result`, as the view draws it."""
+    """The run of a :class:`motionbase.Result`, as the view draws it."""
     return Run(
         t=result.t,
         x=result.x,

@@ -13,9 +13,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from motionbase.core.controller import STATUS_BITS
 from motionbase.core.params import Params
-from motionbase.core.result import Result
+from motionbase.core.result import STATUS_BITS, Result
 
 if TYPE_CHECKING:
     import plotly.graph_objects as go
