@@ -56,6 +56,7 @@ from motionbase.core.params import Params
 from motionbase.core.platform import Platform
 from motionbase.studies import perception
 from motionbase.studies.flight import Flight
+from motionbase.studies.realisation import controller_canonical
 
 RATE_HZ = 20.0  # MPC steps per second
 HORIZON = 50  # steps: 2.5 s
@@ -113,15 +114,6 @@ def head_coefficients(params: Params) -> np.ndarray:
             f, _ = perception.head_motion(rows[:, 0], rows[:, 1], rows[:, 2], head, g)
             out[axis, k] = (f[0, FORCE_AXIS[axis]] - f[1, FORCE_AXIS[axis]]) / (2 * eps)
     return out
-
-
-def _ss(tf: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    from scipy import signal
-
-    a, b, c, d = signal.tf2ss(*tf)
-    if np.any(d != 0):
-        raise ValueError("a perception model must be strictly proper")
-    return a, b[:, 0], c[0]
 
 
 def _zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
@@ -197,12 +189,12 @@ def _model(params: Params, axis: int, settings: Settings, bounds: np.ndarray) ->
     dt = 1.0 / settings.rate_hz
     N = settings.horizon
     coef = head_coefficients(params)[axis]
-    Ao, bo, co = _ss(perception.otolith_tf())
+    Ao, bo, co = controller_canonical(*perception.otolith_tf())
     channels = [(Ao, bo, co)]
     thresholds = [perception.FORCE_THRESHOLDS[FORCE_AXIS[axis]]]
     rate_axis = RATE_AXIS[axis]
     if rate_axis is not None:
-        channels.append(_ss(perception.canal_tf()))
+        channels.append(controller_canonical(*perception.canal_tf()))
         thresholds.append(perception.RATE_THRESHOLDS[rate_axis])
     ns = 3 + sum(len(b) for _, b, _ in channels)
     A = np.zeros((ns, ns))

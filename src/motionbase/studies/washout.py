@@ -38,6 +38,7 @@ import numpy as np
 from motionbase.core.axes import DOF_NAMES
 from motionbase.core.params import Cueing, ParameterError, Params
 from motionbase.studies.flight import Flight
+from motionbase.studies.realisation import controller_canonical
 
 CHANNELS = ("heave", "roll", "pitch", "tilt_pitch", "tilt_roll")  # the linear SISO channels, their order in u
 # the key named when a bound of the command exceeds [safety], per bound and axis: the one that scales it most directly
@@ -113,18 +114,14 @@ def _channel_tfs(c: Cueing) -> list[tuple[np.ndarray, np.ndarray]]:
 
 def _realise(tfs: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[slice]]:
     """One block-diagonal state-space system (A, B, C) of the SISO channels, and each channel's states."""
-    from scipy import signal  # SciPy on first use: importing cueing costs no more than the core
-
-    blocks = [signal.tf2ss(num, den) for num, den in tfs]
+    blocks = [controller_canonical(num, den) for num, den in tfs]
     n = sum(a.shape[0] for a, *_ in blocks)
     A, B, C = np.zeros((n, n)), np.zeros((n, len(tfs))), np.zeros((len(tfs), n))
     slices, start = [], 0
-    for k, (a, b, c, d) in enumerate(blocks):
-        if np.any(d != 0):
-            raise ValueError("a cueing channel must be strictly proper")
+    for k, (a, b, c) in enumerate(blocks):
         m = a.shape[0]
         s = slice(start, start + m)
-        A[s, s], B[s, k], C[k, s] = a, b[:, 0], c[0]
+        A[s, s], B[s, k], C[k, s] = a, b, c
         slices.append(s)
         start += m
     return A, B, C, slices
