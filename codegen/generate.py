@@ -50,6 +50,10 @@ def layout_header(kernels: list[ca.Function]) -> str:
         "#ifndef MB_LAYOUT_H",
         "#define MB_LAYOUT_H",
         "",
+        "#ifdef __cplusplus",  # C linkage for the kernels' type from C++, as mb_kernels.h has it
+        'extern "C" {',
+        "#endif",
+        "",
         f"#define MB_N_PARAMS {N_PARAMS}",
         f"#define MB_STATE_SIZE {STATE_SIZE}",
         f"#define MB_CONTROLLER_STATE_SIZE {CONTROLLER_STATE_SIZE}",
@@ -102,7 +106,7 @@ def layout_header(kernels: list[ca.Function]) -> str:
     ]
     for key, rows, cols in _param_entries():
         lines.append(f'    {{"{key}", {rows}, {cols}}},  /* {rows * cols} value(s) */')
-    lines += ["};", "", "#endif /* MB_LAYOUT_H */", ""]
+    lines += ["};", "", "#ifdef __cplusplus", "}", "#endif", "", "#endif /* MB_LAYOUT_H */", ""]
     return "\n".join(lines)
 
 
@@ -166,9 +170,13 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         for path in generate(args.out or Path(tmp)):
             target = path if args.out else ROOT / DESTINATIONS[path.name] / path.name
-            if target != path:
+            if target == path:
+                print(f"wrote {target}")
+            elif target.is_file() and target.read_bytes() == path.read_bytes():
+                print(f"unchanged {target}")  # its time kept: make rebuilds only what changed
+            else:
                 target.write_bytes(path.read_bytes())
-            print(f"wrote {target}")
+                print(f"wrote {target}")
 
 
 if __name__ == "__main__":

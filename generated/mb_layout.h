@@ -3,6 +3,10 @@
 #ifndef MB_LAYOUT_H
 #define MB_LAYOUT_H
 
+#ifdef __cplusplus
+extern "C" {
+#endif
+
 #define MB_N_PARAMS 81
 #define MB_STATE_SIZE 9
 #define MB_CONTROLLER_STATE_SIZE 18
@@ -187,5 +191,9 @@ static const mb_param_entry mb_param_layout[MB_N_PARAM_ENTRIES] = {
     {"safety.saturation_time", 1, 1},  /* 1 value(s) */
     {"safety.park_pose", 3, 1},  /* 3 value(s) */
 };
+
+#ifdef __cplusplus
+}
+#endif
 
 #endif /* MB_LAYOUT_H */

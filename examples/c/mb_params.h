@@ -16,7 +16,7 @@
 #error "mb_params.h was written for another parameter layout than this mb_layout.h: write it again (motionbase export c-params)"
 #endif
 
-static const double mb_params[MB_N_PARAMS] = {
+static const double mb_params[] = {
     9.81,                 /* [0] MB_P_GRAVITY: gravity, m/s^2 */
     4000.0,               /* [1] MB_P_PAYLOAD_MASS: payload.mass, kg */
     2947.0,               /* [2] MB_P_PAYLOAD_INERTIA: payload.inertia[0][0], kg m^2 */
@@ -99,5 +99,9 @@ static const double mb_params[MB_N_PARAMS] = {
     0.0,                  /* [79] safety.park_pose[1] (phi), rad */
     0.0,                  /* [80] safety.park_pose[2] (theta), rad */
 };
+
+/* as many values as the layout has: a value lost or added while editing stops the build here instead
+ * of shifting the vector (C99 has no static assertion: an array of negative size is the error) */
+typedef char mb_params_must_hold_MB_N_PARAMS_values[sizeof mb_params / sizeof mb_params[0] == MB_N_PARAMS ? 1 : -1];
 
 #endif /* MB_PARAMS_H */

@@ -24,6 +24,10 @@
 
 #include "mb_runtime.h"
 
+#ifdef __cplusplus
+extern "C" {
+#endif
+
 #define MB_LIVE_INPUTS 5      /* the washout's channels: heave, roll, pitch, tilt pitch, tilt roll */
 #define MB_LIVE_MAX_STATES 64 /* washout states at most */
 #define MB_LIVE_QUEUE 4096    /* events in flight (a power of two) */
@@ -192,5 +196,9 @@ void mb_live_stop(mb_live *live);
 
 /* A percentile of a histogram, in s (the upper edge of its bin). */
 double mb_live_percentile(const long *histogram, double share);
+
+#ifdef __cplusplus
+}
+#endif
 
 #endif /* MB_LIVE_H */

@@ -20,6 +20,10 @@
 #include "mb_kernels.h"
 #include "mb_layout.h"
 
+#ifdef __cplusplus
+extern "C" {
+#endif
+
 /* The kernels libmb calls, indexed by MB_KERNEL_<name> (mb_layout.h): generated/mb_kernels.c as
  * compiled, or, where src/libmb/mb_kernels_v3.c is linked in (GCC on x86-64) and the CPU has AVX2
  * and FMA, the same code compiled for x86-64-v3 (docs/performance.md). The two agree to rounding:
@@ -151,5 +155,9 @@ typedef struct {
  * chunks, as the Python binding does.) */
 long mb_run(mb_loop *loop, mb_plant *plant, long n, const double *commands, long rows, const double *sensor_faults,
             long park_at, int until_settled, long every, mb_trace trace, long *recorded);
+
+#ifdef __cplusplus
+}
+#endif
 
 #endif /* MB_RUNTIME_H */

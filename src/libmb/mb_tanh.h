@@ -21,6 +21,10 @@
 #include <stdint.h>
 #include <string.h>
 
+#ifdef __cplusplus
+extern "C" {
+#endif
+
 static inline double mb_exp_fdlibm(double y) { /* e^y for 1 <= y <= 44 */
     static const double LN2_HI = 6.93147180369123816490e-01, LN2_LO = 1.90821492927058770002e-10,
                         INV_LN2 = 1.44269504088896338700e+00, P1 = 1.66666666666666019037e-01,
@@ -57,5 +61,9 @@ static double mb_tanh_within_22(double x) {
 }
 
 static inline double mb_tanh(double x) { return fabs(x) > 22.0 ? copysign(1.0, x) : mb_tanh_within_22(x); }
+
+#ifdef __cplusplus
+}
+#endif
 
 #endif /* MB_TANH_H */

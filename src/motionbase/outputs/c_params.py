@@ -1,10 +1,10 @@
 """A platform's parameter vector as a C header, for libmb on a target without Python.
 
-``motionbase export c-params`` writes ``mb_params.h``: ``static const double mb_params[MB_N_PARAMS]``
-in the order of the generated layout (``generated/mb_layout.h``), each entry commented with its
-offset macro, its key and its unit, and a check of the layout's fingerprint ``MB_PARAMS_HASH`` so
-that a header written for another layout fails to compile instead of feeding the kernels a
-shifted vector (docs/c-interface.md).
+``motionbase export c-params`` writes ``mb_params.h``: ``static const double mb_params[]`` in the
+order of the generated layout (``generated/mb_layout.h``), each entry commented with its offset
+macro, its key and its unit, a check of the layout's fingerprint ``MB_PARAMS_HASH`` and one of the
+number of values, so that a header written for another layout, or edited to one value more or
+less, fails to compile instead of feeding the kernels a shifted vector (docs/c-interface.md).
 """
 
 from __future__ import annotations
@@ -89,9 +89,10 @@ def c_params_header(params: Params, source: str = "") -> str:
     Returns
     -------
     str
-        A C99 header defining ``static const double mb_params[MB_N_PARAMS]``; it includes
-        ``mb_layout.h`` and stops the build with ``#error`` when that layout's ``MB_PARAMS_HASH``
-        or ``MB_N_PARAMS`` is not the one it was written for.
+        A C99 header defining ``static const double mb_params[]``; it includes ``mb_layout.h`` and
+        stops the build with ``#error`` when that layout's ``MB_PARAMS_HASH`` or ``MB_N_PARAMS`` is
+        not the one it was written for, and with a negative array size when the array does not
+        hold ``MB_N_PARAMS`` values (a line lost or added by hand).
     """
     fingerprint = params_hash(_kernels.PARAM_LAYOUT)
     entries = _entries(params)
@@ -124,12 +125,22 @@ def c_params_header(params: Params, source: str = "") -> str:
         'write it again (motionbase export c-params)"',
         "#endif",
         "",
-        "static const double mb_params[MB_N_PARAMS] = {",
+        "static const double mb_params[] = {",
     ]
     for offset, (value, where, unit) in enumerate(entries):
         name = f"MB_P_{names[offset]}: " if offset in names else ""
         lines.append(f"    {value + ',':<{width}} /* [{offset}] {name}{where}, {unit} */")
-    lines += ["};", "", "#endif /* MB_PARAMS_H */", ""]
+    lines += [
+        "};",
+        "",
+        "/* as many values as the layout has: a value lost or added while editing stops the build here instead",
+        " * of shifting the vector (C99 has no static assertion: an array of negative size is the error) */",
+        "typedef char mb_params_must_hold_MB_N_PARAMS_values"
+        "[sizeof mb_params / sizeof mb_params[0] == MB_N_PARAMS ? 1 : -1];",
+        "",
+        "#endif /* MB_PARAMS_H */",
+        "",
+    ]
     return "\n".join(lines)
 
 
