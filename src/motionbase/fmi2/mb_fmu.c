@@ -747,7 +747,7 @@ static fmi2Status get_values(fmi2Component component, const fmi2ValueReference v
     if (n > 0 && (vr == NULL || (reals == NULL && integers == NULL))) return fail(c, "%s: no value references", what);
     fmu_state *s = &c->s;
     for (size_t j = 0; j < n; ++j) {
-        const variable *v;
+        const variable *v = NULL; /* set by lookup when it returns fmi2OK (GCC's -O3 cannot tell) */
         if (lookup(c, what, vr[j], type, &v) != fmi2OK) return fmi2Error;
         double value = 0;
         if (v->slot >= SLOT_STATE) {
@@ -799,7 +799,7 @@ static fmi2Status set_values(fmi2Component component, const fmi2ValueReference v
     fmu_state *s = &c->s;
     fmi2Status result = fmi2OK;
     for (size_t j = 0; j < n; ++j) {
-        const variable *v;
+        const variable *v = NULL; /* set by lookup when it returns fmi2OK (GCC's -O3 cannot tell) */
         if (lookup(c, what, vr[j], type, &v) != fmi2OK) return fmi2Error;
         if (v->slot >= SLOT_STATE) return fail(c, "%s: %s is an output", what, variable_name(vr[j]));
         if (!settable(s, v->slot)) {
