@@ -10,22 +10,26 @@ BUILT := $(VENV)/.built
 
 venv: $(STAMP) $(BUILT)
 
-# the package and what it needs at run time: all `make demo` installs
-$(RUNTIME): pyproject.toml setup.py
+# the venv and the package's run-time dependencies (pyproject's), without the package: built once, by $(BUILT)
+$(RUNTIME): pyproject.toml
 	test -d $(VENV) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip "setuptools==80.9.0" wheel
-	$(PY) -m pip install --quiet -e .
-	touch $(RUNTIME) $(BUILT)
+	$(PY) -c "import tomllib; print('\n'.join(tomllib.load(open('pyproject.toml', 'rb'))['project']['dependencies']))" \
+		> $(VENV)/runtime.txt
+	$(PY) -m pip install --quiet -r $(VENV)/runtime.txt
+	touch $(RUNTIME)
 
-# the test and lint tools (the extras test and dev), without building the package again
-$(STAMP): $(RUNTIME)
+# the test and lint tools (the extras test and dev); after the package's build, so that two pips never share the venv
+$(STAMP): $(RUNTIME) | $(BUILT)
 	$(PY) -c "import tomllib; extras = tomllib.load(open('pyproject.toml', 'rb'))['project']['optional-dependencies']; \
 	print('\n'.join(extras['test'] + extras['dev']))" > $(VENV)/extras.txt
 	$(PY) -m pip install --quiet -r $(VENV)/extras.txt
 	touch $(STAMP)
 
-# the compiled kernels: generated/, the C runtime and the binding, rebuilt when any changes
-$(BUILT): $(RUNTIME) src/motionbase/_kernels.c src/motionbase/_live.c src/motionbase/_mpc.c $(wildcard src/libmb/*) $(wildcard generated/*)
+# the package in editable mode: setup.py has this Makefile build libmb (below) and links the bindings to it;
+# rebuilt when generated/, the C runtime, a binding or the build changes
+$(BUILT): $(RUNTIME) setup.py Makefile src/motionbase/_kernels.c src/motionbase/_live.c src/motionbase/_mpc.c \
+		$(wildcard src/libmb/*) $(wildcard generated/*)
 	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
 	touch $(BUILT)
 
@@ -45,8 +49,7 @@ lint: venv
 codegen: $(STAMP)
 	$(PY) -m codegen.generate
 	$(PY) -m model.report > docs/matrices.md.tmp && mv docs/matrices.md.tmp docs/matrices.md
-	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
-	touch $(BUILT)
+	$(MAKE) $(BUILT)
 
 # the result tables quoted in docs/ from fresh outputs (docs/tables.py), and docs/matrices.md;
 # tests/test_docs_tables.py fails when they are stale
@@ -72,16 +75,17 @@ bench: venv
 	$(PY) benchmarks/bench_fmu.py
 	$(PY) benchmarks/bench_mpc.py
 
-# the kernels, libmb and the bindings built with AddressSanitizer and UBSan, the kernel, safety,
-# fuzz and MPC tests (mb_mpc_solve, and mb_mpc_step against its Python reference, through _mpc) run
-# on them (not those of CasADi's codegen, which dlopens with RTLD_DEEPBIND, which ASan refuses);
-# and libmb's own C tests (tests/test_libmb.c, test_mb_live.c, test_mb_mpc.c) under both sanitizers
+# libmb, the bindings and the kernel, safety, fuzz and MPC tests (mb_mpc_solve, and mb_mpc_step against
+# its Python reference, through _mpc) with AddressSanitizer and UBSan: libmb is this Makefile's archive
+# in a configuration of its own (LIBMB_CFLAGS), the bindings link it, and libmb's own C tests
+# (tests/test_libmb.c, test_mb_live.c, test_mb_mpc.c) link it too (MOTIONBASE_LIBMB names it). Not the tests
+# of CasADi's codegen, which dlopens with RTLD_DEEPBIND, which ASan refuses.
 SAN := build/sanitize
 SANFLAGS := -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer -g
 sanitize: $(STAMP)
 	rm -rf $(SAN) && mkdir -p $(SAN)
-	CFLAGS="$(SANFLAGS)" LDFLAGS="$(SANFLAGS)" $(PY) setup.py -q build_clib --build-temp $(SAN)/tmp --build-clib $(SAN)/tmp \
-		build_ext --build-lib $(SAN) --build-temp $(SAN)/tmp
+	LIBMB_CFLAGS="-O3 $(SANFLAGS)" CFLAGS="$(SANFLAGS)" LDFLAGS="$(SANFLAGS)" \
+		$(PY) setup.py -q build_ext --build-lib $(SAN) --build-temp $(SAN)/tmp
 	cd src && find motionbase \( -name "*.py" -o -name "*.toml" \) -exec cp --parents {} ../$(SAN) \;
 	export PYTHONPATH=$(SAN) ASAN_OPTIONS=detect_leaks=0:verify_asan_link_order=0 UBSAN_OPTIONS=print_stacktrace=1 \
 	LD_PRELOAD="$$(gcc -print-file-name=libasan.so) $$(gcc -print-file-name=libubsan.so)"; \
@@ -89,54 +93,83 @@ sanitize: $(STAMP)
 	$(PY) -m pytest -q -p no:cacheprovider tests/test_kernels.py tests/test_safety.py tests/test_fuzz.py tests/test_supervisor.py tests/test_recording.py \
 		-k "not generated_code_is_current and not codegen_is_deterministic and not selects_compute_what_casadi_writes" && \
 	$(PY) -m pytest -q -p no:cacheprovider -m "not slow" tests/test_mpc.py -k "not step_in_c"
-	SANITIZE_CFLAGS="$(SANFLAGS)" $(PY) -m pytest -q -p no:cacheprovider tests/test_libmb.py tests/test_live.py tests/test_mpc.py \
+	MOTIONBASE_LIBMB=$(SAN)/motionbase/libmb ASAN_OPTIONS=detect_leaks=0 UBSAN_OPTIONS=print_stacktrace=1 \
+		$(PY) -m pytest -q -p no:cacheprovider tests/test_libmb.py tests/test_live.py tests/test_mpc.py \
 		-k "supervisor_paths or runner_in_c or step_in_c"
 
 clean:
-	rm -rf $(VENV) build src/*.egg-info src/motionbase/*.so
+	rm -rf $(VENV) build src/*.egg-info src/motionbase/*.so src/motionbase/libmb
 
-# libmb as a C library (docs/c-interface.md): `make libmb PREFIX=DIR` installs DIR/lib/libmb.a
-# (libmb, the live runner and the generated kernels, with their x86-64-v3 build where GCC targets
-# x86-64), the headers in DIR/include/motionbase/, DIR/lib/pkgconfig/motionbase.pc and the CMake
-# package DIR/lib/cmake/motionbase/. No Python. CC, AR and LIBMB_CFLAGS choose the toolchain: a
-# cross compiler builds into its own folder (CC=aarch64-linux-gnu-gcc AR=aarch64-linux-gnu-ar).
-.PHONY: libmb test-aarch64
+# libmb, the C library (docs/c-interface.md): the runtime, the live runner, the MPC's QP and every other
+# src/libmb/*.c, and the generated kernels (with their x86-64-v3 build where GCC targets x86-64), in one
+# position-independent static archive. This is its one build: setup.py has it built (libmb-archive) and
+# links the bindings to it, the package carries it (export fmu links it), the tests link it, and
+# `make libmb PREFIX=DIR` installs it: DIR/lib/libmb.a, the headers in DIR/include/motionbase/,
+# DIR/lib/pkgconfig/motionbase.pc and the CMake package DIR/lib/cmake/motionbase/. No Python.
+# CC, AR and LIBMB_CFLAGS choose the configuration, e.g. a cross compiler (CC=aarch64-linux-gnu-gcc
+# AR=aarch64-linux-gnu-ar); each has its own folder, each source is compiled once in it.
+.PHONY: libmb libmb-archive libmb-info test-aarch64
 PREFIX ?= /usr/local
 LIBMB_CFLAGS ?= -O3
-LIBMB_DIR = build/libmb/$(shell $(CC) -dumpmachine)
-# -fPIC: the archive may go into a shared object (a plugin, an FMU); -fvisibility=hidden, as setup.py
-# has it, keeps the kernels' calls direct (PIC with interposable symbols costs 28 % more
-# instructions per period: 809 M against 632 M for the example, callgrind) and libmb's symbols out of
-# such an object's exports; a program links them statically as usual
-LIBMB_FLAGS = -std=c99 -fno-math-errno -fPIC -fvisibility=hidden -Wall -Wextra -Igenerated -Isrc/libmb $(LIBMB_CFLAGS)
-LIBMB_HEADERS := src/libmb/mb_runtime.h src/libmb/mb_live.h src/libmb/mb_tanh.h generated/mb_kernels.h generated/mb_layout.h
-LIBMB_VERSION = $(shell sed -n 's/^version = "\(.*\)"/\1/p' pyproject.toml)
+# -fPIC: the archive goes into shared objects (the bindings, an FMU, a plugin); -fvisibility=hidden keeps
+# the kernels' calls direct (PIC with interposable symbols costs 28 % more instructions per period: 809 M
+# against 632 M for the example, callgrind) and libmb's symbols out of such an object's exports; a
+# program links them statically as usual
+LIBMB_FLAGS = -std=c99 -fno-math-errno -fPIC -fvisibility=hidden -pthread -Wall -Wextra $(LIBMB_CFLAGS)
+LIBMB_LIBS = -lm -pthread
+LIBMB_SOURCES := $(wildcard src/libmb/*.c) generated/mb_kernels.c
+LIBMB_HEADERS := $(wildcard src/libmb/*.h) generated/mb_kernels.h generated/mb_layout.h
+LIBMB_VERSION := $(shell sed -n 's/^version = "\(.*\)"/\1/p' pyproject.toml)
+# a value as one shell word, quoted: every path and flag that reaches a shell
+sq = '$(subst ','\'',$(1))'
+# the configuration's folder: the compiler's target and a checksum of the compiler (its name and
+# --version), ar and the flags, so that another CC or LIBMB_CFLAGS builds anew instead of reusing objects
+LIBMB_TRIPLE := $(shell $(CC) -dumpmachine)
+LIBMB_SUM := $(shell { printf '%s\n' $(call sq,$(CC)) $(call sq,$(AR)) $(call sq,$(LIBMB_FLAGS)); $(CC) --version; } 2>&1 | cksum)
+LIBMB_DIR := build/libmb/$(LIBMB_TRIPLE)-$(firstword $(LIBMB_SUM))
+LIBMB_OBJECTS := $(addprefix $(LIBMB_DIR)/,$(notdir $(LIBMB_SOURCES:.c=.o)))
+# the runtime and the x86-64-v3 kernels in one member (a partial link): the runtime refers to those
+# weakly, and a weak reference does not pull a member out of an archive
+LIBMB_MEMBERS := $(LIBMB_DIR)/mb_loop.o $(filter-out $(LIBMB_DIR)/mb_runtime.o $(LIBMB_DIR)/mb_kernels_v3.o,$(LIBMB_OBJECTS))
 
-$(LIBMB_DIR)/%.o: src/libmb/%.c $(LIBMB_HEADERS) Makefile
-	@mkdir -p $(@D)
-	$(CC) $(LIBMB_FLAGS) -pthread -c $< -o $@
-$(LIBMB_DIR)/mb_kernels.o: generated/mb_kernels.c generated/mb_kernels.h Makefile
-	@mkdir -p $(@D)
-	$(CC) $(LIBMB_FLAGS) -c $< -o $@
-$(LIBMB_DIR)/mb_kernels_v3.o: generated/mb_kernels.c
-# the runtime and the x86-64-v3 kernels in one object: the runtime refers to those weakly, and a
-# weak reference does not pull a member out of an archive
+# each object written under a temporary name and renamed: a build interrupted, or two at once, leave no
+# half-written object; -MMD: rebuilt when a header it includes changes
+LIBMB_COMPILE = $(CC) $(LIBMB_FLAGS) -Igenerated -Isrc/libmb -MMD -MP -MT $@ -MF $@.d$$$$ -c $< -o $@.tmp$$$$ && \
+	mv -f $@.d$$$$ $(@:.o=.d) && mv -f $@.tmp$$$$ $@
+$(LIBMB_DIR)/%.o: src/libmb/%.c | $(LIBMB_DIR)
+	$(LIBMB_COMPILE)
+$(LIBMB_DIR)/%.o: generated/%.c | $(LIBMB_DIR)
+	$(LIBMB_COMPILE)
 $(LIBMB_DIR)/mb_loop.o: $(LIBMB_DIR)/mb_runtime.o $(LIBMB_DIR)/mb_kernels_v3.o
-	$(CC) -r -nostdlib $^ -o $@
-$(LIBMB_DIR)/libmb.a: $(LIBMB_DIR)/mb_loop.o $(LIBMB_DIR)/mb_kernels.o $(LIBMB_DIR)/mb_live.o
-	rm -f $@ && $(AR) rcs $@ $^
+	$(CC) -r -nostdlib $^ -o $@.tmp$$$$ && mv -f $@.tmp$$$$ $@
+$(LIBMB_DIR)/libmb.a: $(LIBMB_MEMBERS)
+	rm -f $@.tmp$$$$ && $(AR) rcs $@.tmp$$$$ $^ && mv -f $@.tmp$$$$ $@
+$(LIBMB_DIR):
+	mkdir -p $@
+-include $(wildcard $(LIBMB_DIR)/*.d)
 
+libmb-archive: $(LIBMB_DIR)/libmb.a
+
+# the configuration, for setup.py (which copies the archive, headers and sources into the package,
+# motionbase/libmb/, with these lines as build.txt) and for the tests
+libmb-info:
+	$(info folder=$(LIBMB_DIR))
+	$(info configuration=$(notdir $(LIBMB_DIR)))
+	$(info cc=$(CC))
+	$(info ar=$(AR))
+	$(info libmb_cflags=$(LIBMB_CFLAGS))
+	$(info cflags=$(LIBMB_FLAGS))
+	$(info libs=$(LIBMB_LIBS))
+	$(info target=$(LIBMB_TRIPLE))
+	$(info headers=$(LIBMB_HEADERS))
+	$(info sources=$(LIBMB_SOURCES))
+	@:
+
+# every path quoted; src/libmb/install/install.sh refuses a PREFIX pkg-config could not read and a
+# folder where a file is to go, before it installs anything
 libmb: $(LIBMB_DIR)/libmb.a
-	@test -n "$(PREFIX)" || { echo "make libmb PREFIX=DIR"; exit 2; }
-	install -d $(PREFIX)/lib/pkgconfig $(PREFIX)/lib/cmake/motionbase $(PREFIX)/include/motionbase
-	install -m 644 $< $(PREFIX)/lib/libmb.a
-	install -m 644 $(LIBMB_HEADERS) $(PREFIX)/include/motionbase/
-	sed -e 's|@PREFIX@|$(abspath $(PREFIX))|' -e 's|@VERSION@|$(LIBMB_VERSION)|' src/libmb/install/motionbase.pc.in \
-		> $(PREFIX)/lib/pkgconfig/motionbase.pc
-	for f in motionbaseConfig motionbaseConfigVersion; do \
-		sed -e 's|@VERSION@|$(LIBMB_VERSION)|' src/libmb/install/$$f.cmake.in > $(PREFIX)/lib/cmake/motionbase/$$f.cmake; \
-	done
-	@echo "installed libmb $(LIBMB_VERSION) ($$($(CC) -dumpmachine)) in $(abspath $(PREFIX))"
+	sh src/libmb/install/install.sh $(call sq,$(value PREFIX)) $(call sq,$(LIBMB_VERSION)) $(call sq,$(LIBMB_TRIPLE)) \
+		$(LIBMB_DIR)/libmb.a $(LIBMB_HEADERS)
 
 # libmb's C tests (tests/test_libmb.c, test_mb_live.c) built for aarch64 with Debian's
 # gcc-aarch64-linux-gnu and run under qemu-user; skips, saying why, where either is absent

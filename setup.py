@@ -1,85 +1,99 @@
-"""Build the compiled kernels: generated/ (CasADi C) plus the hand-written binding.
+"""Build the bindings against libmb, which the Makefile builds: one build of the C library.
 
-The wheel also carries the generated C sources (``motionbase/generated/``), for
-deploying the controller on a real-time target without motionbase (docs/c-interface.md).
+``make libmb-archive`` compiles libmb (the runtime, the live runner, the MPC's QP, the generated
+kernels and their x86-64-v3 build) once per compiler and flags into one position-independent
+archive (docs/c-interface.md); ``_kernels``, ``_live`` and ``_mpc`` compile only their own binding
+and link that archive. The package carries the archive, its headers, its C sources and the
+configuration that built them in ``motionbase/libmb/`` (motionbase.core.libmb): ``motionbase
+export fmu`` links the archive, and ships the sources in the FMU. CC and LIBMB_CFLAGS in the
+environment choose libmb's configuration, as for ``make libmb``.
 """
 
-from concurrent.futures import ThreadPoolExecutor
+import shutil
+import subprocess
 from os import cpu_count
 from pathlib import Path
 
 import numpy
 from setuptools import Extension, setup
-from setuptools.command.build_clib import build_clib
-from setuptools.command.build_py import build_py
+from setuptools.command.build_ext import build_ext
 
-GENERATED = Path("generated")
-CFLAGS = ["-O3", "-std=c99", "-fno-math-errno", "-fvisibility=hidden"]
-# libmb and the kernels, compiled once into a static library that _kernels and _live both link;
-# mb_kernels_v3.c compiles the kernels again for CPUs with AVX2 and FMA, chosen at load
-# (mb_runtime.h), so the build stays portable: no -march=native
-RUNTIME, KERNELS, KERNELS_V3 = "src/libmb/mb_runtime.c", "generated/mb_kernels.c", "src/libmb/mb_kernels_v3.c"
-LIBMB = {"sources": [RUNTIME, KERNELS, KERNELS_V3], "include_dirs": ["generated", "src/libmb"], "cflags": CFLAGS}
+ROOT = Path(__file__).resolve().parent
+CFLAGS = ["-O3", "-std=c99", "-fno-math-errno", "-fvisibility=hidden"]  # the bindings' own C
+BUILD_KEYS = ("configuration", "cc", "ar", "libmb_cflags", "cflags", "libs", "target")  # build.txt's lines
 
 
-class BuildLibmb(build_clib):
-    """libmb as one static library, as the Makefile's ``libmb`` builds it, its sources compiled side by side.
+def libmb_info() -> dict[str, str]:
+    """The Makefile's libmb configuration (``make libmb-info``): its folder, compiler, flags, headers, sources."""
+    printed = subprocess.run(
+        ["make", "-s", "-C", str(ROOT), "--no-print-directory", "libmb-info"],
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout
+    return dict(line.split("=", 1) for line in printed.splitlines() if "=" in line)
 
-    The runtime and the x86-64-v3 kernels go into one member (a partial link): the runtime refers
-    to those weakly, and a weak reference does not pull a member out of an archive.
+
+def stage_libmb(info: dict[str, str], folder: Path) -> None:
+    """Copy libmb's archive, headers and sources into the package's ``libmb/`` and write its build.txt.
+
+    ``copy2`` keeps the archive's time, so that a build with nothing changed links nothing again.
     """
-
-    def build_libraries(self, libraries):
-        ((name, info),) = libraries
-
-        def compile_one(source):
-            (obj,) = self.compiler.compile(
-                [source], output_dir=self.build_temp, include_dirs=info["include_dirs"], extra_postargs=info["cflags"]
-            )
-            return obj
-
-        with ThreadPoolExecutor(min(3, cpu_count() or 1)) as pool:
-            runtime, kernels, kernels_v3 = pool.map(compile_one, info["sources"])
-        loop = str(Path(self.build_temp) / "mb_loop.o")
-        self.compiler.spawn([self.compiler.compiler_so[0], "-r", "-nostdlib", runtime, kernels_v3, "-o", loop])
-        self.compiler.create_static_lib([loop, kernels], name, output_dir=self.build_clib)
+    if folder.exists():
+        shutil.rmtree(folder)
+    (folder / "include").mkdir(parents=True)
+    (folder / "src").mkdir()
+    shutil.copy2(ROOT / info["folder"] / "libmb.a", folder / "libmb.a")
+    for header in info["headers"].split():
+        shutil.copy2(ROOT / header, folder / "include")
+    for source in info["sources"].split():
+        shutil.copy2(ROOT / source, folder / "src")
+    lines = [f"{key}={info[key]}" for key in BUILD_KEYS]
+    (folder / "build.txt").write_text(
+        "# libmb as the Makefile built it for this package (setup.py)\n" + "\n".join(lines) + "\n"
+    )
 
 
-class BuildWithSources(build_py):
-    """Copy generated/*.c, *.h and libmb's C sources into the package (``motionbase export fmu`` builds from them)."""
+class BuildAgainstLibmb(build_ext):
+    """Have the Makefile build libmb, copy it into the package, then build the bindings linking it."""
 
     def run(self):
+        """``make libmb-archive``, the archive and its files into the package, then the bindings."""
+        subprocess.run(["make", "-C", str(ROOT), f"-j{min(4, cpu_count() or 1)}", "libmb-archive"], check=True)
+        if self.inplace:  # an editable install: the package is the source folder
+            package = Path(self.get_finalized_command("build_py").get_package_dir("motionbase"))
+        else:
+            package = Path(self.build_lib) / "motionbase"
+        folder = package / "libmb"
+        archive = folder / "libmb.a"
+        before = archive.stat().st_mtime_ns if archive.exists() else None
+        info = libmb_info()
+        stage_libmb(info, folder)
+        # distutils relinks a binding when its own sources change; here also when the archive did
+        self.force = self.force or archive.stat().st_mtime_ns != before
+        for extension in self.extensions:
+            extension.include_dirs.insert(0, str(folder / "include"))
+            extension.extra_objects = [str(archive)]
+            extension.extra_link_args += info["libs"].split()
         super().run()
-        for folder, name in ((GENERATED, "generated"), (Path("src/libmb"), "libmb")):
-            target = Path(self.build_lib) / "motionbase" / name
-            target.mkdir(parents=True, exist_ok=True)
-            for source in sorted(folder.glob("*.[ch]")):
-                self.copy_file(str(source), str(target / source.name))
 
 
 setup(
-    cmdclass={"build_py": BuildWithSources, "build_clib": BuildLibmb},
-    libraries=[("mb", LIBMB)],
+    cmdclass={"build_ext": BuildAgainstLibmb},
     ext_modules=[
         Extension(
             "motionbase._kernels",
             sources=["src/motionbase/_kernels.c"],
-            include_dirs=["generated", "src/libmb", numpy.get_include()],
-            libraries=["mb"],
+            include_dirs=[numpy.get_include()],
             extra_compile_args=CFLAGS,
         ),
         Extension(  # the live runner (docs/live.md): a real-time thread over libmb
-            "motionbase._live",
-            sources=["src/motionbase/_live.c", "src/libmb/mb_live.c"],
-            include_dirs=["generated", "src/libmb"],
-            libraries=["mb"],
-            extra_compile_args=[*CFLAGS, "-pthread"],
-            extra_link_args=["-pthread"],
+            "motionbase._live", sources=["src/motionbase/_live.c"], extra_compile_args=[*CFLAGS, "-pthread"]
         ),
-        Extension(  # the model-predictive cueing's QP solver (docs/cueing.md): ADMM on a condensed QP, C99
+        Extension(  # the model-predictive cueing's QP solver and step (docs/cueing.md)
             "motionbase._mpc",
-            sources=["src/motionbase/_mpc.c", "src/libmb/mb_mpc.c"],
-            include_dirs=["src/libmb", numpy.get_include()],
+            sources=["src/motionbase/_mpc.c"],
+            include_dirs=[numpy.get_include()],
             extra_compile_args=CFLAGS,
         ),
     ],

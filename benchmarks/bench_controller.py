@@ -1,7 +1,7 @@
 """The supervised step per call: from Python (mb.Controller.step) and from a plain C loop.
 
-The C figures come from benchmarks/bench_loop.c (libmb's streaming interface), compiled here
-with the extension's flags and run on the paper scenario's commands: the controller kernel
+The C figures come from benchmarks/bench_loop.c (libmb's streaming interface), linked here with
+the archive the extension links (motionbase.core.libmb) and run on the paper scenario's commands: the controller kernel
 alone, the supervised step (mb_loop_step: checks, governor, controller), and the whole period
 with the plant's integrator step. They are the floor the Python path is measured against.
 """
@@ -17,16 +17,16 @@ import numpy as np
 from common import ROOT, print_table, save, time_per_call
 
 import motionbase as mb
+from motionbase.core import libmb
 from motionbase.core.scenarios import paper
 
-FLAGS = ["-O3", "-std=c99", "-fno-math-errno"]  # as setup.py builds the extension
 PERIODS = 100_000  # 10 s of the paper scenario at 10 kHz
 
 
 def c_loop(params: mb.Params) -> dict[str, float]:
-    """Compile and run bench_loop.c; its ns per controller step and per closed-loop period."""
-    compiler = shutil.which("cc") or shutil.which("gcc")
-    if compiler is None:
+    """Compile bench_loop.c, linking libmb, and run it; its ns per controller step and per closed-loop period."""
+    library = libmb.packaged()
+    if shutil.which(library.cc[0]) is None:
         return {}
     plant = mb.Plant(params)
     t = np.arange(-1, PERIODS) / params.control.rate_hz
@@ -37,10 +37,7 @@ def c_loop(params: mb.Params) -> dict[str, float]:
         data = Path(tmp) / "input.txt"
         np.savetxt(data, np.concatenate([p, p, state, commands.ravel()]), fmt="%.17g")
         exe = Path(tmp) / "bench_loop"
-        sources = [ROOT / "benchmarks/bench_loop.c", ROOT / "src/libmb/mb_runtime.c", ROOT / "generated/mb_kernels.c"]
-        sources.append(ROOT / "src/libmb/mb_kernels_v3.c")  # as the extension: x86-64-v3 where the CPU has it
-        include = [f"-I{ROOT / 'generated'}", f"-I{ROOT / 'src/libmb'}"]
-        subprocess.run([compiler, *FLAGS, *include, *map(str, sources), "-lm", "-o", str(exe)], check=True)
+        subprocess.run(library.program([ROOT / "benchmarks/bench_loop.c"], exe), check=True)
         output = subprocess.run([str(exe), str(data), str(PERIODS)], check=True, capture_output=True, text=True).stdout
     values = dict(line.split() for line in output.splitlines())
     return {key: float(value) * 1e-9 for key, value in values.items() if key.endswith("_ns")}

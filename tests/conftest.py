@@ -1,8 +1,12 @@
-"""Shared fixtures: the paper platform, seeded random states across its workspace."""
+"""Shared fixtures: the paper platform, seeded random states across its workspace, libmb as built."""
 
 from __future__ import annotations
 
 import os
+import shutil
+import subprocess
+from collections.abc import Iterable
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -10,6 +14,7 @@ from hypothesis import HealthCheck, settings
 
 import motionbase as mb
 from motionbase import _kernels
+from motionbase.core.libmb import Libmb, packaged
 
 SEED = 20261213
 
@@ -54,6 +59,28 @@ def model():
     from model.factory import Model
 
     return Model()
+
+
+@pytest.fixture(scope="session")
+def libmb() -> Libmb:
+    """libmb as the package was built with it: the archive, its headers, the compiler and its flags.
+
+    No test compiles libmb's sources: the C tests link this archive. ``MOTIONBASE_LIBMB`` names another
+    build's folder instead (``make sanitize`` passes its sanitized one, whose flags the programs then take).
+    """
+    folder = os.environ.get("MOTIONBASE_LIBMB")
+    built = Libmb.load(folder) if folder else packaged()
+    if shutil.which(built.cc[0]) is None:
+        pytest.skip(f"needs {built.cc[0]}, the C compiler libmb was built with")
+    return built
+
+
+def c_program(libmb: Libmb, sources: Iterable[Path], exe: Path, include: Iterable[Path] = ()) -> Path:
+    """Compile the C ``sources`` into ``exe``, linking libmb's archive, with its flags and -Werror."""
+    command = libmb.program(sources, exe, ["-Werror", *(f"-I{folder}" for folder in include)])
+    done = subprocess.run(command, capture_output=True, text=True)
+    assert done.returncode == 0, " ".join(command) + "\n" + done.stderr
+    return exe
 
 
 @pytest.fixture

@@ -1,8 +1,9 @@
 """The FMI 2.0 FMUs (motionbase.outputs.fmu) in FMPy, a real importer, against mb.simulate: the same C code.
 
-The FMUs are exported once per session (their libmb and kernel objects are cached between
-exports). Equality is checked to 1e-12 and is in fact bit for bit: FMPy hands the FMU the rows
-mb.simulate evaluates, the plant starts from the same numbers, and the same kernels run.
+The FMUs are exported once per module (an export compiles the wrapper alone and links the
+package's libmb archive, the one mb.simulate runs). Equality is checked to 1e-12 and is in fact
+bit for bit: FMPy hands the FMU the rows mb.simulate evaluates, the plant starts from the same
+numbers, and the same kernels run.
 """
 
 from __future__ import annotations
@@ -127,12 +128,14 @@ def test_fmus_validate_clean_and_carry_their_sources(fmus, part):
         description = ET.fromstring(z.read("modelDescription.xml"))
     assert f"binaries/linux64/{identifier}.so" in files
     listed = [f.get("name") for f in description.findall("CoSimulation/SourceFiles/File")]
-    assert listed == list(fmu.COMPILED)
-    for name in (*fmu.COMPILED, "mb_runtime.h", "mb_kernels.h", "mb_layout.h", "mb_fmi2.h", fmu.CONFIG):
+    # the wrapper, then libmb's loop: the kernels, both builds, and the runtime (and no runner, no MPC)
+    assert listed[0] == "mb_fmu.c" and {"mb_runtime.c", "mb_kernels.c", "mb_kernels_v3.c"} <= set(listed)
+    assert not {"mb_live.c", "mb_mpc.c", "mb_live.h", "mb_mpc.h"} & {Path(f).name for f in files}
+    for name in (*listed, "mb_runtime.h", "mb_kernels.h", "mb_layout.h", "mb_fmi2.h", fmu.CONFIG):
         assert f"sources/{name}" in files, name
     # buildDescription.xml against the FMI 3.0 schema FMPy ships
     configurations = read_build_description(str(path), validate=True)
-    assert configurations[0].sourceFileSets[0].sourceFiles == list(fmu.COMPILED)
+    assert configurations[0].sourceFileSets[0].sourceFiles == listed
     md = fmpy.read_model_description(str(path))
     assert md.fmiVersion == "2.0" and md.coSimulation.modelIdentifier == identifier
     # the binary exports the FMI 2.0 functions and nothing else, and needs only libc and libm
@@ -193,14 +196,14 @@ def test_export_names_a_missing_compiler(params, tmp_path, monkeypatch):
 
 
 @pytest.mark.parametrize("part", [1, 2, 3])
-def test_the_wrapper_compiles_without_warnings(fmus, part, tmp_path):
-    """C99, -Wall -Wextra -Wpedantic clean for each of the three parts."""
+def test_the_wrapper_compiles_without_warnings(fmus, part, libmb, tmp_path):
+    """C99, -Wall -Wextra -Wpedantic clean for each of the three parts, with libmb's compiler and flags."""
     with zipfile.ZipFile(fmus["plant"]) as z:
         z.extractall(tmp_path)
     config = tmp_path / "sources" / fmu.CONFIG
     config.write_text(config.read_text().replace("#define MB_FMU_PART 2", f"#define MB_FMU_PART {part}"))
     result = subprocess.run(
-        ["cc", "-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-O2", "-c", "-I", str(tmp_path / "sources"),
+        [*libmb.cc, *libmb.cflags, "-Wpedantic", "-Werror", "-c", "-I", str(tmp_path / "sources"),
          str(tmp_path / "sources" / "mb_fmu.c"), "-o", str(tmp_path / "mb_fmu.o")],
         capture_output=True, text=True,
     )  # fmt: skip

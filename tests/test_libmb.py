@@ -3,13 +3,12 @@
 ``tests/test_libmb.c`` exercises the supervisor's paths (lost reading, readings no pose has,
 saturation, stop, park and hold, the governor at the limits, NaN and 1e300 commands) as a plain C
 program; ``benchmarks/bench_loop.c`` is the deployment example, driving the same library through
-its streaming interface. Both are compiled here as strictly as the generated code.
+its streaming interface. Both link the archive the package was built with (the ``libmb`` fixture),
+with its flags and -Werror.
 """
 
 from __future__ import annotations
 
-import os
-import shutil
 import subprocess
 from pathlib import Path
 
@@ -19,20 +18,9 @@ import pytest
 import motionbase as mb
 from motionbase import _kernels
 from motionbase.core.scenarios import paper
+from tests.conftest import c_program
 
 ROOT = Path(__file__).resolve().parents[1]
-COMPILER = shutil.which("cc") or shutil.which("gcc")
-FLAGS = ["-O3", "-std=c99", "-fno-math-errno", "-Wall", "-Wextra", "-Werror"]  # setup.py's, strictly
-SOURCES = [ROOT / "src/libmb/mb_runtime.c", ROOT / "generated/mb_kernels.c", ROOT / "src/libmb/mb_kernels_v3.c"]
-pytestmark = pytest.mark.skipif(COMPILER is None, reason="needs a C compiler")
-
-
-def build(tmp_path: Path, main: Path, extra: list[str] | None = None) -> Path:
-    exe = tmp_path / main.stem
-    include = [f"-I{ROOT / 'generated'}", f"-I{ROOT / 'src/libmb'}"]
-    command = [COMPILER, *FLAGS, *(extra or []), *include, str(main), *map(str, SOURCES), "-lm", "-o", str(exe)]
-    subprocess.run(command, check=True, capture_output=True, text=True)
-    return exe
 
 
 def write_vector(path: Path, params: mb.Params) -> Path:
@@ -40,9 +28,9 @@ def write_vector(path: Path, params: mb.Params) -> Path:
     return path
 
 
-def test_supervisor_paths_in_c(tmp_path):
-    """`make sanitize` runs this with SANITIZE_CFLAGS set: the same program under ASan and UBSan."""
-    exe = build(tmp_path, ROOT / "tests/test_libmb.c", os.environ.get("SANITIZE_CFLAGS", "").split())
+def test_supervisor_paths_in_c(libmb, tmp_path):
+    """`make sanitize` runs this on its sanitized archive: the same program under ASan and UBSan."""
+    exe = c_program(libmb, [ROOT / "tests/test_libmb.c"], tmp_path / "test_libmb")
     args = [write_vector(tmp_path / f"{name}.txt", mb.Params.preset(name)) for name in ("paper", "realistic")]
     run = subprocess.run([str(exe), *map(str, args)], capture_output=True, text=True, timeout=600)
     print(run.stdout)
@@ -51,7 +39,7 @@ def test_supervisor_paths_in_c(tmp_path):
 
 
 @pytest.mark.slow
-def test_c_example_equals_the_binding_bit_for_bit(tmp_path, params):
+def test_c_example_equals_the_binding_bit_for_bit(libmb, tmp_path, params):
     """The plant 10 % heavier than the controller's model: the C example, started from the same
     sensors and fed the same commands, gives the same states, voltages and statuses as simulate."""
     heavy = params.replace(**{"payload.mass": 1.1 * params.payload.mass})
@@ -71,7 +59,7 @@ def test_c_example_equals_the_binding_bit_for_bit(tmp_path, params):
     ]
     data = tmp_path / "input.txt"
     np.savetxt(data, np.concatenate(numbers), fmt="%.17g")
-    exe = build(tmp_path, ROOT / "benchmarks/bench_loop.c")
+    exe = c_program(libmb, [ROOT / "benchmarks/bench_loop.c"], tmp_path / "bench_loop")
     trace = tmp_path / "trace.bin"
     subprocess.run([str(exe), str(data), str(n), str(trace)], check=True, capture_output=True, timeout=600)
     rows = np.fromfile(trace, dtype=np.float64).reshape(n, _kernels.STATE_SIZE + 4)

@@ -22,7 +22,7 @@ from motionbase.core.params import Params
 from motionbase.core.result import STATUS_BITS
 from motionbase.studies import flight as flights
 from motionbase.studies import mpc
-from tests.conftest import write_live_config
+from tests.conftest import c_program, write_live_config
 
 SEED = 20261214
 FT = live.FEET
@@ -492,32 +492,20 @@ def test_cli_errors_are_one_line(tmp_path, capsys):
     assert "--listen" in err[0] and "missing" in err[1]
 
 
-def test_drive_datagrams_reach_the_c_receiver(realistic, tmp_path):
-    """--drive: the C receiver of docs/live.md, compiled from the page, reads the period's setpoints."""
+def test_drive_datagrams_reach_the_c_receiver(libmb, realistic, tmp_path):
+    """--drive: the C receiver of docs/live.md, compiled from the page, reads the period's setpoints.
+
+    It needs nothing of libmb (the datagram is its whole interface): compiled with libmb's compiler
+    and flags, strictly; the archive it is linked with contributes nothing.
+    """
     import re
-    import shutil
     import subprocess
 
-    compiler = shutil.which("cc") or shutil.which("gcc")
-    if compiler is None:
-        pytest.skip("no C compiler")
     page = (Path(__file__).resolve().parents[1] / "docs" / "live.md").read_text(encoding="utf-8")
     source = re.search(r"```c\n(/\* drive_receiver\.c.*?)```", page, re.S)
     assert source is not None
     (tmp_path / "drive_receiver.c").write_text(source.group(1))
-    exe = tmp_path / "drive_receiver"
-    build = [
-        compiler,
-        "-std=c99",
-        "-Wall",
-        "-Wextra",
-        "-Werror",
-        "-O2",
-        "-o",
-        str(exe),
-        str(tmp_path / "drive_receiver.c"),
-    ]
-    subprocess.run(build, check=True)
+    exe = c_program(libmb, [tmp_path / "drive_receiver.c"], tmp_path / "drive_receiver")
     probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     probe.bind(("127.0.0.1", 0))
     port = probe.getsockname()[1]
@@ -590,26 +578,16 @@ def test_cli_session_of_the_line_protocol_parks_on_ctrl_c(tmp_path, cueing):
 
 
 @pytest.mark.slow
-def test_runner_in_c(realistic, tmp_path):
+def test_runner_in_c(libmb, realistic, tmp_path):
     """tests/test_mb_live.c: the runner's events, park, resume and a real-time run, without Python.
 
-    Compiled strictly, and under ASan and UBSan when SANITIZE_CFLAGS is set (``make sanitize``).
+    Linked with libmb's archive, strictly (under ASan and UBSan with ``make sanitize``'s archive).
     """
-    import shutil
     import subprocess
 
-    compiler = shutil.which("cc") or shutil.which("gcc")
-    if compiler is None:
-        pytest.skip("no C compiler")
     root = Path(__file__).resolve().parents[1]
     config = write_live_config(realistic, tmp_path / "config.txt")
-    exe = tmp_path / "test_mb_live"
-    sources = [root / "tests/test_mb_live.c", root / "src/libmb/mb_live.c", root / "src/libmb/mb_runtime.c"]
-    sources += [root / "generated/mb_kernels.c", root / "src/libmb/mb_kernels_v3.c"]
-    flags = ["-O2", "-std=c99", "-fno-math-errno", "-Wall", "-Wextra", "-Werror", "-pthread"]
-    flags += os.environ.get("SANITIZE_CFLAGS", "").split()
-    include = [f"-I{root / 'generated'}", f"-I{root / 'src/libmb'}"]
-    subprocess.run([compiler, *flags, *include, *map(str, sources), "-lm", "-o", str(exe)], check=True)
+    exe = c_program(libmb, [root / "tests/test_mb_live.c"], tmp_path / "test_mb_live")
     run = subprocess.run([str(exe), str(config)], capture_output=True, text=True, timeout=300)
     assert run.returncode == 0, run.stdout + run.stderr
     assert run.stdout.strip().splitlines()[-1].endswith(" 0 failed")

@@ -5,7 +5,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
-import shutil
 import subprocess
 import sys
 import threading
@@ -17,6 +16,7 @@ import pytest
 import motionbase as mb
 from motionbase import _mpc
 from motionbase.studies import cueing, flight, mpc, perception
+from tests.conftest import c_program
 from tests.mpc_reference import ReferenceStepper
 
 G = 9.81
@@ -279,30 +279,14 @@ def write_stepper_config(path: Path, planner: mpc.Mpc, inputs: np.ndarray) -> Pa
     return path
 
 
-COMPILER = shutil.which("cc") or shutil.which("gcc")
-
-
-@pytest.mark.skipif(COMPILER is None, reason="needs a C compiler")
-def test_step_in_c_without_python(planner, takeoff_inputs, tmp_path):
+def test_step_in_c_without_python(libmb, planner, takeoff_inputs, tmp_path):
     """tests/test_mb_mpc.c: mb_mpc_step through its C interface alone gives the binding's jerks, bit for bit.
 
-    The same C, compiled as setup.py compiles it (and under ASan and UBSan when SANITIZE_CFLAGS is
-    set, ``make sanitize``): the input held, the platform braking at every 7th step.
+    The archive the binding links (under ASan and UBSan with ``make sanitize``'s): the input held,
+    the platform braking at every 7th step.
     """
     root = Path(__file__).resolve().parents[1]
-    exe = tmp_path / "test_mb_mpc"
-    flags = [
-        "-O3",
-        "-std=c99",
-        "-fno-math-errno",
-        "-Wall",
-        "-Wextra",
-        "-Werror",
-        *os.environ.get("SANITIZE_CFLAGS", "").split(),
-    ]
-    sources = [root / "tests/test_mb_mpc.c", root / "src/libmb/mb_mpc.c"]
-    command = [COMPILER, *flags, f"-I{root / 'src/libmb'}", *map(str, sources), "-lm", "-o", str(exe)]
-    subprocess.run(command, check=True, capture_output=True, text=True)
+    exe = c_program(libmb, [root / "tests/test_mb_mpc.c"], tmp_path / "test_mb_mpc")
     config = write_stepper_config(tmp_path / "stepper.txt", planner, takeoff_inputs)
     run = subprocess.run(
         [str(exe), str(config), str(tmp_path / "jerks.txt")], capture_output=True, text=True, timeout=600

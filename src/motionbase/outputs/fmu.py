@@ -16,7 +16,8 @@
 
 The FMU carries its C sources (``sources/``: the wrapper ``mb_fmu.c``, libmb, the generated
 kernels, listed in ``modelDescription.xml`` and ``sources/buildDescription.xml``) and a
-``binaries/linux64`` library compiled at export with the system's C compiler (``$CC`` or ``cc``).
+``binaries/linux64`` library: the wrapper compiled at export and linked with the package's libmb
+archive (:mod:`motionbase.outputs.fmu_build`).
 The platform's parameters are FMI parameters, fixed at initialisation, with their units and
 descriptions from :mod:`motionbase.core.params`; the start values are the given platform's. The
 communication step is the control period ``1 / control.rate_hz`` or a whole number of periods.
@@ -29,23 +30,23 @@ import hashlib
 import math
 import os
 import platform as host
-import shlex
 import shutil
-import subprocess
 import tempfile
 import uuid
 import xml.etree.ElementTree as ET
 import zipfile
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from motionbase import __version__, _kernels
+from motionbase.core import libmb
 from motionbase.core.params import MAX_MAGNITUDE, MIN_POSITIVE, SECTIONS, Params
 from motionbase.core.platform import Plant
+from motionbase.outputs import fmu_build
+from motionbase.outputs.fmu_build import FMUError
 
 PARTS = ("closed-loop", "plant", "controller")
 PART_CODES = {"closed-loop": 1, "plant": 2, "controller": 3}  # MB_FMU_CLOSED_LOOP, _PLANT, _CONTROLLER in mb_fmu.c
@@ -53,15 +54,7 @@ MODEL_IDENTIFIERS = {part: "motionbase_" + part.replace("-", "_") for part in PA
 CONTROLLER_KINDS = ("operational", "joint", "pd")  # mb_controller_kind
 AXES = ("z", "phi", "theta")
 AXIS_UNITS = ("m", "rad", "rad")
-
-# the C files of an FMU: (where they come from, name); compiled: the .c files but the headers
-WRAPPER = ("mb_fmu.c", "mb_fmi2.h")
-LIBMB = ("mb_runtime.c", "mb_runtime.h", "mb_kernels_v3.c", "mb_tanh.h")
-GENERATED = ("mb_kernels.c", "mb_kernels.h", "mb_layout.h")
-COMPILED = ("mb_fmu.c", "mb_runtime.c", "mb_kernels.c", "mb_kernels_v3.c")
-# the extension's own options (setup.py, and Python's -fwrapv -DNDEBUG): the same code, compiled alike
-CFLAGS = ("-std=c99", "-O3", "-fno-math-errno", "-fvisibility=hidden", "-fwrapv", "-DNDEBUG", "-fPIC")
-CONFIG = "mb_fmu_config.h"
+CONFIG = "mb_fmu_config.h"  # the part and its variables, written at export (sources/)
 
 # FMI units of the parameter file's unit strings: name and SI base-unit exponents (FMI 2.0, 2.2.2)
 UNITS: dict[str, dict[str, int]] = {
@@ -120,10 +113,6 @@ LOG_CATEGORIES = {
     "logStatusWarning": "an input that libmb replaces: a NaN reading (a lost sensor) or a NaN command",
     "logStatusError": "a refused call: a step finer than the control period, a bad parameter or input, a divergence",
 }
-
-
-class FMUError(ValueError):
-    """An FMU cannot be exported: a wrong argument, missing sources or a failing compiler, named in the message."""
 
 
 @dataclass(frozen=True)
@@ -190,22 +179,27 @@ def export_fmu(params: Params, part: str = "closed-loop", out_path: str | os.Pat
     if out.is_dir():
         raise FMUError(f"export_fmu: {out} is a folder")
     variables = part_variables(params, part)
-    sources = _sources()
+    try:
+        library = libmb.packaged()
+    except FileNotFoundError as missing:
+        raise FMUError(f"export_fmu: {missing}") from None
+    sources = fmu_build.sources(library)
+    compiled = fmu_build.compiled(sources)
     config = _config_header(params, part, variables)
     guid = _guid(config, sources)
     config = config.replace("@GUID@", guid)
-    description = model_description(params, part, variables, guid)
+    description = model_description(params, part, variables, guid, compiled)
     with tempfile.TemporaryDirectory(prefix="motionbase-fmu-") as folder:
         root = Path(folder)
         (root / "sources").mkdir()
         for name, path in sources.items():
             shutil.copyfile(path, root / "sources" / name)
         (root / "sources" / CONFIG).write_text(config)
-        (root / "sources" / "buildDescription.xml").write_text(build_description(part))
+        (root / "sources" / "buildDescription.xml").write_text(build_description(part, compiled))
         (root / "modelDescription.xml").write_text(description)
         binary = root / "binaries" / platform_name() / f"{MODEL_IDENTIFIERS[part]}{_suffix()}"
         binary.parent.mkdir(parents=True)
-        compile_binary(root / "sources", binary)
+        fmu_build.link_binary(library, root / "sources", binary)
         partial = out.with_name(f".{out.name}.partial")
         try:
             with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as fmu:
@@ -593,8 +587,8 @@ def _number(value: float) -> str:
     return repr(float(value))
 
 
-def model_description(params: Params, part: str, variables: list[Variable], guid: str) -> str:
-    """``modelDescription.xml`` of the part (FMI 2.0, co-simulation)."""
+def model_description(params: Params, part: str, variables: list[Variable], guid: str, compiled: list[str]) -> str:
+    """``modelDescription.xml`` of the part (FMI 2.0, co-simulation); ``compiled``: its C files to compile."""
     period = 1.0 / params.control.rate_hz
     names = {"closed-loop": "closed loop", "plant": "plant", "controller": "supervised controller"}
     root = ET.Element(
@@ -627,7 +621,7 @@ def model_description(params: Params, part: str, variables: list[Variable], guid
         },
     )
     files = ET.SubElement(cs, "SourceFiles")
-    for name in COMPILED:
+    for name in compiled:
         ET.SubElement(files, "File", {"name": name})
     units = ET.SubElement(root, "UnitDefinitions")
     for name in sorted({v.unit for v in variables if v.unit is not None}):
@@ -686,46 +680,19 @@ _DESCRIPTIONS = {
 }
 
 
-def build_description(part: str) -> str:
+def build_description(part: str, compiled: list[str]) -> str:
     """``sources/buildDescription.xml`` (the FMI 3.0 format, which FMI 2.0.4 admits beside SourceFiles)."""
     root = ET.Element("fmiBuildDescription", {"fmiVersion": "3.0"})
     config = ET.SubElement(root, "BuildConfiguration", {"modelIdentifier": MODEL_IDENTIFIERS[part]})
     files = ET.SubElement(config, "SourceFileSet", {"language": "C99", "compilerOptions": "-fno-math-errno"})
-    for name in COMPILED:
+    for name in compiled:
         ET.SubElement(files, "SourceFile", {"name": name})
     ET.SubElement(config, "Library", {"name": "m"})
     ET.indent(root)
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
 
 
-# -- the C sources and the binary ----------------------------------------------------------------
-
-
-def _sources() -> dict[str, Path]:
-    """The FMU's C sources by name: the wrapper (package data), libmb and the generated kernels.
-
-    libmb and the kernels are looked for in the checkout this package runs from (an editable
-    install or an sdist), and the kernels also in the package's own copy (``motionbase/generated``).
-    """
-    package = Path(str(resources.files("motionbase")))
-    checkout = package.parent.parent
-    found: dict[str, Path] = {}
-    wanted = {
-        **{name: [package / "fmi2" / name] for name in WRAPPER},
-        **{name: [package / "libmb" / name, checkout / "src" / "libmb" / name] for name in LIBMB},
-        **{name: [package / "generated" / name, checkout / "generated" / name] for name in GENERATED},
-    }
-    for name, places in wanted.items():
-        for place in places:
-            if place.is_file():
-                found[name] = place
-                break
-        else:
-            raise FMUError(
-                f"export_fmu: {name} not found (looked in {', '.join(str(p.parent) for p in places)}): the FMU is "
-                "built from libmb's and the kernels' C sources; export from a motionbase checkout or sdist"
-            )
-    return found
+# -- the configuration header and the platform ---------------------------------------------------
 
 
 def _config_header(params: Params, part: str, variables: list[Variable]) -> str:
@@ -775,71 +742,6 @@ def platform_name() -> str:
 
 def _suffix() -> str:
     return {"Darwin": ".dylib", "Windows": ".dll"}.get(host.system(), ".so")
-
-
-def compile_binary(sources: Path, binary: Path) -> None:
-    """Compile the FMU's sources into ``binary`` with ``$CC`` (default ``cc``), the files at once.
-
-    The files that do not depend on the part (libmb, the kernels: all but ``mb_fmu.c``) are
-    compiled once per compiler and content and kept in ``$XDG_CACHE_HOME/motionbase/fmu-objects``
-    (``MOTIONBASE_FMU_CACHE=off`` compiles everything every time).
-    """
-    compiler = shlex.split(os.environ.get("CC", "cc"))
-    if not compiler or shutil.which(compiler[0]) is None:
-        raise FMUError(
-            f"export_fmu: no C compiler {os.environ.get('CC', 'cc')!r} (set CC): the binary is built at export"
-        )
-    version = subprocess.run([*compiler, "--version"], capture_output=True, text=True).stdout
-    headers = b"".join(p.read_bytes() for p in sorted(sources.glob("*.h")) if p.name != CONFIG)
-    cache = _cache()
-    objects, jobs = [], []
-    for name in COMPILED:
-        key = hashlib.sha256(
-            "\0".join([*compiler, version, *CFLAGS, name]).encode() + headers + (sources / name).read_bytes()
-        ).hexdigest()[:32]
-        cached = cache / f"{Path(name).stem}-{key}.o" if cache is not None and name != "mb_fmu.c" else None
-        obj = cached if cached is not None and cached.is_file() else binary.parent / f"{Path(name).stem}.o"
-        objects.append(obj)
-        if obj == cached:
-            continue
-        command = [*compiler, *CFLAGS, "-I", str(sources), "-c", str(sources / name), "-o", str(obj)]
-        jobs.append(
-            (name, obj, cached, subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True))
-        )
-    failures = []
-    for name, obj, cached, job in jobs:
-        output, _ = job.communicate()
-        if job.returncode != 0:
-            failures.append(f"{name}:\n{output}")
-        elif cached is not None:
-            partial = cached.with_name(f".{cached.name}.{os.getpid()}")
-            shutil.copyfile(obj, partial)
-            os.replace(partial, cached)
-    if not failures:
-        link = subprocess.run(
-            [*compiler, "-shared", "-Wl,-Bsymbolic", "-o", str(binary), *map(str, objects), "-lm"],
-            capture_output=True,
-            text=True,
-        )
-        if link.returncode != 0:
-            failures.append(f"linking:\n{link.stdout}{link.stderr}")
-    for obj in objects:
-        if obj.parent == binary.parent:
-            obj.unlink(missing_ok=True)
-    if failures:
-        raise FMUError(f"export_fmu: {' '.join(compiler)} failed on the FMU's sources:\n" + "\n".join(failures))
-
-
-def _cache() -> Path | None:
-    """The folder of compiled objects kept between exports, or None (off, or not writable)."""
-    if os.environ.get("MOTIONBASE_FMU_CACHE", "").lower() in ("off", "0", "no"):
-        return None
-    folder = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "motionbase" / "fmu-objects"
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError:
-        return None
-    return folder if os.access(folder, os.W_OK) else None
 
 
 # -- driving the FMUs from FMPy ------------------------------------------------------------------
