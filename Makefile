@@ -93,7 +93,7 @@ sanitize: $(STAMP)
 	$(PY) -m pytest -q -p no:cacheprovider tests/test_kernels.py tests/test_safety.py tests/test_fuzz.py tests/test_supervisor.py tests/test_recording.py \
 		-k "not generated_code_is_current and not codegen_is_deterministic and not selects_compute_what_casadi_writes" && \
 	$(PY) -m pytest -q -p no:cacheprovider -m "not slow" tests/test_mpc.py -k "not step_in_c"
-	MOTIONBASE_LIBMB=$(SAN)/motionbase/libmb ASAN_OPTIONS=detect_leaks=0 UBSAN_OPTIONS=print_stacktrace=1 \
+	MOTIONBASE_LIBMB=$(SAN)/motionbase/libmb UBSAN_OPTIONS=print_stacktrace=1 \
 		$(PY) -m pytest -q -p no:cacheprovider tests/test_libmb.py tests/test_live.py tests/test_mpc.py \
 		-k "supervisor_paths or runner_in_c or step_in_c"
 

@@ -59,6 +59,8 @@ class BuildAgainstLibmb(build_ext):
 
     def run(self):
         """``make libmb-archive``, the archive and its files into the package, then the bindings."""
+        if shutil.which("make") is None:
+            raise SystemExit("setup.py: libmb is built by its Makefile, and there is no make here: install GNU make")
         subprocess.run(["make", "-C", str(ROOT), f"-j{min(4, cpu_count() or 1)}", "libmb-archive"], check=True)
         if self.inplace:  # an editable install: the package is the source folder
             package = Path(self.get_finalized_command("build_py").get_package_dir("motionbase"))
