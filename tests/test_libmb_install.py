@@ -203,13 +203,7 @@ def test_a_folder_where_the_archive_goes_is_an_error(libmb, tmp_path):
 CXX_PROGRAM = r"""
 #include <cstdio>
 
-#include "mb_kernels.h"
-#include "mb_layout.h"
-#include "mb_live.h"
-#include "mb_mpc.h"
-#include "mb_runtime.h"
-#include "mb_tanh.h"
-
+@INCLUDES@
 typedef void (*any_function)(void); // the type any function pointer casts to without a warning
 any_function linked[] = {           // their addresses, kept: the linker must find each, with C linkage
     reinterpret_cast<any_function>(&mb_loop_init), reinterpret_cast<any_function>(&mb_loop_step),
@@ -228,7 +222,10 @@ int main() {
 @pytest.mark.skipif(shutil.which("g++") is None, reason="needs g++")
 def test_a_cpp_program_links_the_installed_library(prefix, tmp_path):
     """Every installed header declares C linkage for C++ (extern "C"): a C++ program calls libmb."""
-    (tmp_path / "app.cpp").write_text(CXX_PROGRAM)
+    headers = sorted(p.name for p in (prefix / "include/motionbase").glob("*.h"))
+    assert set(HEADERS) <= set(headers)
+    includes = "".join(f'#include "{name}"\n' for name in headers)  # every installed header
+    (tmp_path / "app.cpp").write_text(CXX_PROGRAM.replace("@INCLUDES@", includes))
     exe = tmp_path / "app"
     command = [shutil.which("g++"), "-std=c++11", "-Wall", "-Wextra", "-Werror", str(tmp_path / "app.cpp")]
     command += [f"-I{prefix / 'include/motionbase'}", f"-L{prefix / 'lib'}", "-lmb", "-lm", "-pthread", "-o", str(exe)]
