@@ -109,7 +109,8 @@ LIBMB_DIR = build/libmb/$(shell $(CC) -dumpmachine)
 # instructions per period: 809 M against 632 M for the example, callgrind) and libmb's symbols out of
 # such an object's exports; a program links them statically as usual
 LIBMB_FLAGS = -std=c99 -fno-math-errno -fPIC -fvisibility=hidden -Wall -Wextra -Igenerated -Isrc/libmb $(LIBMB_CFLAGS)
-LIBMB_HEADERS := src/libmb/mb_runtime.h src/libmb/mb_live.h src/libmb/mb_tanh.h generated/mb_kernels.h generated/mb_layout.h
+LIBMB_HEADERS := src/libmb/mb_runtime.h src/libmb/mb_live.h src/libmb/mb_motion.h src/libmb/mb_tanh.h generated/mb_kernels.h \
+	generated/mb_layout.h
 LIBMB_VERSION = $(shell sed -n 's/^version = "\(.*\)"/\1/p' pyproject.toml)
 
 $(LIBMB_DIR)/%.o: src/libmb/%.c $(LIBMB_HEADERS) Makefile
@@ -123,7 +124,7 @@ $(LIBMB_DIR)/mb_kernels_v3.o: generated/mb_kernels.c
 # weak reference does not pull a member out of an archive
 $(LIBMB_DIR)/mb_loop.o: $(LIBMB_DIR)/mb_runtime.o $(LIBMB_DIR)/mb_kernels_v3.o
 	$(CC) -r -nostdlib $^ -o $@
-$(LIBMB_DIR)/libmb.a: $(LIBMB_DIR)/mb_loop.o $(LIBMB_DIR)/mb_kernels.o $(LIBMB_DIR)/mb_live.o
+$(LIBMB_DIR)/libmb.a: $(LIBMB_DIR)/mb_loop.o $(LIBMB_DIR)/mb_kernels.o $(LIBMB_DIR)/mb_live.o $(LIBMB_DIR)/mb_motion.o
 	rm -f $@ && $(AR) rcs $@ $^
 
 libmb: $(LIBMB_DIR)/libmb.a

@@ -19,7 +19,12 @@ CFLAGS = ["-O3", "-std=c99", "-fno-math-errno", "-fvisibility=hidden"]
 # mb_kernels_v3.c compiles the kernels again for CPUs with AVX2 and FMA, chosen at load
 # (mb_runtime.h), so the build stays portable: no -march=native
 RUNTIME, KERNELS, KERNELS_V3 = "src/libmb/mb_runtime.c", "generated/mb_kernels.c", "src/libmb/mb_kernels_v3.c"
-LIBMB = {"sources": [RUNTIME, KERNELS, KERNELS_V3], "include_dirs": ["generated", "src/libmb"], "cflags": CFLAGS}
+MOTION = "src/libmb/mb_motion.c"  # the motion laws the runtime, the live runner, the MPC and the binding share
+LIBMB = {
+    "sources": [RUNTIME, KERNELS, KERNELS_V3, MOTION],
+    "include_dirs": ["generated", "src/libmb"],
+    "cflags": CFLAGS,
+}
 
 
 class BuildLibmb(build_clib):
@@ -39,10 +44,10 @@ class BuildLibmb(build_clib):
             return obj
 
         with ThreadPoolExecutor(min(3, cpu_count() or 1)) as pool:
-            runtime, kernels, kernels_v3 = pool.map(compile_one, info["sources"])
+            runtime, kernels, kernels_v3, *others = pool.map(compile_one, info["sources"])
         loop = str(Path(self.build_temp) / "mb_loop.o")
         self.compiler.spawn([self.compiler.compiler_so[0], "-r", "-nostdlib", runtime, kernels_v3, "-o", loop])
-        self.compiler.create_static_lib([loop, kernels], name, output_dir=self.build_clib)
+        self.compiler.create_static_lib([loop, kernels, *others], name, output_dir=self.build_clib)
 
 
 class BuildWithSources(build_py):
@@ -80,6 +85,7 @@ setup(
             "motionbase._mpc",
             sources=["src/motionbase/_mpc.c", "src/libmb/mb_mpc.c"],
             include_dirs=["src/libmb", numpy.get_include()],
+            libraries=["mb"],  # mb_motion's laws
             extra_compile_args=CFLAGS,
         ),
     ],

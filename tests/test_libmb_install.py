@@ -29,7 +29,7 @@ pytestmark = [
     pytest.mark.skipif(COMPILER is None or MAKE is None, reason="needs a C compiler and make"),
 ]
 VERSION = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["version"]
-HEADERS = ("mb_runtime.h", "mb_live.h", "mb_tanh.h", "mb_kernels.h", "mb_layout.h")
+HEADERS = ("mb_runtime.h", "mb_live.h", "mb_motion.h", "mb_tanh.h", "mb_kernels.h", "mb_layout.h")
 
 
 @pytest.fixture(scope="module")

@@ -605,7 +605,7 @@ def test_runner_in_c(realistic, tmp_path):
     config = write_live_config(realistic, tmp_path / "config.txt")
     exe = tmp_path / "test_mb_live"
     sources = [root / "tests/test_mb_live.c", root / "src/libmb/mb_live.c", root / "src/libmb/mb_runtime.c"]
-    sources += [root / "generated/mb_kernels.c", root / "src/libmb/mb_kernels_v3.c"]
+    sources += [root / "src/libmb/mb_motion.c", root / "generated/mb_kernels.c", root / "src/libmb/mb_kernels_v3.c"]
     flags = ["-O2", "-std=c99", "-fno-math-errno", "-Wall", "-Wextra", "-Werror", "-pthread"]
     flags += os.environ.get("SANITIZE_CFLAGS", "").split()
     include = [f"-I{root / 'generated'}", f"-I{root / 'src/libmb'}"]

@@ -2,7 +2,7 @@
  * virtual time (inputs, a loss, the park, the resume, the end) and a short real-time run, with the
  * washout's cueing and with the MPC's (synthetic jerks: in time, late, not finite, stale).
  *
- *   cc -std=c99 -pthread -Igenerated -Isrc/libmb tests/test_mb_live.c src/libmb/mb_live.c \
+ *   cc -std=c99 -pthread -Igenerated -Isrc/libmb tests/test_mb_live.c src/libmb/mb_live.c src/libmb/mb_motion.c \
  *      src/libmb/mb_runtime.c generated/mb_kernels.c src/libmb/mb_kernels_v3.c -lm && ./a.out CONFIG [emulated]
  *
  * CONFIG holds, as numbers: n, every, h, knee, washout, ramp and end periods, decimate, then p,

@@ -1,13 +1,12 @@
 /* C test of the MPC's step (src/libmb/mb_mpc.c), without Python: mb_mpc_step through its C interface.
  *
- *   cc -std=c99 -Isrc/libmb tests/test_mb_mpc.c src/libmb/mb_mpc.c -lm && ./a.out CONFIG OUT
+ *   cc -std=c99 -Isrc/libmb tests/test_mb_mpc.c src/libmb/mb_mpc.c src/libmb/mb_motion.c -lm && ./a.out CONFIG OUT
  *
  * CONFIG holds, as numbers (tests/test_mpc.py writes it from the realistic preset's Mpc): the
  * horizon N, dt, g, the head (3), the brake rate, the drop gain, sigma, alpha, eps, max_iter, accept,
  * checked, hard, warm_start, tilt_drop, fail, f0; per axis (heave, roll, pitch) ns, its channels and
  * their states, its recursion's nx and outputs nout, then its QP (Minv, H, A, b, Fx, Fr, Gx, lo, hi, rho),
- * Ad, Bd, pva_A, pva_b,
- * jerk_scale, the bounds (4), per channel ad, bd, hold_x, hold_u; the heave's forced response
+ * Ad, Bd, jerk_scale, the bounds (4), per channel ad, bd, hold_x, hold_u; the heave's forced response
  * (N x N), the start states and the perception's; then K and K rows of inputs (3 x 2). The program
  * steps K times with the input held, the platform braking (half the jerks the other way: applied)
  * at every 7th step, writes the jerks (K x 3) to OUT for the test to compare with the binding's,
@@ -78,7 +77,7 @@ int main(int argc, char **argv) {
         qp->lo = numbers(m), qp->hi = numbers(m), qp->rho = numbers(m);
         qp->sigma = sigma, qp->alpha = alpha, qp->eps = eps, qp->max_iter = max_iter, qp->accept = accept;
         qp->block = N, qp->checked = checked, qp->hard = hard;
-        ax->Ad = numbers((long)ns * ns), ax->Bd = numbers(ns), ax->pva_A = numbers(9), ax->pva_b = numbers(3);
+        ax->Ad = numbers((long)ns * ns), ax->Bd = numbers(ns);
         ax->jerk_scale = number();
         for (int k = 0; k < 4; ++k) ax->bound[k] = number();
         for (int ch = 0; ch < ax->channels; ++ch) {

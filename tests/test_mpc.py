@@ -143,7 +143,7 @@ def test_stepper_one_step_at_a_time_is_the_run(planner):
 
 
 def test_stepper_applied_jerks_replace_the_returned(planner):
-    """A runner that braked: the axes advance from the step's start by the jerks applied (s' = Ad s + Bd j)."""
+    """A runner that braked: the axes advance from the step's start by the jerks applied (the exact cubic)."""
     record = surge()
     _, inputs = planner.vehicle_inputs(record)
     stepper, twin = planner.stepper(inputs[0]), planner.stepper(inputs[0])
@@ -175,12 +175,15 @@ def test_c_step_is_the_python_reference(planner, takeoff_inputs, preview, fail):
     """mb_mpc_step against the step in Python (tests/mpc_reference.py) on a real flight, a runner braking at times.
 
     Their arithmetic is the same up to the summation order of the products (numpy's matmul, the
-    dense G against mb_mpc_g_matvec's recursion for the warm start's z). The loop's own
+    dense G against mb_mpc_g_matvec's recursion for the warm start's z) and the axes' cubic (the C
+    advances pose, rate and acceleration by mb_constant_jerk, the reference by Ad's first rows, the
+    same cubic to the rounding of their matrix exponential). The loop's own
     sensitivity sets the tolerance: the warm start carries the ADMM's unconverged iterates (up to
     ``max_iter``) from step to step, so a rounding is not forgotten at once. On this flight the
     reference against itself with every input one ulp up differs by up to 2.8e-11 of the jerk
     bound (median at most 5e-13 over the axes), the C against it by up to 7.4e-11 (median at most
-    4.4e-13); before the canal's rows of G both reached 1.8e-9 and 1.4e-9. Hence 1e-8 of the bound
+    4.4e-13; 2.9e-11 and 4.6e-13 measured with the axes' cubic, 4.9e-11 and 4.3e-13 on the same
+    machine before); before the canal's rows of G both reached 1.8e-9 and 1.4e-9. Hence 1e-8 of the bound
     at worst and 1e-12 in the median; a wrong term anywhere in the step (a sign, a gain, an index)
     moves the jerks by far more (the drop's gain 0.1 % off: the states differ by more than 1e-8).
     """
@@ -271,7 +274,7 @@ def write_stepper_config(path: Path, planner: mpc.Mpc, inputs: np.ndarray) -> Pa
         channels = [len(bd) for _, bd in axis["vehicle"]]
         parts.append(np.array([len(axis["Bd"]), len(channels), *channels, len(qp["b"]), nout]))
         parts += [qp[k] for k in QP_ARRAYS]
-        parts += [axis["Ad"], axis["Bd"], axis["pva_A"], axis["pva_b"], np.array([axis["jerk_scale"]]), axis["bound"]]
+        parts += [axis["Ad"], axis["Bd"], np.array([axis["jerk_scale"]]), axis["bound"]]
         for (ad, bd), (hx, hu) in zip(axis["vehicle"], axis["hold"], strict=True):
             parts += [ad, bd, hx, hu]
     parts += [forced, start, vehicle_start, np.array([len(inputs) - 1]), inputs[:-1]]
@@ -300,7 +303,7 @@ def test_step_in_c_without_python(planner, takeoff_inputs, tmp_path):
         "-Werror",
         *os.environ.get("SANITIZE_CFLAGS", "").split(),
     ]
-    sources = [root / "tests/test_mb_mpc.c", root / "src/libmb/mb_mpc.c"]
+    sources = [root / "tests/test_mb_mpc.c", root / "src/libmb/mb_mpc.c", root / "src/libmb/mb_motion.c"]
     command = [COMPILER, *flags, f"-I{root / 'src/libmb'}", *map(str, sources), "-lm", "-o", str(exe)]
     subprocess.run(command, check=True, capture_output=True, text=True)
     config = write_stepper_config(tmp_path / "stepper.txt", planner, takeoff_inputs)

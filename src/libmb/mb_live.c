@@ -1,6 +1,7 @@
 /* mb_live: the live runner (mb_live.h). */
 #define _GNU_SOURCE
 #include "mb_live.h"
+#include "mb_motion.h"
 
 #include <errno.h>
 #include <math.h>
@@ -184,32 +185,10 @@ static void take_events(mb_live *L, int virtual_time) {
     STORE(L->queue_tail, tail);
 }
 
-/* the smooth ramp 3 s^2 - 2 s^3 of the input after a start or a resume */
+/* the input's ramp (mb_ramp) after a start or a resume */
 static double ramp_at(const mb_live *L, long period) {
     if (L->cfg.ramp_periods <= 0) return 1.0;
-    double s = (double)(period - L->ramp_start) / (double)L->cfg.ramp_periods;
-    if (s <= 0) return 0.0;
-    if (s >= 1) return 1.0;
-    return s * s * (3 - 2 * s);
-}
-
-/* y = M x (+=) for a rows x cols row-major M */
-static void gemv(const double *M, const double *x, double *y, int rows, int cols, int add) {
-    for (int r = 0; r < rows; ++r) {
-        double s = add ? y[r] : 0.0;
-        for (int c = 0; c < cols; ++c) s += M[r * cols + c] * x[c];
-        y[r] = s;
-    }
-}
-
-/* the smooth limiter of motionbase.cueing.soft_limit, with its derivatives */
-static void soft_limit(double x, double low, double high, double knee, double *y, double *slope, double *curvature) {
-    double limit = x >= 0 ? high : -low, start = knee * limit, width = (1.0 - knee) * limit;
-    double over = fmax(fabs(x) - start, 0.0) / width, t = tanh(over);
-    double sign = x > 0 ? 1.0 : (x < 0 ? -1.0 : 0.0);
-    *y = over > 0 ? sign * (start + width * t) : x;
-    *slope = 1.0 - t * t;
-    *curvature = -2.0 * sign * t * *slope / width;
+    return mb_ramp((double)(period - L->ramp_start) / (double)L->cfg.ramp_periods);
 }
 
 /* the cued command of this period (9: x, xd, xdd) */
@@ -221,9 +200,9 @@ static void cue(mb_live *L, double command[9]) {
         if (L->period > 0) {
             double w[MB_LIVE_MAX_STATES];
             for (int c = 0; c < m; ++c) slope_u[c] = (L->u_next[c] - L->u_now[c]) / L->cfg.h;
-            gemv(L->cfg.phi, L->w, w, n, n, 0);
-            gemv(L->cfg.f1, L->u_now, w, n, m, 1);
-            gemv(L->cfg.f2, slope_u, w, n, m, 1);
+            mb_matvec(L->cfg.phi, n, n, L->w, w);
+            mb_matvec_add(L->cfg.f1, n, m, L->u_now, w);
+            mb_matvec_add(L->cfg.f2, n, m, slope_u, w);
             memcpy(L->w, w, sizeof(double) * (size_t)n);
             memcpy(L->u_now, L->u_next, sizeof L->u_now);
         }
@@ -231,15 +210,15 @@ static void cue(mb_live *L, double command[9]) {
         for (int c = 0; c < m; ++c) L->u_next[c] = L->ramp * L->u_latest[c];
         if (L->cfg.tilt_step > 0) /* the tilts' slopes within the tilt rate threshold: not felt as rotation */
             for (int c = 3; c < m; ++c)
-                L->u_next[c] = L->u_now[c] + fmin(fmax(L->u_next[c] - L->u_now[c], -L->cfg.tilt_step), L->cfg.tilt_step);
+                L->u_next[c] = L->u_now[c] + mb_clamp(L->u_next[c] - L->u_now[c], -L->cfg.tilt_step, L->cfg.tilt_step);
         memcpy(state, L->w, sizeof(double) * (size_t)n);
     } else {
         for (int c = 0; c < m; ++c) slope_u[c] = (L->u_next[c] - L->u_now[c]) / L->cfg.h;
-        gemv(L->cfg.phi_j + (size_t)j * n * n, L->w, state, n, n, 0);
-        gemv(L->cfg.f1_j + (size_t)j * n * m, L->u_now, state, n, m, 1);
-        gemv(L->cfg.f2_j + (size_t)j * n * m, slope_u, state, n, m, 1);
+        mb_matvec(L->cfg.phi_j + (size_t)j * n * n, n, n, L->w, state);
+        mb_matvec_add(L->cfg.f1_j + (size_t)j * n * m, n, m, L->u_now, state);
+        mb_matvec_add(L->cfg.f2_j + (size_t)j * n * m, n, m, slope_u, state);
     }
-    gemv(L->cfg.outputs, state, y, 3 * m, n, 0);
+    mb_matvec(L->cfg.outputs, 3 * m, n, state, y);
     /* axes: heave; roll + roll tilt; pitch + pitch tilt (cueing.CuedCommand.command_and_limited) */
     for (int d = 0; d < 3; ++d) {
         const double *row = y + d * m;
@@ -247,35 +226,26 @@ static void cue(mb_live *L, double command[9]) {
         command[3 * d + 1] = row[1] + row[4];
         command[3 * d + 2] = row[2] + row[3];
     }
-    for (int k = 0; k < 3; ++k) {
-        double x = command[k], xd = command[3 + k], xdd = command[6 + k], s, slope, curvature;
-        soft_limit(x, L->cfg.low[k], L->cfg.high[k], L->cfg.knee, &s, &slope, &curvature);
-        command[k] = s;
-        command[3 + k] = slope * xd;
-        command[6 + k] = curvature * xd * xd + slope * xdd;
+    for (int k = 0; k < 3; ++k) { /* the pose smoothly limited (cueing.CuedCommand.limit) */
+        double limited[3];
+        mb_soft_limit_motion(command[k], command[3 + k], command[6 + k], L->cfg.low[k], L->cfg.high[k], L->cfg.knee,
+                             limited);
+        command[k] = limited[0], command[3 + k] = limited[1], command[6 + k] = limited[2];
     }
 }
 
 /* -- the MPC's command (docs/live.md, "MPC cueing") ------------------------------------------------ */
 
-/* pose, rate and acceleration after tau of a constant jerk j from x: the exact cubic
- * x + v tau + a tau^2 / 2 + j tau^3 / 6 and its derivatives (motionbase.studies.mpc.MpcCommand.command) */
-static void cubic(const double x[3], double j, double tau, double out[3]) {
-    out[0] = x[0] + x[1] * tau + x[2] * tau * tau / 2 + j * tau * tau * tau / 6;
-    out[1] = x[1] + x[2] * tau + j * tau * tau / 2;
-    out[2] = x[2] + j * tau;
-}
-
-/* The braking law of axis k over the next step h: the MPC's fallback without a plan
- * (mb_mpc.c's brake: jerk = -(3 w a + 3 w^2 v + w^3 x), a triple pole at w, to rest at
- * neutral), with the first two constraints of its safety filter (mb_mpc.c's safe_jerk): the jerk within its bound and
- * the acceleration at the next boundary within its bound; where they do not meet, the acceleration's. */
+/* The braking law of axis k over the next step h: the MPC's fallback without a plan (mb_brake_jerk, to rest at
+ * neutral), within the first two constraints of its safety filter (mb_jerk_window, as mb_mpc.c's safe_jerk): the
+ * jerk within its bound and the acceleration at the next boundary within its bound; where they do not meet, the
+ * acceleration's alone (an infinite jerk bound). */
 static double brake(const mb_live *L, int k, double h) {
-    const double w = L->cfg.brake_rate, *x = L->axis[k], J = L->cfg.jerk_bound[k], A = L->cfg.acceleration_bound[k];
-    const double j = -(3 * w * x[2] + 3 * w * w * x[1] + w * w * w * x[0]);
-    double low = fmax(-J, (-A - x[2]) / h), high = fmin(J, (A - x[2]) / h);
-    if (low > high) low = (-A - x[2]) / h, high = (A - x[2]) / h;
-    return fmin(fmax(j, low), high);
+    const double *x = L->axis[k], A = L->cfg.acceleration_bound[k];
+    double low, high;
+    mb_jerk_window(x[2], h, L->cfg.jerk_bound[k], A, &low, &high);
+    if (low > high) mb_jerk_window(x[2], h, INFINITY, A, &low, &high);
+    return mb_clamp(mb_brake_jerk(x[0], x[1], x[2], L->cfg.brake_rate), low, high);
 }
 
 /* the jerks queued for the step at `boundary`: those of earlier steps are stale (they came too late) */
@@ -344,9 +314,8 @@ static void cue_mpc(mb_live *L, double command[9]) {
             for (int c = 0; c < MB_LIVE_INPUTS; ++c) inputs[c] = L->input_sum[c] / samples;
             memset(L->input_sum, 0, sizeof L->input_sum);
             for (int k = 0; k < MB_LIVE_AXES; ++k) {
-                double x[3];
-                cubic(L->axis[k], L->jerk[k], h, x);
-                memcpy(L->axis[k], x, sizeof x);
+                double *x = L->axis[k];
+                mb_constant_jerk(&x[0], &x[1], &x[2], L->jerk[k], h);
             }
             int source = MB_LIVE_STEP_BRAKE;
             if (L->mpc_active) {
@@ -370,11 +339,9 @@ static void cue_mpc(mb_live *L, double command[9]) {
     }
     const double tau = (double)(p - L->step_start) * dt;
     for (int k = 0; k < MB_LIVE_AXES; ++k) {
-        double x[3];
-        cubic(L->axis[k], L->jerk[k], tau, x);
-        command[k] = x[0];
-        command[3 + k] = x[1];
-        command[6 + k] = x[2];
+        double x = L->axis[k][0], v = L->axis[k][1], a = L->axis[k][2];
+        mb_constant_jerk(&x, &v, &a, L->jerk[k], tau);
+        command[k] = x, command[3 + k] = v, command[6 + k] = a;
     }
 }
 

@@ -105,7 +105,7 @@ typedef struct {
     int cueing;
     long step_periods;                      /* control periods per MPC step */
     long sample_every;                      /* the input sampled every so many periods (divides step_periods) */
-    double brake_rate;                      /* rad/s: the braking law's triple pole (mb_mpc.c's brake) */
+    double brake_rate;                      /* rad/s: the braking law's triple pole (mb_brake_jerk) */
     double jerk_bound[MB_LIVE_AXES];        /* the braking law's jerk within these */
     double acceleration_bound[MB_LIVE_AXES]; /* and the acceleration at the next boundary */
 } mb_live_config;

@@ -1,32 +1,11 @@
 /* mb_mpc: ADMM on a condensed dense QP with a fixed factor, and the receding-horizon step around it (mb_mpc.h). */
 #define _POSIX_C_SOURCE 199309L
 #include "mb_mpc.h"
+#include "mb_motion.h"
 
 #include <math.h>
 #include <string.h>
 #include <time.h>
-
-/* a dot product with four accumulators: the chain of dependent additions broken (no -ffast-math needed) */
-static double dot(const double *a, const double *x, int n) {
-    double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
-    int j = 0;
-    for (; j + 4 <= n; j += 4) {
-        s0 += a[j] * x[j];
-        s1 += a[j + 1] * x[j + 1];
-        s2 += a[j + 2] * x[j + 2];
-        s3 += a[j + 3] * x[j + 3];
-    }
-    for (; j < n; ++j) s0 += a[j] * x[j];
-    return (s0 + s1) + (s2 + s3);
-}
-
-static void matvec(const double *A, int rows, int cols, const double *x, double *y) {
-    for (int i = 0; i < rows; ++i) y[i] = dot(A + (long)i * cols, x, cols);
-}
-
-static void matvec_add(const double *A, int rows, int cols, const double *x, double *y) {
-    for (int i = 0; i < rows; ++i) y[i] += dot(A + (long)i * cols, x, cols);
-}
 
 /* y = G u: the axis' recursion x_(i+1) = A x_i + b u_i from x_0 = 0, whose first nout states are the constrained
  * outputs, then the jerks (mb_mpc.h). nx is a parameter so that each call below with a constant compiles to
@@ -87,8 +66,6 @@ static void g_matvec_t_add(const mb_mpc_qp *qp, const double *w, double *y) {
         adjoint(qp, w, y, qp->nx, qp->nout);
 }
 
-static double clamp(double v, double lo, double hi) { return v < lo ? lo : (v > hi ? hi : v); }
-
 int mb_mpc_solve(const mb_mpc_qp *qp, const double *s, const double *r, double *u, double *z, double *y,
                  double *work, mb_mpc_info *info) {
     const int n = qp->n, m = qp->m;
@@ -105,9 +82,9 @@ int mb_mpc_solve(const mb_mpc_qp *qp, const double *s, const double *r, double *
         return MB_MPC_FAILED;
     }
 
-    matvec(qp->Fx, n, qp->ns, s, q);
-    matvec_add(qp->Fr, n, qp->nr, r, q);
-    matvec(qp->Gx, m, qp->ns, s, gu); /* the free response of the constrained quantities */
+    mb_matvec(qp->Fx, n, qp->ns, s, q);
+    mb_matvec_add(qp->Fr, n, qp->nr, r, q);
+    mb_matvec(qp->Gx, m, qp->ns, s, gu); /* the free response of the constrained quantities */
     for (i = 0; i < m; ++i) lo[i] = qp->lo[i] - gu[i];
     /* the upper bounds hi - Gx s are formed on the fly: hi[i] - (qp->lo[i] - lo[i]) */
 
@@ -116,14 +93,14 @@ int mb_mpc_solve(const mb_mpc_qp *qp, const double *s, const double *r, double *
         for (i = 0; i < n; ++i) rhs[i] = sigma * u[i] - q[i];
         for (i = 0; i < m; ++i) gu[i] = rho[i] * z[i] - y[i];
         g_matvec_t_add(qp, gu, rhs);
-        matvec(qp->Minv, n, n, rhs, gu); /* gu holds u~ for now (n <= m, mb_mpc.h) */
+        mb_matvec(qp->Minv, n, n, rhs, gu); /* gu holds u~ for now (n <= m, mb_mpc.h) */
         for (i = 0; i < n; ++i) rhs[i] = gu[i];
         for (i = 0; i < n; ++i) u[i] = alpha * rhs[i] + (1.0 - alpha) * u[i];
         mb_mpc_g_matvec(qp, rhs, gu); /* z~ = G u~ */
         for (i = 0; i < m; ++i) {
             const double free = qp->lo[i] - lo[i];
             const double relaxed = alpha * gu[i] + (1.0 - alpha) * z[i];
-            const double znew = clamp(relaxed + y[i] / rho[i], lo[i], qp->hi[i] - free);
+            const double znew = mb_clamp(relaxed + y[i] / rho[i], lo[i], qp->hi[i] - free);
             y[i] += rho[i] * (relaxed - znew);
             z[i] = znew;
         }
@@ -135,7 +112,7 @@ int mb_mpc_solve(const mb_mpc_qp *qp, const double *s, const double *r, double *
                 const double d = fabs(gu[i] - z[i]);
                 if (d > primal || d != d) primal = d;
             }
-            matvec(qp->H, n, n, u, rhs);
+            mb_matvec(qp->H, n, n, u, rhs);
             for (i = 0; i < n; ++i) rhs[i] += q[i];
             g_matvec_t_add(qp, y, rhs);
             dual = 0.0;
@@ -193,11 +170,7 @@ static double first_min(double a, double b) { return b < a ? b : a; }
 
 /* y = A x + b u, A rows x cols */
 static void affine(const double *A, int rows, int cols, const double *x, const double *b, double u, double *y) {
-    for (int i = 0; i < rows; ++i) {
-        double acc = 0.0;
-        for (int j = 0; j < cols; ++j) acc += A[(long)i * cols + j] * x[j];
-        y[i] = acc + b[i] * u;
-    }
+    for (int i = 0; i < rows; ++i) y[i] = mb_dot(A + (long)i * cols, x, cols) + b[i] * u;
 }
 
 
@@ -342,12 +315,13 @@ void mb_mpc_stepper_start(mb_mpc_stepper *st, double f0, const double *s0, const
  * the pose with room to stop at half the acceleration bound, |p + v |v| / A|, by bisection (monotone in j).
  * Where the intervals do not meet, the acceleration's wins (a braking jerk). */
 static double ahead(double p, double v, double a, double j, double dt, double A) {
-    const double vn = v + a * dt + j * pow(dt, 2) / 2;
-    return p + v * dt + a * pow(dt, 2) / 2 + j * pow(dt, 3) / 6 + vn * fabs(vn) / A;
+    mb_constant_jerk(&p, &v, &a, j, dt);
+    return p + v * fabs(v) / A;
 }
 
 static double clip(double j, double low, double high) {
-    /* numpy.clip: min(max(j, low), high) */
+    /* numpy.clip, min(max(j, low), high), as the reference's: mb_clamp but where the window is empty (high then,
+     * mb_clamp's low below it), which only an acceleration beyond A + J dt makes */
     const double lifted = j < low ? low : j;
     return lifted > high ? high : lifted;
 }
@@ -355,8 +329,8 @@ static double clip(double j, double low, double high) {
 static double safe_jerk(const mb_mpc_axis *ax, const double *s, double j, double dt) {
     const double P = ax->bound[0], V = ax->bound[1], A = ax->bound[2], J = ax->bound[3];
     const double p = s[0], v = s[1], a = s[2], dt2 = pow(dt, 2);
-    double low = -J, high = J;
-    low = first_max(low, (-A - a) / dt), high = first_min(high, (A - a) / dt);
+    double low, high;
+    mb_jerk_window(a, dt, J, A, &low, &high);
     const double brake_low = low, brake_high = high;
     low = first_max(low, (-V - v - a * dt) / (dt2 / 2)), high = first_min(high, (V - v - a * dt) / (dt2 / 2));
     low = first_max(low, (-V - v - 1.5 * a * dt) / dt2), high = first_min(high, (V - v - 1.5 * a * dt) / dt2);
@@ -386,23 +360,30 @@ static double safe_jerk(const mb_mpc_axis *ax, const double *s, double j, double
     return clip(j, low, high);
 }
 
-/* the fallback with no plan: a jerk that brings the axis to rest at neutral, a triple pole at brake_rate */
-static double brake(const mb_mpc_stepper *st, const double *s) {
-    const double w = st->brake_rate;
-    return -(3 * w * s[2] + 3 * pow(w, 2) * s[1] + pow(w, 3) * s[0]);
-}
-
 /* the axis' pose, rate, acceleration (N + 1) from s along the jerk j, then its plan, then none, into the column
- * of pva (MpcStepper._predict): the axis' own triple integrator */
+ * of pva (MpcStepper._predict): the exact cubic of each step's jerk (the axis' own triple integrator) */
 static void predict(mb_mpc_stepper *st, int a, double j) {
-    const mb_mpc_axis *ax = &st->axis[a];
-    const int N = ax->qp.n;
-    const double *A = ax->pva_A, *b = ax->pva_b;
+    const int N = st->axis[a].qp.n;
     st->jerks[0] = j;
     for (int i = 1; i < N; ++i) st->jerks[i] = i - 1 < st->plan_len[a] ? st->plan[a][st->plan_at[a] + i - 1] : 0.0;
     double *row = st->pva + 3 * a;
     memcpy(row, st->before[a], 3 * sizeof(double));
-    for (int i = 0; i < N; ++i, row += 9) affine(A, 3, 3, row, b, st->jerks[i], row + 9);
+    for (int i = 0; i < N; ++i, row += 9) {
+        memcpy(row + 9, row, 3 * sizeof(double));
+        mb_constant_jerk(&row[9], &row[10], &row[11], st->jerks[i], st->dt);
+    }
+}
+
+/* Axis a's state at the step's end, from its start by the jerk j: the pose, rate and acceleration the exact cubic
+ * (mb_constant_jerk: the command the live runner applies, and MpcCommand's), the perception's states by their rows
+ * of the model's Ad, Bd (whose first three rows are that cubic, to the rounding of its matrix exponential). */
+static void advance_axis(mb_mpc_stepper *st, int a, double j) {
+    const mb_mpc_axis *ax = &st->axis[a];
+    const double *from = st->before[a];
+    double *s = st->s[a];
+    affine(ax->Ad + 3L * ax->ns, ax->ns - 3, ax->ns, from, ax->Bd + 3, j, s + 3);
+    memcpy(s, from, 3 * sizeof(double));
+    mb_constant_jerk(&s[0], &s[1], &s[2], j, st->dt);
 }
 
 /* (N): the heave's otolith output over the horizon of the tilts' planned f_z change (MpcStepper._drop_perceived):
@@ -411,12 +392,8 @@ static void drop_perceived(mb_mpc_stepper *st) {
     const mb_mpc_channel *o = &st->axis[MB_MPC_HEAVE].vehicle[0];
     const int N = st->axis[MB_MPC_HEAVE].qp.n;
     for (int i = 0; i < N; ++i) st->drop[i] = mb_mpc_tilt_fz(st, st->pva + 9 * (i + 1)) - st->drop0;
-    for (int i = 0; i < N; ++i) {
-        double free = 0.0, forced = 0.0;
-        for (int c = 0; c < o->n; ++c) free += o->hold_x[(long)i * o->n + c] * st->drop_state[c];
-        for (int c = 0; c < N; ++c) forced += st->forced[(long)i * N + c] * st->drop[c];
-        st->drop_perceived[i] = free + forced;
-    }
+    mb_matvec(o->hold_x, N, o->n, st->drop_state, st->drop_perceived); /* the free response, then the forced */
+    mb_matvec_add(st->forced, N, N, st->drop, st->drop_perceived);
 }
 
 /* the reference of one axis' solve: the vehicle's perceived signals over the horizon, held or previewed */
@@ -426,15 +403,10 @@ static void reference(mb_mpc_stepper *st, int a, const double *u_in, const doubl
     for (int ch = 0; ch < ax->channels; ++ch) {
         const mb_mpc_channel *c = &ax->vehicle[ch];
         double *r = st->r + ch * N;
-        for (int i = 0; i < N; ++i) {
-            if (future) {
-                r[i] = future[(i * MB_MPC_AXES + a) * MB_MPC_CHANNELS + ch];
-            } else {
-                double acc = 0.0;
-                for (int q = 0; q < c->n; ++q) acc += c->hold_x[(long)i * c->n + q] * st->vehicle[a][ch][q];
-                r[i] = acc + c->hold_u[i] * u_in[MB_MPC_CHANNELS * a + ch];
-            }
-        }
+        if (future)
+            for (int i = 0; i < N; ++i) r[i] = future[(i * MB_MPC_AXES + a) * MB_MPC_CHANNELS + ch];
+        else
+            affine(c->hold_x, N, c->n, st->vehicle[a][ch], c->hold_u, u_in[MB_MPC_CHANNELS * a + ch], r);
     }
     if (st->fail)
         for (int i = 0; i < ax->channels * N; ++i) st->r[i] = NAN;
@@ -478,7 +450,7 @@ void mb_mpc_step(mb_mpc_stepper *st, const double *inputs, const double *future,
                 j = st->plan[a][st->plan_at[a]++];
                 --st->plan_len[a];
             } else {
-                j = brake(st, st->s[a]);
+                j = mb_brake_jerk(st->s[a][0], st->s[a][1], st->s[a][2], st->brake_rate); /* to rest at neutral */
             }
             /* the next solve starts from the plan applied (the remaining fallback plan), its multipliers unknown */
             memset(u, 0, (size_t)N * sizeof(double));
@@ -510,7 +482,7 @@ void mb_mpc_step(mb_mpc_stepper *st, const double *inputs, const double *future,
         j = safe_jerk(ax, st->s[a], j, dt);
         if (a != MB_MPC_HEAVE && st->tilt_drop) predict(st, a, j);
         jerks[a] = j;
-        affine(ax->Ad, ax->ns, ax->ns, st->before[a], ax->Bd, j, st->s[a]);
+        advance_axis(st, a, j);
         if (record) {
             record->status[a] = status;
             record->iterations[a] = info.iterations;
@@ -528,9 +500,6 @@ void mb_mpc_step(mb_mpc_stepper *st, const double *inputs, const double *future,
 }
 
 void mb_mpc_applied(mb_mpc_stepper *st, const double *jerks) {
-    for (int a = 0; a < MB_MPC_AXES; ++a) {
-        const mb_mpc_axis *ax = &st->axis[a];
-        affine(ax->Ad, ax->ns, ax->ns, st->before[a], ax->Bd, jerks[a], st->s[a]);
-    }
+    for (int a = 0; a < MB_MPC_AXES; ++a) advance_axis(st, a, jerks[a]);
     advance_drop(st, st->drop_before);
 }

@@ -97,9 +97,9 @@ typedef struct {
 /* one platform axis: its QP, its model and its vehicle's perception (all read-only, the caller's) */
 typedef struct {
     mb_mpc_qp qp;                               /* qp.n: the horizon N; qp.nr = channels N */
-    int ns;                                     /* the model's state (qp.ns) */
+    int ns;                                     /* the model's state (qp.ns): the axis' pose, rate, acceleration,
+                                                   then the perception's states */
     const double *Ad, *Bd;                      /* ns x ns, ns: the model's step, zero-order hold on the jerk */
-    const double *pva_A, *pva_b;                /* 3 x 3, 3: its triple integrator (pose, rate, acceleration) */
     double jerk_scale;                          /* u = jerk / jerk_scale in the QP */
     double bound[4];                            /* pose, rate, acceleration, jerk: the safety filter's (no back-off) */
     int channels;                               /* 1 (force) or 2 (force and rate) */

@@ -1,5 +1,6 @@
 /* libmb: the supervised control loop (mb_runtime.h). Plain C99, no allocation. */
 #include "mb_runtime.h"
+#include "mb_motion.h"
 
 #include <math.h>
 #include <string.h>
@@ -52,8 +53,6 @@ static void call(int kernel, const double *const *arg, int n_arg, double *const 
 
 static const int CONTROLLER_KERNELS[3] = {MB_KERNEL_controller_step, MB_KERNEL_controller_step_joint,
                                           MB_KERNEL_controller_step_pd};
-
-static double clamp(double value, double low, double high) { return value < low ? low : (value > high ? high : value); }
 
 static int all_finite(const double *v, int n) {
     for (int k = 0; k < n; ++k)
@@ -113,15 +112,7 @@ static axis_limits limits_of(const double *p, int k) {
 /* A position the governor may aim at: inside the limits by twice the overshoot (below). */
 static double aim(double x, const axis_limits *lim, double T) {
     double hair = 20 * lim->j * T * T;
-    return clamp(x, lim->low + hair, lim->high - hair);
-}
-
-/* x, v, a after a period T at constant jerk j: the governed command is piecewise cubic, so its
- * rate and acceleration are its exact derivatives */
-static void advance(double *x, double *v, double *a, double j, double T) {
-    *x += T * (*v + T * (*a / 2 + T * j / 6));
-    *v += T * (*a + T * j / 2);
-    *a += T * j;
+    return mb_clamp(x, lim->low + hair, lim->high - hair);
 }
 
 /* The fastest stop from (x, v, a) to rest with |a| <= A, |jerk| <= J: at most three segments of
@@ -171,20 +162,23 @@ static stop_extent brake(double x, double v, double a, double A, double J) {
                 roots[m++] = (-a + sqrt(disc)) / j;
                 roots[m++] = (-a - sqrt(disc)) / j;
             }
-            double t = -a / j;
-            if (t > 0 && t < d) s.speed = fmax(s.speed, fabs(v + a * t + j * t * t / 2));
+            double t = -a / j, xe = x, ve = v, ae = a;
+            if (t > 0 && t < d) {
+                mb_constant_jerk(&xe, &ve, &ae, j, t);
+                s.speed = fmax(s.speed, fabs(ve));
+            }
         } else if (a != 0) {
             roots[m++] = -v / a;
         }
         for (int r = 0; r < m; ++r) {
-            double t = roots[r];
+            double t = roots[r], xr = x, vr = v, ar = a;
             if (t > 0 && t < d) {
-                double xr = x + t * (v + t * (a / 2 + t * j / 6));
+                mb_constant_jerk(&xr, &vr, &ar, j, t);
                 s.low = fmin(s.low, xr);
                 s.high = fmax(s.high, xr);
             }
         }
-        advance(&x, &v, &a, j, d);
+        mb_constant_jerk(&x, &v, &a, j, d);
         s.low = fmin(s.low, x);
         s.high = fmax(s.high, x);
         s.speed = fmax(s.speed, fabs(v));
@@ -220,7 +214,7 @@ static double overshoot(const axis_limits *lim, double T) { return 10 * lim->j *
 
 /* x, v, a after jerk j for one period keeps inside the limits by the overshoot */
 static int viable_after(double x, double v, double a, double j, const axis_limits *lim, double T) {
-    advance(&x, &v, &a, j, T);
+    mb_constant_jerk(&x, &v, &a, j, T);
     return within(x, v, a, lim, -overshoot(lim, T), -overshoot(lim, T));
 }
 
@@ -233,14 +227,14 @@ static double stop_point_jerk(double x, double v, double a, double xt, double vt
     double low = -J, high = J;
     for (int side = 0; side < 2; ++side) {
         double j = side ? high : low, e = x - xt, ed = v - vt, edd = a - at;
-        advance(&e, &ed, &edd, j, T);
+        mb_constant_jerk(&e, &ed, &edd, j, T);
         double end = brake(e, ed, edd, A, J).end;
         if (side == 0 && end >= 0) return low;
         if (side == 1 && end <= 0) return high;
     }
     for (int it = 0; it < 30; ++it) {
         double mid = (low + high) / 2, e = x - xt, ed = v - vt, edd = a - at;
-        advance(&e, &ed, &edd, mid, T);
+        mb_constant_jerk(&e, &ed, &edd, mid, T);
         if (brake(e, ed, edd, A, J).end > 0)
             high = mid;
         else
@@ -253,18 +247,20 @@ static double stop_point_jerk(double x, double v, double a, double xt, double vt
  * of the candidates does (never expected: the brake's own jerk keeps a viable state viable). */
 static double safe_jerk(double x, double v, double a, double wanted, const axis_limits *lim, double T,
                         int *infeasible) {
-    double low = fmax(-lim->j, (-lim->a - a) / T), high = fmin(lim->j, (lim->a - a) / T);
-    if (low > high) low = high = clamp(-a / T, -lim->j, lim->j); /* beyond A: back towards it */
-    wanted = clamp(wanted, low, high);
+    double low, high;
+    mb_jerk_window(a, T, lim->j, lim->a, &low, &high);
+    if (low > high) low = high = mb_clamp(-a / T, -lim->j, lim->j); /* beyond A: back towards it within J */
+    wanted = mb_clamp(wanted, low, high);
     if (viable_after(x, v, a, wanted, lim, T)) return wanted;
-    const double candidates[4] = {clamp(brake(x, v, a, lim->a, lim->j).first_jerk, low, high), low, 0, high};
+    const double candidates[4] = {mb_clamp(brake(x, v, a, lim->a, lim->j).first_jerk, low, high), low, 0, high};
     double good = candidates[0];
     int found = 0;
     for (int k = 0; k < 4 && !found; ++k)
-        if (viable_after(x, v, a, clamp(candidates[k], low, high), lim, T)) good = clamp(candidates[k], low, high), found = 1;
+        if (viable_after(x, v, a, mb_clamp(candidates[k], low, high), lim, T))
+            good = mb_clamp(candidates[k], low, high), found = 1;
     if (!found) { /* on the narrowed limits' edge: the brake, which must keep to the limits themselves */
         double xn = x, vn = v, an = a;
-        advance(&xn, &vn, &an, candidates[0], T);
+        mb_constant_jerk(&xn, &vn, &an, candidates[0], T);
         if (!viable(xn, vn, an, lim)) *infeasible = 1;
         return candidates[0];
     }
@@ -296,7 +292,7 @@ static int govern_towards(mb_loop *L, const double xt[3], const double vt[3], co
         arrived = 0;
         double j = stop_point_jerk(g->x[k], g->xd[k], g->xdd[k], xt[k], vt[k], at[k], lim, T);
         j = safe_jerk(g->x[k], g->xd[k], g->xdd[k], j, lim, T, &infeasible);
-        advance(&g->x[k], &g->xd[k], &g->xdd[k], j, T);
+        mb_constant_jerk(&g->x[k], &g->xd[k], &g->xdd[k], j, T);
     }
     if (infeasible) *status |= MB_STATUS_GOVERNOR_INFEASIBLE;
     return arrived;
@@ -311,7 +307,7 @@ static int continues(const mb_loop *L, const double xt[3], const double vt[3], c
         const axis_limits *lim = &L->limits[k];
         double j = (at[k] - g->xdd[k]) / T, x = g->x[k], v = g->xd[k], a = g->xdd[k];
         if (!(fabs(j) <= lim->j * (1 + 1e-6))) return 0;
-        advance(&x, &v, &a, j, T);
+        mb_constant_jerk(&x, &v, &a, j, T);
         if (!(fabs(x - xt[k]) <= 1e-9 + lim->j * T * T * T && fabs(v - vt[k]) <= 1e-9 + lim->j * T * T)) return 0;
         if (!(fabs(vt[k]) <= lim->v && viable(xt[k], vt[k], at[k], lim))) return 0;
     }
@@ -331,8 +327,8 @@ static int target_of(mb_loop *L, const double command[9], double xt[3], double v
     for (int k = 0; k < 3; ++k) {
         const axis_limits *lim = &L->limits[k];
         xt[k] = aim(command[k], lim, L->period_s);
-        vt[k] = clamp(command[3 + k], -lim->v, lim->v);
-        at[k] = clamp(command[6 + k], -lim->a, lim->a);
+        vt[k] = mb_clamp(command[3 + k], -lim->v, lim->v);
+        at[k] = mb_clamp(command[6 + k], -lim->a, lim->a);
         if (xt[k] != command[k]) vt[k] = 0, at[k] = 0;
         if (xt[k] != command[k] || vt[k] != command[3 + k] || at[k] != command[6 + k])
             status |= MB_STATUS_COMMAND_GOVERNED;
@@ -454,9 +450,9 @@ int mb_loop_init(mb_loop *L, const double *p, int controller, int use_filter, in
     for (int k = 0; k < 3; ++k) {
         const axis_limits *lim = &L->limits[k];
         if (on_trajectory && (start[k] < p[WORKSPACE[k]] || start[k] > p[WORKSPACE[k] + 1])) return MB_ERROR_COMMAND;
-        g->x[k] = clamp(start[k], lim->low, lim->high);
-        g->xd[k] = clamp(start[3 + k], -lim->v, lim->v);
-        g->xdd[k] = clamp(start[6 + k], -lim->a, lim->a);
+        g->x[k] = mb_clamp(start[k], lim->low, lim->high);
+        g->xd[k] = mb_clamp(start[3 + k], -lim->v, lim->v);
+        g->xdd[k] = mb_clamp(start[6 + k], -lim->a, lim->a);
         if (!viable(g->x[k], g->xd[k], g->xdd[k], lim)) g->xdd[k] = 0;
         while (!viable(g->x[k], g->xd[k], g->xdd[k], lim) && fabs(g->xd[k]) > 1e-12) g->xd[k] /= 2;
         if (!viable(g->x[k], g->xd[k], g->xdd[k], lim)) g->xd[k] = 0;

@@ -153,11 +153,11 @@ static int axis_from(PyObject *d, int N, PyObject *keep, mb_mpc_axis *ax) {
     PyObject *jerk_scale = item(d, "jerk_scale");
     if (Ad == NULL || vehicle == NULL || hold == NULL || bound == NULL || jerk_scale == NULL) {
         if (!PyErr_Occurred())
-            PyErr_SetString(PyExc_KeyError, "an axis needs Ad, Bd, pva_A, pva_b, jerk_scale, bound, vehicle, hold, qp");
+            PyErr_SetString(PyExc_KeyError, "an axis needs Ad, Bd, jerk_scale, bound, vehicle, hold, qp");
         return 0;
     }
-    if (!PyArray_Check(Ad) || PyArray_NDIM((PyArrayObject *)Ad) != 2) {
-        PyErr_SetString(PyExc_ValueError, "Ad: an (ns, ns) array is needed");
+    if (!PyArray_Check(Ad) || PyArray_NDIM((PyArrayObject *)Ad) != 2 || PyArray_DIM((PyArrayObject *)Ad, 0) < 3) {
+        PyErr_SetString(PyExc_ValueError, "Ad: an (ns, ns) array is needed, ns >= 3 (pose, rate, acceleration first)");
         return 0;
     }
     ax->ns = (int)PyArray_DIM((PyArrayObject *)Ad, 0);
@@ -187,9 +187,7 @@ static int axis_from(PyObject *d, int N, PyObject *keep, mb_mpc_axis *ax) {
     memcpy(ax->bound, b, sizeof(ax->bound));
     ax->jerk_scale = PyFloat_AsDouble(jerk_scale);
     if (PyErr_Occurred()) return 0;
-    if (!(ax->Ad = kept(Ad, "Ad", ax->ns, ax->ns, keep)) || !(ax->Bd = kept(item(d, "Bd"), "Bd", ax->ns, -1, keep)) ||
-        !(ax->pva_A = kept(item(d, "pva_A"), "pva_A", 3, 3, keep)) ||
-        !(ax->pva_b = kept(item(d, "pva_b"), "pva_b", 3, -1, keep)))
+    if (!(ax->Ad = kept(Ad, "Ad", ax->ns, ax->ns, keep)) || !(ax->Bd = kept(item(d, "Bd"), "Bd", ax->ns, -1, keep)))
         return 0;
     if (!qp_from(item(d, "qp"), ax->ns, ax->channels * N, keep, &ax->qp)) return 0;
     if (ax->qp.n != N) {

@@ -56,7 +56,7 @@ AXIS_UNITS = ("m", "rad", "rad")
 
 # the C files of an FMU: (where they come from, name); compiled: the .c files but the headers
 WRAPPER = ("mb_fmu.c", "mb_fmi2.h")
-LIBMB = ("mb_runtime.c", "mb_runtime.h", "mb_kernels_v3.c", "mb_tanh.h")
+LIBMB = ("mb_runtime.c", "mb_runtime.h", "mb_motion.h", "mb_kernels_v3.c", "mb_tanh.h")
 GENERATED = ("mb_kernels.c", "mb_kernels.h", "mb_layout.h")
 COMPILED = ("mb_fmu.c", "mb_runtime.c", "mb_kernels.c", "mb_kernels_v3.c")
 # the extension's own options (setup.py, and Python's -fwrapv -DNDEBUG): the same code, compiled alike

@@ -60,7 +60,7 @@ RATE_HZ = 20.0  # MPC steps per second
 HORIZON = 50  # steps: 2.5 s
 BACKOFF = 0.95  # the constraints at 95 % of the bounds: the solver's tolerance and the motion between steps
 SAMPLES = 50  # samples of the vehicle's input per step averaged into its inputs (1 kHz at 20 Hz)
-BRAKE_RATE = 2.0  # rad/s: the triple pole of the fallback's brake to neutral (mb_mpc.c's brake; the live runner's too)
+BRAKE_RATE = 2.0  # rad/s: the triple pole of the fallback's brake to neutral (mb_brake_jerk; the live runner's too)
 AXES = ("heave", "roll", "pitch")
 FORCE_AXIS = (2, 1, 0)  # the head's specific-force component each platform axis cues
 RATE_AXIS = (None, 0, 1)  # and its rotation-rate component
@@ -575,9 +575,6 @@ def _c_axis(model: AxisModel) -> dict[str, Any]:
         "qp": model.qp,
         "Ad": c(model.Ad),
         "Bd": c(model.Bd),
-        # the plan's pose, rate and acceleration along its jerks: the model's own triple integrator
-        "pva_A": c(model.Ad[:3, :3]),
-        "pva_b": c(model.Bd[:3]),
         "jerk_scale": float(model.jerk_scale),
         "bound": c(model.bounds / BACKOFF),  # the true bounds: the back-off is the solver's and the filter's room
         "vehicle": tuple((c(ad), c(bd)) for ad, bd, _ in model.vehicle),
