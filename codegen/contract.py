@@ -107,6 +107,8 @@ def stub(kernels: list[tuple[str, list[str], list[str]]]) -> str:
         "KERNEL_BUILD: str",
     ]
     lines += [f"STATUS_{name.upper()}: int" for name, _, _ in STATUS_BITS]
+    lines += ["", "# the motion laws of src/libmb/mb_motion.h, NumPy ufuncs"]
+    lines += [f"{law}: np.ufunc" for law in ("soft_limit", "soft_limit_motion", "constant_jerk", "ramp")]
     lines += ["", "class Model:", "    p: np.ndarray", "    def __init__(self, p: Any) -> None: ..."]
     for name, inputs, outputs in kernels:
         args = ", ".join(f"{arg}: Any" for arg in inputs)

@@ -1,16 +1,19 @@
-/* motionbase._kernels: the CPython binding of the generated kernels (generated/) and of the
- * supervised loop (src/libmb/).
+/* motionbase._kernels: the CPython binding of the generated kernels (generated/), of the
+ * supervised loop (src/libmb/) and of the motion laws libmb's loops share (src/libmb/mb_motion.h).
  *
  * Hand-written and deliberately thin: argument checks and arrays only. A `Model` holds one
  * parameter vector and the work buffers of every kernel; each method checks its arrays once
  * (type, shape, finiteness), then calls the CasADi-generated function per row, writing into
  * preallocated outputs. Inputs are vectors of fixed length, given alone (n,) or as a batch
- * (N, n). `Model.simulate` runs libmb's loop on the simulated plant without the GIL.
+ * (N, n). `Model.simulate` runs libmb's loop on the simulated plant without the GIL. The motion
+ * laws are NumPy ufuncs (broadcasting, casting to float64, out=, the GIL released by NumPy): each
+ * element through libmb's one implementation, so Python and the C loops agree by construction.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
 #define NPY_NO_DEPRECATED_API NPY_1_7_API_VERSION
 #include <numpy/arrayobject.h>
+#include <numpy/ufuncobject.h>
 
 #include <limits.h>
 #include <math.h>
@@ -19,6 +22,7 @@
 
 #include "mb_kernels.h"
 #include "mb_layout.h"
+#include "mb_motion.h"
 #include "mb_runtime.h"
 
 #define MAX_IO (MB_MAX_SZ_ARG > MB_MAX_SZ_RES ? MB_MAX_SZ_ARG : MB_MAX_SZ_RES) /* slots of any kernel */
@@ -927,12 +931,74 @@ static int add_contract(PyObject *m) {
     return ok ? 0 : -1;
 }
 
+/* -- the motion laws (mb_motion.h) as ufuncs ----------------------------------------------------------------- */
+
+/* A ufunc's loop over n elements: its arguments (the inputs, then the outputs) each advanced by its stride, the
+ * law applied to one element at a time (ARG(k): the k-th argument's element, a double). */
+#define LAW_LOOP(name, n_args, ...)                                                                           \
+    static void name##_loop(char **args, const npy_intp *dimensions, const npy_intp *steps, void *unused) {  \
+        (void)unused;                                                                                          \
+        char *at[n_args];                                                                                      \
+        memcpy(at, args, sizeof at);                                                                           \
+        for (npy_intp i = 0; i < dimensions[0]; ++i) {                                                         \
+            __VA_ARGS__;                                                                                       \
+            for (int k = 0; k < (n_args); ++k) at[k] += steps[k];                                              \
+        }                                                                                                      \
+    }
+#define ARG(k) (*(double *)at[k])
+
+LAW_LOOP(soft_limit, 7, mb_soft_limit(ARG(0), ARG(1), ARG(2), ARG(3), &ARG(4), &ARG(5), &ARG(6)))
+LAW_LOOP(soft_limit_motion, 9, double out[3]; mb_soft_limit_motion(ARG(0), ARG(1), ARG(2), ARG(3), ARG(4), ARG(5), out);
+         ARG(6) = out[0]; ARG(7) = out[1]; ARG(8) = out[2])
+LAW_LOOP(constant_jerk, 8, double x = ARG(0); double v = ARG(1); double a = ARG(2);
+         mb_constant_jerk(&x, &v, &a, ARG(3), ARG(4)); ARG(5) = x; ARG(6) = v; ARG(7) = a)
+LAW_LOOP(ramp, 2, ARG(1) = mb_ramp(ARG(0)))
+#undef ARG
+#undef LAW_LOOP
+
+typedef struct {
+    const char *name;
+    PyUFuncGenericFunction loop[1];
+    int nin, nout;
+    const char *doc;
+} law_def;
+
+static law_def LAWS[] = {
+    {"soft_limit", {soft_limit_loop}, 4, 3,
+     "soft_limit(x, low, high, knee) -> (y, slope, curvature): the smooth limiter s(x), s'(x), s''(x) (mb_soft_limit)"},
+    {"soft_limit_motion", {soft_limit_motion_loop}, 6, 3,
+     "soft_limit_motion(x, xd, xdd, low, high, knee) -> (y, yd, ydd): a pose's motion through the limiter, s(x),\n"
+     "s'(x) xd, s''(x) xd^2 + s'(x) xdd (mb_soft_limit_motion)"},
+    {"constant_jerk", {constant_jerk_loop}, 5, 3,
+     "constant_jerk(x, v, a, jerk, tau) -> (x, v, a): pose, rate and acceleration after tau at a constant jerk,\n"
+     "the exact cubic (mb_constant_jerk)"},
+    {"ramp", {ramp_loop}, 1, 1, "ramp(s) -> r: the smooth ramp 3 s^2 - 2 s^3, 0 at s <= 0, 1 at s >= 1 (mb_ramp)"},
+};
+
+static char DOUBLES[9] = {NPY_DOUBLE, NPY_DOUBLE, NPY_DOUBLE, NPY_DOUBLE, NPY_DOUBLE,
+                          NPY_DOUBLE, NPY_DOUBLE, NPY_DOUBLE, NPY_DOUBLE}; /* every law's arguments: float64 */
+static void *NO_DATA[1] = {NULL};
+
+static int add_laws(PyObject *m) {
+    for (size_t k = 0; k < sizeof LAWS / sizeof LAWS[0]; ++k) {
+        const law_def *law = &LAWS[k];
+        PyObject *f = PyUFunc_FromFuncAndData((PyUFuncGenericFunction *)law->loop, NO_DATA, DOUBLES, 1, law->nin,
+                                              law->nout, PyUFunc_None, law->name, law->doc, 0);
+        if (f == NULL || PyModule_AddObject(m, law->name, f) < 0) {
+            Py_XDECREF(f);
+            return -1;
+        }
+    }
+    return 0;
+}
+
 static struct PyModuleDef kernels_module = {
     PyModuleDef_HEAD_INIT, "_kernels", "The generated C kernels of motionbase.", -1, NULL, NULL, NULL, NULL, NULL,
 };
 
 PyMODINIT_FUNC PyInit__kernels(void) {
     import_array();
+    import_umath();
     const char *build = getenv("MB_KERNEL_BUILD"); /* read by mb_kernels_v3.c at load */
     if (build != NULL && build[0] != '\0' && strcmp(build, "baseline") != 0) {
         PyErr_Format(PyExc_ImportError,
@@ -964,7 +1030,7 @@ PyMODINIT_FUNC PyInit__kernels(void) {
         PyModule_AddIntConstant(m, "STATE_SIZE", MB_STATE_SIZE) < 0 ||
         PyModule_AddIntConstant(m, "CONTROLLER_STATE_SIZE", MB_CONTROLLER_STATE_SIZE) < 0 ||
         PyModule_AddIntConstant(m, "INFO_SIZE", MB_INFO_SIZE) < 0 ||
-        add_contract(m) < 0 ||
+        add_contract(m) < 0 || add_laws(m) < 0 ||
         PyModule_AddObject(m, "FK_TOLERANCE", PyFloat_FromDouble(MB_FK_TOLERANCE)) < 0) {
         Py_DECREF(m);
         return NULL;

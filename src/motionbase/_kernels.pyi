@@ -34,6 +34,12 @@ STATUS_PARKING: int
 STATUS_PARKED: int
 STATUS_GOVERNOR_INFEASIBLE: int
 
+# the motion laws of src/libmb/mb_motion.h, NumPy ufuncs
+soft_limit: np.ufunc
+soft_limit_motion: np.ufunc
+constant_jerk: np.ufunc
+ramp: np.ufunc
+
 class Model:
     p: np.ndarray
     def __init__(self, p: Any) -> None: ...

@@ -1531,5 +1531,4 @@ def _ramp(periods: np.ndarray, ramp_periods: float) -> np.ndarray:
     n = int(round(ramp_periods))
     if n <= 0:
         return np.ones(len(periods))
-    s = np.clip(periods / n, 0.0, 1.0)
-    return s * s * (3 - 2 * s)
+    return _kernels.ramp(periods / n)  # mb_ramp, the runner's own

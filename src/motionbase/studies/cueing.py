@@ -41,6 +41,7 @@ from typing import Any
 
 import numpy as np
 
+from motionbase import _kernels
 from motionbase.core.params import Cueing, ParameterError, Params
 from motionbase.core.platform import Plant, Platform
 from motionbase.core.simulate import Result, release_pages, simulate
@@ -85,19 +86,10 @@ def soft_limit(
 
     For |x| ≤ k L, s(x) = x; beyond, s(x) = sgn(x) (k L + (1 − k) L tanh((|x| − k L) / ((1 − k) L))),
     with L = ``high`` for x > 0 and ``-low`` for x < 0: continuous to the second derivative at
-    the knee (tanh'' (0) = 0) and never reaching L.
+    the knee (tanh'' (0) = 0) and never reaching L. The live runner's limiter: ``mb_soft_limit``
+    (src/libmb/mb_motion.c) over the broadcast arrays.
     """
-    x = np.asarray(x, dtype=np.float64)
-    limit = np.where(x >= 0, high, -low)
-    start = knee * limit
-    width = (1.0 - knee) * limit
-    over = np.maximum(np.abs(x) - start, 0.0) / width
-    tanh = np.tanh(over)
-    sign = np.sign(x)
-    y = np.where(over > 0, sign * (start + width * tanh), x)
-    slope = 1.0 - tanh**2
-    curvature = -2.0 * sign * tanh * slope / width
-    return y, slope, curvature
+    return _kernels.soft_limit(x, low, high, knee)
 
 
 def _soft_symmetric(x: np.ndarray, limit: float, knee: float) -> np.ndarray:
@@ -664,9 +656,9 @@ class CuedCommand:
         """The rows of :meth:`command` and the flags of :meth:`limited` from :meth:`channels`' outputs ``y``."""
         raw = np.stack([y[:, :, 0], y[:, :, 1] + y[:, :, 4], y[:, :, 2] + y[:, :, 3]], axis=2)  # (N, 3, 3 axes)
         x, xd, xdd = raw[:, 0], raw[:, 1], raw[:, 2]
-        s, slope, curvature = soft_limit(x, self.low, self.high, self.knee)
+        s, sd, sdd = _kernels.soft_limit_motion(x, xd, xdd, self.low, self.high, self.knee)  # the live runner's
         limited = np.any((x > self.knee * self.high) | (x < self.knee * self.low), axis=1)
-        return np.hstack([s, slope * xd, curvature * xd**2 + slope * xdd]), limited
+        return np.hstack([s, sd, sdd]), limited
 
 
 # -- the score ----------------------------------------------------------------------------------

@@ -50,7 +50,7 @@ from typing import Any
 
 import numpy as np
 
-from motionbase import _mpc
+from motionbase import _kernels, _mpc
 from motionbase.core.params import Params
 from motionbase.core.platform import Platform
 from motionbase.studies import perception
@@ -618,9 +618,7 @@ class MpcCommand:
         p, v, a = self.grid[k, :, 0], self.grid[k, :, 1], self.grid[k, :, 2]
         before = t < 0
         after = t > K * h
-        x = p + v * tau + a * tau**2 / 2 + j * tau**3 / 6
-        xd = v + a * tau + j * tau**2 / 2
-        xdd = a + j * tau
+        x, xd, xdd = _kernels.constant_jerk(p, v, a, j, tau)  # the exact cubic, as the live runner's and the step's
         x[before], xd[before], xdd[before] = self.grid[0, :, 0], 0.0, 0.0
         end = self.grid[-1]
         x[after] = end[:, 0] + end[:, 1] * (t[after, None] - K * h)  # beyond: along the last rate
