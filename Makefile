@@ -90,7 +90,7 @@ sanitize: $(STAMP)
 		-k "not generated_code_is_current and not codegen_is_deterministic and not selects_compute_what_casadi_writes" && \
 	$(PY) -m pytest -q -p no:cacheprovider -m "not slow" tests/test_mpc.py -k "not step_in_c"
 	SANITIZE_CFLAGS="$(SANFLAGS)" $(PY) -m pytest -q -p no:cacheprovider tests/test_libmb.py tests/test_live.py tests/test_mpc.py \
-		-k "supervisor_paths or runner_in_c or step_in_c"
+		tests/test_motion_laws.py -k "supervisor_paths or runner_in_c or step_in_c or motion_laws_in_c"
 
 clean:
 	rm -rf $(VENV) build src/*.egg-info src/motionbase/*.so
