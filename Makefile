@@ -95,7 +95,7 @@ sanitize: $(STAMP)
 	$(PY) -m pytest -q -p no:cacheprovider -m "not slow" tests/test_mpc.py -k "not step_in_c"
 	MOTIONBASE_LIBMB=$(SAN)/motionbase/libmb UBSAN_OPTIONS=print_stacktrace=1 \
 		$(PY) -m pytest -q -p no:cacheprovider tests/test_libmb.py tests/test_live.py tests/test_mpc.py \
-		-k "supervisor_paths or runner_in_c or step_in_c"
+		tests/test_motion_laws.py -k "supervisor_paths or runner_in_c or step_in_c or motion_laws_in_c"
 
 clean:
 	rm -rf $(VENV) build src/*.egg-info src/motionbase/*.so src/motionbase/libmb

@@ -23,13 +23,16 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 PATH = re.compile(r"(?<![\w/.-])motionbase(?:\.[A-Za-z_]\w*)+")
-# still to follow the modules: outputs/fmu.py and src/libmb/ are being split by the other parts of issue 32
-PENDING = (ROOT / "src" / "motionbase" / "outputs" / "fmu.py", ROOT / "src" / "libmb")
+# the copy of src/libmb and generated/ that setup.py stages into the package (not in git)
+STAGED = (ROOT / "src" / "motionbase" / "libmb",)
+FILE_SUFFIXES = ("fmu", "pc", "toml", "json", "csv", "h", "c")  # "motionbase.fmu": a file's name, not a path
 
 
 def resolves(path: str) -> bool:
     """Whether ``path`` names a module, or an attribute of one defined there (or a package's face)."""
     parts = path.split(".")
+    if parts[-1] in FILE_SUFFIXES:
+        return True
     for k in range(len(parts), 0, -1):
         try:
             found: Any = importlib.import_module(".".join(parts[:k]))
@@ -63,7 +66,7 @@ def sources() -> list[Path]:
     """The files whose paths are checked: src/ whole, the tests and benchmarks' remarks."""
     files = [p for p in (ROOT / "src").rglob("*") if p.suffix in (".py", ".pyi", ".c", ".h")]
     files += sorted((ROOT / "tests").glob("*.py")) + sorted((ROOT / "benchmarks").glob("*.py"))
-    return [p for p in sorted(files) if not any(p == d or d in p.parents for d in PENDING)]
+    return [p for p in sorted(files) if not any(d in p.parents for d in STAGED)]
 
 
 def stale(path: Path) -> list[str]:

@@ -4,7 +4,7 @@
  * clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME)) or in virtual time (no sleeping, for replay):
  *
  *   events   -> the stream's inputs, stream loss, the end of the session
- *   cueing   -> either the washout: the cueing filters (motionbase.cueing) advanced exactly per
+ *   cueing   -> either the washout: the cueing filters (motionbase.studies.washout) advanced exactly per
  *               period, an input held at grid points, linear between them, so the command is
  *               continuous to its acceleration whatever the packets' timing;
  *               or the MPC (docs/live.md, "MPC cueing"): a jerk per axis and MPC step, computed
@@ -109,7 +109,7 @@ typedef struct {
     int cueing;
     long step_periods;                      /* control periods per MPC step */
     long sample_every;                      /* the input sampled every so many periods (divides step_periods) */
-    double brake_rate;                      /* rad/s: the braking law's triple pole (mb_mpc.c's brake) */
+    double brake_rate;                      /* rad/s: the braking law's triple pole (mb_brake_jerk) */
     double jerk_bound[MB_LIVE_AXES];        /* the braking law's jerk within these */
     double acceleration_bound[MB_LIVE_AXES]; /* and the acceleration at the next boundary */
 } mb_live_config;

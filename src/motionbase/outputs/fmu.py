@@ -81,7 +81,7 @@ UNITS: dict[str, dict[str, int]] = {
     "V.s/rad": {"kg": 1, "m": 2, "s": -2, "A": -1, "rad": -1},
     "N.m.s/rad": {"kg": 1, "m": 2, "s": -1, "rad": -1},
 }
-# the parameter file's units (motionbase.params) as FMI unit names, per entry where they differ by axis
+# the parameter file's units (motionbase.core.params) as FMI unit names, per entry where they differ by axis
 PARAM_UNITS: dict[str, tuple[str | None, ...]] = {
     "m/s^2": ("m/s2",),
     "kg": ("kg",),
@@ -129,7 +129,7 @@ class Variable:
     unit: str | None = None
     variability: str | None = None  # default: fixed parameters, continuous Reals, discrete others
     feedthrough: bool = False  # an output computed from the inputs at the same communication point
-    low: float = -math.inf  # the values a parameter may take (motionbase.params' kinds), checked in C at start
+    low: float = -math.inf  # the values a parameter may take (motionbase.core.params' kinds), checked in C at start
     high: float = math.inf
     minimum: float | None = None  # modelDescription's min, where the kind gives one
 
@@ -549,7 +549,7 @@ def _entry(key: str, j: int, cols: int = 1) -> str:
 
 
 def _field(key: str) -> tuple[str, str, str, str, str]:
-    """A parameter's symbol, unit, source, its section's summary and its kind, from motionbase.params."""
+    """A parameter's symbol, unit, source, its section's summary and its kind, from motionbase.core.params."""
     section, _, name = key.rpartition(".")
     cls: Any = SECTIONS[section] if section else Params
     for f in dataclasses.fields(cls):
@@ -557,11 +557,11 @@ def _field(key: str) -> tuple[str, str, str, str, str]:
             doc = (cls.__doc__ or "").strip().splitlines()[0] if section else "Gravity, z down."
             kind = "positive" if not section else f.metadata["kind"]
             return f.metadata["symbol"], f.metadata["unit"], f.metadata["source"], doc, kind
-    raise FMUError(f"internal: {key} is not a parameter of motionbase.params")
+    raise FMUError(f"internal: {key} is not a parameter of motionbase.core.params")
 
 
 def _bounds(kind: str, j: int) -> tuple[float, float, float | None]:
-    """The values an entry of a parameter of this kind may take (motionbase.params): low, high, and FMI's min.
+    """The values an entry of a parameter of this kind may take (motionbase.core.params): low, high, and FMI's min.
 
     Beyond them Params refuses a value too: magnitudes above MAX_MAGNITUDE, positives below MIN_POSITIVE,
     a workspace range not around 0; ``inf`` only where the kind is ``limit`` (no drive limit).
@@ -712,7 +712,7 @@ def _config_header(params: Params, part: str, variables: list[Variable]) -> str:
     ]
     names = ",\n".join(f'    "{v.name}"' for v in variables)
     return (
-        "/* Written by motionbase.fmu.export_fmu: this FMU's part and variables. Do not edit: export again. */\n"
+        "/* Written by motionbase.outputs.fmu.export_fmu: this FMU's part and variables. Do not edit: export again. */\n"
         "#ifndef MB_FMU_CONFIG_H\n#define MB_FMU_CONFIG_H\n\n"
         f"#define MB_FMU_PART {PART_CODES[part]} /* {part} */\n"
         '#define MB_FMU_GUID "@GUID@"\n\n'

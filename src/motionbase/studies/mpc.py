@@ -50,7 +50,7 @@ from typing import Any
 
 import numpy as np
 
-from motionbase import _mpc
+from motionbase import _kernels, _mpc
 from motionbase.core.axes import DOF_NAMES
 from motionbase.core.params import Params
 from motionbase.core.platform import Platform
@@ -62,7 +62,7 @@ RATE_HZ = 20.0  # MPC steps per second
 HORIZON = 50  # steps: 2.5 s
 BACKOFF = 0.95  # the constraints at 95 % of the bounds: the solver's tolerance and the motion between steps
 SAMPLES = 50  # samples of the vehicle's input per step averaged into its inputs (1 kHz at 20 Hz)
-BRAKE_RATE = 2.0  # rad/s: the triple pole of the fallback's brake to neutral (mb_mpc.c's brake; the live runner's too)
+BRAKE_RATE = 2.0  # rad/s: the triple pole of the fallback's brake to neutral (mb_brake_jerk; the live runner's too)
 FORCE_AXIS = (2, 1, 0)  # the head's specific-force component each platform axis cues
 RATE_AXIS = (None, 0, 1)  # and its rotation-rate component
 FAILED = 2  # mb_mpc's status of a failed solve
@@ -569,9 +569,6 @@ def _c_axis(model: AxisModel) -> dict[str, Any]:
         "qp": model.qp,
         "Ad": c(model.Ad),
         "Bd": c(model.Bd),
-        # the plan's pose, rate and acceleration along its jerks: the model's own triple integrator
-        "pva_A": c(model.Ad[:3, :3]),
-        "pva_b": c(model.Bd[:3]),
         "jerk_scale": float(model.jerk_scale),
         "bound": c(model.bounds / BACKOFF),  # the true bounds: the back-off is the solver's and the filter's room
         "vehicle": tuple((c(ad), c(bd)) for ad, bd, _ in model.vehicle),
@@ -615,9 +612,7 @@ class MpcCommand:
         p, v, a = self.grid[k, :, 0], self.grid[k, :, 1], self.grid[k, :, 2]
         before = t < 0
         after = t > K * h
-        x = p + v * tau + a * tau**2 / 2 + j * tau**3 / 6
-        xd = v + a * tau + j * tau**2 / 2
-        xdd = a + j * tau
+        x, xd, xdd = _kernels.constant_jerk(p, v, a, j, tau)  # the exact cubic, as the live runner's and the step's
         x[before], xd[before], xdd[before] = self.grid[0, :, 0], 0.0, 0.0
         end = self.grid[-1]
         x[after] = end[:, 0] + end[:, 1] * (t[after, None] - K * h)  # beyond: along the last rate

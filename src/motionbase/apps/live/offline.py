@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from motionbase import _live
+from motionbase import _kernels, _live
 from motionbase.apps.live.judge import Judge
 from motionbase.apps.live.recording import Recorder, Recording, read_packets, read_recording
 from motionbase.apps.live.runner import MpcCue, cue_inputs, make_runner, mpc_grid, runner_config, trace_rows
@@ -219,5 +219,4 @@ def _ramp(periods: np.ndarray, ramp_periods: float) -> np.ndarray:
     n = int(round(ramp_periods))
     if n <= 0:
         return np.ones(len(periods))
-    s = np.clip(periods / n, 0.0, 1.0)
-    return s * s * (3 - 2 * s)
+    return _kernels.ramp(periods / n)  # mb_ramp, the runner's own
