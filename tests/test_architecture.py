@@ -1,11 +1,12 @@
 """The layers of src/motionbase (docs/architecture.md): every import runs down, none hides in a function.
 
 The layers, from the bottom: the compiled binding (``_kernels``, ``_live``, ``_mpc``), ``core``, ``studies``,
-``outputs``, ``apps``. A module imports only from its own layer or those below, the graph has no
-circle, and project modules are imported at the top of a module, never in a function. The package's
-face (``motionbase``) sits above the studies it names (``motionbase.cue``, ``motionbase.linearize``)
-and below the outputs and apps. Start-up follows: the core imports NumPy and
-nothing heavier, and ``--version`` and ``--help`` load no numerical library beyond it.
+``outputs``, the package's face (``motionbase``: the public names, ``motionbase.simulate``,
+``motionbase.bode``, ``motionbase.export_fmu``, ...), ``apps``. A module imports only from its own layer
+or those below, the graph has no circle, and project modules are imported at the top of a module, never
+in a function. The face names outputs too, so it sits above them and below the apps. Start-up
+follows: the core imports NumPy and nothing heavier, and neither ``import motionbase`` nor
+``--version`` and ``--help`` load a numerical library beyond it.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from pathlib import Path
 import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "src" / "motionbase"
-LAYERS = ("binding", "core", "studies", "outputs", "apps")
+LAYERS = ("binding", "core", "studies", "outputs", "face", "apps")
 HEAVY = ("scipy", "matplotlib", "pandas", "plotly", "control", "jsbsim", "distributed", "pyarrow", "tqdm")
 
 
@@ -37,10 +38,12 @@ def modules() -> dict[str, Path]:
 
 def layer(module: str) -> int:
     parts = module.split(".")
-    if len(parts) == 1 or parts[1] in ("_kernels", "_live", "_mpc"):
-        return 0 if len(parts) > 1 else LAYERS.index("studies")  # the package's face names core and studies
+    if len(parts) == 1:
+        return LAYERS.index("face")  # motionbase: names the core, the studies and the outputs
+    if parts[1] in ("_kernels", "_live", "_mpc"):
+        return LAYERS.index("binding")
     if parts[1] == "__main__":
-        return len(LAYERS) - 1
+        return LAYERS.index("apps")
     return LAYERS.index(parts[1])
 
 
@@ -104,6 +107,7 @@ def test_the_import_graph_has_no_circle():
 def test_the_checks_can_fail():
     assert layer("motionbase.outputs.tables") > layer("motionbase.core.simulate")  # core -> outputs is up
     assert layer("motionbase.apps.cli.common") > layer("motionbase")
+    assert layer("motionbase") > layer("motionbase.outputs.fmu")  # the face names outputs: they may not import it
     assert {"scipy", "numpy"} <= loaded("import scipy.signal")  # what the start-up tests look for shows
 
 

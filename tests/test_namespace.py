@@ -1,0 +1,136 @@
+"""The public namespace: what the docs use is ``motionbase``'s, listed once, and every dotted name exists.
+
+``motionbase.__all__`` equals the list of docs/architecture.md ("Public names"); the docs' Python
+blocks import ``motionbase`` only, never a layer's module path or a private name; and every dotted
+``motionbase.…`` name written in README.md, docs/*.md and src/ (docstrings, comments, messages)
+resolves to a module or an attribute.
+"""
+
+from __future__ import annotations
+
+import ast
+import importlib
+import re
+from pathlib import Path
+
+import pytest
+
+import motionbase as mb
+from tests.docs_blocks import ALL, ROOT
+
+ARCHITECTURE = ROOT / "docs" / "architecture.md"
+LISTED = re.compile(r"^- `(\w+)` — ")
+DOTTED = re.compile(r"(?<![\w/.-])motionbase(?:\.[A-Za-z_]\w*)+")
+SOURCES = ("*.py", "*.pyi", "*.c", "*.h")
+
+
+def public_names(text: str) -> list[str]:
+    """The names listed one a line under the heading "Public names", up to the next heading."""
+    section = text.split("\n## Public names\n", 1)[1].split("\n## ", 1)[0]
+    return [m[1] for line in section.splitlines() if (m := LISTED.match(line))]
+
+
+def test_the_public_names_listed_are_the_package_all():
+    listed = public_names(ARCHITECTURE.read_text(encoding="utf-8"))
+    assert len(listed) == len(set(listed)), "a name listed twice"
+    assert sorted(listed) == sorted(mb.__all__)
+    assert mb.__all__ == sorted(mb.__all__)
+
+
+def test_every_public_name_is_there():
+    assert [name for name in mb.__all__ if not hasattr(mb, name)] == []
+    assert not [name for name in mb.__all__ if name.startswith("_")]
+
+
+def test_the_listing_check_can_fail():
+    page = "# x\n\n## Public names\n\n- `simulate` — runs\n- `cue` — cues\n\n## Next\n\n- `bode` — not here\n"
+    assert public_names(page) == ["simulate", "cue"]
+
+
+def layer_imports(code: str) -> list[str]:
+    """What a block imports from motionbase that is not the face's: module paths, private names."""
+    found = []
+    for node in ast.walk(ast.parse(code)):
+        if isinstance(node, ast.Import):
+            found += [a.name for a in node.names if a.name.startswith("motionbase.")]
+        elif isinstance(node, ast.ImportFrom) and node.module and node.module.split(".")[0] == "motionbase":
+            if node.module != "motionbase":
+                found.append(node.module)
+            else:
+                found += [f"motionbase.{a.name}" for a in node.names if a.name not in mb.__all__]
+    return found + [f"motionbase.{m[1]}" for m in re.finditer(r"\bmb\.(_\w+)", code)]
+
+
+def test_the_docs_blocks_use_the_public_namespace():
+    used = {b.name: layer_imports(b.text) for b in ALL if b.language == "python"}
+    assert {name: found for name, found in used.items() if found} == {}
+
+
+def test_the_namespace_check_can_fail():
+    assert layer_imports("from motionbase.outputs import view\nimport motionbase.studies.omct") == [
+        "motionbase.outputs",
+        "motionbase.studies.omct",
+    ]
+    assert layer_imports("from motionbase import flight\nimport motionbase as mb\nmb._kernels.PARAM_LAYOUT") == [
+        "motionbase.flight",
+        "motionbase._kernels",
+    ]
+    assert layer_imports("import motionbase as mb\nfrom motionbase import simulate\nmb.bode") == []
+
+
+def resolves(name: str) -> bool:
+    """Whether a dotted name is a module, or an attribute (of an attribute ...) of the longest module it starts with."""
+    parts = name.split(".")
+    for k in range(len(parts), 0, -1):
+        try:
+            found = importlib.import_module(".".join(parts[:k]))
+        except ModuleNotFoundError:
+            continue
+        for attribute in parts[k:]:
+            if not hasattr(found, attribute):
+                return False
+            found = getattr(found, attribute)
+        return True
+    return False
+
+
+def dotted_names(text: str) -> set[str]:
+    """The dotted ``motionbase.…`` names in a text; a quoted file name (``"motionbase.fmu"``) is not one."""
+    names = set()
+    for m in DOTTED.finditer(text):
+        before, after = text[m.start() - 1 : m.start()], text[m.end() : m.end() + 1]
+        if not (before in "\"'" and before and after == before):
+            names.add(m[0])
+    return names
+
+
+def unresolved(paths: list[Path]) -> dict[str, list[str]]:
+    missing: dict[str, list[str]] = {}
+    for path in paths:
+        for name in sorted(dotted_names(path.read_text(encoding="utf-8"))):
+            if not resolves(name):
+                missing.setdefault(name, []).append(str(path.relative_to(ROOT)))
+    return missing
+
+
+def test_every_dotted_name_of_the_docs_exists():
+    assert unresolved([ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]) == {}
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="stale module paths in src/ (motionbase.params, motionbase.flight.Flight, ...): the split "
+    "helper's branch fixes them; remove this mark once it is merged",
+)
+def test_every_dotted_name_of_the_sources_exists():
+    paths = sorted({path for pattern in SOURCES for path in (ROOT / "src").rglob(pattern)})
+    assert unresolved(paths) == {}
+
+
+def test_the_dotted_name_check_can_fail():
+    assert resolves("motionbase.core.params.Params.preset") and resolves("motionbase.simulate")
+    assert resolves("motionbase._kernels.PARAM_LAYOUT")
+    assert not resolves("motionbase.params") and not resolves("motionbase.flight.Flight")
+    assert not resolves("motionbase.simulate.Result")  # mb.simulate is the function, not the module
+    text = 'out = "motionbase.fmu"; see lib/pkgconfig/motionbase.pc and motionbase.core.scenarios.paper.'
+    assert dotted_names(text) == {"motionbase.core.scenarios.paper"}
