@@ -2,8 +2,8 @@
 
 ``motionbase.__all__`` equals the list of docs/architecture.md ("Public names"); the docs' Python
 blocks import ``motionbase`` only, never a layer's module path or a private name; and every dotted
-``motionbase.…`` name written in README.md, docs/*.md and src/ (docstrings, comments, messages)
-resolves to a module or an attribute.
+``motionbase.…`` name written in README.md, docs/*.md and src/ (docstrings, comments, messages),
+and every ``mb.…`` (the docs' ``import motionbase as mb``), resolves to a module or an attribute.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from tests.docs_blocks import ALL, ROOT
 
 ARCHITECTURE = ROOT / "docs" / "architecture.md"
 LISTED = re.compile(r"^- `(\w+)` — ")
-DOTTED = re.compile(r"(?<![\w/.-])motionbase(?:\.[A-Za-z_]\w*)+")
+DOTTED = re.compile(r"(?<![\w/.-])(motionbase|mb)((?:\.[A-Za-z_]\w*)+)")  # mb: the docs' `import motionbase as mb`
 SOURCES = ("*.py", "*.pyi", "*.c", "*.h")
 
 
@@ -95,12 +95,12 @@ def resolves(name: str) -> bool:
 
 
 def dotted_names(text: str) -> set[str]:
-    """The dotted ``motionbase.…`` names in a text; a quoted file name (``"motionbase.fmu"``) is not one."""
+    """The dotted ``motionbase.…`` and ``mb.…`` names in a text; a quoted file name (``"motionbase.fmu"``) is none."""
     names = set()
     for m in DOTTED.finditer(text):
         before, after = text[m.start() - 1 : m.start()], text[m.end() : m.end() + 1]
         if not (before in "\"'" and before and after == before):
-            names.add(m[0])
+            names.add("motionbase" + m[2])
     return names
 
 
@@ -132,5 +132,5 @@ def test_the_dotted_name_check_can_fail():
     assert resolves("motionbase._kernels.PARAM_LAYOUT")
     assert not resolves("motionbase.params") and not resolves("motionbase.flight.Flight")
     assert not resolves("motionbase.simulate.Result")  # mb.simulate is the function, not the module
-    text = 'out = "motionbase.fmu"; see lib/pkgconfig/motionbase.pc and motionbase.core.scenarios.paper.'
-    assert dotted_names(text) == {"motionbase.core.scenarios.paper"}
+    text = 'out = "motionbase.fmu"; see lib/pkgconfig/motionbase.pc, libmb.a and motionbase.core.scenarios.paper.'
+    assert dotted_names(text + " mb.Plant.step(") == {"motionbase.core.scenarios.paper", "motionbase.Plant.step"}
