@@ -4,8 +4,8 @@ The convention (docs/architecture.md, "Docs that run"):
 
 - ``python`` blocks run in one namespace per page, ``sh`` blocks under ``bash -e`` with this
   interpreter's ``motionbase`` first on ``PATH``; both in one temporary folder per page (holding a
-  link to the repository's ``examples/``; ``HOME`` is that folder too), so that a block finds the
-  names and files of the page's blocks before it.
+  link to the repository's ``examples/``), so that a block finds the names and files of the page's
+  blocks before it.
 - ``toml`` blocks are loaded: a sweep file (``[sweep]``) by ``mb.load_sweep``, any other as a
   parameter file by ``mb.Params.from_toml``. ``c`` blocks are compiled (``-fsyntax-only``, C99,
   warnings as errors, libmb's and the generated headers on the include path), ``xml`` blocks
@@ -143,8 +143,8 @@ def run_python(block: Block, page: Page) -> None:
             sys.modules["matplotlib.pyplot"].close("all")
 
 
-def shell_environment(folder: Path) -> dict[str, str]:
-    env = dict(os.environ, HOME=str(folder), MPLBACKEND="Agg")
+def shell_environment() -> dict[str, str]:
+    env = dict(os.environ, MPLBACKEND="Agg")
     env["PATH"] = os.pathsep.join([str(Path(sys.executable).parent), env.get("PATH", "")])
     return env
 
@@ -153,7 +153,7 @@ def run_sh(block: Block, page: Page) -> None:
     done = subprocess.run(
         ["bash", "-e", "-c", block.text],
         cwd=page.folder,
-        env=shell_environment(page.folder),
+        env=shell_environment(),
         capture_output=True,
         text=True,
         timeout=SH_TIMEOUT,

@@ -100,7 +100,7 @@ def test_a_block_finds_motionbase_and_the_earlier_blocks_files_and_names(tmp_pat
     run_sh(Block(tmp_path / "page.md", 1, "sh", "motionbase --version > version.txt"), page)
     run_python(Block(tmp_path / "page.md", 5, "python", "version = open('version.txt').read().split()[-1]"), page)
     assert page.namespace["version"] == mb.__version__
-    run_sh(Block(tmp_path / "page.md", 9, "sh", "test -f examples/sweeps/payload.toml && test $HOME = $PWD"), page)
+    run_sh(Block(tmp_path / "page.md", 9, "sh", "test -f examples/sweeps/payload.toml"), page)
 
 
 def test_a_bad_parameter_file_sweep_file_or_c_block_fails(tmp_path):
