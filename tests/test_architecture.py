@@ -60,7 +60,7 @@ def imports(known: dict[str, Path]) -> list[tuple[str, str, bool]]:
                 names = [alias.name for alias in node.names]
             elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
                 subs = [f"{node.module}.{alias.name}" for alias in node.names]
-                names = [s for s in subs if s in known] or [node.module]
+                names = [s for s in subs if s in known] + ([node.module] if any(s not in known for s in subs) else [])
             else:
                 continue
             local = id(node) not in top and not (isinstance(node, ast.ImportFrom) and _type_checking(tree, node))

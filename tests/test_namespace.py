@@ -2,26 +2,23 @@
 
 ``motionbase.__all__`` equals the list of docs/architecture.md ("Public names"); the docs' Python
 blocks import ``motionbase`` only, never a layer's module path or a private name; and every dotted
-``motionbase.…`` name written in README.md, docs/*.md and src/ (docstrings, comments, messages),
-and every ``mb.…`` (the docs' ``import motionbase as mb``), resolves to a module or an attribute.
+``motionbase.…`` name written in README.md and docs/*.md, and every ``mb.…`` (the docs' ``import
+motionbase as mb``), resolves to a module or an attribute (src/'s: tests/test_module_paths.py).
 """
 
 from __future__ import annotations
 
 import ast
-import importlib
 import re
 from pathlib import Path
 
-import pytest
-
 import motionbase as mb
 from tests.docs_blocks import ALL, ROOT
+from tests.test_module_paths import resolves
 
 ARCHITECTURE = ROOT / "docs" / "architecture.md"
 LISTED = re.compile(r"^- `(\w+)` — ")
 DOTTED = re.compile(r"(?<![\w/.-])(motionbase|mb)((?:\.[A-Za-z_]\w*)+)")  # mb: the docs' `import motionbase as mb`
-SOURCES = ("*.py", "*.pyi", "*.c", "*.h")
 
 
 def public_names(text: str) -> list[str]:
@@ -78,22 +75,6 @@ def test_the_namespace_check_can_fail():
     assert layer_imports("import motionbase as mb\nfrom motionbase import simulate\nmb.bode") == []
 
 
-def resolves(name: str) -> bool:
-    """Whether a dotted name is a module, or an attribute (of an attribute ...) of the longest module it starts with."""
-    parts = name.split(".")
-    for k in range(len(parts), 0, -1):
-        try:
-            found = importlib.import_module(".".join(parts[:k]))
-        except ModuleNotFoundError:
-            continue
-        for attribute in parts[k:]:
-            if not hasattr(found, attribute):
-                return False
-            found = getattr(found, attribute)
-        return True
-    return False
-
-
 def dotted_names(text: str) -> set[str]:
     """The dotted ``motionbase.…`` and ``mb.…`` names in a text; a quoted file name (``"motionbase.fmu"``) is none."""
     names = set()
@@ -117,20 +98,7 @@ def test_every_dotted_name_of_the_docs_exists():
     assert unresolved([ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]) == {}
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="stale module paths in src/ (motionbase.params, motionbase.flight.Flight, ...): the split "
-    "helper's branch fixes them; remove this mark once it is merged",
-)
-def test_every_dotted_name_of_the_sources_exists():
-    paths = sorted({path for pattern in SOURCES for path in (ROOT / "src").rglob(pattern)})
-    assert unresolved(paths) == {}
-
-
 def test_the_dotted_name_check_can_fail():
     assert resolves("motionbase.core.params.Params.preset") and resolves("motionbase.simulate")
-    assert resolves("motionbase._kernels.PARAM_LAYOUT")
-    assert not resolves("motionbase.params") and not resolves("motionbase.flight.Flight")
-    assert not resolves("motionbase.simulate.Result")  # mb.simulate is the function, not the module
     text = 'out = "motionbase.fmu"; see lib/pkgconfig/motionbase.pc, libmb.a and motionbase.core.scenarios.paper.'
     assert dotted_names(text + " mb.Plant.step(") == {"motionbase.core.scenarios.paper", "motionbase.Plant.step"}

@@ -7,23 +7,24 @@ loads NumPy and the compiled kernels only: SciPy, python-control, matplotlib, pa
 JSBSim are imported inside the functions that use them.
 """
 
-__version__ = "0.1.0"
-
 from motionbase._kernels import PARAM_LAYOUT  # noqa: E402
-from motionbase.core.controller import STATUS_BITS, Controller  # noqa: E402
+from motionbase.core.controller import Controller  # noqa: E402
 from motionbase.core.params import ParameterError, Params  # noqa: E402
 from motionbase.core.platform import Plant, Platform, WorkspaceError  # noqa: E402
-from motionbase.core.result import Result, SensorFault  # noqa: E402
+from motionbase.core.result import STATUS_BITS, Result, SensorFault  # noqa: E402
 from motionbase.core.scenarios import Scenario  # noqa: E402
 from motionbase.core.scenarios import make as make_scenario  # noqa: E402
 from motionbase.core.scenarios import paper as paper_scenario  # noqa: E402
 from motionbase.core.simulate import release_pages, simulate  # noqa: E402
+from motionbase.core.version import __version__ as __version__  # noqa: E402
 from motionbase.outputs.c_params import c_params_header, write_c_params  # noqa: E402
 from motionbase.outputs.fmu import command_signals, export_fmu  # noqa: E402
+from motionbase.outputs.sweep_files import read_table as read_sweep_table  # noqa: E402
+from motionbase.outputs.sweep_files import run_into as run_sweep  # noqa: E402
 from motionbase.outputs.tables import read_timeseries  # noqa: E402
 from motionbase.outputs.view import figure as view_figure  # noqa: E402
 from motionbase.outputs.view import write_html as write_view  # noqa: E402
-from motionbase.studies.cueing import CuedCommand, CueResult, Washout, cue, score, tune  # noqa: E402
+from motionbase.studies.cueing import CueResult, cue  # noqa: E402
 from motionbase.studies.flight import Flight, FlightError  # noqa: E402
 from motionbase.studies.flight import from_jsbsim as jsbsim_flight  # noqa: E402
 from motionbase.studies.flight import read_csv as read_flight  # noqa: E402
@@ -36,10 +37,11 @@ from motionbase.studies.mpc import Mpc, MpcCommand, optimum  # noqa: E402
 from motionbase.studies.mpc import Settings as MpcSettings  # noqa: E402
 from motionbase.studies.omct import OMCT, omct  # noqa: E402
 from motionbase.studies.perception import head_motion, perceive  # noqa: E402
+from motionbase.studies.score import score  # noqa: E402
 from motionbase.studies.sweep import Sweep, SweepError, payload_batch  # noqa: E402
 from motionbase.studies.sweep import load as load_sweep  # noqa: E402
-from motionbase.studies.sweep import read_table as read_sweep_table  # noqa: E402
-from motionbase.studies.sweep import run_into as run_sweep  # noqa: E402
+from motionbase.studies.tune import tune  # noqa: E402
+from motionbase.studies.washout import CuedCommand, Washout  # noqa: E402
 
 __all__ = [
     "BODE_SOURCES",

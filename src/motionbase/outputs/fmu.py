@@ -41,10 +41,11 @@ from typing import Any
 
 import numpy as np
 
-from motionbase import __version__, _kernels
+from motionbase import _kernels
 from motionbase.core import libmb
 from motionbase.core.params import MAX_MAGNITUDE, MIN_POSITIVE, SECTIONS, Params
 from motionbase.core.platform import Plant
+from motionbase.core.version import __version__
 from motionbase.outputs import fmu_build
 from motionbase.outputs.fmu_build import FMUError
 
@@ -712,7 +713,7 @@ def _config_header(params: Params, part: str, variables: list[Variable]) -> str:
     ]
     names = ",\n".join(f'    "{v.name}"' for v in variables)
     return (
-        "/* Written by motionbase.outputs.fmu.export_fmu: this FMU's part and variables. Do not edit: export again. */\n"
+        "/* Written by motionbase.outputs.fmu.export_fmu: this FMU's part and variables. Do not edit: export. */\n"
         "#ifndef MB_FMU_CONFIG_H\n#define MB_FMU_CONFIG_H\n\n"
         f"#define MB_FMU_PART {PART_CODES[part]} /* {part} */\n"
         '#define MB_FMU_GUID "@GUID@"\n\n'
