@@ -713,7 +713,7 @@ def _config_header(params: Params, part: str, variables: list[Variable]) -> str:
     ]
     names = ",\n".join(f'    "{v.name}"' for v in variables)
     return (
-        "/* Written by motionbase.outputs.fmu.export_fmu: this FMU's part and variables. Do not edit: export. */\n"
+        "/* Written by motionbase.outputs.fmu.export_fmu: this FMU's part and variables. Do not edit; export anew. */\n"
         "#ifndef MB_FMU_CONFIG_H\n#define MB_FMU_CONFIG_H\n\n"
         f"#define MB_FMU_PART {PART_CODES[part]} /* {part} */\n"
         '#define MB_FMU_GUID "@GUID@"\n\n'
