@@ -33,12 +33,19 @@ $(BUILT): $(RUNTIME) setup.py Makefile src/motionbase/_kernels.c src/motionbase/
 	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
 	touch $(BUILT)
 
+# the whole suite, on every core (pytest-xdist; a docs page's blocks on one worker: --dist loadgroup), then the real-time sessions alone, whose deadlines and
+# packet counts a second worker's load would move (the `realtime` marker); TEST_JOBS=1 runs it in one process
+TEST_JOBS ?= $(shell nproc 2>/dev/null || echo 2)
+PYTEST_JOBS = $(if $(filter 1,$(TEST_JOBS)),,-n $(TEST_JOBS) --dist loadgroup)
+# OpenBLAS's threads, one per core in every worker, spin against each other: one each
+TEST_ENV = OPENBLAS_NUM_THREADS=1
 test: venv
-	$(PY) -m pytest
+	$(TEST_ENV) $(PY) -m pytest $(PYTEST_JOBS) -m "not realtime"
+	$(TEST_ENV) $(PY) -m pytest -m realtime
 
-# the edit-test loop, under a minute: no slow tests, a tenth of the hypothesis cases
+# the edit-test loop: no slow, heavy or real-time tests, a tenth of the hypothesis cases
 test-fast: venv
-	HYPOTHESIS_PROFILE=dev $(PY) -m pytest -q -m "not slow"
+	$(TEST_ENV) HYPOTHESIS_PROFILE=dev $(PY) -m pytest $(PYTEST_JOBS) -q -m "not slow and not heavy and not realtime"
 
 lint: venv
 	$(VENV)/bin/ruff check src model codegen tests benchmarks docs/tables.py

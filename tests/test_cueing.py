@@ -665,6 +665,7 @@ print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
 """
 
 
+@pytest.mark.heavy
 @pytest.mark.slow  # two closed loops of minutes at 10 kHz, in children
 def test_a_long_flights_memory_does_not_grow_with_its_length(tmp_path):
     """Peak memory of a streamed cue: 2 and 6 minutes of flight within 15 % (before: 400 MB and about 1.3 GB)."""

@@ -41,9 +41,12 @@ def test_every_block_runs_is_checked_or_is_a_fragment():
     assert [problem for b in ALL if (problem := misfiled(b))] == []
 
 
-@pytest.mark.parametrize(
-    "block", [pytest.param(b, id=b.name, marks=[pytest.mark.slow] if inherits_slow(b) else []) for b in ALL if b.runs]
-)
+def _marks(block: Block) -> list[pytest.MarkDecorator]:
+    """A page's blocks on one pytest-xdist worker (they share its namespace and folder, in order); slow ones marked."""
+    return [pytest.mark.xdist_group(block.page.name), *([pytest.mark.slow] if inherits_slow(block) else [])]
+
+
+@pytest.mark.parametrize("block", [pytest.param(b, id=b.name, marks=_marks(b)) for b in ALL if b.runs])
 def test_block_runs(block: Block, pages, tmp_path_factory):
     if block.page not in pages:
         pages[block.page] = Page.in_folder(tmp_path_factory.mktemp(block.page.stem))

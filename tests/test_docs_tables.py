@@ -43,6 +43,7 @@ def test_significant_digits():
     ]
 
 
+@pytest.mark.heavy
 @pytest.mark.slow  # reruns every run the docs quote (about 30 s on 2 cores)
 def test_docs_tables_are_current():
     tables = _generator()
@@ -50,6 +51,7 @@ def test_docs_tables_are_current():
     assert not stale, f"stale tables, run `make docs`: {stale}"
 
 
+@pytest.mark.heavy
 @pytest.mark.slow  # SymPy's derivation, about 20 s
 def test_matrices_md_is_current():
     report = subprocess.run(

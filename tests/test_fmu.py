@@ -683,6 +683,7 @@ def test_fmu_states_restore_and_serialize(fmus, params):
 # -- from its sources ---------------------------------------------------------------------------------
 
 
+@pytest.mark.heavy
 @pytest.mark.slow
 def test_fmpy_builds_the_plant_from_its_sources_alone(fmus, params, tmp_path):
     """An importer compiles the FMU from sources/ (FMPy's CMake build): the same results."""

@@ -239,6 +239,7 @@ def _one_signal(out: Path, number: int, delay: float, stream: float = 0.0) -> tu
     return code, _check_folder(out), stderr
 
 
+@pytest.mark.realtime
 @pytest.mark.parametrize("number, reason", [(signal.SIGINT, "interrupted"), (signal.SIGTERM, "terminated")])
 def test_a_signal_parks_the_session(tmp_path, number, reason):
     code, summary, stderr = _one_signal(tmp_path / "s", number, 0.0, stream=0.8)
@@ -250,6 +251,7 @@ def test_a_signal_parks_the_session(tmp_path, number, reason):
     assert ends[-1] == {**ends[-1], "event": "end", "reason": reason}
 
 
+@pytest.mark.realtime
 def test_two_ctrl_c_stop_at_once_and_say_what_was_written(tmp_path):
     process, target = _start(tmp_path / "s")
     _stream(target, 0.5)
@@ -264,6 +266,7 @@ def test_two_ctrl_c_stop_at_once_and_say_what_was_written(tmp_path):
         assert code == 0 and summary["parked"]
 
 
+@pytest.mark.realtime
 def test_a_flood_of_bad_line_packets_never_ends_the_session(tmp_path):
     process, target = _start(tmp_path / "s")
     bad = _drive(process, lambda: _stream(target, 1.5, bad_every=20))
@@ -275,6 +278,7 @@ def test_a_flood_of_bad_line_packets_never_ends_the_session(tmp_path):
     assert verdicts["format"] + verdicts["non_finite"] + verdicts["range"] >= 0.9 * bad
 
 
+@pytest.mark.realtime
 def test_hostile_packets_never_make_the_mpc_jerks_non_finite(tmp_path):
     """--cueing mpc: bad lines (NaN, 400 digits, deep JSON) among the hardest accepted ones, then SIGTERM: parked.
 
@@ -304,6 +308,7 @@ def test_hostile_packets_never_make_the_mpc_jerks_non_finite(tmp_path):
     assert np.abs(steps[:, 5:7]).max() > 5 * live.G0  # the inputs were extreme
 
 
+@pytest.mark.realtime
 def test_a_restarted_sender_drives_again_after_the_loss(tmp_path):
     out = tmp_path / "s"
     process, target = _start(out, "--stream-timeout", "0.3", "--washout-time", "0.2", "--resume-ramp", "0.2")
@@ -321,6 +326,7 @@ def test_a_restarted_sender_drives_again_after_the_loss(tmp_path):
     assert summary["packets"]["by_verdict"]["foreign"] == 0 and summary["packets"]["applied"] > 100
 
 
+@pytest.mark.heavy
 @pytest.mark.slow
 def test_signals_park_wherever_they_land(tmp_path):
     """120 sessions, each ended by SIGINT or SIGTERM at a random moment of its first half second."""

@@ -33,6 +33,7 @@ if not Path(SYSROOT).is_dir():
     MISSING.append(SYSROOT)
 pytestmark = [
     pytest.mark.slow,
+    pytest.mark.heavy,
     pytest.mark.skipif(
         bool(MISSING),
         reason=f"aarch64 C tests need Debian's gcc-aarch64-linux-gnu and qemu-user "

@@ -156,6 +156,7 @@ def fly_jsbsim(port: int, seconds: float, version: int = 24) -> None:
                 time.sleep(ahead)
 
 
+@pytest.mark.realtime
 def test_jsbsim_flies_the_platform_over_loopback(realistic, tmp_path):
     """JSBSim -> FlightGear FDM over UDP -> live: real time, the offline cue exactly, parked; replay bit for bit."""
     out = tmp_path / "session"
@@ -199,6 +200,7 @@ def test_jsbsim_flies_the_platform_over_loopback(realistic, tmp_path):
     assert header[:4] == ["t", "z", "phi", "theta"] and (out / "params.toml").is_file()
 
 
+@pytest.mark.realtime
 def test_jsbsim_flies_the_platform_with_the_mpc_in_real_time(realistic, tmp_path):
     """--cueing mpc: the MPC's thread one step ahead of the runner; Mpc.run's jerks offline; a late step; replay.
 
@@ -394,6 +396,7 @@ def test_stream_loss_washes_out_parks_and_resumes_with_a_ramp(realistic):
     assert runner.done and runner.mode == 3  # parked at the end (MODES: run, stopping, parking, parked)
 
 
+@pytest.mark.realtime
 def test_fuzz_stream(realistic, tmp_path):
     """>= 10,000 malformed, truncated, oversized, reordered, duplicated, foreign and flooded packets."""
     rng = np.random.default_rng(SEED)
@@ -493,6 +496,7 @@ def test_cli_errors_are_one_line(tmp_path, capsys):
     assert "--listen" in err[0] and "missing" in err[1]
 
 
+@pytest.mark.realtime
 def test_drive_datagrams_reach_the_c_receiver(libmb, realistic, tmp_path):
     """--drive: the C receiver of docs/live.md, compiled from the page, reads the period's setpoints.
 
@@ -537,6 +541,7 @@ def test_drive_datagrams_reach_the_c_receiver(libmb, realistic, tmp_path):
     assert float(fields[0][1]) == pytest.approx(periods[0] / realistic.control.rate_hz)
 
 
+@pytest.mark.realtime
 @pytest.mark.parametrize("cueing", ["washout", "mpc"])
 def test_cli_session_of_the_line_protocol_parks_on_ctrl_c(tmp_path, cueing):
     """`motionbase live --protocol line` in its own process: CSV lines in, SIGINT, parked, exit 0."""

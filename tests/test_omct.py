@@ -197,6 +197,7 @@ def test_cli_runs_the_mpc(tmp_path, monkeypatch, capsys):
     assert "cueing mpc" in capsys.readouterr().out
 
 
+@pytest.mark.heavy
 @pytest.mark.slow
 def test_full_omct_of_the_default_washout(realistic):
     """The standard's twelve frequencies, the whole chain: near the washout's transfer functions where it is linear."""

@@ -44,6 +44,7 @@ def _local_imports() -> set[str]:
     return needed | {"tests/__init__.py", "tests/conftest.py"}
 
 
+@pytest.mark.heavy
 @pytest.mark.slow
 def test_sdist_ships_what_the_tests_need(tmp_path):
     pytest.importorskip("build")

@@ -164,6 +164,7 @@ def _deck_rows(image, left):
     return np.flatnonzero(near.any(axis=1)), int(near.sum())
 
 
+@pytest.mark.heavy
 @pytest.mark.slow
 def test_page_renders_in_headless_chromium(paper_page, tmp_path):
     if view.find_chromium() is None:
