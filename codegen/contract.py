@@ -1,8 +1,10 @@
-"""What C and Python must agree on, defined once: status bits, modes, kernels, offsets.
+"""What C and Python must agree on, defined once: status bits, modes, kernels, offsets, the parameter check.
 
 ``make codegen`` writes all of it into ``generated/mb_layout.h`` (for the kernels, the C
 runtime ``src/libmb/`` and the binding) and ``src/motionbase/_kernels.pyi`` (for mypy);
-the binding exports the same tables to Python, so no number here is typed twice.
+the binding exports the same tables to Python, so no number here is typed twice. The
+parameter check's kinds, bounds and thresholds are those of ``motionbase.core.params``, read
+from its field specifications: libmb checks a vector as ``Params`` does, with the same code.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from model.factory import (
     STATUS_FK_FAILED,
     STATUS_VOLTAGE_LIMITED,
 )
+from motionbase.core import params as platform
 
 # (name, bit, meaning): the controller kernel's bits, then the supervised loop's (src/libmb/)
 STATUS_BITS: tuple[tuple[str, int, str], ...] = (
@@ -39,6 +42,64 @@ FAULT_BITS = ("sensor_fault", "fk_failed", "saturation_fault")
 
 # the supervisor's modes (mb_loop.mode)
 MODES = ("run", "stopping", "parking", "parked")
+
+# (name, meaning): what libmb's parameter check (mb_params_check, mb_param_entry_check) reports;
+# the first is no problem. An entry's own checks, then the checks across keys, in the order they run.
+PARAM_PROBLEMS: tuple[tuple[str, str], ...] = (
+    ("ok", "the vector is a platform's"),
+    ("not_finite", "a NaN, or an infinity where its kind has none for 'no limit'"),
+    ("not_positive", "a value that must be > 0 is not"),
+    ("negative", "a value that must be >= 0 is negative"),
+    ("too_large", "a value beyond MB_PARAM_MAX_MAGNITUDE in magnitude (SI units)"),
+    ("too_small", "a positive value below its kind's least (SI units)"),
+    ("range_order", "a range [low, high] without low < 0 < high"),
+    ("not_symmetric", "an inertia that is not symmetric"),
+    ("not_positive_definite", "an inertia that is not positive definite"),
+    ("not_rigid", "an inertia whose largest principal moment exceeds the sum of the other two: no body has it"),
+    ("stroke_order", "geometry.leg_length_min not below geometry.leg_length_max"),
+    ("shared_joint", "two legs' joints closer than MB_PARAM_MIN_JOINT_DISTANCE"),
+    ("neutral_outside_stroke", "a leg's length at neutral outside its stroke"),
+    ("singular_at_neutral", "J = dl/dx singular at neutral"),
+    ("workspace_outside_stroke", "a pose of the declared workspace beyond the legs' strokes"),
+    ("ill_conditioned", "J ill-conditioned at a pose of the declared workspace"),
+    ("joints_too_close", "J, rotations as arcs at the mean leg length, ill-conditioned: joints too close together"),
+    ("park_outside_workspace", "safety.park_pose outside the declared workspace"),
+    ("natural_frequency_too_high", "control.natural_frequency above its share of the control rate's Nyquist frequency"),
+    ("filter_too_high", "control.filter_hz above its share of control.rate_hz"),
+)
+# a kind's sign and structure as mb_param_kind holds them (their index)
+SIGNS = ("", "> 0", ">= 0")
+STRUCTURES = ("", "range", "inertia")
+# the thresholds of the parameter check, as MB_PARAM_<NAME>
+CHECK_CONSTANTS = (
+    "MAX_MAGNITUDE",
+    "MIN_POSITIVE",
+    "MAX_COUNT",
+    "INERTIA_TOLERANCE",
+    "MIN_JOINT_DISTANCE",
+    "NEUTRAL_CONDITION",
+    "WORKSPACE_CONDITION",
+    "SCALED_CONDITION",
+    "WORKSPACE_GRID",
+    "NYQUIST_SHARE",
+    "FILTER_SHARE",
+)
+
+
+def param_kinds() -> list[tuple[str, platform.Kind]]:
+    """The kinds libmb checks (those of the kernels' vector's values), in the order of ``mb_param_kinds``."""
+    return [(name, kind) for name, kind in platform.KINDS.items() if kind.numeric]
+
+
+def check_constant(name: str) -> float | int:
+    """A threshold of the parameter check (:data:`CHECK_CONSTANTS`), as ``motionbase.core.params`` defines it."""
+    return getattr(platform, name)  # type: ignore[no-any-return]
+
+
+def kind_of(key: str) -> str:
+    """The kind of a parameter key, from its field's specification in ``motionbase.core.params``."""
+    return platform.kind_of(key)
+
 
 # the kernels whose outputs may be non-finite by design (they report failure themselves)
 REPORTS_OWN_FAILURE = ("forward_kinematics",)
@@ -105,8 +166,15 @@ def stub(kernels: list[tuple[str, list[str], list[str]]]) -> str:
         "FK_TOLERANCE: float",
         "STATUS_FAULTS: int",
         "KERNEL_BUILD: str",
+        "PARAM_PROBLEMS: tuple[str, ...]",
+        "PARAM_KINDS: tuple[str, ...]",
     ]
     lines += [f"STATUS_{name.upper()}: int" for name, _, _ in STATUS_BITS]
+    lines += [
+        "",
+        "def check_entry(kind: str, values: Any) -> tuple[str, int, tuple[float, ...]] | None: ...",
+        "def check_params(p: Any) -> tuple[str, str, int, tuple[float, ...], str] | None: ...",
+    ]
     lines += ["", "class Model:", "    p: np.ndarray", "    def __init__(self, p: Any) -> None: ..."]
     for name, inputs, outputs in kernels:
         args = ", ".join(f"{arg}: Any" for arg in inputs)

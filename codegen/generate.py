@@ -96,14 +96,61 @@ def layout_header(kernels: list[ca.Function]) -> str:
         "/* the offset in p of every parameter (matrices row by row) */",
         *(f"#define MB_P_{contract.c_name(key)} {PARAM_OFFSETS[key][0]}" for key, _, _ in PARAM_LAYOUT),
         "",
-        "/* one entry per TOML key: key, number of rows, number of columns (matrices row by row) */",
-        "typedef struct { const char *key; int rows; int cols; } mb_param_entry;",
+        *_check_header(),
+        "/* one entry per TOML key: key, number of rows, number of columns (matrices row by row), its",
+        " * offset in p and the kind its values must be of (its bounds: mb_param_kinds) */",
+        "typedef struct { const char *key; int rows; int cols; int offset; int kind; } mb_param_entry;",
         "static const mb_param_entry mb_param_layout[MB_N_PARAM_ENTRIES] = {",
     ]
+    kinds = dict(contract.param_kinds())
     for key, rows, cols in _param_entries():
-        lines.append(f'    {{"{key}", {rows}, {cols}}},  /* {rows * cols} value(s) */')
+        kind = contract.kind_of(key)
+        lines.append(
+            f'    {{"{key}", {rows}, {cols}, {PARAM_OFFSETS[key][0]}, MB_KIND_{kind.upper()}}},'
+            f"  /* {rows * cols} value(s): {kinds[kind].text} */"
+        )
     lines += ["};", "", "#endif /* MB_LAYOUT_H */", ""]
     return "\n".join(lines)
+
+
+def _check_header() -> list[str]:
+    """The parameter check as C (mb_params_check): its thresholds, problems and kinds, from motionbase.params."""
+    kinds = contract.param_kinds()
+    lines = [
+        "/* the parameter check (libmb's mb_params_check), as motionbase.core.params checks a platform:",
+        " * the thresholds of its checks across keys, what it reports, and the kinds of values */",
+        *(f"#define MB_PARAM_{name} {contract.check_constant(name)!r}" for name in contract.CHECK_CONSTANTS),
+        "",
+        "/* what the check reports: X(NAME, name, code) */",
+        "#define MB_PARAM_PROBLEMS(X) \\",
+        *(f"    X({n.upper()}, {n}, {k}) /* {doc} */ \\" for k, (n, doc) in enumerate(contract.PARAM_PROBLEMS)),
+        "",
+        "enum { " + ", ".join(f"MB_PARAM_{n.upper()}" for n, _ in contract.PARAM_PROBLEMS) + ", MB_N_PARAM_PROBLEMS };",
+        "",
+        "/* a kind: its name, the sign its values must have, the least value (0: none beyond the sign), inf",
+        " * for 'no limit', and the structure of an entry of it (MB_STRUCTURE_RANGE: low < 0 < high;",
+        " * MB_STRUCTURE_INERTIA: symmetric, positive definite, each principal moment at most the sum",
+        " * of the other two); every value finite (or inf where unlimited) and at most",
+        " * MB_PARAM_MAX_MAGNITUDE in magnitude */",
+        "enum { " + ", ".join(f"MB_SIGN_{_c_word(s, 'ANY')}" for s in contract.SIGNS) + " };",
+        "enum { " + ", ".join(f"MB_STRUCTURE_{_c_word(s, 'NONE')}" for s in contract.STRUCTURES) + " };",
+        "typedef struct { const char *name; int sign; double least; int unlimited; int structure; } mb_param_kind;",
+        "enum { " + ", ".join(f"MB_KIND_{name.upper()}" for name, _ in kinds) + ", MB_N_PARAM_KINDS };",
+        "static const mb_param_kind mb_param_kinds[MB_N_PARAM_KINDS] = {",
+        *(
+            f'    {{"{name}", MB_SIGN_{_c_word(k.sign, "ANY")}, {k.least!r}, {int(k.unlimited)}, '
+            f"MB_STRUCTURE_{_c_word(k.structure, 'NONE')}}},  /* {k.text} */"
+            for name, k in kinds
+        ),
+        "};",
+        "",
+    ]
+    return lines
+
+
+def _c_word(text: str, empty: str) -> str:
+    """A sign or structure of motionbase.params as a C enumerator's suffix: ``> 0`` -> ``POSITIVE``."""
+    return {"": empty, "> 0": "POSITIVE", ">= 0": "NONNEGATIVE"}.get(text, text.upper())
 
 
 def _param_entries() -> list[tuple[str, int, int]]:

@@ -139,53 +139,115 @@ typedef int (*mb_kernel_fn)(const double **arg, double **res, long long int *iw,
 #define MB_P_SAFETY_SATURATION_TIME 77
 #define MB_P_SAFETY_PARK_POSE 78
 
-/* one entry per TOML key: key, number of rows, number of columns (matrices row by row) */
-typedef struct { const char *key; int rows; int cols; } mb_param_entry;
+/* the parameter check (libmb's mb_params_check), as motionbase.core.params checks a platform:
+ * the thresholds of its checks across keys, what it reports, and the kinds of values */
+#define MB_PARAM_MAX_MAGNITUDE 1000000000.0
+#define MB_PARAM_MIN_POSITIVE 1e-09
+#define MB_PARAM_MAX_COUNT 10000
+#define MB_PARAM_INERTIA_TOLERANCE 1e-12
+#define MB_PARAM_MIN_JOINT_DISTANCE 0.001
+#define MB_PARAM_NEUTRAL_CONDITION 1000000.0
+#define MB_PARAM_WORKSPACE_CONDITION 1000.0
+#define MB_PARAM_SCALED_CONDITION 25.0
+#define MB_PARAM_WORKSPACE_GRID 5
+#define MB_PARAM_NYQUIST_SHARE 0.1
+#define MB_PARAM_FILTER_SHARE 0.5
+
+/* what the check reports: X(NAME, name, code) */
+#define MB_PARAM_PROBLEMS(X) \
+    X(OK, ok, 0) /* the vector is a platform's */ \
+    X(NOT_FINITE, not_finite, 1) /* a NaN, or an infinity where its kind has none for 'no limit' */ \
+    X(NOT_POSITIVE, not_positive, 2) /* a value that must be > 0 is not */ \
+    X(NEGATIVE, negative, 3) /* a value that must be >= 0 is negative */ \
+    X(TOO_LARGE, too_large, 4) /* a value beyond MB_PARAM_MAX_MAGNITUDE in magnitude (SI units) */ \
+    X(TOO_SMALL, too_small, 5) /* a positive value below its kind's least (SI units) */ \
+    X(RANGE_ORDER, range_order, 6) /* a range [low, high] without low < 0 < high */ \
+    X(NOT_SYMMETRIC, not_symmetric, 7) /* an inertia that is not symmetric */ \
+    X(NOT_POSITIVE_DEFINITE, not_positive_definite, 8) /* an inertia that is not positive definite */ \
+    X(NOT_RIGID, not_rigid, 9) /* an inertia whose largest principal moment exceeds the sum of the other two: no body has it */ \
+    X(STROKE_ORDER, stroke_order, 10) /* geometry.leg_length_min not below geometry.leg_length_max */ \
+    X(SHARED_JOINT, shared_joint, 11) /* two legs' joints closer than MB_PARAM_MIN_JOINT_DISTANCE */ \
+    X(NEUTRAL_OUTSIDE_STROKE, neutral_outside_stroke, 12) /* a leg's length at neutral outside its stroke */ \
+    X(SINGULAR_AT_NEUTRAL, singular_at_neutral, 13) /* J = dl/dx singular at neutral */ \
+    X(WORKSPACE_OUTSIDE_STROKE, workspace_outside_stroke, 14) /* a pose of the declared workspace beyond the legs' strokes */ \
+    X(ILL_CONDITIONED, ill_conditioned, 15) /* J ill-conditioned at a pose of the declared workspace */ \
+    X(JOINTS_TOO_CLOSE, joints_too_close, 16) /* J, rotations as arcs at the mean leg length, ill-conditioned: joints too close together */ \
+    X(PARK_OUTSIDE_WORKSPACE, park_outside_workspace, 17) /* safety.park_pose outside the declared workspace */ \
+    X(NATURAL_FREQUENCY_TOO_HIGH, natural_frequency_too_high, 18) /* control.natural_frequency above its share of the control rate's Nyquist frequency */ \
+    X(FILTER_TOO_HIGH, filter_too_high, 19) /* control.filter_hz above its share of control.rate_hz */ \
+
+enum { MB_PARAM_OK, MB_PARAM_NOT_FINITE, MB_PARAM_NOT_POSITIVE, MB_PARAM_NEGATIVE, MB_PARAM_TOO_LARGE, MB_PARAM_TOO_SMALL, MB_PARAM_RANGE_ORDER, MB_PARAM_NOT_SYMMETRIC, MB_PARAM_NOT_POSITIVE_DEFINITE, MB_PARAM_NOT_RIGID, MB_PARAM_STROKE_ORDER, MB_PARAM_SHARED_JOINT, MB_PARAM_NEUTRAL_OUTSIDE_STROKE, MB_PARAM_SINGULAR_AT_NEUTRAL, MB_PARAM_WORKSPACE_OUTSIDE_STROKE, MB_PARAM_ILL_CONDITIONED, MB_PARAM_JOINTS_TOO_CLOSE, MB_PARAM_PARK_OUTSIDE_WORKSPACE, MB_PARAM_NATURAL_FREQUENCY_TOO_HIGH, MB_PARAM_FILTER_TOO_HIGH, MB_N_PARAM_PROBLEMS };
+
+/* a kind: its name, the sign its values must have, the least value (0: none beyond the sign), inf
+ * for 'no limit', and the structure of an entry of it (MB_STRUCTURE_RANGE: low < 0 < high;
+ * MB_STRUCTURE_INERTIA: symmetric, positive definite, each principal moment at most the sum
+ * of the other two); every value finite (or inf where unlimited) and at most
+ * MB_PARAM_MAX_MAGNITUDE in magnitude */
+enum { MB_SIGN_ANY, MB_SIGN_POSITIVE, MB_SIGN_NONNEGATIVE };
+enum { MB_STRUCTURE_NONE, MB_STRUCTURE_RANGE, MB_STRUCTURE_INERTIA };
+typedef struct { const char *name; int sign; double least; int unlimited; int structure; } mb_param_kind;
+enum { MB_KIND_POSITIVE, MB_KIND_NONNEGATIVE, MB_KIND_REAL, MB_KIND_LIMIT, MB_KIND_VECTOR, MB_KIND_MATRIX, MB_KIND_INERTIA, MB_KIND_RANGE, MB_KIND_PHASES, MB_KIND_POSITIVE_VECTOR, MB_N_PARAM_KINDS };
+static const mb_param_kind mb_param_kinds[MB_N_PARAM_KINDS] = {
+    {"positive", MB_SIGN_POSITIVE, 1e-09, 0, MB_STRUCTURE_NONE},  /* > 0 */
+    {"nonnegative", MB_SIGN_NONNEGATIVE, 0.0, 0, MB_STRUCTURE_NONE},  /* >= 0 */
+    {"real", MB_SIGN_ANY, 0.0, 0, MB_STRUCTURE_NONE},  /* finite */
+    {"limit", MB_SIGN_POSITIVE, 0.0, 1, MB_STRUCTURE_NONE},  /* > 0, or inf for none */
+    {"vector", MB_SIGN_ANY, 0.0, 0, MB_STRUCTURE_NONE},  /* 3 finite numbers */
+    {"matrix", MB_SIGN_ANY, 0.0, 0, MB_STRUCTURE_NONE},  /* 3x3 finite numbers */
+    {"inertia", MB_SIGN_ANY, 0.0, 0, MB_STRUCTURE_INERTIA},  /* 3x3 symmetric positive definite, each principal moment at most the sum of the other two */
+    {"range", MB_SIGN_ANY, 0.0, 0, MB_STRUCTURE_RANGE},  /* [low, high] with low < 0 < high */
+    {"phases", MB_SIGN_ANY, 0.0, 0, MB_STRUCTURE_NONE},  /* 3 finite numbers */
+    {"positive_vector", MB_SIGN_POSITIVE, 1e-09, 0, MB_STRUCTURE_NONE},  /* 3 numbers > 0 */
+};
+
+/* one entry per TOML key: key, number of rows, number of columns (matrices row by row), its
+ * offset in p and the kind its values must be of (its bounds: mb_param_kinds) */
+typedef struct { const char *key; int rows; int cols; int offset; int kind; } mb_param_entry;
 static const mb_param_entry mb_param_layout[MB_N_PARAM_ENTRIES] = {
-    {"gravity", 1, 1},  /* 1 value(s) */
-    {"payload.mass", 1, 1},  /* 1 value(s) */
-    {"payload.inertia", 3, 3},  /* 9 value(s) */
-    {"payload.com_offset", 3, 1},  /* 3 value(s) */
-    {"geometry.platform_joints", 3, 3},  /* 9 value(s) */
-    {"geometry.base_joints", 3, 3},  /* 9 value(s) */
-    {"geometry.leg_length_min", 1, 1},  /* 1 value(s) */
-    {"geometry.leg_length_max", 1, 1},  /* 1 value(s) */
-    {"synchronizer.inertia_mass", 1, 1},  /* 1 value(s) */
-    {"synchronizer.gravity_mass", 1, 1},  /* 1 value(s) */
-    {"pneumatic.force", 1, 1},  /* 1 value(s) */
-    {"pneumatic.damping", 1, 1},  /* 1 value(s) */
-    {"pneumatic.coulomb", 1, 1},  /* 1 value(s) */
-    {"pneumatic.coulomb_smoothing", 1, 1},  /* 1 value(s) */
-    {"legs.viscous", 1, 1},  /* 1 value(s) */
-    {"legs.coulomb", 1, 1},  /* 1 value(s) */
-    {"legs.coulomb_smoothing", 1, 1},  /* 1 value(s) */
-    {"legs.cylinder_mass", 1, 1},  /* 1 value(s) */
-    {"legs.rod_mass", 1, 1},  /* 1 value(s) */
-    {"legs.cylinder_com", 1, 1},  /* 1 value(s) */
-    {"legs.rod_com", 1, 1},  /* 1 value(s) */
-    {"legs.cylinder_inertia", 1, 1},  /* 1 value(s) */
-    {"legs.rod_inertia", 1, 1},  /* 1 value(s) */
-    {"motor.torque_constant", 1, 1},  /* 1 value(s) */
-    {"motor.resistance", 1, 1},  /* 1 value(s) */
-    {"motor.inductance", 1, 1},  /* 1 value(s) */
-    {"motor.back_emf", 1, 1},  /* 1 value(s) */
-    {"motor.rotor_inertia", 1, 1},  /* 1 value(s) */
-    {"motor.viscous", 1, 1},  /* 1 value(s) */
-    {"motor.screw_ratio", 1, 1},  /* 1 value(s) */
-    {"control.natural_frequency", 1, 1},  /* 1 value(s) */
-    {"control.damping_ratio", 1, 1},  /* 1 value(s) */
-    {"control.filter_hz", 1, 1},  /* 1 value(s) */
-    {"control.rate_hz", 1, 1},  /* 1 value(s) */
-    {"limits.voltage", 1, 1},  /* 1 value(s) */
-    {"limits.current", 1, 1},  /* 1 value(s) */
-    {"workspace.heave", 2, 1},  /* 2 value(s) */
-    {"workspace.roll", 2, 1},  /* 2 value(s) */
-    {"workspace.pitch", 2, 1},  /* 2 value(s) */
-    {"safety.velocity", 3, 1},  /* 3 value(s) */
-    {"safety.acceleration", 3, 1},  /* 3 value(s) */
-    {"safety.jerk", 3, 1},  /* 3 value(s) */
-    {"safety.saturation_time", 1, 1},  /* 1 value(s) */
-    {"safety.park_pose", 3, 1},  /* 3 value(s) */
+    {"gravity", 1, 1, 0, MB_KIND_POSITIVE},  /* 1 value(s): > 0 */
+    {"payload.mass", 1, 1, 1, MB_KIND_POSITIVE},  /* 1 value(s): > 0 */
+    {"payload.inertia", 3, 3, 2, MB_KIND_INERTIA},  /* 9 value(s): 3x3 symmetric positive definite, each principal moment at most the sum of the other two */
+    {"payload.com_offset", 3, 1, 11, MB_KIND_VECTOR},  /* 3 value(s): 3 finite numbers */
+    {"geometry.platform_joints", 3, 3, 14, MB_KIND_MATRIX},  /* 9 value(s): 3x3 finite numbers */
+    {"geometry.base_joints", 3, 3, 23, MB_KIND_MATRIX},  /* 9 value(s): 3x3 finite numbers */
+    {"geometry.leg_length_min", 1, 1, 32, MB_KIND_POSITIVE},  /* 1 value(s): > 0 */
+    {"geometry.leg_length_max", 1, 1, 33, MB_KIND_POSITIVE},  /* 1 value(s): > 0 */
+    {"synchronizer.inertia_mass", 1, 1, 34, MB_KIND_NONNEGATIVE},  /* 1 value(s): >= 0 */
+    {"synchronizer.gravity_mass", 1, 1, 35, MB_KIND_NONNEGATIVE},  /* 1 value(s): >= 0 */
+    {"pneumatic.force", 1, 1, 36, MB_KIND_NONNEGATIVE},  /* 1 value(s): >= 0 */
+    {"pneumatic.damping", 1, 1, 37, MB_KIND_NONNEGATIVE},  /* 1 value(s): >= 0 */
+    {"pneumatic.coulomb", 1, 1, 38, MB_KIND_NONNEGATIVE},  /* 1 value(s): >= 0 */
+    {"pneumatic.coulomb_smoothing", 1, 1, 39, MB_KIND_POSITIVE},  /* 1 value(s): > 0 */
+    {"legs.viscous", 1, 1, 40, MB_KIND_NONNEGATIVE},  /* 1 value(s): >= 0 */
+    {"legs.coulomb", 1, 1, 41, MB_KIND_NONNEGATIVE},  /* 1 value(s): >= 0 */
+    {"legs.coulomb_smoothing", 1, 1, 42, MB_KIND_POSITIVE},  /* 1 value(s): > 0 */
+    {"legs.cylinder_mass", 1, 1, 43, MB_KIND_NONNEGATIVE},  /* 1 value(s): >= 0 */
+    {"legs.rod_mass", 1, 1, 44, MB_KIND_NONNEGATIVE},  /* 1 value(s): >= 0 */
+    {"legs.cylinder_com", 1, 1, 45, MB_KIND_NONNEGATIVE},  /* 1 value(s): >= 0 */
+    {"legs.rod_com", 1, 1, 46, MB_KIND_NONNEGATIVE},  /* 1 value(s): >= 0 */
+    {"legs.cylinder_inertia", 1, 1, 47, MB_KIND_NONNEGATIVE},  /* 1 value(s): >= 0 */
+    {"legs.rod_inertia", 1, 1, 48, MB_KIND_NONNEGATIVE},  /* 1 value(s): >= 0 */
+    {"motor.torque_constant", 1, 1, 49, MB_KIND_POSITIVE},  /* 1 value(s): > 0 */
+    {"motor.resistance", 1, 1, 50, MB_KIND_POSITIVE},  /* 1 value(s): > 0 */
+    {"motor.inductance", 1, 1, 51, MB_KIND_POSITIVE},  /* 1 value(s): > 0 */
+    {"motor.back_emf", 1, 1, 52, MB_KIND_POSITIVE},  /* 1 value(s): > 0 */
+    {"motor.rotor_inertia", 1, 1, 53, MB_KIND_NONNEGATIVE},  /* 1 value(s): >= 0 */
+    {"motor.viscous", 1, 1, 54, MB_KIND_NONNEGATIVE},  /* 1 value(s): >= 0 */
+    {"motor.screw_ratio", 1, 1, 55, MB_KIND_POSITIVE},  /* 1 value(s): > 0 */
+    {"control.natural_frequency", 1, 1, 56, MB_KIND_POSITIVE},  /* 1 value(s): > 0 */
+    {"control.damping_ratio", 1, 1, 57, MB_KIND_POSITIVE},  /* 1 value(s): > 0 */
+    {"control.filter_hz", 1, 1, 58, MB_KIND_POSITIVE},  /* 1 value(s): > 0 */
+    {"control.rate_hz", 1, 1, 59, MB_KIND_POSITIVE},  /* 1 value(s): > 0 */
+    {"limits.voltage", 1, 1, 60, MB_KIND_LIMIT},  /* 1 value(s): > 0, or inf for none */
+    {"limits.current", 1, 1, 61, MB_KIND_LIMIT},  /* 1 value(s): > 0, or inf for none */
+    {"workspace.heave", 2, 1, 62, MB_KIND_RANGE},  /* 2 value(s): [low, high] with low < 0 < high */
+    {"workspace.roll", 2, 1, 64, MB_KIND_RANGE},  /* 2 value(s): [low, high] with low < 0 < high */
+    {"workspace.pitch", 2, 1, 66, MB_KIND_RANGE},  /* 2 value(s): [low, high] with low < 0 < high */
+    {"safety.velocity", 3, 1, 68, MB_KIND_POSITIVE_VECTOR},  /* 3 value(s): 3 numbers > 0 */
+    {"safety.acceleration", 3, 1, 71, MB_KIND_POSITIVE_VECTOR},  /* 3 value(s): 3 numbers > 0 */
+    {"safety.jerk", 3, 1, 74, MB_KIND_POSITIVE_VECTOR},  /* 3 value(s): 3 numbers > 0 */
+    {"safety.saturation_time", 1, 1, 77, MB_KIND_POSITIVE},  /* 1 value(s): > 0 */
+    {"safety.park_pose", 3, 1, 78, MB_KIND_VECTOR},  /* 3 value(s): 3 finite numbers */
 };
 
 #endif /* MB_LAYOUT_H */

@@ -138,6 +138,105 @@ static void test_init_checks(void) {
     CHECK(loop.governor.x[0] < paper[MB_P_WORKSPACE_HEAVE + 1] && !loop.governor.locked, "clipped, not locked");
 }
 
+/* A C deployer's vector edited by hand (an mb_params.h from `motionbase export c-params`, changed):
+ * mb_loop_init refuses to start on each, and its report names the index and the key (issue 37). The
+ * readings are the real plant's at neutral. Each refusal is printed, for the hostile tests' table. */
+typedef struct {
+    const char *what;
+    int index[2];
+    double value[2];
+    int problem, at; /* what mb_params_check reports, and at which p[at] */
+} edit;
+
+static void test_init_refuses_edited_vectors(void) {
+    static const edit EDITS[] = {
+        {"payload mass -4000", {MB_P_PAYLOAD_MASS, -1}, {-4000, 0}, MB_PARAM_NOT_POSITIVE, MB_P_PAYLOAD_MASS},
+        {"payload mass 0", {MB_P_PAYLOAD_MASS, -1}, {0, 0}, MB_PARAM_NOT_POSITIVE, MB_P_PAYLOAD_MASS},
+        {"rate_hz 0", {MB_P_CONTROL_RATE_HZ, -1}, {0, 0}, MB_PARAM_NOT_POSITIVE, MB_P_CONTROL_RATE_HZ},
+        {"rate_hz -10000", {MB_P_CONTROL_RATE_HZ, -1}, {-10000, 0}, MB_PARAM_NOT_POSITIVE, MB_P_CONTROL_RATE_HZ},
+        {"voltage limit 0", {MB_P_LIMITS_VOLTAGE, -1}, {0, 0}, MB_PARAM_NOT_POSITIVE, MB_P_LIMITS_VOLTAGE},
+        {"voltage limit -50", {MB_P_LIMITS_VOLTAGE, -1}, {-50, 0}, MB_PARAM_NOT_POSITIVE, MB_P_LIMITS_VOLTAGE},
+        {"voltage limit -inf", {MB_P_LIMITS_VOLTAGE, -1}, {-INFINITY, 0}, MB_PARAM_NOT_POSITIVE, MB_P_LIMITS_VOLTAGE},
+        {"current limit 0", {MB_P_LIMITS_CURRENT, -1}, {0, 0}, MB_PARAM_NOT_POSITIVE, MB_P_LIMITS_CURRENT},
+        {"safety velocity -0.5 (phi)", {MB_P_SAFETY_VELOCITY + 1, -1}, {-0.5, 0}, MB_PARAM_NOT_POSITIVE,
+         MB_P_SAFETY_VELOCITY + 1},
+        {"workspace heave inverted", {MB_P_WORKSPACE_HEAVE, MB_P_WORKSPACE_HEAVE + 1}, {0.22, -0.22},
+         MB_PARAM_RANGE_ORDER, MB_P_WORKSPACE_HEAVE},
+        {"park pose z 0.5, outside the workspace", {MB_P_SAFETY_PARK_POSE, -1}, {0.5, 0},
+         MB_PARAM_PARK_OUTSIDE_WORKSPACE, MB_P_SAFETY_PARK_POSE},
+        {"inertia asymmetric ([0][1] = 10)", {MB_P_PAYLOAD_INERTIA + 1, -1}, {10, 0}, MB_PARAM_NOT_SYMMETRIC,
+         MB_P_PAYLOAD_INERTIA + 1},
+        {"inertia indefinite ([1][1] = -5667)", {MB_P_PAYLOAD_INERTIA + 4, -1}, {-5667, 0},
+         MB_PARAM_NOT_POSITIVE_DEFINITE, MB_P_PAYLOAD_INERTIA},
+        {"inertia no body has ([2][2] = 20000)", {MB_P_PAYLOAD_INERTIA + 8, -1}, {20000, 0}, MB_PARAM_NOT_RIGID,
+         MB_P_PAYLOAD_INERTIA},
+        {"resistance 0", {MB_P_MOTOR_RESISTANCE, -1}, {0, 0}, MB_PARAM_NOT_POSITIVE, MB_P_MOTOR_RESISTANCE},
+        {"workspace beyond the strokes (heave to 0.9 m)", {MB_P_WORKSPACE_HEAVE + 1, -1}, {0.9, 0},
+         MB_PARAM_WORKSPACE_OUTSIDE_STROKE, MB_P_WORKSPACE_HEAVE},
+        {"stroke inverted (leg_length_min 3.5 m)", {MB_P_GEOMETRY_LEG_LENGTH_MIN, -1}, {3.5, 0},
+         MB_PARAM_STROKE_ORDER, MB_P_GEOMETRY_LEG_LENGTH_MIN},
+        {"NaN gravity", {MB_P_GRAVITY, -1}, {NAN, 0}, MB_PARAM_NOT_FINITE, MB_P_GRAVITY},
+        {"filter_hz 6000 at 10 kHz", {MB_P_CONTROL_FILTER_HZ, -1}, {6000, 0}, MB_PARAM_FILTER_TOO_HIGH,
+         MB_P_CONTROL_FILTER_HZ},
+    };
+    double l[3], ld[3], p[MB_N_PARAMS];
+    char text[512];
+    plant_at_neutral(paper);
+    mb_plant_sensors(&plant, l, ld);
+    for (size_t k = 0; k < sizeof EDITS / sizeof EDITS[0]; ++k) {
+        const edit *e = &EDITS[k];
+        memcpy(p, paper, sizeof p);
+        for (int j = 0; j < 2 && e->index[j] >= 0; ++j) p[e->index[j]] = e->value[j];
+        const int error = mb_loop_init(&loop, p, MB_CONTROLLER_OPERATIONAL, 1, MB_STATUS_FAULTS, l, ld, NULL, 0);
+        const mb_param_report *r = &loop.params_check;
+        mb_params_describe(r, text, sizeof text);
+        printf("mb_loop_init refuses %s: %s\n", e->what, text);
+        CHECK(error == MB_ERROR_PARAMS, "%s: mb_loop_init returned %d", e->what, error);
+        CHECK(r->problem == e->problem && r->index == e->at, "%s: problem %d at p[%d]", e->what, r->problem, r->index);
+        CHECK(strstr(text, mb_param_layout[r->entry].key) != NULL || r->problem == MB_PARAM_WORKSPACE_OUTSIDE_STROKE,
+              "%s: the message names no key: %s", e->what, text);
+        CHECK(loop.mode == MB_MODE_RUN && loop.period == 0, "%s: a loop that refused runs nothing", e->what);
+    }
+    /* the presets are platforms; a start command 5 m away is refused on a start on it, clipped otherwise */
+    mb_param_report report;
+    CHECK(mb_params_check(paper, &report) == MB_PARAM_OK && mb_params_check(realistic, &report) == MB_PARAM_OK,
+          "the presets: problem %d", report.problem);
+    double far_start[9] = {5.0, 0, 0, 0, 0, 0, 0, 0, 0};
+    CHECK(mb_loop_init(&loop, paper, MB_CONTROLLER_OPERATIONAL, 1, 0, l, ld, far_start, 1) == MB_ERROR_COMMAND,
+          "a start on a command 5 m away");
+    CHECK(mb_loop_init(&loop, paper, MB_CONTROLLER_OPERATIONAL, 1, 0, l, ld, far_start, 0) == MB_OK &&
+              loop.governor.x[0] <= paper[MB_P_WORKSPACE_HEAVE + 1],
+          "a command 5 m away clipped into the workspace");
+    printf("mb_loop_init refuses a start on a command 5 m away: error %d (MB_ERROR_COMMAND)\n", MB_ERROR_COMMAND);
+}
+
+/* A loop restored from storage runs only after mb_loop_check: each field corrupted is refused */
+static void test_a_corrupted_loop_is_refused(void) {
+    plant_at_neutral(paper);
+    CHECK(start(paper, gentle_sine(-1)) == MB_OK, "init");
+    bounds b = fresh();
+    run(3000, gentle_sine, NULL, &b);
+    CHECK(mb_loop_check(&loop) == MB_OK, "a loop that ran is one mb_loop_check accepts");
+    const mb_loop good = loop;
+    loop.mode = 7;
+    CHECK(mb_loop_check(&loop) == MB_ERROR_ARGUMENT, "mode 7");
+    loop = good, loop.controller = 1000000;
+    CHECK(mb_loop_check(&loop) == MB_ERROR_ARGUMENT, "controller 10^6");
+    loop = good, loop.p[MB_P_CONTROL_RATE_HZ] = 20000; /* a platform, but not the one its period is of */
+    CHECK(mb_loop_check(&loop) == MB_ERROR_ARGUMENT, "a rate its period is not");
+    loop = good, loop.p[MB_P_PAYLOAD_MASS] = -4000;
+    CHECK(mb_loop_check(&loop) == MB_ERROR_PARAMS, "a mass of -4000");
+    loop = good, loop.cstate[MB_CSTATE_X_HAT] = NAN;
+    CHECK(mb_loop_check(&loop) == MB_ERROR_READINGS, "a NaN estimate");
+    loop = good, loop.governor.x[0] = 5;
+    CHECK(mb_loop_check(&loop) == MB_ERROR_COMMAND, "a governed command 5 m away");
+    loop = good, loop.lost_legs = 1 << 20;
+    CHECK(mb_loop_check(&loop) == MB_ERROR_ARGUMENT, "lost legs beyond three");
+    loop = good, loop.parked_period = loop.period + 1;
+    CHECK(mb_loop_check(&loop) == MB_ERROR_ARGUMENT, "parked in the future");
+    loop = good;
+}
+
 static void test_smooth_command_passes_unchanged(void) {
     plant_at_neutral(paper);
     CHECK(start(paper, gentle_sine(-1)) == MB_OK, "init");
@@ -281,6 +380,8 @@ int main(int argc, char **argv) {
     }
     for (int j = 0; j < 9; ++j) nan_row[j] = NAN;
     test_init_checks();
+    test_init_refuses_edited_vectors();
+    test_a_corrupted_loop_is_refused();
     test_smooth_command_passes_unchanged();
     test_governor_bounds_any_command(paper, huge, "1e300 everywhere");
     test_governor_bounds_any_command(realistic, jumps_and_nan, "jumps of 100 and NaN bursts");

@@ -1,8 +1,9 @@
-"""Parameter files that extend another, a closed set of validation kinds, and the geometry checked once."""
+"""Parameter files that extend another, a closed set of validation kinds, and every platform through libmb."""
 
 import dataclasses
 import math
 
+import numpy as np
 import pytest
 
 import motionbase as mb
@@ -88,7 +89,7 @@ BAD_VALUES = {
     "count": 0,
     "vector": [1.0, 2.0],
     "matrix": [[1.0, 0.0, 0.0]],
-    "spd": [[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, 1.0]],
+    "inertia": [[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, 1.0]],
     "range": [0.1, 0.2],
     "phases": [0.0, math.nan, 0.0],
     "positive_vector": [1.0, 0.0, 1.0],
@@ -119,24 +120,17 @@ def test_every_declared_field_has_a_known_kind():
             assert f.metadata["kind"] in KINDS, f"{cls.__name__}.{f.name}"
 
 
-# -- the geometry is checked once ------------------------------------------------------------
+# -- every platform through libmb's check -----------------------------------------------------
 
 
-def test_replace_checks_the_workspace_only_when_geometry_or_workspace_change(params, monkeypatch):
+def test_every_platform_is_checked_by_libmb(params, monkeypatch):
+    """Params' checks across keys are libmb's (mb_params_check), on every platform built: nothing remembered."""
     calls = []
-    original = mb.Params._check_workspace
-    monkeypatch.setattr(mb.Params, "_check_workspace", lambda self, a, b: calls.append(1) or original(self, a, b))
-    monkeypatch.setattr(params_module, "_GEOMETRIES_CHECKED", set())
-    params.replace(**{"payload.mass": 4100.0})
-    assert len(calls) == 1  # the first time this geometry is seen
-    for mass in (4200.0, 4300.0):
-        params.replace(**{"payload.mass": mass, "motor.resistance": 0.6})
-    assert len(calls) == 1
-    params.replace(**{"geometry.leg_length_max": 3.05})
-    params.replace(**{"workspace.heave": [-0.2, 0.2]})
-    assert len(calls) == 3
-    # a geometry that fails is rejected every time, not remembered
-    for _ in range(2):
+    original = params_module._kernels.check_params
+    monkeypatch.setattr(params_module._kernels, "check_params", lambda p: calls.append(p) or original(p))
+    changed = params.replace(**{"payload.mass": 4100.0})
+    assert len(calls) == 1 and np.array_equal(calls[0], changed.vector(params_module._kernels.PARAM_LAYOUT))
+    for _ in range(2):  # a geometry that fails is refused every time
         with pytest.raises(ParameterError, match="workspace"):
             params.replace(**{"workspace.heave": [-0.9, 0.9]})
-    assert len(calls) == 5
+    assert len(calls) == 3

@@ -92,8 +92,10 @@ int main(void) {
     double l[3], ld[3], v[3], c[9];
     mb_plant_sensors(&plant, l, ld);
     int error = mb_loop_init(&loop, mb_params, MB_CONTROLLER_OPERATIONAL, 1, MB_STATUS_FAULTS, l, ld, NULL, 0);
-    if (error != MB_OK) {
-        fprintf(stderr, "mb_loop_init refused to start: %d\n", error);
+    if (error != MB_OK) { /* an edited mb_params.h no platform has: which value, and why */
+        char why[512] = "";
+        if (error == MB_ERROR_PARAMS) mb_params_describe(&loop.params_check, why, sizeof why);
+        fprintf(stderr, "mb_loop_init refused to start: %d %s\n", error, why);
         return 1;
     }
 

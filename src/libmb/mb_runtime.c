@@ -2,6 +2,7 @@
 #include "mb_runtime.h"
 
 #include <math.h>
+#include <stdio.h>
 #include <string.h>
 
 /* The governor steers each axis along the fastest stop that ends on its target (a time-optimal,
@@ -405,20 +406,351 @@ void mb_loop_command(const mb_loop *L, double command[9]) {
     memcpy(command + 6, L->governor.xdd, 3 * sizeof(double));
 }
 
+/* -- the parameter check ---------------------------------------------------------------------- */
+
+/* The eigenvalues of a symmetric 3x3 matrix (row-major), ascending: cyclic Jacobi rotations, each
+ * zeroing one off-diagonal pair (Golub & Van Loan, Matrix Computations, 4th ed., sec. 8.5); for
+ * a 3x3 a handful of sweeps reach rounding. */
+static void eigenvalues3(const double S[9], double lambda[3]) {
+    static const int PAIRS[3][2] = {{0, 1}, {0, 2}, {1, 2}};
+    double A[3][3];
+    for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 3; ++c) A[r][c] = S[3 * r + c];
+    for (int sweep = 0, rotated = 1; rotated && sweep < 50; ++sweep) {
+        rotated = 0;
+        for (int k = 0; k < 3; ++k) {
+            const int p = PAIRS[k][0], q = PAIRS[k][1];
+            if (!(fabs(A[p][q]) > 1e-300 + 1e-18 * (fabs(A[p][p]) + fabs(A[q][q])))) continue; /* NaN too */
+            rotated = 1;
+            const double theta = (A[q][q] - A[p][p]) / (2 * A[p][q]);
+            const double t = (theta >= 0 ? 1.0 : -1.0) / (fabs(theta) + hypot(theta, 1.0));
+            const double c = 1 / sqrt(t * t + 1), s = t * c;
+            for (int r = 0; r < 3; ++r) { /* A P: columns p and q */
+                const double arp = A[r][p], arq = A[r][q];
+                A[r][p] = c * arp - s * arq;
+                A[r][q] = s * arp + c * arq;
+            }
+            for (int r = 0; r < 3; ++r) { /* P^T A P: rows p and q */
+                const double apr = A[p][r], aqr = A[q][r];
+                A[p][r] = c * apr - s * aqr;
+                A[q][r] = s * apr + c * aqr;
+            }
+            A[p][q] = A[q][p] = 0;
+        }
+    }
+    for (int k = 0; k < 3; ++k) lambda[k] = A[k][k];
+    for (int i = 0; i < 2; ++i)
+        for (int j = 0; j < 2 - i; ++j)
+            if (lambda[j] > lambda[j + 1]) {
+                const double t = lambda[j];
+                lambda[j] = lambda[j + 1];
+                lambda[j + 1] = t;
+            }
+}
+
+/* The 2-norm condition number of J with its columns scaled by `scale`: the square root of the
+ * ratio of the extreme eigenvalues of (J S)^T (J S); inf where J is singular. */
+static double condition3(const double J[9], const double scale[3]) {
+    double G[9], lambda[3];
+    for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 3; ++c) {
+            double sum = 0;
+            for (int k = 0; k < 3; ++k) sum += J[3 * k + r] * J[3 * k + c];
+            G[3 * r + c] = sum * scale[r] * scale[c];
+        }
+    eigenvalues3(G, lambda);
+    const double condition = sqrt(lambda[2] / lambda[0]);
+    return lambda[0] > 0 && isfinite(condition) ? condition : INFINITY;
+}
+
+static int flag(mb_param_report *r, int problem, int element, double d0, double d1, double d2) {
+    r->problem = problem;
+    r->element = element;
+    r->detail[0] = d0, r->detail[1] = d1, r->detail[2] = d2;
+    return problem;
+}
+
+/* the report's place: p[index], its entry and its element there */
+static int at(mb_param_report *r, int index) {
+    r->index = index;
+    for (int e = MB_N_PARAM_ENTRIES - 1; e >= 0; --e)
+        if (mb_param_layout[e].offset <= index) {
+            r->entry = e;
+            r->element = index - mb_param_layout[e].offset;
+            break;
+        }
+    return r->problem;
+}
+
+int mb_param_entry_check(int kind, const double *v, int n, mb_param_report *r) {
+    memset(r, 0, sizeof *r);
+    r->index = r->entry = -1;
+    if (kind < 0 || kind >= MB_N_PARAM_KINDS) return flag(r, MB_PARAM_NOT_FINITE, 0, NAN, 0, 0);
+    const mb_param_kind *k = &mb_param_kinds[kind];
+    /* in the order motionbase.params reports them: every value finite, of its sign, bounded, then the entry */
+    for (int j = 0; j < n; ++j)
+        if (isnan(v[j]) || (isinf(v[j]) && !k->unlimited)) return flag(r, MB_PARAM_NOT_FINITE, j, v[j], 0, 0);
+    for (int j = 0; j < n; ++j) {
+        if (k->sign == MB_SIGN_POSITIVE && !(v[j] > 0)) return flag(r, MB_PARAM_NOT_POSITIVE, j, v[j], 0, 0);
+        if (k->sign == MB_SIGN_NONNEGATIVE && !(v[j] >= 0)) return flag(r, MB_PARAM_NEGATIVE, j, v[j], 0, 0);
+    }
+    for (int j = 0; j < n; ++j)
+        if (isfinite(v[j]) && fabs(v[j]) > MB_PARAM_MAX_MAGNITUDE) return flag(r, MB_PARAM_TOO_LARGE, j, v[j], 0, 0);
+    for (int j = 0; j < n; ++j)
+        if (k->least > 0 && v[j] < k->least) return flag(r, MB_PARAM_TOO_SMALL, j, v[j], k->least, 0);
+    if (k->structure == MB_STRUCTURE_RANGE && n == 2 && !(v[0] < 0 && 0 < v[1]))
+        return flag(r, MB_PARAM_RANGE_ORDER, 0, v[0], v[1], 0);
+    if (k->structure == MB_STRUCTURE_INERTIA && n == 9) {
+        for (int row = 0; row < 3; ++row)
+            for (int col = 0; col < 3; ++col) {
+                const double a = v[3 * row + col], b = v[3 * col + row];
+                if (!(fabs(a - b) <= MB_PARAM_INERTIA_TOLERANCE * fabs(b)))
+                    return flag(r, MB_PARAM_NOT_SYMMETRIC, 3 * row + col, a, b, 0);
+            }
+        double moments[3]; /* the principal moments of inertia, ascending */
+        eigenvalues3(v, moments);
+        if (!(moments[0] > 0)) return flag(r, MB_PARAM_NOT_POSITIVE_DEFINITE, 0, moments[0], moments[1], moments[2]);
+        /* a body's principal moments J_k = sum over its mass of the squared distances to axis k: each is at most
+         * the sum of the other two (equal for a plane body) */
+        if (!(moments[2] <= (moments[0] + moments[1]) * (1 + MB_PARAM_INERTIA_TOLERANCE)))
+            return flag(r, MB_PARAM_NOT_RIGID, 0, moments[0], moments[1], moments[2]);
+    }
+    return MB_PARAM_OK;
+}
+
+int mb_workspace_axis_outside(const double *p, const double x[3]) {
+    for (int k = 0; k < 3; ++k)
+        if (!(x[k] >= p[WORKSPACE[k]] && x[k] <= p[WORKSPACE[k] + 1])) return k;
+    return -1;
+}
+
+/* The geometry across keys: strokes ordered, joints apart, legs at neutral within their strokes and J
+ * regular there, and over a grid of the declared workspace box the legs within their strokes and J
+ * well-conditioned (plain, and with rotations as arcs at the mean leg length). */
+static int check_geometry(const double *p, mb_param_report *r) {
+    const double l_min = p[MB_P_GEOMETRY_LEG_LENGTH_MIN], l_max = p[MB_P_GEOMETRY_LEG_LENGTH_MAX];
+    double w[MB_MAX_SZ_W + 1], l[3], J[9];
+    casadi_int iw[MB_MAX_SZ_IW + 1];
+    if (!(l_min < l_max)) {
+        flag(r, MB_PARAM_STROKE_ORDER, 0, l_min, l_max, 0);
+        return at(r, MB_P_GEOMETRY_LEG_LENGTH_MIN);
+    }
+    static const int JOINTS[2] = {MB_P_GEOMETRY_PLATFORM_JOINTS, MB_P_GEOMETRY_BASE_JOINTS};
+    for (int s = 0; s < 2; ++s)
+        for (int i = 0; i < 3; ++i)
+            for (int j = i + 1; j < 3; ++j) {
+                const double *a = p + JOINTS[s] + 3 * i, *b = p + JOINTS[s] + 3 * j;
+                const double apart = sqrt((a[0] - b[0]) * (a[0] - b[0]) + (a[1] - b[1]) * (a[1] - b[1]) +
+                                          (a[2] - b[2]) * (a[2] - b[2]));
+                if (!(apart >= MB_PARAM_MIN_JOINT_DISTANCE)) {
+                    flag(r, MB_PARAM_SHARED_JOINT, 0, i + 1, j + 1, apart);
+                    r->detail[3] = MB_PARAM_MIN_JOINT_DISTANCE;
+                    return at(r, JOINTS[s] + 3 * j);
+                }
+            }
+    static const double neutral[3] = {0, 0, 0}, unscaled[3] = {1, 1, 1};
+    const double *arg[] = {neutral, p};
+    double *res_l[] = {l}, *res_j[] = {J};
+    call(MB_KERNEL_leg_lengths, arg, 2, res_l, 1, iw, w);
+    for (int i = 0; i < 3; ++i)
+        if (!(l[i] >= l_min && l[i] <= l_max)) {
+            flag(r, MB_PARAM_NEUTRAL_OUTSIDE_STROKE, 0, i + 1, l[i], l_min);
+            r->detail[3] = l_max;
+            return at(r, MB_P_GEOMETRY_BASE_JOINTS + 3 * i);
+        }
+    call(MB_KERNEL_jacobian, arg, 2, res_j, 1, iw, w);
+    const double at_neutral = condition3(J, unscaled);
+    if (!(at_neutral < MB_PARAM_NEUTRAL_CONDITION)) {
+        flag(r, MB_PARAM_SINGULAR_AT_NEUTRAL, 0, at_neutral, MB_PARAM_NEUTRAL_CONDITION, 0);
+        return at(r, MB_P_GEOMETRY_BASE_JOINTS);
+    }
+    /* rotations as arcs at the legs' mean length at neutral: joints close together need forces without
+     * bound for a moment, whatever the units make of the plain condition */
+    const double length = (l[0] + l[1] + l[2]) / 3, arcs[3] = {1, 1 / length, 1 / length};
+    enum { N = MB_PARAM_WORKSPACE_GRID, POSES = N * N * N };
+    double poses[POSES][3];
+    for (int k = 0; k < POSES; ++k) { /* the grid: heave outermost, as itertools.product; numpy.linspace per axis */
+        const int step[3] = {k / (N * N), k / N % N, k % N};
+        for (int a = 0; a < 3; ++a) {
+            const double low = p[WORKSPACE[a]], high = p[WORKSPACE[a] + 1];
+            poses[k][a] = step[a] == N - 1 ? high : low + step[a] * ((high - low) / (N - 1));
+        }
+    }
+    for (int k = 0; k < POSES; ++k) { /* the strokes at every pose first */
+        const double *arg_x[] = {poses[k], p};
+        call(MB_KERNEL_leg_lengths, arg_x, 2, res_l, 1, iw, w);
+        if (!(l[0] >= l_min && l[1] >= l_min && l[2] >= l_min && l[0] <= l_max && l[1] <= l_max && l[2] <= l_max)) {
+            flag(r, MB_PARAM_WORKSPACE_OUTSIDE_STROKE, 0, poses[k][0], poses[k][1], poses[k][2]);
+            for (int i = 0; i < 3; ++i) r->detail[3 + i] = l[i];
+            r->detail[6] = l_min, r->detail[7] = l_max;
+            return at(r, MB_P_WORKSPACE_HEAVE);
+        }
+    }
+    /* then J at every pose, plain; a pose where it is fine plain but not in arcs is reported only after */
+    int in_arcs = -1;
+    double arcs_condition = 0;
+    for (int k = 0; k < POSES; ++k) {
+        const double *arg_x[] = {poses[k], p};
+        call(MB_KERNEL_jacobian, arg_x, 2, res_j, 1, iw, w);
+        const double plain = condition3(J, unscaled);
+        if (!(plain < MB_PARAM_WORKSPACE_CONDITION)) {
+            flag(r, MB_PARAM_ILL_CONDITIONED, 0, poses[k][0], poses[k][1], poses[k][2]);
+            r->detail[3] = plain, r->detail[4] = MB_PARAM_WORKSPACE_CONDITION;
+            return at(r, MB_P_GEOMETRY_PLATFORM_JOINTS);
+        }
+        const double scaled = condition3(J, arcs);
+        if (in_arcs < 0 && !(scaled < MB_PARAM_SCALED_CONDITION)) in_arcs = k, arcs_condition = scaled;
+    }
+    if (in_arcs >= 0) {
+        flag(r, MB_PARAM_JOINTS_TOO_CLOSE, 0, poses[in_arcs][0], poses[in_arcs][1], poses[in_arcs][2]);
+        r->detail[3] = arcs_condition, r->detail[4] = MB_PARAM_SCALED_CONDITION, r->detail[5] = length;
+        return at(r, MB_P_GEOMETRY_PLATFORM_JOINTS);
+    }
+    return MB_PARAM_OK;
+}
+
+int mb_params_check(const double *p, mb_param_report *r) {
+    for (int e = 0; e < MB_N_PARAM_ENTRIES; ++e) {
+        const mb_param_entry *entry = &mb_param_layout[e];
+        if (mb_param_entry_check(entry->kind, p + entry->offset, entry->rows * entry->cols, r))
+            return at(r, entry->offset + r->element);
+    }
+    if (check_geometry(p, r)) return r->problem;
+    const int axis = mb_workspace_axis_outside(p, p + MB_P_SAFETY_PARK_POSE);
+    if (axis >= 0) {
+        flag(r, MB_PARAM_PARK_OUTSIDE_WORKSPACE, 0, p[MB_P_SAFETY_PARK_POSE + axis], p[WORKSPACE[axis]],
+             p[WORKSPACE[axis] + 1]);
+        return at(r, MB_P_SAFETY_PARK_POSE + axis);
+    }
+    const double pi = 3.14159265358979323846, rate = p[MB_P_CONTROL_RATE_HZ];
+    const double nyquist = MB_PARAM_NYQUIST_SHARE * pi * rate, filter = MB_PARAM_FILTER_SHARE * rate;
+    if (!(p[MB_P_CONTROL_NATURAL_FREQUENCY] < nyquist)) {
+        flag(r, MB_PARAM_NATURAL_FREQUENCY_TOO_HIGH, 0, p[MB_P_CONTROL_NATURAL_FREQUENCY], nyquist, 0);
+        return at(r, MB_P_CONTROL_NATURAL_FREQUENCY);
+    }
+    if (!(p[MB_P_CONTROL_FILTER_HZ] < filter)) {
+        flag(r, MB_PARAM_FILTER_TOO_HIGH, 0, p[MB_P_CONTROL_FILTER_HZ], rate, filter);
+        return at(r, MB_P_CONTROL_FILTER_HZ);
+    }
+    return MB_PARAM_OK;
+}
+
+/* the report's subject: p[index] and the key (with the element where the problem is one value's) */
+static int subject(const mb_param_report *r, char *text, size_t size) {
+    if (r->problem == MB_PARAM_WORKSPACE_OUTSIDE_STROKE)
+        return snprintf(text, size, "p[%d..%d] workspace", MB_P_WORKSPACE_HEAVE, MB_P_WORKSPACE_PITCH + 1);
+    if (r->problem == MB_PARAM_ILL_CONDITIONED || r->problem == MB_PARAM_JOINTS_TOO_CLOSE)
+        return snprintf(text, size, "p[%d..%d] geometry.platform_joints, geometry.base_joints",
+                        MB_P_GEOMETRY_PLATFORM_JOINTS, MB_P_GEOMETRY_BASE_JOINTS + 8);
+    if (r->entry < 0) return snprintf(text, size, "the entry's value %d", r->element);
+    const mb_param_entry *e = &mb_param_layout[r->entry];
+    const int whole = r->problem == MB_PARAM_RANGE_ORDER || r->problem == MB_PARAM_NOT_POSITIVE_DEFINITE ||
+                      r->problem == MB_PARAM_NOT_RIGID || r->problem == MB_PARAM_SINGULAR_AT_NEUTRAL;
+    if (whole || e->rows * e->cols == 1) return snprintf(text, size, "p[%d] %s", r->index, e->key);
+    if (e->cols == 1) return snprintf(text, size, "p[%d] %s[%d]", r->index, e->key, r->element);
+    return snprintf(text, size, "p[%d] %s[%d][%d]", r->index, e->key, r->element / e->cols, r->element % e->cols);
+}
+
+void mb_params_describe(const mb_param_report *r, char *text, size_t size) {
+    if (size == 0) return;
+    const int n = subject(r, text, size);
+    if (n < 0 || (size_t)n >= size) return;
+    char *rest = text + n;
+    const size_t left = size - (size_t)n;
+    const double *d = r->detail;
+    const int unlimited = r->entry >= 0 && mb_param_kinds[mb_param_layout[r->entry].kind].unlimited;
+    switch (r->problem) {
+    case MB_PARAM_OK: snprintf(rest, left, ": a platform's"); break;
+    case MB_PARAM_NOT_FINITE: snprintf(rest, left, " = %g: must be finite%s", d[0], unlimited ? " or inf" : ""); break;
+    case MB_PARAM_NOT_POSITIVE: snprintf(rest, left, " = %g: must be > 0", d[0]); break;
+    case MB_PARAM_NEGATIVE: snprintf(rest, left, " = %g: must be >= 0", d[0]); break;
+    case MB_PARAM_TOO_LARGE:
+        snprintf(rest, left, " = %g: must be at most %g in magnitude (SI units)", d[0], MB_PARAM_MAX_MAGNITUDE);
+        break;
+    case MB_PARAM_TOO_SMALL: snprintf(rest, left, " = %g: must be at least %g (SI units)", d[0], d[1]); break;
+    case MB_PARAM_RANGE_ORDER: snprintf(rest, left, " = [%g, %g]: must be [low, high] with low < 0 < high", d[0], d[1]); break;
+    case MB_PARAM_NOT_SYMMETRIC:
+        snprintf(rest, left, " = %g: must be symmetric, [%d][%d] is %g", d[0], r->element % 3, r->element / 3, d[1]);
+        break;
+    case MB_PARAM_NOT_POSITIVE_DEFINITE:
+        snprintf(rest, left, ": must be positive definite, its eigenvalues are %g, %g, %g", d[0], d[1], d[2]);
+        break;
+    case MB_PARAM_NOT_RIGID:
+        snprintf(rest, left, ": principal moments %g, %g, %g kg m^2: the largest must be at most the sum of the others "
+                             "(a rigid body's)", d[0], d[1], d[2]);
+        break;
+    case MB_PARAM_STROKE_ORDER: snprintf(rest, left, " = %g m: must be below geometry.leg_length_max (%g m)", d[0], d[1]); break;
+    case MB_PARAM_SHARED_JOINT:
+        snprintf(rest, left, ": legs %.0f and %.0f share a joint (%g m apart, at least %g m): J is singular", d[0], d[1],
+                 d[2], d[3]);
+        break;
+    case MB_PARAM_NEUTRAL_OUTSIDE_STROKE:
+        snprintf(rest, left, ": leg %.0f is %g m long at neutral, outside the stroke [%g, %g] m", d[0], d[1], d[2], d[3]);
+        break;
+    case MB_PARAM_SINGULAR_AT_NEUTRAL:
+        snprintf(rest, left, ": J = dl/dx is singular at neutral (condition %g, the limit %g)", d[0], d[1]);
+        break;
+    case MB_PARAM_WORKSPACE_OUTSIDE_STROKE:
+        snprintf(rest, left, ": the pose z, phi, theta = %g, %g, %g needs leg lengths %g, %g, %g m, outside the stroke "
+                             "[%g, %g] m", d[0], d[1], d[2], d[3], d[4], d[5], d[6], d[7]);
+        break;
+    case MB_PARAM_ILL_CONDITIONED:
+        snprintf(rest, left, ": J = dl/dx has condition %g at the workspace's pose z, phi, theta = %g, %g, %g (the "
+                             "limit %g)", d[3], d[0], d[1], d[2], d[4]);
+        break;
+    case MB_PARAM_JOINTS_TOO_CLOSE:
+        snprintf(rest, left, ": the joints are too close together for the legs' %g m: J with rotations as arcs at that "
+                             "length has condition %g at z, phi, theta = %g, %g, %g (the limit %g)", d[5], d[3], d[0],
+                 d[1], d[2], d[4]);
+        break;
+    case MB_PARAM_PARK_OUTSIDE_WORKSPACE:
+        snprintf(rest, left, " = %g: outside the declared workspace [%g, %g]", d[0], d[1], d[2]);
+        break;
+    case MB_PARAM_NATURAL_FREQUENCY_TOO_HIGH:
+        snprintf(rest, left, " = %g rad/s: must be below %g times the control rate's Nyquist frequency (%g rad/s)", d[0],
+                 MB_PARAM_NYQUIST_SHARE, d[1]);
+        break;
+    case MB_PARAM_FILTER_TOO_HIGH:
+        snprintf(rest, left, " = %g Hz: must be below %g times control.rate_hz (%g Hz)", d[0], MB_PARAM_FILTER_SHARE, d[1]);
+        break;
+    default: snprintf(rest, left, ": problem %d", r->problem); break;
+    }
+}
+
 /* -- start ------------------------------------------------------------------------------------ */
+
+/* The configuration mb_loop_init derives from p: the period, the governor's limits, the timers. */
+typedef struct {
+    double period_s;
+    axis_limits limits[3];
+    long settle_periods, saturation_periods;
+} configuration;
+
+static configuration configuration_of(const double *p) {
+    configuration c;
+    c.period_s = 1.0 / p[MB_P_CONTROL_RATE_HZ];
+    for (int k = 0; k < 3; ++k) c.limits[k] = limits_of(p, k);
+    c.settle_periods = (long)ceil(SETTLE_TIME / c.period_s);
+    c.saturation_periods = (long)lround(p[MB_P_SAFETY_SATURATION_TIME] / c.period_s);
+    return c;
+}
+
+static void configure(mb_loop *L, const double *p) {
+    const configuration c = configuration_of(p);
+    memcpy(L->p, p, sizeof L->p);
+    L->period_s = c.period_s;
+    memcpy(L->limits, c.limits, sizeof L->limits);
+    L->settle_periods = c.settle_periods;
+    L->saturation_periods = c.saturation_periods;
+}
 
 int mb_loop_init(mb_loop *L, const double *p, int controller, int use_filter, int stop_mask, const double l[3],
                  const double ld[3], const double *command, int on_trajectory) {
     memset(L, 0, sizeof *L);
     L->parked_period = -1;
     if (controller < MB_CONTROLLER_OPERATIONAL || controller > MB_CONTROLLER_PD) return MB_ERROR_ARGUMENT;
-    for (int k = 0; k < MB_N_PARAMS; ++k)
-        if (isnan(p[k])) return MB_ERROR_ARGUMENT; /* inf: an absent drive limit */
-    memcpy(L->p, p, sizeof L->p);
-    L->period_s = 1.0 / p[MB_P_CONTROL_RATE_HZ];
-    for (int k = 0; k < 3; ++k) L->limits[k] = limits_of(p, k);
-    L->settle_periods = (long)ceil(SETTLE_TIME / L->period_s);
-    L->saturation_periods = (long)lround(p[MB_P_SAFETY_SATURATION_TIME] / L->period_s);
+    if (mb_params_check(p, &L->params_check) != MB_PARAM_OK) return MB_ERROR_PARAMS; /* nothing runs on it */
+    configure(L, p);
     L->controller = controller;
     L->use_filter = use_filter ? 1.0 : 0.0;
     L->stop_mask = stop_mask;
@@ -450,10 +782,10 @@ int mb_loop_init(mb_loop *L, const double *p, int controller, int use_filter, in
         if (!all_finite(command, 9)) return MB_ERROR_COMMAND;
         memcpy(start, command, sizeof start);
     }
+    if (on_trajectory && mb_workspace_axis_outside(p, start) >= 0) return MB_ERROR_COMMAND;
     g->locked = 1;
     for (int k = 0; k < 3; ++k) {
         const axis_limits *lim = &L->limits[k];
-        if (on_trajectory && (start[k] < p[WORKSPACE[k]] || start[k] > p[WORKSPACE[k] + 1])) return MB_ERROR_COMMAND;
         g->x[k] = clamp(start[k], lim->low, lim->high);
         g->xd[k] = clamp(start[3 + k], -lim->v, lim->v);
         g->xdd[k] = clamp(start[6 + k], -lim->a, lim->a);
@@ -506,6 +838,53 @@ int mb_loop_init(mb_loop *L, const double *p, int controller, int use_filter, in
     memcpy(L->previous_command, L->governor.x, sizeof L->previous_command);
     L->mode = MB_MODE_RUN;
     return MB_OK;
+}
+
+static int flag01(int value) { return value == 0 || value == 1; }
+
+int mb_loop_check(const mb_loop *L) {
+    mb_param_report report;
+    if (mb_params_check(L->p, &report) != MB_PARAM_OK) return MB_ERROR_PARAMS;
+    const configuration c = configuration_of(L->p);
+    if (!(c.period_s == L->period_s) || memcmp(c.limits, L->limits, sizeof L->limits) != 0 ||
+        c.settle_periods != L->settle_periods || c.saturation_periods != L->saturation_periods)
+        return MB_ERROR_ARGUMENT;
+    int known = 0; /* every status bit libmb sets */
+#define MB_KNOWN_BIT(NAME, name, bit) known |= bit;
+    MB_STATUS_BITS(MB_KNOWN_BIT)
+#undef MB_KNOWN_BIT
+    const mb_governor *g = &L->governor;
+    if (L->controller < MB_CONTROLLER_OPERATIONAL || L->controller > MB_CONTROLLER_PD ||
+        !(L->use_filter == 0 || L->use_filter == 1) || (L->stop_mask & ~known) || !flag01(L->hold_after_stop) ||
+        !flag01(L->ungoverned) || L->mode < MB_MODE_RUN || L->mode > MB_MODE_PARKED || (L->lost_legs & ~7) ||
+        !flag01(L->stop_trusted) || !flag01(g->locked) || (L->status & ~known) || (L->fault & ~known) ||
+        L->saturated < 0 || L->trusted < 0 || L->period < 0 || L->fault_period < 0 || L->fault_period > L->period ||
+        L->parked_period < -1 || L->parked_period > L->period)
+        return MB_ERROR_ARGUMENT;
+    double info[MB_INFO_SIZE]; /* the FK residual may be inf: the kernel reports its failure there */
+    memcpy(info, L->info, sizeof info);
+    info[MB_INFO_FK_RESIDUAL] = 0;
+    if (!all_finite(L->cstate, MB_CONTROLLER_STATE_SIZE) || !all_finite(info, MB_INFO_SIZE) || !all_finite(g->x, 3) ||
+        !all_finite(g->xd, 3) || !all_finite(g->xdd, 3) || !all_finite(g->target, 3) || !all_finite(L->last_command, 3) ||
+        !all_finite(L->last_l, 3) || !all_finite(L->last_ld, 3) || !all_finite(L->previous_command, 3) ||
+        !all_finite(L->offset, 3))
+        return MB_ERROR_READINGS;
+    /* the governed command inside the workspace and [safety], as mb_loop_step keeps it (to rounding) */
+    for (int k = 0; !L->ungoverned && k < 3; ++k) {
+        const axis_limits *lim = &L->limits[k];
+        const double tolerance = 1 + 1e-9;
+        if (mb_workspace_axis_outside(L->p, g->x) >= 0 || mb_workspace_axis_outside(L->p, g->target) >= 0 ||
+            !(fabs(g->xd[k]) <= lim->v * tolerance) || !(fabs(g->xdd[k]) <= lim->a * tolerance))
+            return MB_ERROR_COMMAND;
+    }
+    return MB_OK;
+}
+
+int mb_plant_check(const mb_plant *plant) {
+    mb_param_report report;
+    if (mb_params_check(plant->p, &report) != MB_PARAM_OK) return MB_ERROR_PARAMS;
+    if (plant->substeps < 1 || plant->substeps > MB_PARAM_MAX_COUNT) return MB_ERROR_ARGUMENT;
+    return all_finite(plant->state, MB_STATE_SIZE) ? MB_OK : MB_ERROR_READINGS;
 }
 
 /* -- one period --------------------------------------------------------------------------------- */

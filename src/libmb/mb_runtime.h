@@ -17,6 +17,8 @@
 #ifndef MB_RUNTIME_H
 #define MB_RUNTIME_H
 
+#include <stddef.h>
+
 #include "mb_kernels.h"
 #include "mb_layout.h"
 
@@ -39,10 +41,40 @@ typedef enum {
 /* errors of mb_loop_init */
 enum {
     MB_OK = 0,
-    MB_ERROR_ARGUMENT = -1, /* an unknown controller, a non-finite parameter */
+    MB_ERROR_ARGUMENT = -1, /* an unknown controller */
     MB_ERROR_READINGS = -2, /* non-finite readings, or no pose has them */
-    MB_ERROR_COMMAND = -3   /* a non-finite start command, or one outside the workspace on a start on it */
+    MB_ERROR_COMMAND = -3,  /* a non-finite start command, or one outside the workspace on a start on it */
+    MB_ERROR_PARAMS = -4    /* a vector no platform has: loop->params_check names the value and why */
 };
+
+/* -- the parameter check: p as motionbase's Params checks a platform ------------------------
+ *
+ * One check for every user of p: mb_loop_init runs it and refuses to start on any failure (a C
+ * deployer's mb_params.h, edited or not, has no Python to check it), the FMU runs it at
+ * initialisation, and motionbase.Params calls it through the binding. The kinds of values, their
+ * bounds and the thresholds are generated from Params' field specifications (mb_layout.h:
+ * mb_param_kinds, mb_param_layout, MB_PARAM_<NAME>): every value within its kind's bounds, each
+ * entry's structure (a range around 0, a rigid body's inertia), then the checks across keys (the
+ * strokes ordered and covering neutral, the joints apart, J well-conditioned over the declared
+ * workspace, which the legs reach within their strokes, the park pose inside it, the controller's
+ * frequencies below the control rate's). */
+typedef struct {
+    int problem;      /* MB_PARAM_<PROBLEM> (mb_layout.h); MB_PARAM_OK: none */
+    int index;        /* the value at fault, p[index] (-1: an entry checked alone) */
+    int entry;        /* its entry in mb_param_layout, which names its key (-1: an entry checked alone) */
+    int element;      /* its place in the entry, row * cols + column (0 for a scalar) */
+    double detail[8]; /* the numbers mb_params_describe quotes */
+} mb_param_report;
+
+/* Check the whole vector p (MB_N_PARAMS values); returns report->problem, MB_PARAM_OK (0) if p
+ * is a platform's. */
+int mb_params_check(const double *p, mb_param_report *report);
+/* Check one entry of `n` values of kind `kind` (MB_KIND_<NAME>) alone: bounds and structure. */
+int mb_param_entry_check(int kind, const double *values, int n, mb_param_report *report);
+/* The report in one line naming the index and the key, e.g. "p[1] payload.mass = -4000: must be > 0". */
+void mb_params_describe(const mb_param_report *report, char *text, size_t size);
+/* The first axis (0 z, 1 phi, 2 theta) on which the pose x lies outside p's declared workspace, or -1. */
+int mb_workspace_axis_outside(const double *p, const double x[3]);
 
 /* The governed command: per axis z, phi, theta, position, rate and acceleration. */
 typedef struct {
@@ -72,6 +104,7 @@ typedef struct {
     int hold_after_stop; /* safety.after_stop = "hold" */
     int ungoverned;      /* 1: the raw command reaches the controller as it is: for identifying the
                           * closed loop in simulation (motionbase bode), never with a person on it */
+    mb_param_report params_check; /* why mb_loop_init refused p (MB_ERROR_PARAMS) */
     /* state */
     double cstate[MB_CONTROLLER_STATE_SIZE];
     double info[MB_INFO_SIZE]; /* the last step's: x_hat, xd_hat, i*, FK residual, status */
@@ -114,6 +147,14 @@ void mb_loop_park(mb_loop *loop);
 /* The governed command handed to the controller at the last step (9: x, xd, xdd). */
 void mb_loop_command(const mb_loop *loop, double command[9]);
 
+/* Whether `loop` is a state mb_loop_init and mb_loop_step make: its p a platform's (mb_params_check),
+ * its configuration the one mb_loop_init derives from p, every index and flag in range, every number
+ * finite, the governed command inside the workspace and [safety]. A loop restored from storage (an
+ * FMU state, a file) runs only after it. MB_OK, or the kind of fault: MB_ERROR_PARAMS (p),
+ * MB_ERROR_ARGUMENT (the configuration, an index, a counter), MB_ERROR_READINGS (a non-finite state),
+ * MB_ERROR_COMMAND (the governed command). */
+int mb_loop_check(const mb_loop *loop);
+
 /* -- simulation: the complete plant in place of the drives and sensors -------------------- */
 
 typedef struct {
@@ -123,6 +164,10 @@ typedef struct {
     double w[MB_MAX_SZ_W + 1];
     casadi_int iw[MB_MAX_SZ_IW + 1];
 } mb_plant;
+
+/* Whether `plant` is one to run: its p a platform's, 1 to MB_PARAM_MAX_COUNT substeps, a finite state
+ * (MB_OK, or MB_ERROR_PARAMS, MB_ERROR_ARGUMENT, MB_ERROR_READINGS as mb_loop_check). */
+int mb_plant_check(const mb_plant *plant);
 
 /* The plant's sensors: leg lengths and rates. */
 void mb_plant_sensors(mb_plant *plant, double l[3], double ld[3]);

@@ -415,9 +415,16 @@ static PyArrayObject *rows_argument(PyObject *obj, npy_intp width, const char *a
     return a;
 }
 
-static const char *const LOOP_ERRORS[] = {"", "an unknown controller or a NaN parameter",
-                                          "the initial sensor readings have no pose",
-                                          "the governor's start is not finite, or outside the workspace on a start on it"};
+static const char *const LOOP_ERRORS[] = {"", "an unknown controller", "the initial sensor readings have no pose",
+                                          "the governor's start is not finite, or outside the workspace on a start on it",
+                                          "the parameters are no platform's"};
+
+/* mb_loop_init's refusal as a ValueError: what is wrong, and for the parameters which value and why */
+static void loop_error(const mb_loop *L, int error, const char *who) {
+    char message[512] = "";
+    if (error == MB_ERROR_PARAMS) mb_params_describe(&L->params_check, message, sizeof message);
+    PyErr_Format(PyExc_ValueError, "%s: %s%s%s", who, LOOP_ERRORS[-error], message[0] ? ": " : "", message);
+}
 
 /* Run and Loop both start with the loop they drive: the getters of its state are shared. */
 typedef struct {
@@ -501,7 +508,7 @@ static int run_init(PyObject *self_obj, PyObject *args, PyObject *kwargs) {
     int error = mb_loop_init(self->loop, p, controller, use_filter, stop_mask, l, ld,
                              governor == NULL ? NULL : PyArray_DATA(governor), on_trajectory);
     if (error != MB_OK) {
-        PyErr_Format(PyExc_ValueError, "simulate: %s", LOOP_ERRORS[-error]);
+        loop_error(self->loop, error, "simulate");
         goto done;
     }
     self->loop->hold_after_stop = hold;
@@ -708,7 +715,7 @@ static int loop_init(PyObject *self_obj, PyObject *args, PyObject *kwargs) {
     int error = mb_loop_init(self->loop, ((ModelObject *)model_obj)->p, kind, use_filter, stop_mask, PyArray_DATA(l),
                              PyArray_DATA(ld), command == NULL ? NULL : PyArray_DATA(command), on_trajectory);
     if (error != MB_OK) {
-        PyErr_Format(PyExc_ValueError, "Loop: %s", LOOP_ERRORS[-error]);
+        loop_error(self->loop, error, "Loop");
         goto done;
     }
     self->loop->hold_after_stop = hold;
@@ -927,8 +934,97 @@ static int add_contract(PyObject *m) {
     return ok ? 0 : -1;
 }
 
+/* -- the parameter check: libmb's, for motionbase.params ---------------------------------------- */
+
+static const char *const PROBLEM_NAMES[MB_N_PARAM_PROBLEMS] = {
+#define PROBLEM_NAME(NAME, name, code) #name,
+    MB_PARAM_PROBLEMS(PROBLEM_NAME)
+#undef PROBLEM_NAME
+};
+
+static PyObject *details(const mb_param_report *r) {
+    PyObject *t = PyTuple_New(8);
+    for (int k = 0; t != NULL && k < 8; ++k) {
+        PyObject *value = PyFloat_FromDouble(r->detail[k]);
+        if (value == NULL) Py_CLEAR(t);
+        else PyTuple_SET_ITEM(t, k, value);
+    }
+    return t;
+}
+
+/* check_entry(kind, values) -> None, or (problem, element, details): mb_param_entry_check */
+static PyObject *check_entry(PyObject *self, PyObject *args) {
+    (void)self;
+    const char *name;
+    PyObject *values_obj;
+    if (!PyArg_ParseTuple(args, "sO:check_entry", &name, &values_obj)) return NULL;
+    int kind = -1;
+    for (int k = 0; k < MB_N_PARAM_KINDS; ++k)
+        if (strcmp(name, mb_param_kinds[k].name) == 0) kind = k;
+    if (kind < 0) {
+        PyErr_Format(PyExc_ValueError, "check_entry: no kind '%s' is checked by libmb", name);
+        return NULL;
+    }
+    PyArrayObject *values = as_float64(values_obj, "check_entry", "values");
+    if (values == NULL) return NULL;
+    if (PyArray_NDIM(values) != 1 || PyArray_SIZE(values) > 9) {
+        PyErr_SetString(PyExc_ValueError, "check_entry: values must be one entry's, at most 9 numbers in one row");
+        Py_DECREF(values);
+        return NULL;
+    }
+    mb_param_report r;
+    mb_param_entry_check(kind, PyArray_DATA(values), (int)PyArray_SIZE(values), &r);
+    Py_DECREF(values);
+    if (r.problem == MB_PARAM_OK) Py_RETURN_NONE;
+    return Py_BuildValue("(siN)", PROBLEM_NAMES[r.problem], r.element, details(&r));
+}
+
+/* check_params(p) -> None, or (problem, key, element, details, message): mb_params_check */
+static PyObject *check_params(PyObject *self, PyObject *p_obj) {
+    (void)self;
+    PyArrayObject *p = as_float64(p_obj, "check_params", "p");
+    if (p == NULL) return NULL;
+    if (PyArray_NDIM(p) != 1 || PyArray_DIMS(p)[0] != MB_N_PARAMS) {
+        PyErr_Format(PyExc_ValueError, "check_params: p must have shape (%d,)", MB_N_PARAMS);
+        Py_DECREF(p);
+        return NULL;
+    }
+    mb_param_report r;
+    char message[512];
+    mb_params_check(PyArray_DATA(p), &r);
+    Py_DECREF(p);
+    if (r.problem == MB_PARAM_OK) Py_RETURN_NONE;
+    mb_params_describe(&r, message, sizeof message);
+    return Py_BuildValue("(ssiNs)", PROBLEM_NAMES[r.problem], mb_param_layout[r.entry].key, r.element, details(&r),
+                         message);
+}
+
+static PyMethodDef module_methods[] = {
+    {"check_entry", check_entry, METH_VARARGS,
+     "check_entry(kind, values) -> None or (problem, element, details): libmb's check of one entry of a kind"},
+    {"check_params", check_params, METH_O,
+     "check_params(p) -> None or (problem, key, element, details, message): libmb's check of the parameter vector"},
+    {NULL, NULL, 0, NULL},
+};
+
+static PyObject *name_tuple(const char *const *names, int n) {
+    PyObject *t = PyTuple_New(n);
+    for (int k = 0; t != NULL && k < n; ++k) {
+        PyObject *name = PyUnicode_FromString(names[k]);
+        if (name == NULL) Py_CLEAR(t);
+        else PyTuple_SET_ITEM(t, k, name);
+    }
+    return t;
+}
+
+static PyObject *kind_names(void) {
+    const char *names[MB_N_PARAM_KINDS];
+    for (int k = 0; k < MB_N_PARAM_KINDS; ++k) names[k] = mb_param_kinds[k].name;
+    return name_tuple(names, MB_N_PARAM_KINDS);
+}
+
 static struct PyModuleDef kernels_module = {
-    PyModuleDef_HEAD_INIT, "_kernels", "The generated C kernels of motionbase.", -1, NULL, NULL, NULL, NULL, NULL,
+    PyModuleDef_HEAD_INIT, "_kernels", "The generated C kernels of motionbase.", -1, module_methods, NULL, NULL, NULL, NULL,
 };
 
 PyMODINIT_FUNC PyInit__kernels(void) {
@@ -959,6 +1055,8 @@ PyMODINIT_FUNC PyInit__kernels(void) {
         PyModule_AddIntConstant(m, "STATUS_FAULTS", MB_STATUS_FAULTS) < 0 ||
         PyModule_AddStringConstant(m, "KERNEL_BUILD", mb_kernels_build()) < 0 ||
         PyModule_AddObject(m, "PARAM_LAYOUT", build_layout()) < 0 ||
+        PyModule_AddObject(m, "PARAM_PROBLEMS", name_tuple(PROBLEM_NAMES, MB_N_PARAM_PROBLEMS)) < 0 ||
+        PyModule_AddObject(m, "PARAM_KINDS", kind_names()) < 0 ||
         PyModule_AddObject(m, "SIGNATURES", build_signatures()) < 0 ||
         PyModule_AddIntConstant(m, "N_PARAMS", MB_N_PARAMS) < 0 ||
         PyModule_AddIntConstant(m, "STATE_SIZE", MB_STATE_SIZE) < 0 ||

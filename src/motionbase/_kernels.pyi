@@ -21,6 +21,8 @@ INFO_SIZE: int
 FK_TOLERANCE: float
 STATUS_FAULTS: int
 KERNEL_BUILD: str
+PARAM_PROBLEMS: tuple[str, ...]
+PARAM_KINDS: tuple[str, ...]
 STATUS_COMMAND_LIMITED: int
 STATUS_FK_FAILED: int
 STATUS_VOLTAGE_LIMITED: int
@@ -33,6 +35,9 @@ STATUS_STOPPING: int
 STATUS_PARKING: int
 STATUS_PARKED: int
 STATUS_GOVERNOR_INFEASIBLE: int
+
+def check_entry(kind: str, values: Any) -> tuple[str, int, tuple[float, ...]] | None: ...
+def check_params(p: Any) -> tuple[str, str, int, tuple[float, ...], str] | None: ...
 
 class Model:
     p: np.ndarray

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
-import itertools
 import math
 import reprlib
 import tomllib
@@ -21,6 +20,7 @@ from typing import Any, ClassVar, dataclass_transform
 
 import numpy as np
 
+from motionbase import _kernels
 from motionbase.core import files
 
 Vector = tuple[float, float, float]
@@ -44,22 +44,72 @@ def section(cls: type) -> type:
     return dataclass(frozen=True)(cls)
 
 
+# bounds every value of a platform lies in (SI units): beyond them a value is a typo or an attack,
+# and the kernels overflow (a 1e200 rad/s natural frequency, a 1e308 kg payload)
+MAX_MAGNITUDE = 1e9
+MIN_POSITIVE = 1e-9
+MAX_COUNT = 10_000  # integrator substeps per control period: 1 is the paper's, 10,000 is 1 MHz at 100 Hz
+MAX_NESTING = 8  # a TOML value nested deeper is not a platform's (and recursion must not blow up)
+MAX_REPR = 80  # characters of a bad value quoted in an error message
+
+
+@dataclass(frozen=True)
+class Kind:
+    """How the values of one kind are checked.
+
+    The numeric kinds are checked by libmb's ``mb_param_entry_check`` (``src/libmb/``), through the
+    binding here and on a target without Python: ``make codegen`` writes them, from this table,
+    into ``generated/mb_layout.h``. Each value must be finite (``inf`` too where ``unlimited``),
+    of the ``sign`` given, at most ``MAX_MAGNITUDE`` and at least ``least`` in magnitude; then the
+    ``structure`` of the whole entry holds.
+    """
+
+    text: str  # what a value must be, for messages
+    shape: tuple[int, ...] = ()
+    sign: str = ""  # "> 0", ">= 0", or "" (either sign)
+    least: float = 0.0  # the smallest value allowed (0: no bound beyond the sign)
+    unlimited: bool = False  # inf stands for "no limit"
+    structure: str = ""  # "range": low < 0 < high; "inertia": a rigid body's (symmetric, positive definite, triangle)
+    numeric: bool = True  # False: checked here alone (no such value is in the kernels' vector)
+
+    @property
+    def minimum(self) -> float | None:
+        """The smallest value a parameter of this kind may take (FMI's ``min``), None where any sign is allowed."""
+        if self.least > 0:
+            return self.least
+        return {"> 0": math.ulp(0.0), ">= 0": 0.0}.get(self.sign)
+
+
 # kinds of values: how each is checked
 KINDS = {
-    "positive": "> 0",
-    "nonnegative": ">= 0",
-    "real": "finite",
-    "limit": "> 0, or inf for none",
-    "count": "integer >= 1",
-    "vector": "3 finite numbers",
-    "matrix": "3x3 finite numbers",
-    "spd": "3x3 symmetric positive definite",
-    "range": "[low, high] with low < 0 < high",
-    "phases": "3 finite numbers",
-    "positive_vector": "3 numbers > 0",
-    "stop_action": '"park" or "hold"',
+    "positive": Kind("> 0", sign="> 0", least=MIN_POSITIVE),
+    "nonnegative": Kind(">= 0", sign=">= 0"),
+    "real": Kind("finite"),
+    "limit": Kind("> 0, or inf for none", sign="> 0", unlimited=True),
+    "count": Kind("integer >= 1", numeric=False),
+    "vector": Kind("3 finite numbers", (3,)),
+    "matrix": Kind("3x3 finite numbers", (3, 3)),
+    "inertia": Kind(
+        "3x3 symmetric positive definite, each principal moment at most the sum of the other two",
+        (3, 3),
+        structure="inertia",
+    ),
+    "range": Kind("[low, high] with low < 0 < high", (2,), structure="range"),
+    "phases": Kind("3 finite numbers", (3,)),
+    "positive_vector": Kind("3 numbers > 0", (3,), sign="> 0", least=MIN_POSITIVE),
+    "stop_action": Kind('"park" or "hold"', numeric=False),
 }
 STOP_ACTIONS = ("park", "hold")
+
+# the checks across keys (libmb's mb_params_check; generated/mb_layout.h has them from here)
+INERTIA_TOLERANCE = 1e-12  # relative: a symmetric inertia, and a principal moment at the sum of the others
+MIN_JOINT_DISTANCE = 1e-3  # m: two legs' joints closer than this are one joint
+NEUTRAL_CONDITION = 1e6  # the condition number of J at neutral beyond which J is singular
+WORKSPACE_CONDITION = 1e3  # the largest condition number of J accepted over the declared workspace
+SCALED_CONDITION = 25.0  # likewise with rotations as arcs at the mean leg length (the paper's: 5)
+WORKSPACE_GRID = 5  # poses per axis of the workspace box checked (5^3, its corners, faces and centre among them)
+NYQUIST_SHARE = 0.1  # control.natural_frequency below this share of the control rate's Nyquist frequency (rad/s)
+FILTER_SHARE = 0.5  # control.filter_hz below this share of control.rate_hz
 
 
 def _known_kind(kind: str) -> None:
@@ -69,14 +119,7 @@ def _known_kind(kind: str) -> None:
 
 
 def _shape_of(kind: str) -> tuple[int, ...]:
-    return {
-        "vector": (3,),
-        "phases": (3,),
-        "positive_vector": (3,),
-        "matrix": (3, 3),
-        "spd": (3, 3),
-        "range": (2,),
-    }.get(kind, ())
+    return KINDS[kind].shape
 
 
 class _Section:
@@ -91,14 +134,18 @@ class _Section:
 
 
 def _check_value(key: str, value: Any, kind: str) -> Any:
-    """Validate one value against its kind; return it as floats and tuples."""
+    """Validate one value against its kind; return it as floats and tuples.
+
+    The type and the shape are checked here, the numbers by libmb's check of the kind
+    (``_kernels.check_entry``): the code that checks the parameter vector in C.
+    """
     _known_kind(kind)
     shape = _shape_of(kind)
     if isinstance(value, np.ndarray):  # from the API: checked as the lists a file would hold
         value = value.tolist()
     if kind == "stop_action":
         if not isinstance(value, str) or value not in STOP_ACTIONS:
-            raise ParameterError(f"{key}: must be {KINDS[kind]}, got {_short(value)}")
+            raise ParameterError(f"{key}: must be {KINDS[kind].text}, got {_short(value)}")
         return value
     if kind == "count":
         if isinstance(value, bool) or not isinstance(value, int) or value < 1:
@@ -115,29 +162,12 @@ def _check_value(key: str, value: Any, kind: str) -> Any:
     except OverflowError:
         raise ParameterError(f"{key}: an integer too large for a float: {_short(value)}") from None
     except (TypeError, ValueError):
-        raise ParameterError(f"{key}: must be {KINDS[kind]}, got {_short(value)}") from None
+        raise ParameterError(f"{key}: must be {KINDS[kind].text}, got {_short(value)}") from None
     if array.shape != shape:
         raise ParameterError(f"{key}: must be {_wanted(shape)}, got shape {array.shape}: {_short(value)}")
-    if np.isnan(array).any() or (kind != "limit" and np.isinf(array).any()):
-        raise ParameterError(f"{key}: must be finite, got {_short(value)}")
-    if kind in ("positive", "positive_vector") and not np.all(array > 0):
-        raise ParameterError(f"{key}: must be > 0, got {_short(value)}")
-    if kind == "nonnegative" and not array >= 0:
-        raise ParameterError(f"{key}: must be >= 0, got {_short(value)}")
-    if kind == "limit" and not array > 0:
-        raise ParameterError(f"{key}: must be > 0 (inf for no limit), got {_short(value)}")
-    finite = array[np.isfinite(array)]
-    if np.any(np.abs(finite) > MAX_MAGNITUDE):
-        raise ParameterError(f"{key}: must be at most {MAX_MAGNITUDE:g} in magnitude (SI units), got {_short(value)}")
-    if kind in ("positive", "positive_vector") and np.any(array < MIN_POSITIVE):
-        raise ParameterError(f"{key}: must be at least {MIN_POSITIVE:g} (SI units), got {_short(value)}")
-    if kind == "range" and not array[0] < 0 < array[1]:
-        raise ParameterError(f"{key}: must be [low, high] with low < 0 < high, got {_short(value)}")
-    if kind == "spd":
-        if not np.allclose(array, array.T, rtol=1e-12, atol=0):
-            raise ParameterError(f"{key}: must be symmetric, got {_short(value)}")
-        if np.linalg.eigvalsh(array).min() <= 0:
-            raise ParameterError(f"{key}: must be positive definite, got {_short(value)}")
+    problem = _kernels.check_entry(kind, array.ravel())
+    if problem is not None:
+        raise ParameterError(f"{key}: {_entry_reason(kind, problem)}, got {_short(value)}")
     if shape == ():
         return float(array)
     if len(shape) == 1:
@@ -145,13 +175,24 @@ def _check_value(key: str, value: Any, kind: str) -> Any:
     return tuple(tuple(float(v) for v in row) for row in array)
 
 
-# bounds every value of a platform lies in (SI units): beyond them a value is a typo or an attack,
-# and the kernels overflow (a 1e200 rad/s natural frequency, a 1e308 kg payload)
-MAX_MAGNITUDE = 1e9
-MIN_POSITIVE = 1e-9
-MAX_COUNT = 10_000  # integrator substeps per control period: 1 is the paper's, 10,000 is 1 MHz at 100 Hz
-MAX_NESTING = 8  # a TOML value nested deeper is not a platform's (and recursion must not blow up)
-MAX_REPR = 80  # characters of a bad value quoted in an error message
+def _entry_reason(kind: str, problem: tuple[str, int, tuple[float, ...]]) -> str:
+    """What libmb's check of one entry reports (``_kernels.check_entry``), in words."""
+    name, _, detail = problem
+    if name == "not_positive" and KINDS[kind].unlimited:
+        return "must be > 0 (inf for no limit)"
+    if name == "not_rigid":
+        moments = ", ".join(f"{m:.6g}" for m in detail[:3])
+        return f"must be a rigid body's, each principal moment at most the sum of the other two: they are {moments}"
+    return {
+        "not_finite": "must be finite",
+        "not_positive": "must be > 0",
+        "negative": "must be >= 0",
+        "too_large": f"must be at most {MAX_MAGNITUDE:g} in magnitude (SI units)",
+        "too_small": f"must be at least {MIN_POSITIVE:g} (SI units)",
+        "range_order": f"must be {KINDS['range'].text}",
+        "not_symmetric": "must be symmetric",
+        "not_positive_definite": "must be positive definite",
+    }[name]
 
 
 def _wanted(shape: tuple[int, ...]) -> str:
@@ -199,7 +240,7 @@ class Payload(_Section):
 
     section: ClassVar[str] = "payload"
     mass: float = param("m", "kg", "Appendix B")
-    inertia: Matrix = param("I_c^m", "kg m^2", "Appendix B; about the CoM, deck axes", "spd")
+    inertia: Matrix = param("I_c^m", "kg m^2", "Appendix B; about the CoM, deck axes", "inertia")
     com_offset: Vector = param("d^m", "m", "Appendix B; from p to the CoM, deck axes", "vector")
 
 
@@ -402,94 +443,10 @@ class Params:
         for name, cls in SECTIONS.items():
             if not isinstance(getattr(self, name), cls):
                 raise ParameterError(f"{name}: must be a {cls.__name__}, got {type(getattr(self, name)).__name__}")
-        self._check_geometry()
-        w, park = self.workspace, self.safety.park_pose
-        for axis, value, (low, high) in zip(("z", "phi", "theta"), park, (w.heave, w.roll, w.pitch)):
-            if not low <= value <= high:
-                raise ParameterError(
-                    f"safety.park_pose: {axis} = {value} is outside the declared workspace [{low}, {high}]"
-                )
-        if not self.control.natural_frequency < math.pi * self.control.rate_hz / 10:
-            raise ParameterError(
-                f"control.natural_frequency: {self.control.natural_frequency:g} rad/s must be below a tenth of "
-                f"the control rate's Nyquist frequency ({math.pi * self.control.rate_hz / 10:g} rad/s)"
-            )
-        if not self.control.filter_hz < self.control.rate_hz / 2:
-            raise ParameterError(
-                f"control.filter_hz: {self.control.filter_hz} Hz must be below half of control.rate_hz "
-                f"({self.control.rate_hz} Hz)"
-            )
-
-    def _check_geometry(self) -> None:
-        """Strokes cover neutral, J is far from singular there and the workspace is reachable.
-
-        Once per geometry and workspace: ``replace`` and batches change other keys far more often.
-        """
-        if (self.geometry, self.workspace) in _GEOMETRIES_CHECKED:
-            return
-        g = self.geometry
-        if not g.leg_length_min < g.leg_length_max:
-            raise ParameterError(
-                f"geometry.leg_length_min: {g.leg_length_min} m must be below leg_length_max ({g.leg_length_max} m)"
-            )
-        a, b = np.array(g.platform_joints), np.array(g.base_joints)
-        for key, joints in (("platform_joints", a), ("base_joints", b)):
-            for i, j in itertools.combinations(range(3), 2):
-                apart = float(np.linalg.norm(joints[i] - joints[j]))
-                if apart < MIN_JOINT_DISTANCE:
-                    raise ParameterError(
-                        f"geometry.{key}: legs {i + 1} and {j + 1} share a joint ({apart:.3g} m apart, at least "
-                        f"{MIN_JOINT_DISTANCE} m): the leg Jacobian is singular"
-                    )
-        legs = a - b  # u_i − b_i at neutral (p = 0, R = I)
-        lengths = np.linalg.norm(legs, axis=1)
-        for i, length in enumerate(lengths):
-            if not g.leg_length_min <= length <= g.leg_length_max:
-                raise ParameterError(
-                    f"geometry.base_joints: leg {i + 1} is {length:.4g} m long at neutral, outside the stroke "
-                    f"[{g.leg_length_min}, {g.leg_length_max}] m"
-                )
-        condition = float(_conditions(a, b, np.zeros((1, 3)))[0])
-        if not condition < 1e6:
-            raise ParameterError(
-                f"geometry.base_joints: the Jacobian J = dl/dx is singular at neutral (condition {condition:.3g})"
-            )
-        self._check_workspace(a, b)
-        if len(_GEOMETRIES_CHECKED) >= 1024:
-            _GEOMETRIES_CHECKED.clear()
-        _GEOMETRIES_CHECKED.add((self.geometry, self.workspace))
-
-    def _check_workspace(self, a: np.ndarray, b: np.ndarray) -> None:
-        """Every pose of the declared workspace box is reachable within the strokes, J well-conditioned."""
-        w, g = self.workspace, self.geometry
-        poses = np.array(list(itertools.product(*(np.linspace(lo, hi, 5) for lo, hi in (w.heave, w.roll, w.pitch)))))
-        lengths = _leg_lengths(a, b, poses)
-        outside = (lengths.min(axis=1) < g.leg_length_min) | (lengths.max(axis=1) > g.leg_length_max)
-        if outside.any():
-            k = int(np.argmax(outside))
-            raise ParameterError(
-                f"workspace: the pose z, phi, theta = {np.round(poses[k], 4).tolist()} needs leg lengths "
-                f"{np.round(lengths[k], 4).tolist()} m, outside the stroke [{g.leg_length_min}, {g.leg_length_max}] m"
-            )
-        condition = _conditions(a, b, poses)
-        if not np.all(condition < WORKSPACE_CONDITION):
-            k = int(np.argmax(~(condition < WORKSPACE_CONDITION)))
-            raise ParameterError(
-                f"geometry.platform_joints, geometry.base_joints: J = dl/dx is ill-conditioned in the workspace, at "
-                f"z, phi, theta = {np.round(poses[k], 4).tolist()} (condition {condition[k]:.3g}, the limit is "
-                f"{WORKSPACE_CONDITION:g})"
-            )
-        # in consistent units (a rotation as the arc at the mean leg length): joints close together
-        # need forces without bound for a moment, whatever the units make of the plain condition
-        length = float(np.mean(np.linalg.norm(a - b, axis=1)))
-        scaled = _conditions(a, b, poses, scale=np.array([1.0, 1.0 / length, 1.0 / length]))
-        if not np.all(scaled < SCALED_CONDITION):
-            k = int(np.argmax(~(scaled < SCALED_CONDITION)))
-            raise ParameterError(
-                f"geometry.platform_joints, geometry.base_joints: the joints are too close together for the legs' "
-                f"{length:.3g} m: J = dl/dx (rotations as arcs at that length) has condition {scaled[k]:.3g} at "
-                f"z, phi, theta = {np.round(poses[k], 4).tolist()}, the limit is {SCALED_CONDITION:g}"
-            )
+        # the checks across keys are libmb's, on the kernels' vector: what mb_loop_init and the FMU refuse
+        problem = _kernels.check_params(self.vector(_kernels.PARAM_LAYOUT))
+        if problem is not None:
+            raise ParameterError(_platform_reason(problem))
 
     # -- construction ------------------------------------------------------------------------
 
@@ -621,46 +578,85 @@ class Params:
         return np.array(values, dtype=np.float64)
 
 
-WORKSPACE_CONDITION = 1e3  # the largest condition number of J accepted over the declared workspace
-SCALED_CONDITION = 25.0  # likewise with rotations as arcs at the mean leg length (the paper's: 5)
-MIN_JOINT_DISTANCE = 1e-3  # m: two legs' joints closer than this are one joint
-_GEOMETRIES_CHECKED: set[tuple[Geometry, Workspace]] = set()  # (geometry, workspace) pairs that passed
+def _platform_reason(problem: tuple[str, str, int, tuple[float, ...], str]) -> str:
+    """What libmb's check across keys reports (``_kernels.check_params``), in words, starting with the key."""
+    name, key, element, d, _ = problem
+    if name not in _ACROSS_KEYS:  # one entry: its own check (Params checked it already, a vector built by hand)
+        return f"{key}: {_entry_reason(kind_of(key), (name, element, d))}"
+    pose = [round(v, 4) for v in d[:3]]
+    joints = "geometry.platform_joints, geometry.base_joints"
+    if name == "stroke_order":
+        return f"geometry.leg_length_min: {d[0]} m must be below leg_length_max ({d[1]} m)"
+    if name == "shared_joint":
+        return (
+            f"{key}: legs {d[0]:.0f} and {d[1]:.0f} share a joint ({d[2]:.3g} m apart, at least {d[3]} m): the leg "
+            "Jacobian is singular"
+        )
+    if name == "neutral_outside_stroke":
+        return f"{key}: leg {d[0]:.0f} is {d[1]:.4g} m long at neutral, outside the stroke [{d[2]}, {d[3]}] m"
+    if name == "singular_at_neutral":
+        return f"{key}: the Jacobian J = dl/dx is singular at neutral (condition {d[0]:.3g})"
+    if name == "workspace_outside_stroke":
+        return (
+            f"workspace: the pose z, phi, theta = {pose} needs leg lengths {[round(v, 4) for v in d[3:6]]} m, "
+            f"outside the stroke [{d[6]}, {d[7]}] m"
+        )
+    if name == "ill_conditioned":
+        return (
+            f"{joints}: J = dl/dx is ill-conditioned in the workspace, at z, phi, theta = {pose} (condition "
+            f"{d[3]:.3g}, the limit is {d[4]:g})"
+        )
+    if name == "joints_too_close":
+        return (
+            f"{joints}: the joints are too close together for the legs' {d[5]:.3g} m: J = dl/dx (rotations as arcs "
+            f"at that length) has condition {d[3]:.3g} at z, phi, theta = {pose}, the limit is {d[4]:g}"
+        )
+    if name == "park_outside_workspace":
+        return (
+            f"safety.park_pose: {('z', 'phi', 'theta')[element]} = {d[0]} is outside the declared workspace "
+            f"[{d[1]}, {d[2]}]"
+        )
+    if name == "natural_frequency_too_high":
+        return (
+            f"control.natural_frequency: {d[0]:g} rad/s must be below a tenth of the control rate's Nyquist "
+            f"frequency ({d[1]:g} rad/s)"
+        )
+    return f"control.filter_hz: {d[0]} Hz must be below half of control.rate_hz ({d[1]} Hz)"  # filter_too_high
 
 
-def _leg_lengths(a: np.ndarray, b: np.ndarray, poses: np.ndarray) -> np.ndarray:
-    """|p + R a_i − b_i| for poses (N, 3), R = Ry(θ) Rx(φ) (docs/conventions.md §2): validation needs no kernels."""
-    z, phi, theta = poses.T
-    cp, sp, ct, st = np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta)
-    zero = np.zeros_like(z)
-    R = np.stack(
-        [np.stack([ct, sp * st, cp * st], -1), np.stack([zero, cp, -sp], -1), np.stack([-st, sp * ct, cp * ct], -1)], 1
-    )
-    pivot = np.stack([zero, zero, z], -1)
-    deck = pivot[:, None, :] + np.einsum("nij,kj->nki", R, a)
-    return np.linalg.norm(deck - b[None], axis=2)
+# libmb's checks across keys (the others are an entry's own: _entry_reason)
+_ACROSS_KEYS = (
+    "stroke_order",
+    "shared_joint",
+    "neutral_outside_stroke",
+    "singular_at_neutral",
+    "workspace_outside_stroke",
+    "ill_conditioned",
+    "joints_too_close",
+    "park_outside_workspace",
+    "natural_frequency_too_high",
+    "filter_too_high",
+)
 
 
-def _conditions(
-    a: np.ndarray, b: np.ndarray, poses: np.ndarray, h: float = 1e-6, scale: np.ndarray | None = None
-) -> np.ndarray:
-    """Condition numbers of J = ∂l/∂x at poses (N, 3), by central differences (columns times ``scale``)."""
-    J = np.stack(
-        [(_leg_lengths(a, b, poses + h * e) - _leg_lengths(a, b, poses - h * e)) / (2 * h) for e in np.eye(3)], -1
-    )
-    if scale is not None:
-        J = J * scale
-    with np.errstate(all="ignore"):
-        return np.nan_to_num(np.linalg.cond(J), nan=np.inf, posinf=np.inf)
-
-
-def unit_of(key: str) -> str:
-    """The unit of a parameter key (``payload.mass``, ``payload.com_offset[2]``), from its field's documentation."""
+def _field_of(key: str) -> Any:
+    """The dataclass field of a parameter key (``payload.mass``, ``payload.com_offset[2]``)."""
     section, _, name = key.partition("[")[0].rpartition(".")
     owner = SECTIONS[section] if section in SECTIONS else Params if not section else None
     for field_ in dataclasses.fields(owner) if owner is not None else ():  # type: ignore[arg-type]
         if field_.name == name:
-            return str(field_.metadata["unit"])
+            return field_
     raise LookupError(f"{key}: no such parameter in motionbase.params")
+
+
+def unit_of(key: str) -> str:
+    """The unit of a parameter key (``payload.mass``, ``payload.com_offset[2]``), from its field's documentation."""
+    return str(_field_of(key).metadata["unit"])
+
+
+def kind_of(key: str) -> str:
+    """The kind (:data:`KINDS`) of a parameter key: the range its values must lie in."""
+    return str(_field_of(key).metadata["kind"])
 
 
 def _all_keys() -> list[str]:
