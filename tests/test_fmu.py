@@ -541,7 +541,7 @@ def test_bad_parameters_and_calls_are_refused_with_their_names(fmus):
     slave.set({"control.rate_hz": 0.0})
     slave.fmu.enterInitializationMode()
     refused(lambda: slave.fmu.exitInitializationMode())
-    assert "parameter control.rate_hz must lie in [1e-09, 1e+09], got 0" in slave.errors()[-1]
+    assert "parameter control.rate_hz is refused: p[59] control.rate_hz = 0: must be > 0" in slave.errors()[-1]
     refused(lambda: slave.fmu.doStep(0.0, 1e-4))  # in its error state until reset
     slave.fmu.reset()
     slave.fmu.setupExperiment(startTime=0.0)
@@ -557,31 +557,54 @@ def test_bad_parameters_and_calls_are_refused_with_their_names(fmus):
     assert "simulation.substeps must be 1 to 10000, got 0" in bad.errors()[-1]
 
 
-@pytest.mark.parametrize(
-    ("values", "message"),
-    [
-        ({"payload.mass": -4000.0}, "parameter payload.mass must lie in [1e-09, 1e+09], got -4000"),
-        ({"payload.mass": float("inf")}, "parameter payload.mass must lie in [1e-09, 1e+09], got inf"),
-        ({"legs.viscous": -1.0}, "parameter legs.viscous must lie in [0, 1e+09], got -1"),
-        ({"workspace.roll[1]": 0.1}, "parameter workspace.roll[1] must be < 0 (a range's low end), got 0.1"),
-        ({"payload.inertia[1,2]": 10.0}, "payload.inertia must be symmetric: [2,1] = 0, [1,2] = 10"),
-        ({"control.filter_hz": 6000.0}, "control.filter_hz: 6000 Hz must be below half of control.rate_hz"),
-        ({"safety.park_pose[2]": 0.5}, "safety.park_pose[2]: phi = 0.5 is outside the declared workspace"),
-        ({"geometry.leg_length_min": 3.5}, "geometry.leg_length_min: 3.5 m must be below geometry.leg_length_max"),
-        ({"limits.voltage": 0.0}, "parameter limits.voltage must lie in [1e-09, inf], got 0"),
-    ],
-)
+# what Params refuses, the FMU refuses at its start with libmb's words (mb_params_describe), the same check
+REFUSED_AT_START = [
+    ({"payload.mass": -4000.0}, "p[1] payload.mass = -4000: must be > 0"),
+    ({"payload.mass": float("inf")}, "p[1] payload.mass = inf: must be finite"),
+    ({"legs.viscous": -1.0}, "p[40] legs.viscous = -1: must be >= 0"),
+    ({"workspace.roll[1]": 0.1}, "p[64] workspace.roll = [0.1, 0.383972]: must be [low, high] with low < 0 < high"),
+    ({"payload.inertia[1,2]": 10.0}, "p[3] payload.inertia[0][1] = 10: must be symmetric, [1][0] is 0"),
+    ({"payload.inertia[2,2]": -5667.0}, "p[2] payload.inertia: must be positive definite, its eigenvalues are -5667"),
+    ({"control.filter_hz": 6000.0}, "p[58] control.filter_hz = 6000 Hz: must be below 0.5 times control.rate_hz"),
+    ({"safety.park_pose[2]": 0.5}, "p[79] safety.park_pose[1] = 0.5: outside the declared workspace"),
+    ({"geometry.leg_length_min": 3.5}, "p[32] geometry.leg_length_min = 3.5 m: must be below geometry.leg_length_max"),
+    ({"limits.voltage": 0.0}, "p[60] limits.voltage = 0: must be > 0"),
+    # a workspace the legs cannot reach: they would run to 1.58 m against the 1.6 m end of their stroke
+    ({"workspace.heave[2]": 0.9}, "p[62..67] workspace: the pose z, phi, theta = 0.34, -0.383972, -0.296706 needs"),
+]
+
+
+@pytest.mark.parametrize(("values", "message"), REFUSED_AT_START)
 def test_a_platform_params_would_refuse_is_refused_at_start(fmus, params, values, message):
-    key = next(iter(values)).split("[")[0]
-    with pytest.raises(mb.ParameterError):  # the same platform in Python
+    """Every part refuses it at fmi2ExitInitializationMode, naming the variable, with libmb's message."""
+    name = next(iter(values))
+    named = f"<dict>: ({re.escape(name.split('[')[0])}|workspace):"  # the key, or the workspace as a whole
+    with pytest.raises(mb.ParameterError, match=named):  # the same platform in Python
         mb.Params.from_dict(_changed(params.to_dict(), values))
+    p = params.vector(_kernels.PARAM_LAYOUT)
     for part in fmu.PARTS:
         slave = Slave(fmus[part], values)
+        for variable, value in values.items():
+            p[slave.vr[variable]] = value  # the platform's parameters come first, in the order of p
+        problem = _kernels.check_params(p)
         slave.fmu.enterInitializationMode()
         refused(lambda slave=slave: slave.fmu.exitInitializationMode())
-        assert message in slave.errors()[-1] and key in slave.errors()[-1]
-    with pytest.raises(mb.ParameterError):
-        mb.Params.from_dict(_changed(params.to_dict(), values))
+        assert message in slave.errors()[-1] and slave.errors()[-1].endswith(f"is refused: {problem[4]}")
+        assert slave.errors()[-1].startswith("parameter ")
+
+
+def test_a_start_pose_outside_the_workspace_is_refused(fmus):
+    """The plant starts at rest at start.*: 5 m away is no pose of the platform (and none of its legs)."""
+    for part in ("closed-loop", "plant"):
+        slave = Slave(fmus[part], {"start.z": 5.0})
+        slave.fmu.enterInitializationMode()
+        refused(lambda slave=slave: slave.fmu.exitInitializationMode())
+        assert "parameter start.z = 5 is outside the declared workspace [-0.22, 0.22]" in slave.errors()[-1]
+        slave = Slave(fmus[part], {"start.theta": -0.25})  # inside: it starts there
+        slave.fmu.enterInitializationMode()
+        slave.fmu.exitInitializationMode()
+        assert abs(slave.reals(["theta"])[0] + 0.25) < 1e-12
+        slave.close()
 
 
 def _changed(data: dict, values: dict) -> dict:

@@ -66,16 +66,15 @@ enum { TYPE_REAL, TYPE_INTEGER, TYPE_BOOLEAN };
 
 typedef struct {
     int type, slot, index;
-    double start, low, high; /* a parameter's values lie in [low, high] (motionbase.params' kinds) */
+    double start;
 } variable;
 
 #include "mb_fmu_config.h"
 
-#define MB_FMU_VARIABLE_ENTRY(type, slot, index, start, low, high) {TYPE_##type, SLOT_##slot, index, start, low, high},
+#define MB_FMU_VARIABLE_ENTRY(type, slot, index, start) {TYPE_##type, SLOT_##slot, index, start},
 static const variable VARIABLES[] = {MB_FMU_VARIABLES(MB_FMU_VARIABLE_ENTRY)};
 #define N_VARIABLES (sizeof VARIABLES / sizeof VARIABLES[0])
 
-#define MAX_SUBSTEPS 10000 /* as motionbase.params: 1 MHz at 100 Hz */
 #define TIME_TOLERANCE 1e-6 /* of a period: how far a communication point or step may be off the grid */
 
 /* one period's worth of state: the loop and the plant before it, or after it with its outputs */
@@ -304,60 +303,22 @@ static void parameter_name(int k, char *text, size_t size) {
 #if MB_FMU_PART != MB_FMU_PLANT
 static const char *const LOOP_ERRORS[] = {
     "",
-    "a non-finite parameter or an unknown controller",
+    "an unknown controller",
     "the leg readings at the start are not finite, outside the strokes, or no pose has them",
     "the start command is not finite, or outside the workspace",
+    "the parameters are no platform's",
 };
 #endif
 
-/* The platform's parameters as motionbase.params checks them, those checks that need no kernels:
- * each entry within its kind's bounds, and the checks across keys; a message names the key. */
+/* The platform's parameters through libmb's check (mb_params_check: motionbase.Params' own, and
+ * mb_loop_init's): a message names the variable and libmb's index and key. */
 static fmi2Status check_parameters(instance *c) {
-    const double *p = c->s.p;
-    char name[64];
-    for (unsigned vr = 0; vr < N_VARIABLES; ++vr) {
-        const variable *v = &VARIABLES[vr];
-        if (v->slot != SLOT_P) continue;
-        const double x = p[v->index];
-        if (!(x >= v->low && x <= v->high)) {
-            parameter_name(v->index, name, sizeof name);
-            if (isnan(x)) return fail(c, "parameter %s is NaN", name);
-            if (v->high < 0 && v->high > -1e-300)
-                return fail(c, "parameter %s must be < 0 (a range's low end), got %g", name, x);
-            if (v->low > 0 && v->low < 1e-300)
-                return fail(c, "parameter %s must be > 0 (a range's high end), got %g", name, x);
-            return fail(c, "parameter %s must lie in [%g, %g], got %g", name, v->low, v->high, x);
-        }
-    }
-    const double rate = p[MB_P_CONTROL_RATE_HZ], pi = 3.14159265358979323846;
-    if (!(p[MB_P_CONTROL_FILTER_HZ] < rate / 2))
-        return fail(c, "parameter control.filter_hz: %g Hz must be below half of control.rate_hz (%g Hz)",
-                    p[MB_P_CONTROL_FILTER_HZ], rate);
-    if (!(p[MB_P_CONTROL_NATURAL_FREQUENCY] < pi * rate / 10))
-        return fail(c, "parameter control.natural_frequency: %g rad/s must be below a tenth of the control rate's "
-                       "Nyquist frequency (%g rad/s)", p[MB_P_CONTROL_NATURAL_FREQUENCY], pi * rate / 10);
-    if (!(p[MB_P_GEOMETRY_LEG_LENGTH_MIN] < p[MB_P_GEOMETRY_LEG_LENGTH_MAX]))
-        return fail(c, "parameter geometry.leg_length_min: %g m must be below geometry.leg_length_max (%g m)",
-                    p[MB_P_GEOMETRY_LEG_LENGTH_MIN], p[MB_P_GEOMETRY_LEG_LENGTH_MAX]);
-    static const char *const AXES[3] = {"z", "phi", "theta"};
-    static const int RANGES[3] = {MB_P_WORKSPACE_HEAVE, MB_P_WORKSPACE_ROLL, MB_P_WORKSPACE_PITCH};
-    for (int k = 0; k < 3; ++k) {
-        const double x = p[MB_P_SAFETY_PARK_POSE + k], low = p[RANGES[k]], high = p[RANGES[k] + 1];
-        if (!(x >= low && x <= high))
-            return fail(c, "parameter safety.park_pose[%d]: %s = %g is outside the declared workspace [%g, %g]", k + 1,
-                        AXES[k], x, low, high);
-    }
-    for (int r = 0; r < 3; ++r)
-        for (int k = 0; k < r; ++k) {
-            const double a = p[MB_P_PAYLOAD_INERTIA + 3 * r + k], b = p[MB_P_PAYLOAD_INERTIA + 3 * k + r];
-            if (!(fabs(a - b) <= 1e-12 * fabs(b)))
-                return fail(c, "parameter payload.inertia must be symmetric: [%d,%d] = %g, [%d,%d] = %g", r + 1, k + 1,
-                            a, k + 1, r + 1, b);
-        }
-    for (int k = 0; k < 3; ++k)
-        if (!(p[MB_P_PAYLOAD_INERTIA + 4 * k] > 0))
-            return fail(c, "parameter payload.inertia[%d,%d] must be > 0 (positive definite)", k + 1, k + 1);
-    return fmi2OK;
+    mb_param_report report;
+    char name[64], text[512];
+    if (mb_params_check(c->s.p, &report) == MB_PARAM_OK) return fmi2OK;
+    parameter_name(report.index, name, sizeof name);
+    mb_params_describe(&report, text, sizeof text);
+    return fail(c, "parameter %s is refused: %s", name, text);
 }
 
 /* Set up the loop and the plant from the parameters and inputs as they are now. */
@@ -374,10 +335,17 @@ static fmi2Status initialize(instance *c) {
     s->logged_fault = -1;
     s->logged_parked = -1;
 #if MB_FMU_PART != MB_FMU_CONTROLLER
-    if (s->substeps < 1 || s->substeps > MAX_SUBSTEPS)
-        return fail(c, "parameter simulation.substeps must be 1 to %d, got %d", MAX_SUBSTEPS, s->substeps);
-    for (int k = 0; k < 3; ++k)
-        if (!isfinite(s->start_pose[k])) return fail(c, "parameter start pose %d is not finite", k + 1);
+    if (s->substeps < 1 || s->substeps > MB_PARAM_MAX_COUNT)
+        return fail(c, "parameter simulation.substeps must be 1 to %d, got %d", MB_PARAM_MAX_COUNT, s->substeps);
+    const int axis = mb_workspace_axis_outside(s->p, s->start_pose); /* the plant starts at rest there */
+    if (axis >= 0) {
+        static const char *const AXES[3] = {"z", "phi", "theta"};
+        char low[64];
+        parameter_name(MB_P_WORKSPACE_HEAVE + 2 * axis, low, sizeof low);
+        return fail(c, "parameter start.%s = %g is outside the declared workspace [%g, %g] (%s and the next)",
+                    AXES[axis], s->start_pose[axis], s->p[MB_P_WORKSPACE_HEAVE + 2 * axis],
+                    s->p[MB_P_WORKSPACE_HEAVE + 2 * axis + 1], low);
+    }
     memcpy(now->plant.p, s->p, sizeof now->plant.p);
     now->plant.substeps = s->substeps;
     if (exported_start(s)) { /* motionbase's own numbers, as mb.simulate starts from them */
@@ -846,6 +814,60 @@ fmi2Status fmi2SetString(fmi2Component component, const fmi2ValueReference vr[],
     return fail(c, "fmi2SetString: this FMU has no String variables (value reference %u)", vr ? vr[0] : 0u);
 }
 
+/* A state restored (fmi2SetFMUstate, fmi2DeSerializeFMUstate) is checked as fully as a fresh one:
+ * its phase and flags in range, its inputs what fmi2SetReal accepts, and once set up, its parameters
+ * through libmb's check, its loop (mb_loop_check) and plant (mb_plant_check) those they make from
+ * them, every index and counter in range. A state that is not one this FMU can be in is refused
+ * with fmi2Error: bytes from a file or a network are not trusted to index anything. */
+static int flag01(int value) { return value == 0 || value == 1; }
+
+static const char *state_problem(const fmu_state *s) {
+    if (s->magic != STATE_MAGIC || s->size != sizeof *s) return "not a state of this FMU (its header)";
+    if (s->phase < PHASE_INSTANTIATED || s->phase > PHASE_ERROR) return "its phase";
+    if (!flag01(s->initialized) || !flag01(s->current) || !flag01(s->computed)) return "its set-up flags";
+    if ((s->phase == PHASE_STEP || s->phase == PHASE_TERMINATED) && !s->initialized) return "its set-up flags";
+    if (!flag01(s->use_filter) || !flag01(s->stop_on_fault) || !flag01(s->hold_after_stop) ||
+        !flag01(s->start_on_command) || !flag01(s->differentiate) || !flag01(s->park))
+        return "a Boolean variable";
+    for (int k = 0; k < MB_N_PARAMS; ++k)
+        if (isnan(s->p[k])) return "a NaN parameter";
+    for (int k = 0; k < 3; ++k)
+        if (!isfinite(s->start_pose[k]) || !isfinite(s->voltage_in[k])) return "a start pose or voltage input";
+    if (!isfinite(s->start_time) || (s->nan_inputs >> 15) != 0) return "its start time or input flags";
+    if (!s->initialized || s->phase == PHASE_ERROR) return NULL; /* set up again from the variables before any use */
+    /* set up: as initialize() leaves it, and as the periods since have */
+    mb_param_report report;
+    if (mb_params_check(s->p, &report) != MB_PARAM_OK) return "its parameters (libmb's check)";
+    if (!(s->period_s == 1.0 / s->p[MB_P_CONTROL_RATE_HZ]) || s->period < 0 ||
+        !isfinite(s->start_time + (double)s->period * s->period_s))
+        return "its period";
+    if (s->logged_fault < -1 || s->logged_parked < -1 || s->logged_fault > s->period || s->logged_parked > s->period)
+        return "its logged events";
+    const period_state *now = &s->periods[s->current];
+    for (int k = 0; k < 3; ++k)
+        if (!isfinite(now->v[k]) || !isfinite(now->force[k]) || !isfinite(now->last_pose[k]) ||
+            !isfinite(now->last_rate[k]))
+            return "its last period's outputs";
+#if MB_FMU_PART != MB_FMU_CONTROLLER
+    if (s->substeps < 1 || s->substeps > MB_PARAM_MAX_COUNT || mb_workspace_axis_outside(s->p, s->start_pose) >= 0)
+        return "its substeps or start pose";
+    if (mb_plant_check(&now->plant) != MB_OK || now->plant.substeps != s->substeps ||
+        memcmp(now->plant.p, s->p, sizeof s->p) != 0)
+        return "its plant (libmb's check)";
+#endif
+#if MB_FMU_PART != MB_FMU_PLANT
+    if (s->controller < MB_CONTROLLER_OPERATIONAL || s->controller > MB_CONTROLLER_PD) return "its controller";
+    for (int j = 0; j < 1 + (MB_FMU_PART == MB_FMU_CONTROLLER && s->computed); ++j) { /* the present period too */
+        const mb_loop *L = &s->periods[j == 0 ? s->current : 1 - s->current].loop;
+        if (mb_loop_check(L) != MB_OK || memcmp(L->p, s->p, sizeof s->p) != 0 || L->controller != s->controller ||
+            L->use_filter != s->use_filter || L->stop_mask != (s->stop_on_fault ? MB_STATUS_FAULTS : 0) ||
+            L->hold_after_stop != s->hold_after_stop || L->ungoverned || L->period != s->period + j)
+            return "its supervised loop (libmb's check)";
+    }
+#endif
+    return NULL;
+}
+
 /* FMU states: copies of the plain state */
 fmi2Status fmi2GetFMUstate(fmi2Component component, fmi2FMUstate *state) {
     instance *c = component;
@@ -863,8 +885,9 @@ fmi2Status fmi2SetFMUstate(fmi2Component component, fmi2FMUstate state) {
     instance *c = component;
     if (c == NULL) return fmi2Error;
     const fmu_state *copy = state;
-    if (copy == NULL || copy->magic != STATE_MAGIC || copy->size != sizeof *copy)
-        return fail(c, "fmi2SetFMUstate: not a state of this FMU");
+    if (copy == NULL) return fail(c, "fmi2SetFMUstate: no state");
+    const char *problem = state_problem(copy);
+    if (problem != NULL) return fail(c, "fmi2SetFMUstate: not a state this FMU can be in: %s", problem);
     memcpy(&c->s, copy, sizeof c->s);
     return fmi2OK;
 }
@@ -899,16 +922,23 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component component, const fmi2Byte bytes
                                    fmi2FMUstate *state) {
     instance *c = component;
     if (c == NULL || state == NULL) return fmi2Error;
-    unsigned header[2];
     if (bytes == NULL || size != sizeof(fmu_state))
-        return fail(c, "fmi2DeSerializeFMUstate: not a state of this FMU (size)");
-    memcpy(header, bytes, sizeof header);
-    if (header[0] != STATE_MAGIC || header[1] != sizeof(fmu_state))
-        return fail(c, "fmi2DeSerializeFMUstate: not a state of this FMU");
-    fmu_state *copy = *state != NULL ? *state : c->allocate(1, sizeof *copy);
+        return fail(c, "fmi2DeSerializeFMUstate: not a state of this FMU (%zu bytes, %zu expected)", size,
+                    sizeof(fmu_state));
+    fmu_state *copy = c->allocate(1, sizeof *copy); /* checked before it replaces anything */
     if (copy == NULL) return fail(c, "fmi2DeSerializeFMUstate: out of memory");
     memcpy(copy, bytes, sizeof *copy);
-    *state = copy;
+    const char *problem = state_problem(copy);
+    if (problem != NULL) {
+        c->release(copy);
+        return fail(c, "fmi2DeSerializeFMUstate: not a state this FMU can be in: %s", problem);
+    }
+    if (*state != NULL) {
+        memcpy(*state, copy, sizeof *copy);
+        c->release(copy);
+    } else {
+        *state = copy;
+    }
     return fmi2OK;
 }
 

@@ -44,7 +44,7 @@ from typing import Any
 import numpy as np
 
 from motionbase import __version__, _kernels
-from motionbase.core.params import MAX_MAGNITUDE, MIN_POSITIVE, SECTIONS, Params
+from motionbase.core.params import KINDS, MAX_COUNT, SECTIONS, Params
 from motionbase.core.platform import Plant
 
 PARTS = ("closed-loop", "plant", "controller")
@@ -140,9 +140,7 @@ class Variable:
     unit: str | None = None
     variability: str | None = None  # default: fixed parameters, continuous Reals, discrete others
     feedthrough: bool = False  # an output computed from the inputs at the same communication point
-    low: float = -math.inf  # the values a parameter may take (motionbase.params' kinds), checked in C at start
-    high: float = math.inf
-    minimum: float | None = None  # modelDescription's min, where the kind gives one
+    minimum: float | None = None  # modelDescription's min, where the kind gives one (libmb checks it all at start)
 
     @property
     def fmi_variability(self) -> str:
@@ -522,7 +520,6 @@ def _platform_parameters(params: Params) -> list[Variable]:
             if axis_units:
                 entry_unit = AXIS_UNITS[("heave", "roll", "pitch").index(key.split(".")[1])]
             description = f"{symbol}{where}: {source}. {summary}"
-            low, high, minimum = _bounds(kind, j)
             out.append(
                 Variable(
                     name,
@@ -533,9 +530,7 @@ def _platform_parameters(params: Params) -> list[Variable]:
                     float(values[len(out)]),
                     description,
                     entry_unit,
-                    low=low,
-                    high=high,
-                    minimum=minimum,
+                    minimum=KINDS[kind].minimum,
                 )
             )
     return out
@@ -564,24 +559,6 @@ def _field(key: str) -> tuple[str, str, str, str, str]:
             kind = "positive" if not section else f.metadata["kind"]
             return f.metadata["symbol"], f.metadata["unit"], f.metadata["source"], doc, kind
     raise FMUError(f"internal: {key} is not a parameter of motionbase.params")
-
-
-def _bounds(kind: str, j: int) -> tuple[float, float, float | None]:
-    """The values an entry of a parameter of this kind may take (motionbase.params): low, high, and FMI's min.
-
-    Beyond them Params refuses a value too: magnitudes above MAX_MAGNITUDE, positives below MIN_POSITIVE,
-    a workspace range not around 0; ``inf`` only where the kind is ``limit`` (no drive limit).
-    """
-    big = MAX_MAGNITUDE
-    if kind in ("positive", "positive_vector"):
-        return MIN_POSITIVE, big, MIN_POSITIVE
-    if kind == "nonnegative":
-        return 0.0, big, 0.0
-    if kind == "limit":
-        return MIN_POSITIVE, math.inf, MIN_POSITIVE
-    if kind == "range":  # [low, high] with low < 0 < high
-        return (-big, -5e-324, None) if j == 0 else (5e-324, big, None)
-    return -big, big, None  # real, vector, matrix, spd (its symmetry and definiteness: Params' check)
 
 
 # -- modelDescription.xml ------------------------------------------------------------------------
@@ -660,7 +637,7 @@ def model_description(params: Params, part: str, variables: list[Variable], guid
         if v.name == "controller":
             typed.update(min="0", max=str(len(CONTROLLER_KINDS) - 1))
         if v.name == "simulation.substeps":
-            typed.update(min="1", max="10000")
+            typed.update(min="1", max=str(MAX_COUNT))
         ET.SubElement(element, v.type, typed)
     structure = ET.SubElement(root, "ModelStructure")
     inputs = " ".join(str(vr + 1) for vr, v in enumerate(variables) if v.causality == "input")
@@ -739,8 +716,7 @@ def _config_header(params: Params, part: str, variables: list[Variable]) -> str:
     start_state = Plant(params).equilibrium(np.zeros(3))  # the start pose's default (part_variables)
     type_names = {"Real": "REAL", "Integer": "INTEGER", "Boolean": "BOOLEAN"}
     rows = [
-        f"    X({type_names[v.type]}, {v.slot}, {v.index}, {start(v.start)}, {start(v.low)}, {start(v.high)})"
-        f" /* {vr}: {v.name} */"
+        f"    X({type_names[v.type]}, {v.slot}, {v.index}, {start(v.start)}) /* {vr}: {v.name} */"
         for vr, v in enumerate(variables)
     ]
     names = ",\n".join(f'    "{v.name}"' for v in variables)
@@ -749,7 +725,7 @@ def _config_header(params: Params, part: str, variables: list[Variable]) -> str:
         "#ifndef MB_FMU_CONFIG_H\n#define MB_FMU_CONFIG_H\n\n"
         f"#define MB_FMU_PART {PART_CODES[part]} /* {part} */\n"
         '#define MB_FMU_GUID "@GUID@"\n\n'
-        "/* X(type, slot, index, start, low, high): value reference = position; a parameter within [low, high] */\n"
+        "/* X(type, slot, index, start): value reference = position */\n"
         "#define MB_FMU_VARIABLES(X) \\\n" + " \\\n".join(rows) + "\n\n"
         f"static const char *const MB_FMU_NAMES[] = {{\n{names}\n}};\n\n"
         "/* the plant's start state for the exported parameters and start pose (Plant.equilibrium) */\n"
