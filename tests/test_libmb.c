@@ -7,6 +7,13 @@
  * PAPER_P and REALISTIC_P hold the parameter vectors of the two presets (tests/test_libmb.py
  * writes them and runs this program; `make sanitize` runs it under ASan and UBSan). Ends with
  * the line "N passed, N failed"; exit status 1 if any failed.
+ *
+ *   ./a.out --init PLANT_P EDITED_P...
+ *
+ * is a C deployer's start with vectors of its own (an mb_params.h edited by hand): mb_loop_init on
+ * each EDITED_P from the readings of PLANT_P's plant at rest at neutral, one line per file, "FILE:
+ * CODE MESSAGE" (CODE mb_loop_init's, MESSAGE mb_params_describe's when it refused the vector;
+ * tests/test_hostile_platform.py compares it with what Params and the FMU say).
  */
 #include <math.h>
 #include <stdio.h>
@@ -373,7 +380,31 @@ static void test_tanh_matches_libm(double (*tanh_of)(double), const char *build)
     CHECK(tanh_of(0.0) == 0 && !signbit(tanh_of(0.0)) && signbit(tanh_of(-0.0)), "%s tanh: signed zeros", build);
 }
 
+/* --init PLANT_P EDITED_P...: mb_loop_init on each edited vector (the usage above) */
+static int init_each(int n, char **paths) {
+    double p[MB_N_PARAMS], l[3], ld[3];
+    char text[512];
+    if (n < 1 || read_vector(paths[0], paper)) {
+        fprintf(stderr, "usage: --init PLANT_P EDITED_P... (parameter vectors, one number per line)\n");
+        return 2;
+    }
+    plant_at_neutral(paper);
+    mb_plant_sensors(&plant, l, ld);
+    for (int k = 1; k < n; ++k) {
+        if (read_vector(paths[k], p)) {
+            printf("%s: unreadable\n", paths[k]);
+            continue;
+        }
+        const int error = mb_loop_init(&loop, p, MB_CONTROLLER_OPERATIONAL, 1, MB_STATUS_FAULTS, l, ld, NULL, 0);
+        text[0] = '\0';
+        if (error == MB_ERROR_PARAMS) mb_params_describe(&loop.params_check, text, sizeof text);
+        printf("%s: %d %s\n", paths[k], error, text);
+    }
+    return 0;
+}
+
 int main(int argc, char **argv) {
+    if (argc >= 2 && strcmp(argv[1], "--init") == 0) return init_each(argc - 2, argv + 2);
     if (argc < 3 || read_vector(argv[1], paper) || read_vector(argv[2], realistic)) {
         fprintf(stderr, "usage: %s PAPER_P REALISTIC_P (the presets' parameter vectors)\n", argv[0]);
         return 2;

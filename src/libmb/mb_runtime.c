@@ -482,6 +482,13 @@ static int at(mb_param_report *r, int index) {
     return r->problem;
 }
 
+/* the report's place: an entry as a whole, from p[offset] (element -1) */
+static int whole(mb_param_report *r, int offset) {
+    at(r, offset);
+    r->element = -1;
+    return r->problem;
+}
+
 int mb_param_entry_check(int kind, const double *v, int n, mb_param_report *r) {
     memset(r, 0, sizeof *r);
     r->index = r->entry = -1;
@@ -499,7 +506,7 @@ int mb_param_entry_check(int kind, const double *v, int n, mb_param_report *r) {
     for (int j = 0; j < n; ++j)
         if (k->least > 0 && v[j] < k->least) return flag(r, MB_PARAM_TOO_SMALL, j, v[j], k->least, 0);
     if (k->structure == MB_STRUCTURE_RANGE && n == 2 && !(v[0] < 0 && 0 < v[1]))
-        return flag(r, MB_PARAM_RANGE_ORDER, 0, v[0], v[1], 0);
+        return flag(r, MB_PARAM_RANGE_ORDER, -1, v[0], v[1], 0);
     if (k->structure == MB_STRUCTURE_INERTIA && n == 9) {
         for (int row = 0; row < 3; ++row)
             for (int col = 0; col < 3; ++col) {
@@ -509,11 +516,11 @@ int mb_param_entry_check(int kind, const double *v, int n, mb_param_report *r) {
             }
         double moments[3]; /* the principal moments of inertia, ascending */
         eigenvalues3(v, moments);
-        if (!(moments[0] > 0)) return flag(r, MB_PARAM_NOT_POSITIVE_DEFINITE, 0, moments[0], moments[1], moments[2]);
+        if (!(moments[0] > 0)) return flag(r, MB_PARAM_NOT_POSITIVE_DEFINITE, -1, moments[0], moments[1], moments[2]);
         /* a body's principal moments J_k = sum over its mass of the squared distances to axis k: each is at most
          * the sum of the other two (equal for a plane body) */
         if (!(moments[2] <= (moments[0] + moments[1]) * (1 + MB_PARAM_INERTIA_TOLERANCE)))
-            return flag(r, MB_PARAM_NOT_RIGID, 0, moments[0], moments[1], moments[2]);
+            return flag(r, MB_PARAM_NOT_RIGID, -1, moments[0], moments[1], moments[2]);
     }
     return MB_PARAM_OK;
 }
@@ -522,6 +529,18 @@ int mb_workspace_axis_outside(const double *p, const double x[3]) {
     for (int k = 0; k < 3; ++k)
         if (!(x[k] >= p[WORKSPACE[k]] && x[k] <= p[WORKSPACE[k] + 1])) return k;
     return -1;
+}
+
+/* Pose k of the grid over the declared workspace box checked: heave outermost (as itertools.product),
+ * MB_PARAM_WORKSPACE_GRID points per axis from its low to its high end (as numpy.linspace). */
+enum { GRID = MB_PARAM_WORKSPACE_GRID, GRID_POSES = GRID * GRID * GRID };
+
+static void grid_pose(const double *p, int k, double x[3]) {
+    const int step[3] = {k / (GRID * GRID), k / GRID % GRID, k % GRID};
+    for (int a = 0; a < 3; ++a) {
+        const double low = p[WORKSPACE[a]], high = p[WORKSPACE[a] + 1];
+        x[a] = step[a] == GRID - 1 ? high : low + step[a] * ((high - low) / (GRID - 1));
+    }
 }
 
 /* The geometry across keys: strokes ordered, joints apart, legs at neutral within their strokes and J
@@ -562,49 +581,43 @@ static int check_geometry(const double *p, mb_param_report *r) {
     const double at_neutral = condition3(J, unscaled);
     if (!(at_neutral < MB_PARAM_NEUTRAL_CONDITION)) {
         flag(r, MB_PARAM_SINGULAR_AT_NEUTRAL, 0, at_neutral, MB_PARAM_NEUTRAL_CONDITION, 0);
-        return at(r, MB_P_GEOMETRY_BASE_JOINTS);
+        return whole(r, MB_P_GEOMETRY_BASE_JOINTS);
     }
     /* rotations as arcs at the legs' mean length at neutral: joints close together need forces without
      * bound for a moment, whatever the units make of the plain condition */
     const double length = (l[0] + l[1] + l[2]) / 3, arcs[3] = {1, 1 / length, 1 / length};
-    enum { N = MB_PARAM_WORKSPACE_GRID, POSES = N * N * N };
-    double poses[POSES][3];
-    for (int k = 0; k < POSES; ++k) { /* the grid: heave outermost, as itertools.product; numpy.linspace per axis */
-        const int step[3] = {k / (N * N), k / N % N, k % N};
-        for (int a = 0; a < 3; ++a) {
-            const double low = p[WORKSPACE[a]], high = p[WORKSPACE[a] + 1];
-            poses[k][a] = step[a] == N - 1 ? high : low + step[a] * ((high - low) / (N - 1));
-        }
-    }
-    for (int k = 0; k < POSES; ++k) { /* the strokes at every pose first */
-        const double *arg_x[] = {poses[k], p};
+    double x[3];
+    const double *arg_x[] = {x, p};
+    for (int k = 0; k < GRID_POSES; ++k) { /* the strokes at every pose first */
+        grid_pose(p, k, x);
         call(MB_KERNEL_leg_lengths, arg_x, 2, res_l, 1, iw, w);
         if (!(l[0] >= l_min && l[1] >= l_min && l[2] >= l_min && l[0] <= l_max && l[1] <= l_max && l[2] <= l_max)) {
-            flag(r, MB_PARAM_WORKSPACE_OUTSIDE_STROKE, 0, poses[k][0], poses[k][1], poses[k][2]);
+            flag(r, MB_PARAM_WORKSPACE_OUTSIDE_STROKE, -1, x[0], x[1], x[2]);
             for (int i = 0; i < 3; ++i) r->detail[3 + i] = l[i];
             r->detail[6] = l_min, r->detail[7] = l_max;
-            return at(r, MB_P_WORKSPACE_HEAVE);
+            return whole(r, MB_P_WORKSPACE_HEAVE);
         }
     }
     /* then J at every pose, plain; a pose where it is fine plain but not in arcs is reported only after */
     int in_arcs = -1;
     double arcs_condition = 0;
-    for (int k = 0; k < POSES; ++k) {
-        const double *arg_x[] = {poses[k], p};
+    for (int k = 0; k < GRID_POSES; ++k) {
+        grid_pose(p, k, x);
         call(MB_KERNEL_jacobian, arg_x, 2, res_j, 1, iw, w);
         const double plain = condition3(J, unscaled);
         if (!(plain < MB_PARAM_WORKSPACE_CONDITION)) {
-            flag(r, MB_PARAM_ILL_CONDITIONED, 0, poses[k][0], poses[k][1], poses[k][2]);
+            flag(r, MB_PARAM_ILL_CONDITIONED, -1, x[0], x[1], x[2]);
             r->detail[3] = plain, r->detail[4] = MB_PARAM_WORKSPACE_CONDITION;
-            return at(r, MB_P_GEOMETRY_PLATFORM_JOINTS);
+            return whole(r, MB_P_GEOMETRY_PLATFORM_JOINTS);
         }
         const double scaled = condition3(J, arcs);
         if (in_arcs < 0 && !(scaled < MB_PARAM_SCALED_CONDITION)) in_arcs = k, arcs_condition = scaled;
     }
     if (in_arcs >= 0) {
-        flag(r, MB_PARAM_JOINTS_TOO_CLOSE, 0, poses[in_arcs][0], poses[in_arcs][1], poses[in_arcs][2]);
+        grid_pose(p, in_arcs, x);
+        flag(r, MB_PARAM_JOINTS_TOO_CLOSE, -1, x[0], x[1], x[2]);
         r->detail[3] = arcs_condition, r->detail[4] = MB_PARAM_SCALED_CONDITION, r->detail[5] = length;
-        return at(r, MB_P_GEOMETRY_PLATFORM_JOINTS);
+        return whole(r, MB_P_GEOMETRY_PLATFORM_JOINTS);
     }
     return MB_PARAM_OK;
 }
@@ -613,7 +626,7 @@ int mb_params_check(const double *p, mb_param_report *r) {
     for (int e = 0; e < MB_N_PARAM_ENTRIES; ++e) {
         const mb_param_entry *entry = &mb_param_layout[e];
         if (mb_param_entry_check(entry->kind, p + entry->offset, entry->rows * entry->cols, r))
-            return at(r, entry->offset + r->element);
+            return r->element < 0 ? whole(r, entry->offset) : at(r, entry->offset + r->element);
     }
     if (check_geometry(p, r)) return r->problem;
     const int axis = mb_workspace_axis_outside(p, p + MB_P_SAFETY_PARK_POSE);
@@ -642,11 +655,10 @@ static int subject(const mb_param_report *r, char *text, size_t size) {
     if (r->problem == MB_PARAM_ILL_CONDITIONED || r->problem == MB_PARAM_JOINTS_TOO_CLOSE)
         return snprintf(text, size, "p[%d..%d] geometry.platform_joints, geometry.base_joints",
                         MB_P_GEOMETRY_PLATFORM_JOINTS, MB_P_GEOMETRY_BASE_JOINTS + 8);
-    if (r->entry < 0) return snprintf(text, size, "the entry's value %d", r->element);
+    if (r->entry < 0) /* an entry checked alone */
+        return r->element < 0 ? snprintf(text, size, "the entry") : snprintf(text, size, "its value %d", r->element);
     const mb_param_entry *e = &mb_param_layout[r->entry];
-    const int whole = r->problem == MB_PARAM_RANGE_ORDER || r->problem == MB_PARAM_NOT_POSITIVE_DEFINITE ||
-                      r->problem == MB_PARAM_NOT_RIGID || r->problem == MB_PARAM_SINGULAR_AT_NEUTRAL;
-    if (whole || e->rows * e->cols == 1) return snprintf(text, size, "p[%d] %s", r->index, e->key);
+    if (r->element < 0 || e->rows * e->cols == 1) return snprintf(text, size, "p[%d] %s", r->index, e->key);
     if (e->cols == 1) return snprintf(text, size, "p[%d] %s[%d]", r->index, e->key, r->element);
     return snprintf(text, size, "p[%d] %s[%d][%d]", r->index, e->key, r->element / e->cols, r->element % e->cols);
 }

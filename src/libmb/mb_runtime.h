@@ -62,7 +62,7 @@ typedef struct {
     int problem;      /* MB_PARAM_<PROBLEM> (mb_layout.h); MB_PARAM_OK: none */
     int index;        /* the value at fault, p[index] (-1: an entry checked alone) */
     int entry;        /* its entry in mb_param_layout, which names its key (-1: an entry checked alone) */
-    int element;      /* its place in the entry, row * cols + column (0 for a scalar) */
+    int element;      /* its place in the entry, row * cols + column (0 for a scalar; -1: the entry as a whole) */
     double detail[8]; /* the numbers mb_params_describe quotes */
 } mb_param_report;
 

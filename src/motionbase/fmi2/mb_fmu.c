@@ -316,7 +316,10 @@ static fmi2Status check_parameters(instance *c) {
     mb_param_report report;
     char name[64], text[512];
     if (mb_params_check(c->s.p, &report) == MB_PARAM_OK) return fmi2OK;
-    parameter_name(report.index, name, sizeof name);
+    if (report.element < 0) /* the entry as a whole: its key names its variables */
+        snprintf(name, sizeof name, "%s", mb_param_layout[report.entry].key);
+    else
+        parameter_name(report.index, name, sizeof name);
     mb_params_describe(&report, text, sizeof text);
     return fail(c, "parameter %s is refused: %s", name, text);
 }
