@@ -153,8 +153,8 @@ def test_every_row_reruns_alone(monte_carlo, reference):
         values = {c: row[c] for c in monte_carlo.columns}
         assert values == monte_carlo.values(k)  # the draws of run k depend on (seed, k) only
         again = monte_carlo.measure(values)
-        for name in monte_carlo.metric_names:
-            assert again[name] == row[name], name
+        for name in monte_carlo.metric_names:  # the same bits: NaN where there was no fault
+            assert np.array_equal(again[name], row[name], equal_nan=True), name
 
 
 def test_threads_give_the_same_bits_in_any_order(monte_carlo, reference):

@@ -1420,6 +1420,8 @@ def _replay(recording: Recording, stage: Path, out: Path) -> dict[str, Any]:
         "rows": recorder.rows,
         "verdict_disagreements": disagreements,
         "bit_identical": same,
+        "final_mode": _kernels.MODES[runner.mode],
+        "parked": _kernels.MODES[runner.mode] == "parked",
         "events": recorder.events.summary(),
         "finite": recorder.finite,
     }

@@ -154,6 +154,7 @@ class Run:
     tilt_rate_limited: bool  # the washout's tilt rate limit acted on the input (never, for the MPC)
     limiter_share: float  # share of the time the workspace's soft limiter acted
     peak_pose: tuple[float, float, float]  # |z|, |φ|, |θ| at most, m and rad
+    fault: dict[str, Any] | None = None  # the closed loop's fault that started a controlled stop (Result.fault)
 
 
 def measure(
@@ -214,7 +215,7 @@ def measure(
         planner = mpc.Mpc.from_params(params) if planner is None else planner
         command = planner.run(record, preview=False)
         rate_limited = False
-    governed = 0.0
+    governed, fault = 0.0, None
     if closed_loop:
         result = simulate(params, command, derivatives="exact", duration=record.duration, start="on-trajectory")
         every = result.stride(params.simulation.record_hz)
@@ -223,6 +224,7 @@ def measure(
         t, x, xd = result.t[::every], state[:, :3], state[:, 3:6]
         events = result.summary()["events"]
         governed = events.get("command_governed", {"periods": 0})["periods"] / len(result.t)
+        fault = result.fault
     else:
         t = np.arange(int(round(record.duration * params.simulation.record_hz)) + 1) / params.simulation.record_hz
         rows = command.command(t)
@@ -243,6 +245,7 @@ def measure(
         tilt_rate_limited=rate_limited,
         limiter_share=float(np.mean(command.limited(t))),
         peak_pose=tuple(float(v) for v in np.max(np.abs(x), axis=0)),  # type: ignore[arg-type]
+        fault=fault,
     )
 
 
@@ -336,6 +339,7 @@ class OMCT:
             "governor_share_max": max(r.governor_share for r in runs),
             "limiter_share_max": max(r.limiter_share for r in runs),
             "tilt_rate_limited": [{"input": r.input, "omega_rad_s": r.omega} for r in runs if r.tilt_rate_limited],
+            "faults": [{"input": r.input, "omega_rad_s": r.omega, "fault": r.fault} for r in runs if r.fault],
             "reference_boundaries": None,  # the standard's published boundaries were not at hand (docs/cueing.md)
         }
 

@@ -37,6 +37,7 @@ import numpy as np
 from motionbase.core import files
 from motionbase.core.params import MAX_FILE_BYTES, ParameterError, Params, preset_names, unit_of
 from motionbase.core.platform import WorkspaceError
+from motionbase.core.result import STATUS_BITS
 from motionbase.core.simulate import simulate
 from motionbase.studies.cueing import Washout
 from motionbase.studies.flight import FlightError, read_csv
@@ -290,7 +291,9 @@ def figures_of_merit(summary: dict[str, Any]) -> dict[str, float]:
 
     Per axis ``z.peak_error_after_0.1s`` …, per leg ``leg1.peak_current`` …, the worst leg
     ``legs.peak_current`` (``legs.margin_to_stroke_ends`` is the smallest), ``max_fk_residual``,
-    per status bit ``events.saturation.time`` …, and ``fault.time`` (NaN without a fault).
+    per status bit ``events.saturation.time`` …, ``fault.time`` and ``fault.status`` (the bits that started
+    the stop; NaN without a fault), and ``stop.verified``: 1 where a run that had to end parked (after a
+    fault, or asked to park) was seen parked, 0 where it was not, NaN where it had not to.
     """
 
     def number(value: Any) -> float:
@@ -314,8 +317,15 @@ def figures_of_merit(summary: dict[str, Any]) -> dict[str, float]:
     for name, event in summary["events"].items():
         for what in ("first", "periods", "time"):
             out[f"events.{name}.{what}"] = number(event[what])
-    out["fault.time"] = number(summary["fault"]["time"]) if summary["fault"] else math.nan
+    fault = summary["fault"]
+    out["fault.time"] = number(fault["time"]) if fault else math.nan
+    out["fault.status"] = float(sum(STATUS_BITS[name] for name in fault["status"])) if fault else math.nan
+    out["stop.verified"] = float(summary["parked"]) if fault or summary.get("park") else math.nan
     return out
+
+
+# the figures of merit every sweep keeps, whatever its metrics: a stop not verified parked is the command's exit 3
+SAFETY_METRICS = ("fault.time", "fault.status", "stop.verified")
 
 
 # -- the sweep file ---------------------------------------------------------------------------
@@ -379,6 +389,7 @@ def _from_dict(data: dict[str, Any], folder: Path, source: str) -> Sweep:
     chosen = tuple(n for n in names if any(fnmatch.fnmatchcase(n, p) for p in metrics))
     plot = _patterns("sweep.plot", head.get("plot", list(chosen[:4])), chosen)
     shown = tuple(dict.fromkeys(n for p in plot for n in chosen if fnmatch.fnmatchcase(n, p)))
+    chosen += tuple(n for n in SAFETY_METRICS if n not in chosen)
     return dataclasses.replace(sweep, metrics=tuple(metrics), plot=shown, source=source, metric_names=chosen)
 
 
@@ -725,6 +736,8 @@ METRIC_UNITS = {
     "periods": "-",
     "first": "s",
     "time": "s",
+    "status": "-",
+    "verified": "-",
 }
 AXIS_UNITS = {"z": "m", "phi": "rad", "theta": "rad"}
 UNITLESS = ("run", "seed", "error")  # identifiers and the message: no unit in the CSV's header
@@ -737,7 +750,7 @@ def column_unit(name: str) -> str:
         return "-" if rest.endswith("_relative") else AXIS_UNITS[head]
     if name == "max_fk_residual":
         return "m"  # max |l(x̂) − l| of the controller's forward kinematics
-    if head in ("events", "fault", "legs") or head.startswith("leg"):
+    if head in ("events", "fault", "legs", "stop") or head.startswith("leg"):
         return METRIC_UNITS[name.rpartition(".")[2]]
     return unit_of(name.removeprefix("plant."))
 

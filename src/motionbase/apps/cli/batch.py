@@ -10,7 +10,14 @@ from typing import Any
 
 import numpy as np
 
-from motionbase.apps.cli.common import UsageError, params_of, platform_arguments, positive
+from motionbase.apps.cli.common import (
+    UsageError,
+    params_of,
+    park_verdict,
+    platform_arguments,
+    positive,
+    row_stop_problem,
+)
 from motionbase.core import guards
 from motionbase.outputs.staging import staged
 from motionbase.studies import sweep
@@ -33,8 +40,11 @@ def add_parser(sub: Any) -> None:
     batch.set_defaults(run=run)
 
 
-def run(args: argparse.Namespace) -> None:
-    """``motionbase batch``: the sweep ``sweep.payload_batch``; runs.parquet, runs.csv, sweep.png in --out."""
+def run(args: argparse.Namespace) -> int:
+    """``motionbase batch``: the sweep ``sweep.payload_batch``; runs.parquet, runs.csv, sweep.png in --out.
+
+    Exit 3 as ``simulate``'s when a run's stop or park was not verified.
+    """
     params = params_of(args)
     if args.workers is not None and args.workers < 1:
         raise UsageError(f"--workers must be >= 1, got {args.workers}")
@@ -81,3 +91,4 @@ def run(args: argparse.Namespace) -> None:
                 lines.append(f"  peak |e| after 0.1 s, {axis:<5}: - (no run reached 0.1 s, or every run failed)")
     print("\n".join(lines))
     print(f"wrote {', '.join(str(args.out / p.name) for p in written)}")
+    return park_verdict({f"batch run {row['run']}": row_stop_problem(row) for row in frame.to_dict("records")})

@@ -5,15 +5,17 @@ from __future__ import annotations
 import argparse
 import hashlib
 import shlex
+import sys
 from pathlib import Path
 from typing import Any, NoReturn
 
 import numpy as np
 
-from motionbase import __version__
+from motionbase import __version__, _kernels
 from motionbase.core import guards
 from motionbase.core.files import open_regular
 from motionbase.core.params import ParameterError, Params, preset_names
+from motionbase.core.result import decode
 
 EXIT_UNVERIFIED = 3  # a stop or park the loop could not verify
 EXIT_INTERRUPTED = 130  # Ctrl-C: 128 + SIGINT, as a shell reports it
@@ -150,6 +152,56 @@ def with_options(params: Params, options: dict[str, float | None]) -> Params:
     return params
 
 
-def stop_unverified(summary: dict[str, Any]) -> bool:
-    """A run that had to end parked (after a fault, or asked to) and was not seen parked."""
-    return bool((summary["fault"] or summary.get("park")) and not summary["parked"])
+# -- the end of a command that ran the loop -------------------------------------------------------
+
+
+def stop_problem(summary: dict[str, Any]) -> str | None:
+    """What made a run that was not seen parked have to end parked; None when it was seen parked, or had not to.
+
+    ``summary`` is a run's (``Result.summary()``, ``cue``'s, a live session's): ``fault`` the record of
+    the fault that started a controlled stop (``Result.fault``: its time, status and whether it parked)
+    or None, ``park`` whether the run was asked to park at its end, ``parked`` whether it was seen
+    parked at the end (the fault's record says so where that is missing), ``events`` the status bits
+    seen, whose faults are named when no fault's record is.
+    """
+    fault = summary.get("fault")
+    parked = summary["parked"] if "parked" in summary else bool(fault and fault["parked"])
+    if parked or not (fault or summary.get("park")):
+        return None
+    if fault:
+        return f"a fault ({', '.join(fault['status'])}) at {fault['time']:.4g} s started a controlled stop"
+    seen = summary.get("events") or {}
+    faults = [f"{name} from {seen[name]['first']:.4g} s" for name in decode(_kernels.STATUS_FAULTS) if name in seen]
+    return "asked to park at the end" + (f" (faults seen: {', '.join(faults)})" if faults else "")
+
+
+def row_stop_problem(row: dict[str, Any]) -> str | None:
+    """:func:`stop_problem` of a sweep's row (its ``stop.verified``, ``fault.status`` and ``fault.time``)."""
+    if row["stop.verified"] != 0:  # 1 verified, NaN none needed (or the run failed: its error says why)
+        return None
+    status = row["fault.status"]
+    fault = None if np.isnan(status) else {"time": row["fault.time"], "status": decode(int(status)), "parked": False}
+    return stop_problem({"fault": fault, "park": fault is None, "parked": False})
+
+
+def park_verdict(problems: dict[str, str | None]) -> int:
+    """The exit status of a command that ran the loop, as ``simulate``'s: 0, or ``EXIT_UNVERIFIED`` (3).
+
+    ``problems`` holds :func:`stop_problem` per run, by name (a flight, a run of a sweep); each run
+    whose stop or park was not verified gets a line on stderr, naming it and the fault (the first
+    ``MAX_UNVERIFIED_LINES``, then their count).
+    """
+    unverified = [(name, problem) for name, problem in problems.items() if problem is not None]
+    for name, problem in unverified[:MAX_UNVERIFIED_LINES]:
+        print(
+            f"motionbase: {name}: {problem}: the platform was not verified parked (exit 3; docs/safety.md)",
+            file=sys.stderr,
+        )
+    if len(unverified) > MAX_UNVERIFIED_LINES:
+        print(
+            f"motionbase: and {len(unverified) - MAX_UNVERIFIED_LINES} more runs not verified parked", file=sys.stderr
+        )
+    return EXIT_UNVERIFIED if unverified else 0
+
+
+MAX_UNVERIFIED_LINES = 10  # runs named one by one on stderr; a sweep's table has them all (stop.verified = 0)

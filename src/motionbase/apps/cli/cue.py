@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from motionbase.apps.cli.common import UsageError, params_of, platform_arguments, positive
+from motionbase.apps.cli.common import UsageError, params_of, park_verdict, platform_arguments, positive, stop_problem
 from motionbase.core import guards
 from motionbase.core.params import Params
 from motionbase.outputs import cue_files
@@ -85,8 +85,8 @@ def add_parser(sub: Any) -> None:
     cue.set_defaults(run=run)
 
 
-def run(args: argparse.Namespace) -> None:
-    """``motionbase cue``: write the run folders and print the scores."""
+def run(args: argparse.Namespace) -> int:
+    """``motionbase cue``: write the run folders and print the scores; exit 3 as ``simulate``."""
     params = params_of(args)
     if args.evaluations is not None and not args.tune:
         raise UsageError("--evaluations: only with --tune (the tuner's evaluations)")
@@ -123,7 +123,7 @@ def run(args: argparse.Namespace) -> None:
             tuning["comparison"] = comparison
             k = int(comparison["accepted"])
         used = params if tuned is None or k == 0 else tuned
-        written = []
+        written, problems = [], {}
         for name, options in zip(names, runs):
             for j, (_, writer) in enumerate(options):
                 if j != k:
@@ -141,6 +141,7 @@ def run(args: argparse.Namespace) -> None:
                 writer.out.rename(folder)
             written += [str(args.out / file) if single else str(args.out / name / file) for file in files]
             print(format_scores(result.summary))
+            problems[f"cue {name}"] = stop_problem(result.summary)
         if not single:
             summary = {
                 "flights": {name: record.name for name, record in zip(names, flights)},
@@ -154,6 +155,7 @@ def run(args: argparse.Namespace) -> None:
     if tuning is not None:
         print(format_tuning(tuning))
     print(f"wrote {', '.join(written)}")
+    return park_verdict(problems)
 
 
 def _flight(args: argparse.Namespace, source: Path | str, params: Params) -> flight.Flight:

@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from motionbase.apps import live
-from motionbase.apps.cli.common import EXIT_UNVERIFIED, number, params_of, platform_arguments, positive
+from motionbase.apps.cli.common import number, params_of, park_verdict, platform_arguments, positive, stop_problem
 
 
 def add_parser(sub: Any) -> None:
@@ -84,7 +84,7 @@ def run_live(args: argparse.Namespace) -> int:
         print(format_summary(summary))  # still under the flags: a late Ctrl-C cannot cut the summary
         if summary["stopped_at_once"]:
             print(f"motionbase: stopped at once (a second Ctrl-C), not parked; wrote {args.out}", file=sys.stderr)
-    return 0 if summary["parked"] else EXIT_UNVERIFIED
+    return park_verdict({"live session": stop_problem({**summary, "park": True})})  # a session ends parked
 
 
 def run_replay(args: argparse.Namespace) -> int:
@@ -96,7 +96,8 @@ def run_replay(args: argparse.Namespace) -> int:
         f"{'bit-identical' if summary['bit_identical'] else 'DIFFERENT'} to {args.folder / 'trace.f64'}; "
         f"verdicts that differ: {summary['verdict_disagreements']}; wrote {out}"
     )
-    return 0 if summary["bit_identical"] and summary["verdict_disagreements"] == 0 else 1
+    verdict = park_verdict({f"replay of {args.folder}": stop_problem({**summary, "park": True})})
+    return verdict if summary["bit_identical"] and summary["verdict_disagreements"] == 0 else 1
 
 
 def format_summary(summary: dict[str, Any]) -> str:

@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from motionbase.apps.cli.common import params_of, platform_arguments, provenance
+from motionbase.apps.cli.common import params_of, park_verdict, platform_arguments, provenance, stop_problem
 from motionbase.outputs import omct_files
 from motionbase.outputs.staging import staged
 from motionbase.studies import cueing, omct
@@ -29,8 +29,8 @@ def add_parser(sub: Any) -> None:
     parser.set_defaults(run=run)
 
 
-def run(args: argparse.Namespace) -> None:
-    """``motionbase omct``: run the tests, write the folder, print the table at 1 rad/s."""
+def run(args: argparse.Namespace) -> int:
+    """``motionbase omct``: run the tests, write the folder, print the table at 1 rad/s; exit 3 as ``simulate``."""
     params = params_of(args)
     cueing.Washout.from_params(params)  # a bad [cueing] table fails before any work
     result = omct.omct(params, cueing=args.cueing, progress=True)
@@ -38,3 +38,6 @@ def run(args: argparse.Namespace) -> None:
         written = omct_files.write_outputs(result, stage.stage, provenance(args))
     print(omct_files.format_table(result))
     print(f"wrote {', '.join(f'{args.out}/{name}' for name in written)}")
+    return park_verdict(
+        {f"omct {r.input} at {r.omega:.4g} rad/s": stop_problem({"fault": r.fault}) for r in result.runs.values()}
+    )

@@ -10,17 +10,17 @@ from typing import Any
 import numpy as np
 
 from motionbase.apps.cli.common import (
-    EXIT_UNVERIFIED,
     MAX_SECONDS,
     UsageError,
     implausible_drives,
     number,
     params_of,
+    park_verdict,
     platform_arguments,
     platform_name,
     positive,
     provenance,
-    stop_unverified,
+    stop_problem,
     with_options,
 )
 from motionbase.core import guards
@@ -137,10 +137,7 @@ def run(args: argparse.Namespace) -> int:
     print(
         f"wrote {args.out}/timeseries.csv, summary.json, params.toml, fig3_response.png, fig4_error.png, actuators.png"
     )
-    if stop_unverified(summary):
-        print("motionbase: the platform was not verified parked (exit 3; docs/safety.md)", file=sys.stderr)
-        return EXIT_UNVERIFIED
-    return 0
+    return park_verdict({f"simulate {args.scenario}": stop_problem(summary)})
 
 
 def _scenario_options(args: argparse.Namespace) -> dict[str, Any]:

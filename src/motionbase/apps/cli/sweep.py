@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from motionbase.apps.cli.common import park_verdict, row_stop_problem
 from motionbase.studies import sweep
 
 
@@ -25,11 +26,12 @@ def add_parser(sub: Any) -> None:
     command.set_defaults(run=run)
 
 
-def run(args: Any) -> None:
+def run(args: Any) -> int:
     """``motionbase sweep FILE --out DIR``: run, write the table and the figures, print the spread.
 
-    Not staged (``outputs.staging.staged``): the log of finished runs must be in --out as they
-    finish, for ``--resume`` after a kill; each output replaces its predecessor atomically.
+    Exit 3 as ``simulate``'s when a run's stop or park was not verified. Not staged
+    (``outputs.staging.staged``): the log of finished runs must be in --out as they finish, for
+    ``--resume`` after a kill; each output replaces its predecessor atomically.
     """
     for name in ("workers", "chunk"):
         value = getattr(args, name)
@@ -54,6 +56,7 @@ def run(args: Any) -> None:
             scheduler.close()
     print(report(frame, study, outcome))
     print(f"wrote {', '.join(str(p) for p in written)}")
+    return park_verdict({f"sweep run {row['run']}": row_stop_problem(row) for row in frame.to_dict("records")})
 
 
 def report(frame: Any, study: sweep.Sweep, outcome: sweep.Outcome) -> str:
