@@ -31,6 +31,11 @@ class FlightError(ValueError):
 
 MAX_FORCE = 30.0 * 9.80665  # m/s²: no aircraft's pilot feels more
 MAX_RATE = 4.0  # rad/s (229 deg/s): 99 % of a flight's samples below it, for any aircraft but an aerobatic roll
+# beyond these no record of a vehicle lies, in any convention (g, degrees, ft/s², z up): a value past them is a
+# typo or an attack, refused whatever --any-convention says (1e300 m/s² overflowed the cueing's arithmetic)
+PHYSICAL_FORCE = 1e4  # m/s², about 1000 g
+PHYSICAL_RATE = 1e3  # rad/s, about 57,000 deg/s
+PHYSICAL_TIME = 1e9  # s, 32 years
 
 
 def convention_problem(record: Flight, gravity: float = 9.80665) -> str | None:
@@ -79,6 +84,18 @@ class Flight:
             raise FlightError(f"{self.name}: expected times (N,) and (N, 3) forces and rates, N >= 2")
         if not (np.all(np.isfinite(t)) and np.all(np.isfinite(f)) and np.all(np.isfinite(omega))):
             raise FlightError(f"{self.name}: non-finite values")
+        for what, values, bound, unit in (
+            ("time", t[:, None], PHYSICAL_TIME, "s"),
+            ("specific force", f, PHYSICAL_FORCE, "m/s²"),
+            ("rate", omega, PHYSICAL_RATE, "rad/s"),
+        ):
+            peaks = np.max(np.abs(values), axis=1)
+            if not np.all(peaks <= bound):
+                k = int(np.argmax(peaks))
+                raise FlightError(
+                    f"{self.name}: row {k + 2}: a {what} of {peaks[k]:.3g} {unit}, beyond any vehicle's record in "
+                    f"any convention (at most {bound:g} {unit})"
+                )
         gaps = np.diff(t)
         if np.any(gaps <= 0):
             k = int(np.argmax(gaps <= 0))

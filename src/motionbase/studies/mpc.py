@@ -635,11 +635,18 @@ class MpcCommand:
         return np.zeros(len(np.asarray(t)), dtype=bool)
 
 
+# how far past its bounds the optimum's command may run, relative: the interior-point solver's tolerance
+OPTIMUM_TOLERANCE = 1e-6
+
+
 def optimum(params: Params, flight: Flight, settings: Settings | None = None) -> MpcCommand:
     """The full-preview optimum: one QP per axis over the whole flight (Clarabel, sparse), the floor.
 
     The same model, cost and constraints as :class:`Mpc` with the horizon the whole flight and
     the vehicle's perceived signals all known; solved to the interior-point solver's accuracy.
+    The command, integrated from the QP's jerks, is checked against the QP's bounds (the
+    workspace and ``[safety]``, backed off): a solve that failed raises ValueError rather than
+    give a command beyond them.
     """
     import clarabel
     from scipy import sparse
@@ -663,6 +670,13 @@ def optimum(params: Params, flight: Flight, settings: Settings | None = None) ->
         for k in range(K):
             s = model.Ad @ s + model.Bd * jerks[k, axis]
             pva[k + 1, axis] = s[:3]
+        # the pose, rate and acceleration over their bounds, at most: <= 1 where the QP holds them
+        worst = float(np.max(np.abs(pva[:, axis]) / model.limits[:3]))
+        if not worst <= 1 + OPTIMUM_TOLERANCE:  # NaN too: a solve that failed gives no command
+            raise ValueError(
+                f"optimum: {flight.name}: the {model.name} QP ({sol}) gives a command {worst:.3g} times its bounds "
+                "(the workspace and [safety], backed off): refused, no command is written"
+            )
     info["limits"] = mpc.limits
     return MpcCommand(f"optimum {flight.name}", st.rate_hz, pva, jerks, info)
 
