@@ -63,8 +63,11 @@ int main(int argc, char **argv) {
     /* start from the sensors: forward kinematics inside mb_loop_init, never the plant's true state */
     double l[3], ld[3], v[3];
     mb_plant_sensors(&plant, l, ld);
-    if (mb_loop_init(&loop, p, MB_CONTROLLER_OPERATIONAL, 1, MB_STATUS_FAULTS, l, ld, start, 0) != MB_OK) {
-        fprintf(stderr, "mb_loop_init: the readings have no pose, or the start is not finite\n");
+    const int error = mb_loop_init(&loop, p, MB_CONTROLLER_OPERATIONAL, 1, MB_STATUS_FAULTS, l, ld, start, 0);
+    if (error != MB_OK) {
+        char why[512] = "the readings have no pose, or the start is not finite";
+        if (error == MB_ERROR_PARAMS) mb_params_describe(&loop.params_check, why, sizeof why);
+        fprintf(stderr, "mb_loop_init refused to start (%d): %s\n", error, why);
         return 1;
     }
     const double period = 1.0 / p[MB_P_CONTROL_RATE_HZ];

@@ -121,8 +121,8 @@ static int Runner_init(Runner *self, PyObject *args, PyObject *kwargs) {
     if (status != MB_OK) {
         PyMem_Free(self->live);
         self->live = NULL;
-        PyErr_Format(PyExc_ValueError, "the live runner could not start (error %d: readings, command or arguments)",
-                     status);
+        PyErr_Format(PyExc_ValueError,
+                     "the live runner could not start (error %d: readings, command, arguments or parameters)", status);
         return -1;
     }
     return 0;
