@@ -57,7 +57,7 @@ def test_cue_options_that_mean_nothing(tmp_path, capsys, extra, named):
         ((0.0, 0.0, 9.81), (0.0, 0.0, 0.0), "z up"),
         ((0.0, 0.0, -1.0), (0.0, 0.0, 0.0), "in g"),
         ((0.0, 0.0, -9.81), (20.0, 5.0, 0.0), "degrees"),
-        ((1e300, 0.0, -9.81), (0.0, 0.0, 0.0), "beyond any pilot"),
+        ((1e3, 0.0, -9.81), (0.0, 0.0, 0.0), "beyond any pilot"),  # 1e300: no vehicle's (test_hostile_platform)
     ],
 )
 def test_a_flight_in_another_convention_is_refused_with_the_reason(tmp_path, capsys, f, omega, reason):
