@@ -109,8 +109,6 @@ def step_metrics(result: Result, threshold: float = 0.02) -> dict[str, Any] | No
         ``control.step_info``'s dict (times in s from the step, overshoot in %, values in m or rad).
         None also when the run is too short for the step to rise through 90 %.
     """
-    import control
-
     scenario = result.scenario
     if getattr(scenario, "kind", None) != "step":
         return None
@@ -118,6 +116,8 @@ def step_metrics(result: Result, threshold: float = 0.02) -> dict[str, Any] | No
     k = int(np.argmax(np.abs(amplitude)))
     if amplitude[k] == 0.0:
         return None
+    import control  # python-control (2 s to import) only for a step: not for the paper's run
+
     t = np.asarray(result.t, dtype=np.float64)
     target = float(amplitude[k] + np.asarray(scenario.offset)[k])  # type: ignore[attr-defined]
     out: dict[str, Any] = {
