@@ -35,6 +35,7 @@ BINARY = {
     ca.OP_IF_ELSE_ZERO: "({0}?{1}:0)",
     ca.OP_FMAX: "casadi_fmax({0},{1})",
     ca.OP_FMIN: "casadi_fmin({0},{1})",
+    ca.OP_ATAN2: "atan2({0},{1})",  # a mechanism's closed-form joint angles (codegen/mechanism.py)
 }
 UNARY = {
     ca.OP_NEG: "(-{0})",
