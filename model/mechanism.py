@@ -539,3 +539,15 @@ class MechanismModel:
             self.forward_dynamics,
             self.energy,
         ]
+
+
+def flagged(residual: Any, condition: Any) -> np.ndarray:
+    """Forward kinematics' verdict per pose: not converged (residual above FK_TOLERANCE) or near a singularity.
+
+    ``condition`` is J's (Frobenius) condition number at the pose found; beyond SINGULAR_CONDITION
+    a small error in the actuators' coordinates moves the pose without bound, so the pose is not trusted.
+    """
+    residual, condition = np.asarray(residual, dtype=float), np.asarray(condition, dtype=float)
+    with np.errstate(invalid="ignore"):
+        trusted = (residual <= FK_TOLERANCE) & (condition <= SINGULAR_CONDITION)
+    return np.ravel(~trusted)

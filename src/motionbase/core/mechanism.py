@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from xml.etree import ElementTree
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from motionbase.core.files import read_text
 from motionbase.core.params import (
     SCALED_CONDITION,
     WORKSPACE_CONDITION,
@@ -49,6 +51,7 @@ COULOMB_SMOOTHING = 1e-3  # m/s or rad/s: sgn(v) ~ tanh(v / v_s), the paper's *.
 NEUTRAL_TOLERANCE = 1e-12  # m: the closures' residual at which a pose counts as closed
 NEWTON_ITERATIONS = 50  # of the validation's Newton solves, which converge in a handful
 CONTINUATION_STEPS = 4  # steps along the path from neutral to a checked pose
+MAX_URDF_BYTES = 1 << 22  # a mechanism's URDF is tens of kB; a larger one is not one
 RANK_TOLERANCE = 1e-9  # singular values of the constraint Jacobian below this times the largest are zero
 # a floating joint's six coordinates, in the order of its motions: translations along the parent's
 # axes, then R = Rz(yaw) Ry(pitch) Rx(roll)
@@ -583,12 +586,17 @@ def _read_urdf(urdf: Path) -> tuple[tuple[Link, ...], tuple[Joint, ...]]:
 
     if not urdf.is_file():
         raise MechanismError(f"mechanism.urdf: no file {urdf}")
-    try:
-        robot = yourdfpy.URDF.load(
-            str(urdf), build_scene_graph=False, load_meshes=False, build_collision_scene_graph=False
-        ).robot
-    except Exception as error:  # lxml's and yourdfpy's errors: any is a file that is not a URDF
+    try:  # yourdfpy recovers from broken XML (and logs it): a truncated file must not pass for a URDF
+        ElementTree.fromstring(read_text(urdf, MAX_URDF_BYTES))
+        parsed = yourdfpy.URDF.load(str(urdf), build_scene_graph=False, load_meshes=False)
+    except OSError as error:
+        raise MechanismError(f"mechanism.urdf: cannot read {urdf}: {error.strerror}") from None
+    except Exception as error:  # the XML parser's and yourdfpy's errors: any is a file that is not a URDF
         raise MechanismError(f"mechanism.urdf: {urdf.name} is not a valid URDF: {' '.join(str(error).split())}") from None
+    problems: list[Any] = []
+    if not parsed.validate(lambda errors: not problems.extend(errors) and not errors):
+        raise MechanismError(f"mechanism.urdf: {urdf.name} is not a valid URDF: {' '.join(str(problems[0]).split())}")
+    robot = parsed.robot
     links = []
     for link in robot.links:
         inertial = link.inertial
