@@ -26,6 +26,7 @@ PRESETS = ROOT / "src" / "motionbase" / "presets" / "mechanisms"
 CFLAGS = ["-O3", "-std=c99", "-fno-math-errno", "-fPIC", "-shared"]  # libmb's (Makefile LIBMB_CFLAGS, setup.py)
 STATES = 200
 LOOP = r"""
+#define _POSIX_C_SOURCE 199309L /* clock_gettime under -std=c99 */
 #include <time.h>
 #include "mb_hexapod_kernels.h"
 /* seconds per call of the inverse dynamics over n states (x, xd, xdd: 18 numbers each), repeated */
