@@ -60,8 +60,10 @@ def codegen_times() -> list[dict[str, object]]:
             start = time.perf_counter()
             subprocess.run(["gcc", *CFLAGS, str(source), "-o", str(Path(tmp) / f"{name}.so")], check=True)
             compiled = time.perf_counter() - start
-            print(f"{name}: generated in {generated:.1f} s, compiled (-O3) in {compiled:.1f} s: "
-                  f"{generated + compiled:.1f} s in all (goal 60 s)")  # fmt: skip
+            print(
+                f"{name}: generated in {generated:.1f} s, compiled (-O3) in {compiled:.1f} s: "
+                f"{generated + compiled:.1f} s in all (goal 60 s)"
+            )
             rows.append({"mechanism": name, "generate_s": generated, "compile_s": compiled})
     return rows
 
@@ -92,9 +94,13 @@ def main() -> None:
 
     def ours() -> None:
         lib.mb_bench_inverse_dynamics(
-            p.ctypes.data_as(pointer), states.ctypes.data_as(pointer), STATES, 1, u.ctypes.data_as(pointer),
+            p.ctypes.data_as(pointer),
+            states.ctypes.data_as(pointer),
+            STATES,
+            1,
+            u.ctypes.data_as(pointer),
             work.ctypes.data_as(pointer),
-        )  # fmt: skip
+        )
 
     candidates = {"motionbase hexapod inverse dynamics (C)": ours}
     try:
@@ -130,15 +136,18 @@ def main() -> None:
 
         mine = MechanismModel(mech).inverse_dynamics
         ours_values = np.array([np.array(mine(*s, p)).ravel() for s in zip(x[:20], xd[:20], xdd[:20])])
-        print(f"agreement with Pinocchio on 20 states: max |Δu| / |u| = "
-              f"{np.max(np.abs(check - ours_values)) / np.max(np.abs(check)):.1e}")  # fmt: skip
+        print(
+            f"agreement with Pinocchio on 20 states: max |Δu| / |u| = "
+            f"{np.max(np.abs(check - ours_values)) / np.max(np.abs(check)):.1e}"
+        )
     except ImportError:
         print("pinocchio or casadi not installed: skipping the peers")
     times = {name: t / STATES for name, t in time_per_call(candidates, calls=5).items()}
     rows["inverse_dynamics"] = print_table(
-        "the hexapod's inverse dynamics, one state (24 joints, 6 closures)", times,
+        "the hexapod's inverse dynamics, one state (24 joints, 6 closures)",
+        times,
         reference="motionbase hexapod inverse dynamics (C)",
-    )  # fmt: skip
+    )
     save("mechanism", rows)
 
 

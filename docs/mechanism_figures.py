@@ -55,8 +55,10 @@ def draw(name: str, out: Path) -> None:
     axes.set_ylabel("−y (left) [m]")
     axes.set_zlabel("−z (up) [m]")
     mass = mech.link(mech.platform).inertial.mass
-    axes.set_title(f"{name}: {len(mech.closures)} legs, {', '.join(mech.actuated[:1])}… actuated, "
-                   f"payload {mass:g} kg (★ its CoM)", fontsize=9)  # fmt: skip
+    axes.set_title(
+        f"{name}: {len(mech.closures)} legs, {', '.join(mech.actuated[:1])}… actuated, payload {mass:g} kg (★ its CoM)",
+        fontsize=9,
+    )
     axes.view_init(elev=22, azim=-60)
     figure.tight_layout()
     figure.savefig(out, dpi=110)

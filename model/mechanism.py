@@ -243,7 +243,7 @@ def _leg_values(mech: Mechanism, leg: Leg, values: dict[int, Any], angles: dict[
     _, target = closure_points(mech, f, closure, CASADI)
     out = dict(values)
     if leg.form == "newton":
-        return _leg_newton(mech, leg, out, target, angles)
+        return _leg_newton(mech, leg, out, angles)
     steps = {s.index: s for s in mech.motions}
     first, second, third = (steps[i] for i in leg.unknowns)
     R_in, p_in = f.rotations[first.parent], f.origins[first.parent]
@@ -285,25 +285,27 @@ def _leg_values(mech: Mechanism, leg: Leg, values: dict[int, Any], angles: dict[
     return out
 
 
-def _leg_newton(
-    mech: Mechanism, leg: Leg, values: dict[int, Any], target: Any, angles: dict[int, Any]
-) -> dict[int, Any]:
+def _leg_newton(mech: Mechanism, leg: Leg, values: dict[int, Any], angles: dict[int, Any]) -> dict[int, Any]:
     """The leg's joint values by Newton on its closure from the neutral pose's (no closed form)."""
     closure = mech.closures[leg.closure]
     kinds = {s.index: s.kind for s in mech.motions}
-    q = ca.vertcat(*[mech.neutral[i] for i in leg.unknowns])
+    q: Any = ca.vertcat(*[mech.neutral[i] for i in leg.unknowns])
 
     def with_leg(q: Any) -> dict[int, Any]:
-        leg_values = {i: (CASADI.cos(q[j]), CASADI.sin(q[j])) if kinds[i] == "revolute" else q[j]
-                      for j, i in enumerate(leg.unknowns)}  # fmt: skip
+        leg_values = {
+            i: (CASADI.cos(q[j]), CASADI.sin(q[j])) if kinds[i] == "revolute" else q[j]
+            for j, i in enumerate(leg.unknowns)
+        }
         return {**values, **leg_values}
 
     for _ in range(LEG_NEWTON_ITERATIONS):
         f = _frames(mech, with_leg(q))
         u, w = closure_points(mech, f, closure, CASADI)
-        columns = point_jacobian(mech, f, mech.frames[closure.link], u, CASADI)
-        A = ca.horzcat(*[columns[i] for i in leg.unknowns])
-        q = q - solve3(A, u - target)
+        link_columns = point_jacobian(mech, f, mech.frames[closure.link], u, CASADI)
+        to_columns = point_jacobian(mech, f, mech.frames[closure.to], w, CASADI)
+        zero = CASADI.vector([0.0, 0.0, 0.0])
+        A = ca.horzcat(*[link_columns.get(i, zero) - to_columns.get(i, zero) for i in leg.unknowns])
+        q = q - solve3(A, u - w)
     angles.update({i: q[j] for j, i in enumerate(leg.unknowns) if kinds[i] == "revolute"})
     return with_leg(q)
 
@@ -341,7 +343,9 @@ class MechanismModel:
 
         self.J = ca.Function("J", [x, p], [J])
         self.q_a = ca.Function("q_a", [x, p], [q_a])
-        self.inverse_kinematics = kernel(self.prefix + "inverse_kinematics", {"x": x, "p": p}, {"q_a": q_a, "q": ca.vertcat(*q_all)})
+        self.inverse_kinematics = kernel(
+            self.prefix + "inverse_kinematics", {"x": x, "p": p}, {"q_a": q_a, "q": ca.vertcat(*q_all)}
+        )
         self.jacobian = kernel(self.prefix + "jacobian", {"x": x, "p": p}, {"J": J.T})  # row-major in C
         self.jacobian_rate = kernel(self.prefix + "jacobian_rate", {"x": x, "xd": xd, "p": p}, {"jdot_xd": jdot_xd})
         self.mass_matrix = kernel(self.prefix + "mass_matrix", {"x": x, "p": p}, {"M": M})
@@ -383,7 +387,7 @@ class MechanismModel:
         return values, _frames(self.mech, values)
 
     def angles(self, kin: tuple[dict[int, Any], Frames]) -> list[Any]:
-        """q itself: a revolute joint's angle from its cosine and sine (or Newton's), a slide's position."""
+        """Q itself: a revolute joint's angle from its cosine and sine (or Newton's), a slide's position."""
         values, _ = kin
         out = []
         for i in range(len(self.mech.coordinate_names)):
@@ -508,10 +512,12 @@ class MechanismModel:
     def friction(self, rates: Any) -> Any:
         """F_fr at the actuated joints: b q̇ + f tanh(q̇ / v_s), positive along the motion (eq. 6's form)."""
         P = self.P
-        return P["actuators.viscous"] * rates + P["actuators.coulomb"] * ca.tanh(rates / P["actuators.coulomb_smoothing"])
+        return P["actuators.viscous"] * rates + P["actuators.coulomb"] * ca.tanh(
+            rates / P["actuators.coulomb_smoothing"]
+        )
 
     def _build_forward_kinematics(self, p: ca.SX) -> None:
-        """x from the actuated joints' coordinates: Newton from ``guess``, its residual and J's condition there."""
+        """X from the actuated joints' coordinates: Newton from ``guess``, its residual and J's condition there."""
         q_a, guess = ca.SX.sym("q_a", self.mech.m), ca.SX.sym("guess", self.mech.n)
         x = guess
         for _ in range(FK_ITERATIONS):

@@ -32,7 +32,7 @@ class Body:
 
 
 def paired_angles(centre: float, half: float) -> list[float]:
-    """Six angles in three pairs at 120°: ``centre`` + 120° k ± ``half`` (radians), counter-clockwise seen from above."""
+    """Six angles in pairs at 120°: ``centre`` + 120° k ± ``half`` (radians), counter-clockwise from above."""
     out = []
     for k in range(3):
         mid = centre + 2 * math.pi * k / 3
@@ -70,7 +70,10 @@ class Writer:
     """A URDF document, element by element."""
 
     def __init__(self, name: str, header: list[str]):
-        self.lines = ['<?xml version="1.0"?>', "<!-- Written by model/presets.py. Do not edit: run `python -m model.presets`."]
+        self.lines = [
+            '<?xml version="1.0"?>',
+            "<!-- Written by model/presets.py. Do not edit: run `python -m model.presets`.",
+        ]
         self.lines += [f"     {line}" for line in header] + ["-->", f'<robot name="{name}">']
 
     def comment(self, text: str) -> None:
@@ -106,7 +109,9 @@ class Writer:
             self.lines.append(f'    <axis xyz="{_numbers(axis)}"/>')
         if limit is not None:
             lower, upper, effort, velocity = limit
-            self.lines.append(f'    <limit lower="{lower!r}" upper="{upper!r}" effort="{effort!r}" velocity="{velocity!r}"/>')
+            self.lines.append(
+                f'    <limit lower="{lower!r}" upper="{upper!r}" effort="{effort!r}" velocity="{velocity!r}"/>'
+            )
         self.lines.append("  </joint>")
 
     def text(self) -> str:
@@ -120,16 +125,34 @@ HEXAPOD = {
     "base_radius": (2.0, "chosen: the base joints of a full flight simulator's hexapod lie on a circle of ~4 m"),
     "base_half_angle": (math.radians(10), "chosen: each pair 20° apart (0.69 m), room for two actuators' clevises"),
     "platform_radius": (1.2, "chosen: the cockpit's frame, 2.4 m across, carries the upper joints"),
-    "platform_half_angle": (math.radians(10), "chosen: pairs 0.42 m apart, 120° from each other, 60° off the base pairs"),
+    "platform_half_angle": (
+        math.radians(10),
+        "chosen: pairs 0.42 m apart, 120° from each other, 60° off the base pairs",
+    ),
     "height": (1.9, "chosen: neutral height of the upper joints above the lower ones; legs 2.32 m, 35° from vertical"),
     "stroke": (0.7, "chosen: ±0.35 m of ball-screw travel about the neutral length"),
-    "effort": (30000.0, "chosen: N, the actuator's peak force, 3.6x the 8.3 kN static load per leg"),
+    "effort": (30000.0, "chosen: N, the actuator's peak force, 3.6x the 8.4 kN a leg holds at rest"),
     "velocity": (0.8, "chosen: m/s, 4800 rpm of the motor through the 10 mm lead"),
 }
 HEXAPOD_BODIES = {
-    "top": Body(4000.0, (0.0, 0.0, -1.0), (2947.0, 5667.0, 7947.0), "payload: the paper's 4 t cockpit and its inertia (Appendix B), CoM 1 m above the joints (chosen)"),
-    "cylinder": Body(90.0, (0.0, 0.0, 0.55), (15.0, 15.0, 0.5), "chosen: motor, gear, screw and tube, CoM 0.55 m up the leg; slender tube m L²/12, L = 1.4 m"),
-    "rod": Body(30.0, (0.0, 0.0, -0.6), (3.6, 3.6, 0.02), "chosen: the screw's nut and rod, CoM 0.6 m below the ball; m L²/12, L = 1.2 m"),
+    "top": Body(
+        4000.0,
+        (0.0, 0.0, -1.0),
+        (2947.0, 5667.0, 7947.0),
+        "payload: the paper's 4 t cockpit and its inertia (Appendix B), CoM 1 m above the joints (chosen)",
+    ),
+    "cylinder": Body(
+        90.0,
+        (0.0, 0.0, 0.55),
+        (15.0, 15.0, 0.5),
+        "chosen: motor, gear, screw and tube, CoM 0.55 m up the leg; slender tube m L²/12, L = 1.4 m",
+    ),
+    "rod": Body(
+        30.0,
+        (0.0, 0.0, -0.6),
+        (3.6, 3.6, 0.02),
+        "chosen: the screw's nut and rod, CoM 0.6 m below the ball; m L²/12, L = 1.2 m",
+    ),
 }
 
 
@@ -158,12 +181,17 @@ def hexapod_urdf() -> str:
     for i, (b, a) in enumerate(zip(base, top), start=1):
         leg = a - b
         R = frame_along(leg)
-        w.comment(f"leg {i}: universal joint at the base, ball screw along z, ball at the platform ({np.linalg.norm(leg):.4f} m at neutral)")
+        w.comment(
+            f"leg {i}: universal joint at the base, ball screw along z, ball at the platform "
+            f"({np.linalg.norm(leg):.4f} m at neutral)"
+        )
         w.link(f"leg{i}_cross")
         w.link(f"leg{i}_cylinder", HEXAPOD_BODIES["cylinder"])
         w.link(f"leg{i}_rod", HEXAPOD_BODIES["rod"])
         w.joint(f"leg{i}_ux", "revolute", "base", f"leg{i}_cross", b, R, (1, 0, 0), (-0.7, 0.7, 1e4, 5.0))
-        w.joint(f"leg{i}_uy", "revolute", f"leg{i}_cross", f"leg{i}_cylinder", axis=(0, 1, 0), limit=(-0.7, 0.7, 1e4, 5.0))
+        w.joint(
+            f"leg{i}_uy", "revolute", f"leg{i}_cross", f"leg{i}_cylinder", axis=(0, 1, 0), limit=(-0.7, 0.7, 1e4, 5.0)
+        )
         w.joint(
             f"leg{i}_slide",
             "prismatic",
@@ -183,15 +211,28 @@ ROTARY = {
     "base_half_angle": (math.radians(10), "chosen: each pair's motors 0.19 m apart, back to back, cranks turned apart"),
     "crank": (0.25, "chosen: a 250 mm lever, the upper size of home rigs' cranks"),
     "platform_radius": (0.5, "chosen: the seat frame's joints 1 m across"),
-    "platform_half_angle": (math.radians(7), "chosen: pairs 0.12 m apart, 60° off the base pairs: rods square to the cranks at neutral"),
+    "platform_half_angle": (
+        math.radians(7),
+        "chosen: pairs 0.12 m apart, 60° off the base pairs: rods square to the cranks at neutral",
+    ),
     "height": (0.45, "chosen: neutral height of the upper joints above the crank shafts; rods 0.495 m"),
     "crank_range": (math.radians(80), "chosen: rad, ±80° of crank travel, short of the lever's dead centre"),
     "effort": (200.0, "chosen: N m, a 750 W servo through a 50:1 gearbox, peak"),
     "velocity": (6.0, "chosen: rad/s, 3000 rpm through the 50:1 gearbox"),
 }
 ROTARY_BODIES = {
-    "top": Body(200.0, (0.0, 0.0, -0.45), (25.0, 33.0, 25.0), "payload: seat, frame, pedals and a pilot, 200 kg (chosen), a 1.0 x 0.7 x 1.0 m box, CoM 0.45 m above the joints"),
-    "crank": Body(1.8, (0.0, 0.125, 0.0), (0.0094, 0.0003, 0.0094), "chosen: a 250 mm steel lever of 1.8 kg, CoM at mid-length, m L²/12"),
+    "top": Body(
+        200.0,
+        (0.0, 0.0, -0.45),
+        (25.0, 33.0, 25.0),
+        "payload: seat, frame, pedals and a pilot, 200 kg (chosen), a 1.0 x 0.7 x 1.0 m box, CoM 0.45 m up",
+    ),
+    "crank": Body(
+        1.8,
+        (0.0, 0.125, 0.0),
+        (0.0094, 0.0003, 0.0094),
+        "chosen: a 250 mm steel lever of 1.8 kg, CoM at mid-length, m L²/12",
+    ),
 }
 ROD_MASS = 1.2  # kg, chosen: a steel tube with two rod ends
 
@@ -207,7 +248,7 @@ def rotary_geometry() -> tuple[list[np.ndarray], list[np.ndarray], list[np.ndarr
     # towards the platform joint it drives
     axes = [circle(1.0, a, 0.0) for a in base_angles]
     tips = []
-    for k, (c, s) in enumerate(zip(shafts, axes)):
+    for k, s in enumerate(axes):
         tangent = np.cross(np.array([0.0, 0.0, 1.0]), s)
         away = 1.0 if k % 2 == 0 else -1.0
         tips.append(away * tangent / np.linalg.norm(tangent))
@@ -216,7 +257,7 @@ def rotary_geometry() -> tuple[list[np.ndarray], list[np.ndarray], list[np.ndarr
 
 
 def rotary_hexapod_urdf() -> str:
-    """The rotary hexapod's URDF: a floating platform, six motor-driven cranks, rods with a universal joint and a ball."""
+    """The rotary hexapod's URDF: a floating platform, six cranks, rods with a universal joint and a ball."""
     shafts, axes, tips, top = rotary_geometry()
     crank, crank_range, effort, velocity = (ROTARY[k][0] for k in ("crank", "crank_range", "effort", "velocity"))
     w = Writer("rotary-hexapod", [f"{k} = {v!r}: {why}" for k, (v, why) in ROTARY.items()])
@@ -230,13 +271,40 @@ def rotary_hexapod_urdf() -> str:
         rod = a - tip
         R_rod = R_shaft.T @ frame_along(rod, side=s)  # the universal joint's frame in the crank's
         length = float(np.linalg.norm(rod))
-        w.comment(f"leg {i}: motor-driven crank, universal joint at its tip, rod ({length:.4f} m), ball at the platform")
+        w.comment(
+            f"leg {i}: motor-driven crank, universal joint at its tip, rod ({length:.4f} m), ball at the platform"
+        )
         w.link(f"leg{i}_crank", ROTARY_BODIES["crank"])
         w.link(f"leg{i}_cross")
-        w.link(f"leg{i}_rod", Body(ROD_MASS, (0.0, 0.0, length / 2), (ROD_MASS * length**2 / 12,) * 2 + (0.0004,),
-               "chosen: a 1.2 kg tube between two rod ends, CoM at mid-length, m L²/12"))
-        w.joint(f"leg{i}_motor", "revolute", "base", f"leg{i}_crank", c, R_shaft, (1, 0, 0), (-crank_range, crank_range, effort, velocity))
-        w.joint(f"leg{i}_ua", "revolute", f"leg{i}_crank", f"leg{i}_cross", (0.0, crank, 0.0), R_rod, (1, 0, 0), (-1.2, 1.2, 1e3, 20.0))
+        w.link(
+            f"leg{i}_rod",
+            Body(
+                ROD_MASS,
+                (0.0, 0.0, length / 2),
+                (ROD_MASS * length**2 / 12,) * 2 + (0.0004,),
+                "chosen: a 1.2 kg tube between two rod ends, CoM at mid-length, m L²/12",
+            ),
+        )
+        w.joint(
+            f"leg{i}_motor",
+            "revolute",
+            "base",
+            f"leg{i}_crank",
+            c,
+            R_shaft,
+            (1, 0, 0),
+            (-crank_range, crank_range, effort, velocity),
+        )
+        w.joint(
+            f"leg{i}_ua",
+            "revolute",
+            f"leg{i}_crank",
+            f"leg{i}_cross",
+            (0.0, crank, 0.0),
+            R_rod,
+            (1, 0, 0),
+            (-1.2, 1.2, 1e3, 20.0),
+        )
         w.joint(f"leg{i}_ub", "revolute", f"leg{i}_cross", f"leg{i}_rod", axis=(0, 1, 0), limit=(-1.2, 1.2, 1e3, 20.0))
     return w.text()
 

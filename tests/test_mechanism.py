@@ -87,8 +87,9 @@ def test_a_closure_naming_a_missing_link(tmp_path):
 
 
 def test_an_actuated_joint_that_is_not_a_joint(tmp_path):
-    path = copy_preset(tmp_path, toml=lambda t: t.replace('"leg5_slide"]', '"leg5_slid"]').replace(
-        '"leg6_slide"]', '"leg6_slid"]'))  # fmt: skip
+    path = copy_preset(
+        tmp_path, toml=lambda t: t.replace('"leg5_slide"]', '"leg5_slid"]').replace('"leg6_slide"]', '"leg6_slid"]')
+    )
     message = refused(path)
     assert "mechanism.actuated[5]: 'leg6_slid' is not a joint of hexapod.urdf (did you mean 'leg6_slide'?)" in message
 
@@ -114,7 +115,11 @@ def test_a_loop_that_leaves_joints_undetermined(tmp_path):
     def parallel_axes(text):
         start = text.index('<joint name="leg2_uy"')
         end = text.index("</joint>", start)
-        return text[:start] + text[start:end].replace('<axis xyz="0.0 1.0 0.0"/>', '<axis xyz="1.0 0.0 0.0"/>') + text[end:]
+        return (
+            text[:start]
+            + text[start:end].replace('<axis xyz="0.0 1.0 0.0"/>', '<axis xyz="1.0 0.0 0.0"/>')
+            + text[end:]
+        )
 
     message = refused(copy_preset(tmp_path, urdf=parallel_axes))
     assert "leave 1 of the 24 joint coordinates of hexapod.urdf undetermined at the neutral pose" in message
@@ -146,8 +151,11 @@ def test_an_ill_conditioned_actuator_jacobian(tmp_path, monkeypatch):
 def test_a_workspace_beyond_the_strokes(tmp_path):
     path = copy_preset(tmp_path, toml=lambda t: t.replace("z = [-0.1, 0.1]", "z = [-0.1, 0.3]"))
     message = refused(path)
-    assert re.search(r"workspace: the pose x, y, z, roll, pitch, yaw = \[.*\] needs leg\d_slide = -?0\.\d+, outside its "
-                     r"<limit> \[-0\.35, 0\.35\] in hexapod\.urdf", message), message  # fmt: skip
+    assert re.search(
+        r"workspace: the pose x, y, z, roll, pitch, yaw = \[.*\] needs leg\d_slide = -?0\.\d+, outside its "
+        r"<limit> \[-0\.35, 0\.35\] in hexapod\.urdf",
+        message,
+    ), message
 
 
 def test_unknown_keys_and_bad_values(tmp_path):
@@ -205,13 +213,16 @@ def test_forward_kinematics_of_inverse_kinematics(built):
     guess = x + rng.uniform(-0.01, 0.01, x.shape)
     found, residual, condition = evaluate(model.forward_kinematics, q_a, guess, p)
     error = float(np.max(np.abs(found - x)))
-    print(f"{mech.name}: |FK(IK(x)) - x| {error:.1e}, residual {np.max(residual):.1e}, condition <= {np.max(condition):.3g}")
+    print(
+        f"{mech.name}: |FK(IK(x)) - x| {error:.1e}, residual {np.max(residual):.1e}, "
+        f"condition <= {np.max(condition):.3g}"
+    )
     assert error < 1e-12 and np.max(residual) < 1e-12
     assert not np.any(derivation.flagged(residual, condition))
 
 
 def test_forward_kinematics_flags_a_pose_near_a_singularity():
-    """The rotary hexapod pushed towards a crank's dead centre (rod and crank in line): flagged, not returned silently."""
+    """The rotary hexapod at a crank's dead centre (rod and crank in line): flagged, not returned silently."""
     mech = description.load(PRESETS / "rotary-hexapod.toml")
     model = derivation.MechanismModel(mech)
     p = mech.parameter_vector()
@@ -310,8 +321,10 @@ def test_energy_is_conserved_without_friction_and_drives(built):
     kinetic = float(energy(zero, start[mech.n :], p) - energy(zero, zero, p))
     drift = float(np.max(np.abs(energies - energies[0])))
     excursion = np.max(np.abs(run.y[: mech.n]), axis=1)
-    print(f"{mech.name}: energy drift over 10 s {drift:.2e} J = {drift / kinetic:.1e} of T(0) ({kinetic:.3g} J), "
-          f"{run.t.size} steps, excursion {np.round(excursion, 4).tolist()}")  # fmt: skip
+    print(
+        f"{mech.name}: energy drift over 10 s {drift:.2e} J = {drift / kinetic:.1e} of T(0) ({kinetic:.3g} J), "
+        f"{run.t.size} steps, excursion {np.round(excursion, 4).tolist()}"
+    )
     assert np.all(excursion <= np.array([m[1] for m in mech.workspace]) * 2)  # it stayed about neutral
     assert drift < 1e-8 * kinetic
 

@@ -21,11 +21,11 @@ from __future__ import annotations
 
 import itertools
 import math
-from xml.etree import ElementTree
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+from xml.etree import ElementTree
 
 import numpy as np
 
@@ -55,8 +55,14 @@ MAX_URDF_BYTES = 1 << 22  # a mechanism's URDF is tens of kB; a larger one is no
 RANK_TOLERANCE = 1e-9  # singular values of the constraint Jacobian below this times the largest are zero
 # a floating joint's six coordinates, in the order of its motions: translations along the parent's
 # axes, then R = Rz(yaw) Ry(pitch) Rx(roll)
-FLOATING = (("x", "prismatic", (1, 0, 0)), ("y", "prismatic", (0, 1, 0)), ("z", "prismatic", (0, 0, 1)))
-FLOATING += (("yaw", "revolute", (0, 0, 1)), ("pitch", "revolute", (0, 1, 0)), ("roll", "revolute", (1, 0, 0)))
+FLOATING: tuple[tuple[str, str, tuple[float, float, float]], ...] = (
+    ("x", "prismatic", (1.0, 0.0, 0.0)),
+    ("y", "prismatic", (0.0, 1.0, 0.0)),
+    ("z", "prismatic", (0.0, 0.0, 1.0)),
+    ("yaw", "revolute", (0.0, 0.0, 1.0)),
+    ("pitch", "revolute", (0.0, 1.0, 0.0)),
+    ("roll", "revolute", (1.0, 0.0, 0.0)),
+)
 
 Vector = tuple[float, float, float]
 Matrix = tuple[Vector, Vector, Vector]
@@ -128,11 +134,11 @@ class Actuators:
 
 @dataclass(frozen=True)
 class Motion:
-    """One elementary step of the kinematic tree: frame ``frame`` is frame ``parent`` moved by the origin
-    (``xyz``, ``rotation``), then by the motion ``kind`` along ``axis`` by joint coordinate ``index``.
+    """One elementary step of the kinematic tree, which makes frame ``frame`` from frame ``parent``.
 
-    A URDF joint is one step (a floating joint six: x, y, z, yaw, pitch, roll); ``kind`` "fixed" has no
-    coordinate (index -1).
+    The parent frame moved by the origin (``xyz``, ``rotation``), then by the motion ``kind`` along
+    ``axis`` by joint coordinate ``index``. A URDF joint is one step (a floating joint six: x, y,
+    z, yaw, pitch, roll); ``kind`` "fixed" has no coordinate (index -1).
     """
 
     name: str  # the joint's name; a floating joint's steps are "joint.x", ..., "joint.roll"
@@ -279,7 +285,7 @@ class Frames:
     axes: dict[int, Any]  # coordinate index -> the axis in the base frame
 
 
-def joint_trig(mech: Mechanism, q: Sequence[Any], alg: Algebra) -> list[Any]:
+def joint_trig(mech: Mechanism, q: Sequence[Any] | np.ndarray, alg: Algebra) -> list[Any]:
     """Per coordinate: (cos q, sin q) for a revolute one, q itself for a prismatic one."""
     kinds = {step.index: step.kind for step in mech.motions if step.index >= 0}
     return [(alg.cos(q[i]), alg.sin(q[i])) if kinds[i] == "revolute" else q[i] for i in range(len(q))]
@@ -390,7 +396,7 @@ def constraints(mech: Mechanism, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]
 
 
 def solve_pose(mech: Mechanism, x: np.ndarray, guess: np.ndarray) -> tuple[np.ndarray, float]:
-    """q with Ψ(q, x) = 0 by Newton from ``guess``; returns q and the residual max |Ψ|."""
+    """Q with Ψ(q, x) = 0 by Newton from ``guess``; returns q and the residual max |Ψ|."""
     q = np.array(guess, dtype=float)
     target = np.concatenate([np.zeros(3 * len(mech.closures)), x])
     residual = math.inf
@@ -405,7 +411,7 @@ def solve_pose(mech: Mechanism, x: np.ndarray, guess: np.ndarray) -> tuple[np.nd
 
 
 def reach(mech: Mechanism, x: np.ndarray, steps: int = CONTINUATION_STEPS) -> tuple[np.ndarray, float]:
-    """q at ``x`` on the neutral pose's branch: Newton along the straight path from x = 0, in ``steps`` steps.
+    """Q at ``x`` on the neutral pose's branch: Newton along the straight path from x = 0, in ``steps`` steps.
 
     From neutral straight to a far corner Newton may land on another assembly of the loops (a crank
     flipped over its rod) or not converge; each step's start is the last one's solution.
@@ -592,9 +598,16 @@ def _read_urdf(urdf: Path) -> tuple[tuple[Link, ...], tuple[Joint, ...]]:
     except OSError as error:
         raise MechanismError(f"mechanism.urdf: cannot read {urdf}: {error.strerror}") from None
     except Exception as error:  # the XML parser's and yourdfpy's errors: any is a file that is not a URDF
-        raise MechanismError(f"mechanism.urdf: {urdf.name} is not a valid URDF: {' '.join(str(error).split())}") from None
+        raise MechanismError(
+            f"mechanism.urdf: {urdf.name} is not a valid URDF: {' '.join(str(error).split())}"
+        ) from None
     problems: list[Any] = []
-    if not parsed.validate(lambda errors: not problems.extend(errors) and not errors):
+
+    def collect(errors: list[Any]) -> bool:
+        problems.extend(errors)
+        return not errors
+
+    if not parsed.validate(collect):
         raise MechanismError(f"mechanism.urdf: {urdf.name} is not a valid URDF: {' '.join(str(problems[0]).split())}")
     robot = parsed.robot
     links = []
@@ -757,7 +770,9 @@ def _actuators(data: dict[str, Any], m: int) -> Actuators:
         if len(items) != m:
             raise MechanismError(f"actuators.{key}: {len(items)} values for {m} actuated joints")
         values[key] = tuple(_check_value(f"actuators.{key}[{k}]", v, "nonnegative") for k, v in enumerate(items))
-    smoothing = _check_value("actuators.coulomb_smoothing", table.get("coulomb_smoothing", COULOMB_SMOOTHING), "positive")
+    smoothing = _check_value(
+        "actuators.coulomb_smoothing", table.get("coulomb_smoothing", COULOMB_SMOOTHING), "positive"
+    )
     return Actuators(values["viscous"], values["coulomb"], smoothing)
 
 
@@ -768,8 +783,7 @@ def _workspace(data: dict[str, Any], coordinates: tuple[str, ...]) -> tuple[tupl
         name = WORKSPACE_ALIASES.get(key, key)
         if name not in coordinates:
             raise MechanismError(
-                f"workspace.{key}: not one of the coordinates{_nearest(key, coordinates)} "
-                f"({', '.join(coordinates)})"
+                f"workspace.{key}: not one of the coordinates{_nearest(key, coordinates)} ({', '.join(coordinates)})"
             )
         if name in ranges:
             raise MechanismError(f"workspace.{key}: {name} is given twice")
@@ -784,7 +798,7 @@ def _workspace(data: dict[str, Any], coordinates: tuple[str, ...]) -> tuple[tupl
 
 
 def _neutral(mech: Mechanism) -> np.ndarray:
-    """q at x = 0 by Newton from q = 0; the closures and the coordinates must determine it."""
+    """Q at x = 0 by Newton from q = 0; the closures and the coordinates must determine it."""
     N = len(mech.coordinate_names)
     rows = 3 * len(mech.closures) + mech.n
     if rows != N:
@@ -827,8 +841,9 @@ def scales(mech: Mechanism) -> tuple[np.ndarray, np.ndarray]:
 
     A rotation's column is divided by the platform's radius (the mean distance of its closure
     points from its origin); a revolute actuator's row times its arm at neutral: the distance
-    from its axis to the next joint of its leg (a crank's length), or to the closure point. Then J relates metres to metres, and its condition number says
-    how far the joints are from a singular layout, whatever the units.
+    from its axis to the next joint of its leg (a crank's length), or to the closure point. Then
+    J relates metres to metres, and its condition number says how far the joints are from a
+    singular layout, whatever the units.
     """
     f = frames(mech, joint_trig(mech, mech.neutral, NUMPY), NUMPY)
     top = mech.frames[mech.platform]

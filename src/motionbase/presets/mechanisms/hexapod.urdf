@@ -6,7 +6,7 @@
      platform_half_angle = 0.17453292519943295: chosen: pairs 0.42 m apart, 120° from each other, 60° off the base pairs
      height = 1.9: chosen: neutral height of the upper joints above the lower ones; legs 2.32 m, 35° from vertical
      stroke = 0.7: chosen: ±0.35 m of ball-screw travel about the neutral length
-     effort = 30000.0: chosen: N, the actuator's peak force, 3.6x the 8.3 kN static load per leg
+     effort = 30000.0: chosen: N, the actuator's peak force, 3.6x the 8.4 kN a leg holds at rest
      velocity = 0.8: chosen: m/s, 4800 rpm of the motor through the 10 mm lead
 -->
 <robot name="hexapod">

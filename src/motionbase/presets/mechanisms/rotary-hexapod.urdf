@@ -12,7 +12,7 @@
 -->
 <robot name="rotary-hexapod">
   <link name="base"/>
-  <link name="top">  <!-- payload: seat, frame, pedals and a pilot, 200 kg (chosen), a 1.0 x 0.7 x 1.0 m box, CoM 0.45 m above the joints -->
+  <link name="top">  <!-- payload: seat, frame, pedals and a pilot, 200 kg (chosen), a 1.0 x 0.7 x 1.0 m box, CoM 0.45 m up -->
     <inertial>
       <origin xyz="0.0 0.0 -0.45" rpy="0 0 0"/>
       <mass value="200.0"/>
