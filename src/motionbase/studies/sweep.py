@@ -283,7 +283,7 @@ def figures_of_merit(summary: dict[str, Any]) -> dict[str, float]:
 
     Per axis ``z.peak_error_after_0.1s`` …, per leg ``leg1.peak_current`` …, the worst leg
     ``legs.peak_current`` (``legs.margin_to_stroke_ends`` is the smallest), ``max_fk_residual``,
-    per status bit ``events.saturation.time`` …, ``fault.time`` and ``fault.status`` (the bits that started
+    per status bit ``events.saturation_fault.time`` …, ``fault.time`` and ``fault.status`` (the bits that started
     the stop; NaN without a fault), and ``stop.verified``: 1 where a run that had to end parked (after a
     fault, or asked to park) was seen parked, 0 where it was not, NaN where it had not to.
     """
